@@ -21,18 +21,23 @@ def check_layout(layout: str) -> None:
         raise ValueError(f"unknown observation layout {layout!r}; choose one of {LAYOUTS}")
 
 
+def assemble(layout: str, ee, joints, goal, xp=np):
+    """A layout's observation from end effector, six joint values and goal (NumPy or JAX)."""
+    paper = xp.concatenate([ee, joints], axis=-1)
+    if layout == "paper":
+        return paper
+    if layout == "goal":
+        return xp.concatenate([paper, goal, ee - goal], axis=-1)
+    return {"observation": paper, "achieved_goal": ee, "desired_goal": goal}
+
+
 def build(layout: str, joints: np.ndarray, goal: np.ndarray, ee: np.ndarray | None = None):
     """Observation for six joint values (five arm joints + gripper) and a goal."""
     check_layout(layout)
     joints = np.asarray(joints, dtype=np.float64)
     goal = np.asarray(goal, dtype=np.float64)
     ee = end_effector(joints) if ee is None else np.asarray(ee, dtype=np.float64)
-    paper = np.concatenate([ee, joints], axis=-1)
-    if layout == "paper":
-        return paper
-    if layout == "goal":
-        return np.concatenate([paper, goal, ee - goal], axis=-1)
-    return {"observation": paper, "achieved_goal": ee, "desired_goal": goal}
+    return assemble(layout, ee, joints, goal)
 
 
 def flatten(obs) -> np.ndarray:

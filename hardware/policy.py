@@ -90,7 +90,9 @@ def save_policy(path, layers, obs_mean, obs_var, meta: dict) -> Path:
         raise ValueError(f"policy meta lacks {sorted(missing)}")
     unknown_act = meta["activation"] not in ACTIVATIONS
     if unknown_act or meta["squash"] not in SQUASHES:
-        raise ValueError(f"activation must be one of {sorted(ACTIVATIONS)}, squash of {sorted(SQUASHES)}")
+        raise ValueError(
+            f"activation must be one of {sorted(ACTIVATIONS)}, squash of {sorted(SQUASHES)}"
+        )
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
     arrays = {}
     for i, (kernel, bias) in enumerate(layers):

@@ -1,0 +1,101 @@
+"""Loading the WidowX MKII MuJoCo model and the kinematic chain the JAX env evaluates.
+
+The chain (body offsets, body rotations, joint axes) is read from the compiled MuJoCo model, so
+the fast hand-written FK and ``mjx.kinematics`` share one description; a test pins them to 1e-6 m.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from pathlib import Path
+
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from hardware import widowx
+
+MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "widowx_mk2.xml"
+URDF_PATH = MODEL_PATH.with_suffix(".urdf")
+
+
+@functools.lru_cache(maxsize=4)
+def load_model(sim_dt: float | None = None) -> mujoco.MjModel:
+    """The compiled model (cached); ``sim_dt`` overrides the integration step."""
+    if not MODEL_PATH.is_file():
+        raise FileNotFoundError(f"{MODEL_PATH} is missing: run `python -m models.generate`")
+    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    if sim_dt is not None:
+        model.opt.timestep = sim_dt
+    return model
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class Chain:
+    """The arm's serial chain as constant arrays: offsets (5,3), rotations (5,3,3), axes (5,3)."""
+
+    offsets: np.ndarray
+    rotations: np.ndarray
+    axes: np.ndarray
+    ee_offset: np.ndarray  # end-effector site in the last arm body's frame
+    base_pos: np.ndarray
+    base_rot: np.ndarray
+
+    def end_effector(self, joints: jnp.ndarray) -> jnp.ndarray:
+        """End-effector position (3,) for arm joints (>= 5 values; the first five are used)."""
+        rot = jnp.asarray(self.base_rot, dtype=jnp.float32)
+        pos = jnp.asarray(self.base_pos, dtype=jnp.float32)
+        for i in range(5):
+            pos = pos + rot @ self.offsets[i]
+            rot = rot @ self.rotations[i] @ _axis_rotation(self.axes[i], joints[i])
+        return pos + rot @ self.ee_offset
+
+
+def _axis_rotation(axis: np.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
+    """Rodrigues' rotation about a constant unit axis; zero terms fold away under jit."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+
+
+@functools.lru_cache(maxsize=1)
+def chain() -> Chain:
+    """Read the arm chain out of the compiled model."""
+    model = load_model()
+    joint_ids = [model.joint(name).id for name in widowx.ARM_JOINTS]
+    bodies = [int(model.jnt_bodyid[j]) for j in joint_ids]
+    for j in joint_ids:
+        if np.any(model.jnt_pos[j] != 0):
+            raise ValueError("the chain FK assumes joint anchors at body origins")
+    parent = int(model.body_parentid[bodies[0]])
+    base_pos, base_rot = np.zeros(3), np.eye(3)
+    while parent != 0:  # compose fixed bodies between the world and joint_1's body
+        base_rot = quat_to_matrix(model.body_quat[parent]) @ base_rot
+        base_pos = quat_to_matrix(model.body_quat[parent]) @ base_pos + model.body_pos[parent]
+        parent = int(model.body_parentid[parent])
+    site = model.site("ee")
+    ee_body = int(site.bodyid[0])
+    ee_offset = np.array(site.pos, dtype=np.float64)
+    while ee_body != bodies[-1]:  # fold fixed bodies between wrist_2 and the EE site
+        ee_offset = quat_to_matrix(model.body_quat[ee_body]) @ ee_offset + model.body_pos[ee_body]
+        ee_body = int(model.body_parentid[ee_body])
+    return Chain(
+        offsets=np.asarray(model.body_pos[bodies], dtype=np.float32),
+        rotations=np.stack([quat_to_matrix(model.body_quat[b]) for b in bodies]).astype(np.float32),
+        axes=np.asarray(model.jnt_axis[joint_ids], dtype=np.float32),
+        ee_offset=ee_offset.astype(np.float32),
+        base_pos=base_pos.astype(np.float32),
+        base_rot=base_rot.astype(np.float32),
+    )

@@ -1,0 +1,131 @@
+"""The reaching task's rules (SPEC §3), written once for NumPy and JAX alike.
+
+Every function takes the array module ``xp`` (``numpy`` or ``jax.numpy``), so the MJX env, the
+Gymnasium backends and the robot PC apply exactly the same arithmetic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from hardware import widowx
+from hardware.observation import assemble
+
+ACTION_BOUNDS = np.asarray(widowx.ACTION_BOUNDS, dtype=np.float32)
+TARGET_LOW = np.asarray(widowx.TARGET_LOW, dtype=np.float32)
+TARGET_HIGH = np.asarray(widowx.TARGET_HIGH, dtype=np.float32)
+WORKSPACE_LOW = np.asarray(widowx.WORKSPACE_LOW, dtype=np.float32)
+WORKSPACE_HIGH = np.asarray(widowx.WORKSPACE_HIGH, dtype=np.float32)
+GOAL_LOW = np.asarray(widowx.GOAL_LOW, dtype=np.float32)
+GOAL_HIGH = np.asarray(widowx.GOAL_HIGH, dtype=np.float32)
+FIXED_GOAL = np.asarray(widowx.FIXED_GOAL, dtype=np.float32)
+RESET_POSE = np.asarray(widowx.RESET_POSE, dtype=np.float32)
+THRESHOLDS = widowx.SUCCESS_THRESHOLDS
+
+OBS_LAYOUTS = ("paper", "goal", "dict")
+REWARDS = ("dense", "distance", "sparse", "action_penalty", "progress")
+GOAL_ONLY_REWARDS = ("dense", "distance", "sparse")
+DYNAMICS = ("kinematic", "position")
+GOALS = ("fixed", "random")
+
+
+def threshold_name(threshold: float) -> str:
+    """Metric key of a success radius: 0.05 -> 'success_50mm', 0.0005 -> 'success_0.5mm'."""
+    mm = threshold * 1000.0
+    return f"success_{mm:g}mm"
+
+
+@dataclass(frozen=True)
+class ReachConfig:
+    """Settings of one reaching env. Every field is a keyword of ``mjx_reach.make``."""
+
+    goal: str = "fixed"
+    obs: str = "paper"
+    reward: str = "dense"
+    dynamics: str = "kinematic"
+    termination: bool = True  # end an episode once the distance falls below 0.5 mm (SPEC §3)
+    episode_length: int = widowx.EPISODE_STEPS
+    sparse_threshold: float = 0.02
+    action_penalty: float = 0.01
+    action_scale: float = 1.0  # < 1 restricts the per-step joint move (study's future work)
+    ctrl_dt: float = widowx.CONTROL_DT
+    sim_dt: float = 0.002
+    fixed_goal: tuple[float, float, float] = field(default=widowx.FIXED_GOAL)
+
+    def __post_init__(self):
+        choices = {"goal": GOALS, "obs": OBS_LAYOUTS, "reward": REWARDS, "dynamics": DYNAMICS}
+        for name, allowed in choices.items():
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(f"unknown {name}={value!r}; choose one of {allowed}")
+        if not isinstance(self.termination, bool):
+            raise ValueError(f"termination must be True or False, not {self.termination!r}")
+        if self.episode_length < 1:
+            raise ValueError("episode_length must be a positive number of steps")
+        if not 0.0 < self.action_scale <= 1.0:
+            raise ValueError(f"action_scale must lie in (0, 1], not {self.action_scale}")
+        if self.dynamics == "position" and round(self.ctrl_dt / self.sim_dt) < 1:
+            raise ValueError("ctrl_dt must be at least sim_dt in position mode")
+
+    @classmethod
+    def option_names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+    @property
+    def substeps(self) -> int:
+        return max(1, round(self.ctrl_dt / self.sim_dt))
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def next_targets(targets, action, xp, action_scale: float = 1.0):
+    """Joint targets after a policy action in [-1, 1] (scaled by SPEC bounds, then clipped)."""
+    action = xp.clip(action, -1.0, 1.0)
+    return xp.clip(targets + action * (ACTION_BOUNDS * action_scale), TARGET_LOW, TARGET_HIGH)
+
+
+def in_workspace(ee, xp):
+    """Whether end-effector positions lie inside the workspace box."""
+    return xp.all((ee >= WORKSPACE_LOW) & (ee <= WORKSPACE_HIGH), axis=-1)
+
+
+def distance(achieved, desired, xp):
+    return xp.sqrt(xp.sum((achieved - desired) ** 2, axis=-1))
+
+
+def goal_reward(kind: str, achieved, desired, xp, sparse_threshold: float):
+    """Reward that depends on the goals alone: what HER recomputes after relabelling."""
+    if kind not in GOAL_ONLY_REWARDS:
+        raise ValueError(
+            f"reward {kind!r} depends on more than the goals; HER relabelling needs one of "
+            f"{GOAL_ONLY_REWARDS}"
+        )
+    d = distance(achieved, desired, xp)
+    if kind == "dense":
+        return -(d**2)
+    if kind == "distance":
+        return -d
+    return -(d > sparse_threshold).astype(d.dtype)
+
+
+def reward(config: ReachConfig, achieved, desired, action, prev_distance, xp):
+    """Step reward of the configured kind (dense −d² by default, SPEC §3)."""
+    if config.reward in GOAL_ONLY_REWARDS:
+        return goal_reward(config.reward, achieved, desired, xp, config.sparse_threshold)
+    d = distance(achieved, desired, xp)
+    if config.reward == "action_penalty":
+        return -(d**2) - config.action_penalty * xp.sum(xp.clip(action, -1, 1) ** 2, axis=-1)
+    return prev_distance - d  # progress
+
+
+def success_metrics(d, xp) -> dict:
+    """Success flags (1.0/0.0) at every SPEC §4 radius for distances ``d``."""
+    return {threshold_name(t): (d <= t).astype(xp.float32) for t in THRESHOLDS}
+
+
+def observation(layout: str, ee, joints, goal, xp):
+    """Observation of a layout: the one definition in ``hardware.observation``."""
+    return assemble(layout, ee, joints, goal, xp)
