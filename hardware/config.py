@@ -1,0 +1,310 @@
+"""Robot config for the robot PC: a TOML file whose defaults are ``hardware.widowx``.
+
+``load_config(path)`` reads ``ROBOT.toml`` (see ``hardware/widowx_mk2.toml`` for every key),
+fills what it leaves out from the WidowX constants and checks everything up front, so a typo
+fails with the key's name and the fix before the serial port is opened, not mid-episode.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from hardware import widowx
+from hardware.kinematics import end_effector
+
+DEFAULT_PATH = Path(__file__).with_name("widowx_mk2.toml")
+BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
+              1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)  # fmt: skip
+"""Baud rates dynamixel-sdk's PortHandler accepts."""
+
+RPM_PER_SPEED_UNIT = {"AX-12A": 0.111, "MX-28": 0.114, "MX-64": 0.114}
+"""Protocol 1.0 moving-speed unit of each model (e-Manual), used to cap joint speed."""
+
+
+class ConfigError(ValueError):
+    """A robot config that cannot drive the arm safely; the message names the key and fix."""
+
+
+@dataclass(frozen=True)
+class ServoConfig:
+    """One servo: the DoF it drives, its bus ID and model, direction and zero calibration."""
+
+    dof: str
+    id: int
+    model: str
+    inverted: bool = False
+    offset: int = 0  # ticks added to the model's centre tick (0 rad), from calibration
+
+
+def _default_servos() -> tuple[ServoConfig, ...]:
+    return tuple(ServoConfig(s.dof, s.id, s.model, s.inverted) for s in widowx.SERVOS)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Everything the robot PC needs besides the policy file. Vectors are in ACTUATED order."""
+
+    port: str = "/dev/ttyUSB0"
+    baud: int = 1000000
+    latency_timer_ms: float = 16.0  # USB adapter latency; sets the SDK's packet timeout
+    retries: int = 1  # extra tries of a failed packet before it counts as a comm fault
+    rate_hz: float = 1.0 / widowx.CONTROL_DT
+    health_every: int = 10  # steps between temperature/load/voltage reads
+    max_temperature: int = 70  # °C; above it torque goes off
+    torque_limit: int = widowx.TORQUE_LIMIT
+    moving_speed: float = 1.0  # rad/s cap on every joint
+    reset_timeout: float = 10.0  # s allowed to reach the reset pose
+    reset_tolerance: float = 0.05  # rad (m for the gripper) that counts as at the reset pose
+    clip_actions: bool = True
+    clip_joints: bool = True
+    check_workspace: bool = True
+    action_bounds: tuple[float, ...] = widowx.ACTION_BOUNDS
+    target_low: tuple[float, ...] = widowx.TARGET_LOW
+    target_high: tuple[float, ...] = widowx.TARGET_HIGH
+    workspace_low: tuple[float, ...] = widowx.WORKSPACE_LOW
+    workspace_high: tuple[float, ...] = widowx.WORKSPACE_HIGH
+    reset_pose: tuple[float, ...] = widowx.RESET_POSE
+    fixed_goal: tuple[float, ...] = widowx.FIXED_GOAL
+    goal_low: tuple[float, ...] = widowx.GOAL_LOW
+    goal_high: tuple[float, ...] = widowx.GOAL_HIGH
+    gripper_opening: tuple[float, ...] = widowx.GRIPPER_OPENING
+    gripper_ticks: tuple[int, ...] = (512, 812)  # ticks at closed and fully open: calibrate
+    servos: tuple[ServoConfig, ...] = field(default_factory=_default_servos)
+
+    @property
+    def control_dt(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def packet_timeout(self) -> float:
+        """Seconds the SDK waits for one status packet (its formula, with our latency)."""
+        return (2.0 * self.latency_timer_ms + 2.0) / 1000.0
+
+    def with_overrides(self, **changes) -> RobotConfig:
+        """A copy with some fields changed, checked like a loaded file."""
+        return validate(replace(self, **changes))
+
+
+# (section, key) -> field name; the layout of widowx_mk2.toml.
+_KEYS = {
+    ("bus", "port"): "port",
+    ("bus", "baud"): "baud",
+    ("bus", "latency_timer_ms"): "latency_timer_ms",
+    ("bus", "retries"): "retries",
+    ("control", "rate_hz"): "rate_hz",
+    ("control", "health_every"): "health_every",
+    ("control", "max_temperature"): "max_temperature",
+    ("control", "torque_limit"): "torque_limit",
+    ("control", "moving_speed"): "moving_speed",
+    ("control", "reset_timeout"): "reset_timeout",
+    ("control", "reset_tolerance"): "reset_tolerance",
+    ("safety", "clip_actions"): "clip_actions",
+    ("safety", "clip_joints"): "clip_joints",
+    ("safety", "check_workspace"): "check_workspace",
+    ("safety", "action_bounds"): "action_bounds",
+    ("safety", "target_low"): "target_low",
+    ("safety", "target_high"): "target_high",
+    ("safety", "workspace_low"): "workspace_low",
+    ("safety", "workspace_high"): "workspace_high",
+    ("task", "reset_pose"): "reset_pose",
+    ("task", "fixed_goal"): "fixed_goal",
+    ("task", "goal_low"): "goal_low",
+    ("task", "goal_high"): "goal_high",
+    ("gripper", "opening"): "gripper_opening",
+    ("gripper", "ticks"): "gripper_ticks",
+}
+_VECTOR_SIZES = {
+    "action_bounds": 6, "target_low": 6, "target_high": 6, "reset_pose": 6,
+    "workspace_low": 3, "workspace_high": 3, "fixed_goal": 3, "goal_low": 3, "goal_high": 3,
+    "gripper_opening": 2, "gripper_ticks": 2,
+}  # fmt: skip
+_SERVO_KEYS = ("dof", "id", "model", "inverted", "offset")
+
+
+def _typed(name: str, value, kind):
+    """``value`` as ``kind`` or a ConfigError saying what the key must hold."""
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be true or false, not {value!r}")
+        return value
+    if kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name} must be a whole number, not {value!r}")
+        return value
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{name} must be a number, not {value!r}")
+        return float(value)
+    if not isinstance(value, str):
+        raise ConfigError(f'{name} must be a string in quotes (e.g. "/dev/ttyUSB0"), not {value!r}')
+    return value
+
+
+def _vector(name: str, value, size: int, kind) -> tuple:
+    if not isinstance(value, list) or len(value) != size:
+        raise ConfigError(f"{name} must be a list of {size} numbers, not {value!r}")
+    return tuple(_typed(f"{name}[{i}]", v, kind) for i, v in enumerate(value))
+
+
+def _servo(i: int, table) -> ServoConfig:
+    where = f"servos[{i}]"
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} must be a [[servos]] table")
+    unknown = set(table) - set(_SERVO_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key(s) {sorted(unknown)} in {where}; known: {_SERVO_KEYS}")
+    for key in ("dof", "id", "model"):
+        if key not in table:
+            raise ConfigError(f"{where} lacks '{key}' (each [[servos]] needs dof, id, model)")
+    return ServoConfig(
+        dof=_typed(f"{where}.dof", table["dof"], str),
+        id=_typed(f"{where}.id", table["id"], int),
+        model=_typed(f"{where}.model", table["model"], str),
+        inverted=_typed(f"{where}.inverted", table.get("inverted", False), bool),
+        offset=_typed(f"{where}.offset", table.get("offset", 0), int),
+    )
+
+
+def parse(data: dict, source: str = "config") -> RobotConfig:
+    """A checked RobotConfig from a parsed TOML document; missing keys keep their defaults."""
+    defaults = RobotConfig()
+    values = {}
+    for section, body in data.items():
+        if section == "servos":
+            if not isinstance(body, list):
+                raise ConfigError(f"{source}: 'servos' must be an array of [[servos]] tables")
+            values["servos"] = tuple(_servo(i, t) for i, t in enumerate(body))
+            continue
+        known = sorted({k for s, k in _KEYS if s == section})
+        if not known:
+            sections = sorted({s for s, _ in _KEYS} | {"servos"})
+            raise ConfigError(f"{source}: unknown section [{section}]; sections are {sections}")
+        if not isinstance(body, dict):
+            raise ConfigError(f"{source}: '{section}' must be a [{section}] table")
+        for key, value in body.items():
+            name = f"{section}.{key}"
+            if (section, key) not in _KEYS:
+                raise ConfigError(f"{source}: unknown key '{name}'; [{section}] knows {known}")
+            attr = _KEYS[(section, key)]
+            default = getattr(defaults, attr)
+            if attr in _VECTOR_SIZES:
+                kind = int if attr == "gripper_ticks" else float
+                values[attr] = _vector(name, value, _VECTOR_SIZES[attr], kind)
+            else:
+                values[attr] = _typed(name, value, type(default))
+    try:
+        return validate(replace(defaults, **values))
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {exc}") from None
+
+
+def load_config(path=None) -> RobotConfig:
+    """Read and check a robot TOML file; ``None`` gives the shipped WidowX MKII defaults."""
+    if path is None:
+        return RobotConfig()
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"no robot config at {path}; copy {DEFAULT_PATH} and edit it")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    return parse(data, str(path))
+
+
+def validate(c: RobotConfig) -> RobotConfig:
+    """Cross-checks that single keys cannot express; returns ``c`` or raises ConfigError."""
+    if c.baud not in BAUD_RATES:
+        raise ConfigError(f"bus.baud = {c.baud} is not a rate dynamixel-sdk supports: {BAUD_RATES}")
+    if c.retries < 0 or c.latency_timer_ms <= 0:
+        raise ConfigError("bus.retries must be >= 0 and bus.latency_timer_ms > 0")
+    if c.rate_hz <= 0 or c.health_every < 1:
+        raise ConfigError("control.rate_hz must be > 0 and control.health_every >= 1")
+    worst = (c.retries + 1) * c.packet_timeout
+    if worst >= c.control_dt:
+        raise ConfigError(
+            f"bus.retries = {c.retries} with a {c.packet_timeout * 1e3:.0f} ms packet timeout "
+            f"can take {worst * 1e3:.0f} ms, not within one control period "
+            f"({c.control_dt * 1e3:.0f} ms): lower bus.retries or bus.latency_timer_ms"
+        )
+    if not 1 <= c.torque_limit <= 1023:
+        raise ConfigError(f"control.torque_limit = {c.torque_limit} must lie in 1..1023")
+    if not 0 < c.max_temperature < 100:
+        raise ConfigError(f"control.max_temperature = {c.max_temperature} must lie in 1..99 °C")
+    _check_servos(c)
+    lo, hi = np.asarray(c.target_low), np.asarray(c.target_high)
+    if np.any(lo >= hi):
+        raise ConfigError("safety.target_low must be below safety.target_high for every joint")
+    if np.any(np.asarray(c.workspace_low) >= np.asarray(c.workspace_high)):
+        raise ConfigError("safety.workspace_low must be below safety.workspace_high")
+    if np.any(np.asarray(c.goal_low) > np.asarray(c.goal_high)):
+        raise ConfigError("task.goal_low must not exceed task.goal_high")
+    if any(b <= 0 for b in c.action_bounds):
+        raise ConfigError("safety.action_bounds must all be positive")
+    if c.gripper_opening[0] >= c.gripper_opening[1] or c.gripper_ticks[0] == c.gripper_ticks[1]:
+        raise ConfigError("gripper.opening must be [closed, open] metres and gripper.ticks differ")
+    pose = np.asarray(c.reset_pose)
+    if np.any(pose < lo) or np.any(pose > hi):
+        raise ConfigError("task.reset_pose lies outside safety.target_low/high")
+    ee = end_effector(pose)
+    inside = np.all((ee >= c.workspace_low) & (ee <= c.workspace_high))
+    if c.check_workspace and not inside:
+        raise ConfigError(
+            f"task.reset_pose puts the end effector at {ee.round(4)}, outside the "
+            "workspace box: fix task.reset_pose or safety.workspace_low/high"
+        )
+    _check_ticks(c)
+    return c
+
+
+def _check_servos(c: RobotConfig) -> None:
+    dofs = [s.dof for s in c.servos]
+    if sorted(dofs) != sorted(widowx.ACTUATED):
+        raise ConfigError(f"servos must drive each of {widowx.ACTUATED} once, got {dofs}")
+    ids = [s.id for s in c.servos]
+    if len(set(ids)) != len(ids) or not all(0 <= i <= 252 for i in ids):
+        raise ConfigError(f"servo ids must be distinct and in 0..252, got {ids}")
+    for i, s in enumerate(c.servos):
+        if s.dof == "gripper" and (s.inverted or s.offset):
+            raise ConfigError(
+                f"servos[{i}] (gripper): set its direction and zero with "
+                "gripper.ticks, not inverted/offset"
+            )
+        if s.model not in widowx.SERVO_MODELS:
+            known = sorted(widowx.SERVO_MODELS)
+            raise ConfigError(f"servos[{i}].model = {s.model!r}; known models: {known}")
+        units = speed_units(c.moving_speed, s.model)
+        if not 1 <= units <= 1023:
+            raise ConfigError(
+                f"control.moving_speed = {c.moving_speed} rad/s is {units} speed "
+                f"units on {s.model}; it must be 1..1023 (about 0.012..12 rad/s)"
+            )
+
+
+def speed_units(rad_per_s: float, model: str) -> int:
+    """Protocol 1.0 moving-speed value for a joint-speed cap (0 would mean 'no cap': never)."""
+    rpm = rad_per_s * 60.0 / (2.0 * math.pi)
+    return int(round(rpm / RPM_PER_SPEED_UNIT[model]))
+
+
+def _check_ticks(c: RobotConfig) -> None:
+    """Joint limits must map inside each servo's tick range; a step must exceed one tick."""
+    from hardware.driver import TickMap  # the conversion lives with the driver
+
+    tm = TickMap(c)
+    for i, s in enumerate(c.servos):
+        ticks = widowx.SERVO_MODELS[s.model].ticks
+        j = tm.order[i]
+        lo, hi = tm.tick_low[j], tm.tick_high[j]
+        if lo < 0 or hi > ticks - 1:
+            raise ConfigError(
+                f"limits of {s.dof} map to ticks {lo}..{hi}, outside 0..{ticks - 1} "
+                f"of the {s.model}: fix servos[{i}].offset or safety.target_low/high"
+            )
+        if c.action_bounds[j] < tm.resolution[j]:
+            raise ConfigError(f"safety.action_bounds[{j}] is below one tick of {s.dof}")

@@ -1,0 +1,297 @@
+"""Dynamixel protocol 1.0 driver for the WidowX MKII on dynamixel-sdk.
+
+``Driver`` opens the bus, pings every configured ID and checks its model number, sets the
+torque limit and a moving-speed cap, enables torque, sync-writes goal positions in one packet
+and reads present positions (and temperature/load/voltage when asked). Every packet is retried
+a bounded number of times; what still fails raises ``CommError``, a servo's alarm bits raise
+``ServoAlarm``. ``torque_off`` never raises: it is the one call every failure path ends with.
+
+dynamixel-sdk 4.1's ``GroupBulkRead`` cannot run on protocol 1.0 (it passes an argument the
+protocol 1 handler does not take) and ``GroupSyncRead`` is protocol 2 only, so positions are
+read one servo at a time.
+"""
+
+from __future__ import annotations
+
+import select
+
+import dynamixel_sdk as sdk
+import numpy as np
+
+from hardware import widowx
+from hardware.config import RobotConfig, speed_units
+
+ADDR = {name: address for name, (address, _) in widowx.CONTROL_TABLE.items()}
+ALARM_BITS = {
+    sdk.ERRBIT_VOLTAGE: "input voltage",
+    sdk.ERRBIT_ANGLE: "angle limit",
+    sdk.ERRBIT_OVERHEAT: "overheating",
+    sdk.ERRBIT_RANGE: "value out of range",
+    sdk.ERRBIT_OVERLOAD: "overload",
+    sdk.ERRBIT_INSTRUCTION: "instruction error",
+}
+"""Status-packet error bits that stop the arm; the checksum bit is retried instead."""
+
+
+class DriverError(RuntimeError):
+    """The bus or a servo cannot be used; the message says what to check."""
+
+
+class CommError(DriverError):
+    """A packet still failed after the configured retries."""
+
+
+class ServoAlarm(DriverError):
+    """A servo reported an alarm bit or runs hotter than allowed."""
+
+
+class TickMap:
+    """rad (m for the gripper) <-> ticks for the six DoFs, in ``widowx.ACTUATED`` order.
+
+    Arm joint: ``tick = centre + offset + sign * q / rad_per_tick``. Gripper: linear from
+    ``gripper_opening`` (closed, open) to ``gripper_ticks``. Goal ticks are clipped to the
+    ticks that lie inside the joint limits, so rounding never leaves the limits.
+    """
+
+    def __init__(self, c: RobotConfig):
+        self.order = [widowx.ACTUATED.index(s.dof) for s in c.servos]
+        by_dof = {s.dof: s for s in c.servos}
+        self.servos = [by_dof[d] for d in widowx.ACTUATED]
+        self.ids = [s.id for s in self.servos]
+        zero, scale, base = [], [], []
+        for s in self.servos:
+            model = widowx.SERVO_MODELS[s.model]
+            if s.dof == "gripper":
+                (closed, opened), (t_closed, t_open) = c.gripper_opening, c.gripper_ticks
+                zero.append(t_closed)
+                scale.append((opened - closed) / (t_open - t_closed))
+                base.append(closed)
+            else:
+                zero.append(model.center + s.offset)
+                scale.append((-1.0 if s.inverted else 1.0) * model.rad_per_tick)
+                base.append(0.0)
+        self.zero, self.scale, self.base = map(np.asarray, (zero, scale, base))
+        self.resolution = np.abs(self.scale)
+        ends = self.to_ticks_float(np.asarray([c.target_low, c.target_high]))
+        self.tick_low = np.ceil(ends.min(axis=0) - 1e-9).astype(int)
+        self.tick_high = np.floor(ends.max(axis=0) + 1e-9).astype(int)
+
+    def to_ticks_float(self, q: np.ndarray) -> np.ndarray:
+        return self.zero + (np.asarray(q, dtype=np.float64) - self.base) / self.scale
+
+    def to_ticks(self, q: np.ndarray) -> np.ndarray:
+        """Nearest ticks inside the joint limits."""
+        ticks = np.rint(self.to_ticks_float(q)).astype(int)
+        return np.clip(ticks, self.tick_low, self.tick_high)
+
+    def from_ticks(self, ticks) -> np.ndarray:
+        return self.base + (np.asarray(ticks, dtype=np.float64) - self.zero) * self.scale
+
+    def quantize(self, q: np.ndarray) -> np.ndarray:
+        """The joint values the servos will actually be sent for ``q``."""
+        return self.from_ticks(self.to_ticks(q))
+
+
+class _Port(sdk.PortHandler):
+    """PortHandler with our latency in the packet timeout and a read that sleeps in select.
+
+    The stock ``readPort`` polls a non-blocking port in a busy loop; waiting in ``select``
+    frees the CPU (and the GIL, for an in-process emulator) while a status packet is on its way.
+    """
+
+    def __init__(self, name: str, latency_ms: float):
+        super().__init__(name)
+        self.latency_ms = latency_ms
+
+    def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK's name
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+
+    def readPort(self, length):  # noqa: N802 - SDK's name
+        if not self.ser.in_waiting:
+            select.select([self.ser.fileno()], [], [], 0.0005)
+        return self.ser.read(length)
+
+
+class Driver:
+    """The WidowX servo bus. Use as a context manager: leaving it turns torque off."""
+
+    def __init__(self, config: RobotConfig, port: str | None = None):
+        self.config = config
+        self.ticks = TickMap(config)
+        self.port_name = port or config.port
+        self.port = _Port(self.port_name, config.latency_timer_ms)
+        self.ph = sdk.PacketHandler(1.0)
+        self.sync = sdk.GroupSyncWrite(self.port, self.ph, ADDR["goal_position"], 2)
+        for dxl_id in self.ticks.ids:
+            self.sync.addParam(dxl_id, [0, 0])
+        self.torque_enabled = False
+        self.last_goal: np.ndarray | None = None
+
+    def __enter__(self) -> Driver:
+        self.open()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def open(self) -> None:
+        """Open the serial port and check every servo answers with its configured model."""
+        try:
+            self.port.setBaudRate(self.config.baud)
+        except Exception as exc:  # pyserial raises SerialException / OSError
+            raise DriverError(
+                f"cannot open serial port {self.port_name}: {exc}. Check the USB adapter is "
+                f"plugged in, the path (--port or bus.port) and that you may use it "
+                f"(member of the 'dialout' group)"
+            ) from exc
+        self.ping_all()
+
+    def close(self) -> None:
+        """Torque off, then release the port."""
+        if self.port.is_open:
+            self.torque_off()
+            self.port.closePort()
+
+    def ping_all(self) -> None:
+        """Ping every configured ID; raise naming the IDs that are missing or of another model."""
+        missing, wrong = [], []
+        for s in self.ticks.servos:
+            model = widowx.SERVO_MODELS[s.model]
+            number = self._retry(lambda s=s: self.ph.ping(self.port, s.id), s, "ping", False)
+            if number is None:
+                missing.append(f"{s.id} ({s.dof})")
+            elif number != model.model_number:
+                names = {m.model_number: m.name for m in widowx.SERVO_MODELS.values()}
+                wrong.append(
+                    f"ID {s.id} ({s.dof}) is model {number} ({names.get(number, '?')}), "
+                    f"config says {s.model} ({model.model_number})"
+                )
+        if len(missing) == len(self.ticks.servos):
+            raise CommError(
+                f"no servo answers on {self.port_name} at {self.config.baud} baud: check the "
+                f"arm's 12 V power, the cable to the USB adapter, bus.baud and the port "
+                f"(--port or bus.port)"
+            )
+        if missing:
+            raise CommError(
+                f"servo ID(s) {', '.join(missing)} do not answer on "
+                f"{self.port_name}: check their cables and IDs (servos[].id)"
+            )
+        if wrong:
+            raise DriverError("; ".join(wrong) + ": fix servos[].model in the robot config")
+
+    def configure(self) -> None:
+        """Write the torque limit and the moving-speed cap to every servo (torque stays off)."""
+        for s in self.ticks.servos:
+            self._write2(s, "torque_limit", self.config.torque_limit)
+            self._write2(s, "moving_speed", speed_units(self.config.moving_speed, s.model))
+
+    def enable_torque(self) -> None:
+        for s in self.ticks.servos:
+            self._write1(s, "torque_enable", 1)
+        self.torque_enabled = True
+
+    def torque_off(self) -> None:
+        """Broadcast torque off (twice, in case a byte is lost); never raises.
+
+        A broadcast needs no status packet, so a silent servo costs no timeout and the call
+        returns in well under a millisecond.
+        """
+        self.port.is_using = False  # a signal may have interrupted a packet mid-way
+        for _ in range(2):
+            try:
+                self.ph.write1ByteTxOnly(self.port, sdk.BROADCAST_ID, ADDR["torque_enable"], 0)
+            except Exception:  # the port may be gone: nothing more to do
+                pass
+            self.port.is_using = False
+        self.torque_enabled = False
+
+    def write_goal(self, q: np.ndarray) -> np.ndarray:
+        """Sync-write goal positions for joint values ``q`` (6); returns the ticks sent."""
+        ticks = self.ticks.to_ticks(q)
+        for dxl_id, t in zip(self.ticks.ids, ticks, strict=True):
+            self.sync.changeParam(dxl_id, [sdk.DXL_LOBYTE(int(t)), sdk.DXL_HIBYTE(int(t))])
+        for _ in range(self.config.retries + 1):
+            result = self.sync.txPacket()
+            if result == sdk.COMM_SUCCESS:
+                self.last_goal = ticks
+                return ticks
+        raise CommError(
+            f"sync write of goal positions failed on {self.port_name}: "
+            f"{self.ph.getTxRxResult(result)}"
+        )
+
+    def read_ticks(self) -> np.ndarray:
+        """Present positions of the six DoFs in ticks."""
+        out = np.empty(len(self.ticks.servos), dtype=int)
+        for j, s in enumerate(self.ticks.servos):
+            data = self._read(s, "present_position", 2)
+            out[j] = data[0] | (data[1] << 8)
+        return out
+
+    def read_positions(self) -> np.ndarray:
+        """Present joint values (rad, gripper in m), ACTUATED order."""
+        return self.ticks.from_ticks(self.read_ticks())
+
+    def read_health(self) -> dict:
+        """Temperature (°C), load (signed, of 1023) and voltage (V) per DoF; raise if too hot."""
+        health = {}
+        for s in self.ticks.servos:
+            data = self._read(s, "present_load", 4)  # load (2 B), voltage, temperature
+            raw_load = data[0] | (data[1] << 8)
+            load = -(raw_load & 0x3FF) if raw_load & 0x400 else raw_load & 0x3FF
+            health[s.dof] = {"temperature": data[3], "load": load, "voltage": data[2] / 10.0}
+            if data[3] > self.config.max_temperature:
+                raise ServoAlarm(
+                    f"servo {s.id} ({s.dof}) is at {data[3]} °C, above control.max_temperature "
+                    f"= {self.config.max_temperature} °C: let it cool, check for a jam"
+                )
+        return health
+
+    def _read(self, s, name: str, length: int) -> list[int]:
+        address = ADDR[name]
+        return self._retry(
+            lambda: self.ph.readTxRx(self.port, s.id, address, length), s, f"read {name}"
+        )
+
+    def _write1(self, s, name: str, value: int) -> None:
+        def call():
+            return None, *self.ph.write1ByteTxRx(self.port, s.id, ADDR[name], value)
+
+        self._retry(call, s, f"write {name}")
+
+    def _write2(self, s, name: str, value: int) -> None:
+        def call():
+            return None, *self.ph.write2ByteTxRx(self.port, s.id, ADDR[name], value)
+
+        self._retry(call, s, f"write {name}")
+
+    def _retry(self, call, s, what: str, required: bool = True):
+        """Run ``call() -> (data, result, error)`` up to retries+1 times.
+
+        Returns the data; raises ServoAlarm on an alarm bit and CommError when every try
+        failed (or returns None when ``required`` is false).
+        """
+        result = sdk.COMM_SUCCESS
+        for _ in range(self.config.retries + 1):
+            data, result, error = call()
+            if result != sdk.COMM_SUCCESS:
+                continue
+            alarms = [text for bit, text in ALARM_BITS.items() if error & bit]
+            if alarms:
+                raise ServoAlarm(
+                    f"servo {s.id} ({s.dof}) reports {', '.join(alarms)} (error byte {error:#04x}) "
+                    f"during {what}: check the arm for a jam, overload or supply voltage"
+                )
+            if error & sdk.ERRBIT_CHECKSUM:
+                result = sdk.COMM_RX_CORRUPT
+                continue
+            return data
+        if not required:
+            return None
+        tries = self.config.retries + 1
+        raise CommError(
+            f"servo {s.id} ({s.dof}) failed to {what} after {tries} tries on {self.port_name}: "
+            f"{self.ph.getTxRxResult(result)} Check the cable and power of servo {s.id}."
+        )

@@ -1,0 +1,318 @@
+"""A Dynamixel protocol 1.0 servo bus on a pseudo terminal, for tests and dry runs.
+
+``Emulator(servos)`` opens a pty and answers, from one background thread, the packets the
+real dynamixel-sdk sends to its slave path: PING, READ, WRITE (also broadcast) and SYNC WRITE.
+Each servo keeps a protocol 1.0 control table; with torque on its present position moves
+toward the goal at its moving speed. Every instruction it receives is recorded (bounded), so
+tests can inspect exactly what reached the bus. ``inject`` adds faults: lost replies,
+corrupt checksums, over-temperature, overload alarms and missing IDs.
+
+The thread wakes at least every 50 ms, so ``stop()`` returns within a bounded time.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import time
+import tty
+from collections import deque
+from dataclasses import dataclass
+
+import dynamixel_sdk as sdk
+
+from hardware import widowx
+
+TABLE_SIZE = 74
+FAULTS = ("timeout", "checksum", "overheat", "overload", "missing")
+TEMPERATURE_LIMIT = 80  # °C where a real MX/AX raises its overheating bit
+
+
+def checksum(body) -> int:
+    """Protocol 1.0 checksum of ID, LENGTH, INSTRUCTION/ERROR and parameters."""
+    return ~sum(body) & 0xFF
+
+
+def packet(dxl_id: int, code: int, params=()) -> bytes:
+    """A protocol 1.0 packet: FF FF ID LEN code params CHK (instruction or status)."""
+    body = [dxl_id, len(params) + 2, code, *params]
+    return bytes([0xFF, 0xFF, *body, checksum(body)])
+
+
+@dataclass(frozen=True)
+class Received:
+    """One instruction packet as the bus saw it."""
+
+    time: float  # time.monotonic()
+    id: int
+    instruction: int
+    params: bytes
+
+
+@dataclass
+class Fault:
+    kind: str
+    after: int  # packets addressed to the servo before the fault starts
+    count: int | None  # faulty replies, None for ever
+    started: float | None = None
+
+
+class Servo:
+    """One emulated servo: its control table and its motion toward the goal."""
+
+    def __init__(self, dxl_id: int, model: str, position: int):
+        self.model = widowx.SERVO_MODELS[model]
+        self.table = bytearray(TABLE_SIZE)
+        self.set(0, self.model.model_number, 2)
+        self.table[2], self.table[3], self.table[4] = 36, dxl_id, 1  # firmware, ID, 1 Mbaud
+        self.set(8, self.model.ticks - 1, 2)  # CCW angle limit
+        self.table[11], self.table[16] = TEMPERATURE_LIMIT, 2  # status return level: all
+        self.set(14, 1023, 2)
+        self.set(34, 1023, 2)
+        self.table[42], self.table[43] = 120, 35  # 12.0 V, 35 °C
+        self.position = float(position)
+        self.set(30, position, 2)
+        self.set(36, position, 2)
+        self.packets = 0
+        self.faults: list[Fault] = []
+        self.updated = time.monotonic()
+
+    def get(self, address: int, size: int) -> int:
+        return int.from_bytes(self.table[address : address + size], "little")
+
+    def set(self, address: int, value: int, size: int) -> None:
+        self.table[address : address + size] = int(value).to_bytes(size, "little")
+
+    def max_speed(self) -> float:
+        """Ticks per second at the present moving-speed setting (0 = the model's top speed)."""
+        units = self.get(32, 2) & 0x3FF
+        rpm_unit = 0.111 if self.model.name == "AX-12A" else 0.114
+        rad_s = units * rpm_unit * 2 * 3.141592653589793 / 60 if units else self.model.no_load_speed
+        return rad_s / self.model.rad_per_tick
+
+    def advance(self, now: float) -> None:
+        dt, self.updated = now - self.updated, now
+        goal = self.get(30, 2)
+        moving = False
+        if self.table[24] and abs(goal - self.position) > 1e-9:
+            step = self.max_speed() * dt
+            delta = max(-step, min(step, goal - self.position))
+            self.position += delta
+            moving = abs(goal - self.position) > 0.5
+        self.set(36, round(self.position), 2)
+        self.table[46] = int(moving)
+
+    def active(self, kind: str, now: float) -> bool:
+        """Whether a fault of ``kind`` acts on the current packet (counts its use)."""
+        for f in self.faults:
+            if f.kind != kind or self.packets <= f.after or f.count == 0:
+                continue
+            if f.started is None:
+                f.started = now
+            if f.count is not None:
+                f.count -= 1
+            return True
+        return False
+
+
+class Emulator:
+    """The servo bus on a pty. ``start()``/``stop()`` or use it as a context manager."""
+
+    def __init__(self, servos=widowx.SERVOS, positions=None, record: int = 200_000):
+        """``servos``: objects with ``id`` and ``model``; ``positions``: start ticks per ID."""
+        positions = positions or {}
+        self.servos = {
+            s.id: Servo(s.id, s.model, positions.get(s.id, widowx.SERVO_MODELS[s.model].center))
+            for s in servos
+        }
+        self.received: deque[Received] = deque(maxlen=record)
+        self.lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)
+        self.path = os.ttyname(self.slave)
+
+    def __enter__(self) -> Emulator:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def start(self) -> Emulator:
+        self._thread = threading.Thread(target=self._serve, name="dxl-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 2.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout)
+        for fd in (self.master, self.slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self.master = self.slave = -1
+
+    def inject(self, dxl_id: int, kind: str, after: int = 0, count: int | None = None) -> Fault:
+        """Make servo ``dxl_id`` misbehave once it has seen ``after`` more packets.
+
+        ``timeout``: no reply; ``checksum``: reply with a wrong checksum; ``overheat``:
+        temperature 85 °C and the overheating bit; ``overload``: the overload bit;
+        ``missing``: the ID is gone from the bus (like ``timeout`` for ever).
+        """
+        if kind not in FAULTS:
+            raise ValueError(f"unknown fault {kind!r}; choose one of {FAULTS}")
+        with self.lock:
+            servo = self.servos[dxl_id]
+            fault = Fault(kind, servo.packets + after, None if kind == "missing" else count)
+            servo.faults.append(fault)
+        return fault
+
+    def set_register(self, dxl_id: int, name: str, value: int) -> None:
+        """Set a control-table entry by its ``widowx.CONTROL_TABLE`` name (e.g. temperature)."""
+        address, size = widowx.CONTROL_TABLE[name]
+        with self.lock:
+            servo = self.servos[dxl_id]
+            servo.set(address, value, size)
+            if name == "present_position":
+                servo.position = float(value)
+
+    def register(self, dxl_id: int, name: str) -> int:
+        address, size = widowx.CONTROL_TABLE[name]
+        with self.lock:
+            servo = self.servos[dxl_id]
+            servo.advance(time.monotonic())
+            return servo.get(address, size)
+
+    def goal_writes(self) -> list[tuple[float, dict[int, int]]]:
+        """Every goal position that reached the bus: (time, {id: ticks}) per packet."""
+        address = widowx.CONTROL_TABLE["goal_position"][0]
+        out = []
+        for r in list(self.received):
+            if r.instruction == sdk.INST_SYNC_WRITE and r.params[0] == address:
+                n = r.params[1]
+                body = r.params[2:]
+                goals = {
+                    body[i]: int.from_bytes(body[i + 1 : i + 1 + n][:2], "little")
+                    for i in range(0, len(body), n + 1)
+                }
+                out.append((r.time, goals))
+            elif r.instruction == sdk.INST_WRITE and r.params[0] == address:
+                out.append((r.time, {r.id: int.from_bytes(r.params[1:3], "little")}))
+        return out
+
+    def torque_off_times(self) -> list[float]:
+        """Times of the packets that wrote torque enable = 0 (broadcast or to one ID)."""
+        address = widowx.CONTROL_TABLE["torque_enable"][0]
+        off = bytes([address, 0])
+        return [
+            r.time
+            for r in list(self.received)
+            if r.instruction == sdk.INST_WRITE and r.params[:2] == off
+        ]
+
+    def torque(self) -> dict[int, int]:
+        with self.lock:
+            return {i: s.table[24] for i, s in self.servos.items()}
+
+    # --- the bus thread -------------------------------------------------------------------
+
+    def _serve(self) -> None:
+        buf = bytearray()
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self.master], [], [], 0.05)
+                if not ready:
+                    continue
+                buf += os.read(self.master, 4096)
+            except OSError:  # the pty went away
+                return
+            while True:
+                pkt = self._take_packet(buf)
+                if pkt is None:
+                    break
+                self._handle(pkt)
+
+    @staticmethod
+    def _take_packet(buf: bytearray) -> bytes | None:
+        """Cut the next complete packet (FF FF ID LEN ...) off ``buf``; drop leading noise."""
+        while len(buf) >= 4:
+            if buf[0] != 0xFF or buf[1] != 0xFF or buf[2] == 0xFF:
+                del buf[0]
+                continue
+            length = buf[3]
+            if length < 2:
+                del buf[0]
+                continue
+            if len(buf) < length + 4:
+                return None
+            pkt = bytes(buf[: length + 4])
+            del buf[: length + 4]
+            return pkt
+        return None
+
+    def _handle(self, pkt: bytes) -> None:
+        now = time.monotonic()
+        dxl_id, inst, params = pkt[2], pkt[4], pkt[5:-1]
+        good = checksum(pkt[2:-1]) == pkt[-1]
+        self.received.append(Received(now, dxl_id, inst, params))
+        with self.lock:
+            for servo in self.servos.values():
+                servo.advance(now)
+            if dxl_id == sdk.BROADCAST_ID:
+                if good:
+                    self._broadcast(inst, params)
+                return
+            servo = self.servos.get(dxl_id)
+            if servo is None:
+                return
+            servo.packets += 1
+            if servo.active("missing", now) or servo.active("timeout", now):
+                return
+            error = 0 if good else sdk.ERRBIT_CHECKSUM
+            if servo.active("overheat", now):
+                servo.table[43] = 85
+            if servo.table[43] >= servo.table[11]:
+                error |= sdk.ERRBIT_OVERHEAT
+            if servo.active("overload", now):
+                error |= sdk.ERRBIT_OVERLOAD
+            data = self._execute(servo, inst, params) if good else b""
+            if data is None:
+                error |= sdk.ERRBIT_INSTRUCTION
+                data = b""
+            reply = bytearray(packet(dxl_id, error, data))
+            if servo.active("checksum", now):
+                reply[-1] ^= 0xFF
+        try:
+            os.write(self.master, reply)
+        except OSError:
+            pass
+
+    @staticmethod
+    def _execute(servo: Servo, inst: int, params: bytes) -> bytes | None:
+        """Apply one instruction to one servo; the status parameters, None if unknown."""
+        if inst == sdk.INST_PING:
+            return b""
+        if inst == sdk.INST_READ and len(params) == 2:
+            address, size = params
+            return bytes(servo.table[address : address + size])
+        if inst == sdk.INST_WRITE and len(params) >= 2:
+            address = params[0]
+            servo.table[address : address + len(params) - 1] = params[1:]
+            return b""
+        return None
+
+    def _broadcast(self, inst: int, params: bytes) -> None:
+        if inst == sdk.INST_WRITE and len(params) >= 2:
+            for servo in self.servos.values():
+                self._execute(servo, inst, params)
+        elif inst == sdk.INST_SYNC_WRITE and len(params) >= 2:
+            address, n = params[0], params[1]
+            body = params[2:]
+            for i in range(0, len(body) - n, n + 1):
+                servo = self.servos.get(body[i])
+                if servo is not None and not servo.active("missing", time.monotonic()):
+                    servo.table[address : address + n] = body[i + 1 : i + 1 + n]

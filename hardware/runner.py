@@ -1,0 +1,300 @@
+"""Env3/Env4 on the real arm: the robot-PC control loop of SPEC §6 and its metrics (SPEC §4).
+
+Every step: read present positions -> observation (``hardware.observation``) -> ``policy.act``
+-> scale by the action bounds -> ``Safety`` -> one sync write of goal positions -> sleep until
+the next period of a monotonic clock (deadlines are absolute, so the rate holds without drift).
+
+The policy file is checked against the robot config and the goal mode before the port is
+opened. Torque goes off on every way out: normal exit, Ctrl-C, SIGTERM, a comm error after
+the driver's retries, an alarm bit or over-temperature; the fault path sends it at once.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hardware import observation, widowx
+from hardware.config import RobotConfig
+from hardware.driver import Driver, DriverError
+from hardware.kinematics import end_effector
+from hardware.policy import Policy, PolicyFileError
+from hardware.safety import Safety
+
+GOALS = ("fixed", "random")
+THRESHOLDS = widowx.SUCCESS_THRESHOLDS
+
+
+class Stopped(Exception):  # noqa: N818 - reads as "the run was stopped"
+    """SIGTERM arrived; raised in the main thread so the loop unwinds to torque off."""
+
+
+class RunFailed(RuntimeError):
+    """The run ended on a fault; torque is already off when this is raised."""
+
+
+def threshold_key(threshold: float) -> str:
+    """'50mm', '0.5mm': the metric suffix the sim evaluation uses for a success radius."""
+    return f"{threshold * 1000.0:g}mm"
+
+
+def check_policy(policy: Policy, config: RobotConfig, goal: str) -> dict:
+    """Refuse a policy that does not fit this arm or goal mode; returns its env settings."""
+    env = policy.meta.get("env")
+    if not isinstance(env, dict):
+        raise PolicyFileError("the policy file's meta has no 'env' settings: re-export it")
+    layout = policy.meta.get("obs_layout")
+    if layout not in observation.LAYOUTS:
+        raise PolicyFileError(f"unknown observation layout {layout!r} in the policy file")
+    if policy.obs_size != observation.SIZES[layout]:
+        raise PolicyFileError(
+            f"the policy takes {policy.obs_size} inputs but the {layout!r} "
+            f"layout has {observation.SIZES[layout]}"
+        )
+    if policy.action_size != len(widowx.ACTUATED):
+        raise PolicyFileError(
+            f"the policy outputs {policy.action_size} actions, the arm takes "
+            f"{len(widowx.ACTUATED)} (5 joints + gripper)"
+        )
+    trained = env.get("goal")
+    if trained not in GOALS:
+        raise PolicyFileError(f"the policy's env has goal = {trained!r}, not one of {GOALS}")
+    if trained != goal:
+        raise PolicyFileError(
+            f"the policy was trained on {env.get('name')!r} with a {trained} "
+            f"goal; run it with --goal {trained}"
+        )
+    for key, mine in (
+        ("action_bounds", config.action_bounds),
+        ("target_low", config.target_low),
+        ("target_high", config.target_high),
+        ("goal_low", config.goal_low),
+        ("goal_high", config.goal_high),
+        ("fixed_goal", config.fixed_goal),
+        ("workspace_low", config.workspace_low),
+        ("workspace_high", config.workspace_high),
+    ):
+        if key in env and not np.allclose(env[key], mine, atol=1e-6):
+            raise PolicyFileError(
+                f"the policy was trained with {key} = {env[key]}, the robot "
+                f"config has {list(mine)}: use the matching config or policy"
+            )
+    scale = env.get("action_scale", 1.0)
+    if not 0.0 < scale <= 1.0:
+        raise PolicyFileError(f"the policy's action_scale = {scale} must lie in (0, 1]")
+    return env
+
+
+@dataclass
+class Episode:
+    """What one episode produced: distances after each action, rewards, timing."""
+
+    goal: np.ndarray
+    distances: list[float] = field(default_factory=list)
+    rewards: list[float] = field(default_factory=list)
+    step_times: list[float] = field(default_factory=list)
+    rejected: int = 0
+
+
+def metrics(episodes: list[Episode], control_dt: float) -> dict:
+    """SPEC §4 metrics: return, success ratio and reach time (over successful episodes)."""
+    out = {
+        "episodes": len(episodes),
+        "average_return": float(np.mean([sum(e.rewards) for e in episodes])),
+        "std_return": float(np.std([sum(e.rewards) for e in episodes])),
+        "final_distance": float(np.mean([e.distances[-1] for e in episodes])),
+        "workspace_rejections": int(sum(e.rejected for e in episodes)),
+    }
+    for t in THRESHOLDS:
+        key = threshold_key(t)
+        success = [e for e in episodes if e.distances[-1] <= t]
+        reach = [int(np.argmax(np.asarray(e.distances) <= t)) for e in success]
+        out[f"success_{key}"] = len(success) / len(episodes)
+        out[f"reach_time_{key}"] = float(np.mean(reach)) if reach else None
+    periods = np.concatenate([np.diff(e.step_times) for e in episodes if len(e.step_times) > 1])
+    if periods.size:
+        out["control_period_mean"] = float(periods.mean())
+        out["control_period_max"] = float(periods.max())
+        out["control_rate_error"] = float(abs(periods.mean() - control_dt) / control_dt)
+    return out
+
+
+class Runner:
+    """Runs evaluation episodes of one policy on the arm (or the emulator)."""
+
+    CSV_FIELDS = (
+        ["episode", "step", "time"]
+        + [f"q_{d}" for d in widowx.ACTUATED]
+        + ["ee_x", "ee_y", "ee_z", "goal_x", "goal_y", "goal_z"]
+        + [f"action_{d}" for d in widowx.ACTUATED]
+        + [f"target_{d}" for d in widowx.ACTUATED]
+        + ["rejected", "distance", "reward"]
+    )
+
+    def __init__(
+        self,
+        config: RobotConfig,
+        policy: Policy,
+        goal: str,
+        port: str | None = None,
+        log_dir=None,
+        seed: int = 0,
+        clock=time.monotonic,
+        out=print,
+    ):
+        if goal not in GOALS:
+            raise ValueError(f"goal must be one of {GOALS}, not {goal!r}")
+        self.env = check_policy(policy, config, goal)
+        self.config, self.policy, self.goal_mode = config, policy, goal
+        self.layout = policy.meta["obs_layout"]
+        self.scale = float(self.env.get("action_scale", 1.0))
+        self.steps = int(self.env.get("episode_length", widowx.EPISODE_STEPS))
+        self.early_stop = bool(self.env.get("termination", True))
+        self.driver = Driver(config, port)
+        self.safety = Safety(config, self.driver.ticks)
+        self.log_dir = Path(log_dir) if log_dir is not None else None
+        self.rng = np.random.default_rng(seed)
+        self.clock, self.out = clock, out
+
+    def run(self, episodes: int) -> dict:
+        """Open the bus, run ``episodes`` episodes and return (and log) the metrics."""
+        previous = signal.getsignal(signal.SIGTERM)
+        signal.signal(signal.SIGTERM, _raise_stopped)
+        try:
+            self.driver.open()
+            self.driver.configure()
+            self.reset_pose = self.safety.check_pose(self.config.reset_pose)
+            self.driver.enable_torque()
+            results = [self.episode(i) for i in range(episodes)]
+        except DriverError as exc:
+            self.driver.torque_off()
+            raise RunFailed(f"stopped on a fault, torque is off: {exc}") from exc
+        finally:
+            self.driver.close()
+            signal.signal(signal.SIGTERM, previous)
+        summary = metrics(results, self.config.control_dt)
+        self.report(summary)
+        return summary
+
+    def goal(self) -> np.ndarray:
+        if self.goal_mode == "fixed":
+            return np.asarray(self.config.fixed_goal, dtype=np.float64)
+        return self.rng.uniform(self.config.goal_low, self.config.goal_high)
+
+    def move_to_reset(self) -> None:
+        """Send the reset pose and wait (at the capped speed) until the arm is there."""
+        c = self.config
+        self.driver.write_goal(self.reset_pose)
+        deadline = self.clock() + c.reset_timeout
+        while True:
+            error = np.abs(self.driver.read_positions() - self.reset_pose)
+            if np.all(error <= c.reset_tolerance):
+                return
+            if self.clock() > deadline:
+                raise DriverError(
+                    f"the arm did not reach the reset pose within "
+                    f"{c.reset_timeout} s (largest error {error.max():.3f}): check "
+                    "for an obstacle or raise control.reset_timeout"
+                )
+            time.sleep(min(0.01, c.control_dt))
+
+    def episode(self, index: int) -> Episode:
+        """One episode: reset, then up to ``steps`` policy steps at the control rate."""
+        self.move_to_reset()
+        goal = self.goal()
+        ep = Episode(goal)
+        target = self.reset_pose
+        dt = self.config.control_dt
+        health_every = self.config.health_every
+        rows = []
+        start = self.clock()
+        for k in range(self.steps + 1):
+            _sleep_until(self.clock, start + k * dt)
+            now = self.clock()
+            q = self.driver.read_positions()
+            if k % health_every == 0:
+                self.driver.read_health()
+            ee = end_effector(q)
+            d = float(np.linalg.norm(ee - goal))
+            ep.step_times.append(now)
+            row = {
+                "episode": index,
+                "step": k,
+                "time": now - start,
+                **_named("q", q),
+                "ee_x": ee[0],
+                "ee_y": ee[1],
+                "ee_z": ee[2],
+                "goal_x": goal[0],
+                "goal_y": goal[1],
+                "goal_z": goal[2],
+                "distance": d,
+            }
+            if k > 0:
+                ep.distances.append(d)
+                ep.rewards.append(-(d**2))
+                row["reward"] = -(d**2)
+            reached = self.early_stop and k > 0 and d <= widowx.EARLY_STOP_DISTANCE
+            done = k == self.steps or reached
+            if not done:
+                obs = observation.flatten(observation.build(self.layout, q, goal, ee))
+                action = self.policy.act(obs)
+                cmd = self.safety.command(target, action, self.scale)
+                self.driver.write_goal(cmd.target)
+                target = cmd.target
+                ep.rejected += cmd.rejected
+                row.update(
+                    _named("action", action), _named("target", target), rejected=int(cmd.rejected)
+                )
+            rows.append(row)
+            if done:
+                break
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            path = self.log_dir / f"episode_{index:03d}.csv"
+            with open(path, "w", newline="") as f:
+                writer = csv.DictWriter(f, self.CSV_FIELDS)
+                writer.writeheader()
+                writer.writerows(rows)
+        self.out(
+            f"episode {index}: final distance {ep.distances[-1] * 1000:.1f} mm, "
+            f"return {sum(ep.rewards):.4f}"
+        )
+        return ep
+
+    def report(self, summary: dict) -> None:
+        """Print the metrics and write ``metrics.json`` to the log directory."""
+        lines = [f"{k}: {v}" for k, v in summary.items()]
+        self.out("\n".join(lines))
+        if self.log_dir is not None:
+            self.log_dir.mkdir(parents=True, exist_ok=True)
+            meta = {
+                "goal": self.goal_mode,
+                "env": self.env,
+                "algorithm": self.policy.meta.get("algorithm"),
+                "seed": self.policy.meta.get("seed"),
+            }
+            (self.log_dir / "metrics.json").write_text(json.dumps({**meta, **summary}, indent=2))
+
+
+def _named(prefix: str, values) -> dict:
+    return {f"{prefix}_{d}": float(v) for d, v in zip(widowx.ACTUATED, values, strict=True)}
+
+
+def _sleep_until(clock, deadline: float) -> None:
+    """Sleep until ``clock() >= deadline``; the last millisecond is spun for accuracy."""
+    while True:
+        left = deadline - clock()
+        if left <= 0:
+            return
+        time.sleep(left - 0.001 if left > 0.002 else 0)
+
+
+def _raise_stopped(signum, frame):
+    raise Stopped(f"stopped by signal {signum}")

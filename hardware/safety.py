@@ -1,0 +1,92 @@
+"""The safety layer every goal command passes through before it reaches the servo bus.
+
+Rules (SPEC §3), all on by default and switchable only in the robot config:
+
+1. actions are finite and in [-1, 1] (NaN counts as 0), scaled by the per-step bounds;
+2. new targets are clipped to the joint-target limits;
+3. a target whose NumPy-FK end effector leaves the workspace box is rejected: joints stay.
+
+With a ``TickMap`` the rules are applied to the quantized targets the servos will be sent,
+so tick rounding can never push a command past a limit, the box or the per-step bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hardware.config import RobotConfig
+from hardware.kinematics import end_effector
+
+
+class SafetyError(RuntimeError):
+    """A pose (the reset pose) that the safety rules refuse outright."""
+
+
+@dataclass(frozen=True)
+class Command:
+    """A checked command: the joint targets to send and what the safety layer did."""
+
+    target: np.ndarray
+    ee: np.ndarray
+    clipped: bool  # the action or the targets had to be clipped
+    rejected: bool  # the workspace rule kept the previous targets
+
+
+class Safety:
+    """Turns (current targets, policy action in [-1, 1]) into a safe next target."""
+
+    def __init__(self, config: RobotConfig, ticks=None):
+        self.config = config
+        self.ticks = ticks
+        self.bounds = np.asarray(config.action_bounds, dtype=np.float64)
+        self.low = np.asarray(config.target_low, dtype=np.float64)
+        self.high = np.asarray(config.target_high, dtype=np.float64)
+        self.ws_low = np.asarray(config.workspace_low, dtype=np.float64)
+        self.ws_high = np.asarray(config.workspace_high, dtype=np.float64)
+
+    def inside(self, ee: np.ndarray) -> bool:
+        return bool(np.all((ee >= self.ws_low) & (ee <= self.ws_high)))
+
+    def command(self, target: np.ndarray, action: np.ndarray, scale: float = 1.0) -> Command:
+        """Next targets from ``target`` (a previously sent, safe command) and ``action``.
+
+        ``scale`` is the env's action scale (<= 1) the policy was trained with.
+        """
+        c = self.config
+        target = np.asarray(target, dtype=np.float64)
+        raw = np.asarray(action, dtype=np.float64)
+        raw = np.nan_to_num(raw, nan=0.0, posinf=1e9, neginf=-1e9)
+        a = np.clip(raw, -1.0, 1.0) if c.clip_actions else raw
+        proposal = target + a * self.bounds * scale
+        if c.clip_joints:
+            proposal = np.clip(proposal, self.low, self.high)
+        if self.ticks is not None:
+            proposal = self.ticks.quantize(proposal)
+            if c.clip_actions:  # rounding may add half a tick: step back one tick toward target
+                step = proposal - target
+                over = np.abs(step) > self.bounds * scale + 1e-12
+                back = np.sign(step) * self.ticks.resolution
+                proposal = np.where(over, proposal - back, proposal)
+        wanted = target + raw * self.bounds * scale
+        clipped = bool(np.any(np.abs(proposal - wanted) > 1e-9))
+        ee = end_effector(proposal)
+        if c.check_workspace and not self.inside(ee):
+            return Command(target, end_effector(target), clipped, True)
+        return Command(proposal, ee, clipped, False)
+
+    def check_pose(self, pose) -> np.ndarray:
+        """The quantized ``pose`` if it is inside the joint limits and the workspace."""
+        pose = np.asarray(pose, dtype=np.float64)
+        if self.ticks is not None:
+            pose = self.ticks.quantize(pose)
+        if np.any(pose < self.low - 1e-12) or np.any(pose > self.high + 1e-12):
+            raise SafetyError(f"pose {pose.round(4)} lies outside the joint-target limits")
+        ee = end_effector(pose)
+        if self.config.check_workspace and not self.inside(ee):
+            raise SafetyError(
+                f"pose {pose.round(4)} puts the end effector at {ee.round(4)}, "
+                "outside the workspace box"
+            )
+        return pose
