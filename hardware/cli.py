@@ -17,7 +17,6 @@ import threading
 import time
 
 from hardware.config import ConfigError, load_config
-from hardware.driver import TickMap
 from hardware.emulator import Emulator
 from hardware.policy import PolicyFileError, load_policy
 from hardware.runner import GOALS, RunFailed, Runner, Stopped
@@ -71,19 +70,11 @@ def main(argv=None) -> int:
     return 0
 
 
-def emulator_positions(config, at: str) -> dict[int, int]:
-    """Start ticks per servo ID: the reset pose or each model's centre tick."""
-    if at == "center":
-        return {}
-    tm = TickMap(config)
-    return dict(zip(tm.ids, (int(t) for t in tm.to_ticks(config.reset_pose)), strict=True))
-
-
 def _emulate(config, at: str) -> int:
     """Serve the emulated bus until Ctrl-C or SIGTERM."""
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
-    with Emulator(config.servos, emulator_positions(config, at)) as emu:
+    with Emulator.for_config(config, at) as emu:
         ids = ", ".join(f"{s.id}:{s.model}" for s in config.servos)
         print(emu.path, flush=True)
         print(

@@ -134,6 +134,19 @@ class Emulator:
         tty.setraw(self.slave)
         self.path = os.ttyname(self.slave)
 
+    @classmethod
+    def for_config(cls, config, at: str = "reset") -> Emulator:
+        """The servos of a RobotConfig, at the reset pose or (``at="center"``) centre ticks."""
+        from hardware.driver import TickMap  # the emulator itself knows only ticks
+
+        if at not in ("reset", "center"):
+            raise ValueError(f"at must be 'reset' or 'center', not {at!r}")
+        positions = {}
+        if at == "reset":
+            tm = TickMap(config)
+            positions = dict(zip(tm.ids, map(int, tm.to_ticks(config.reset_pose)), strict=True))
+        return cls(config.servos, positions)
+
     def __enter__(self) -> Emulator:
         return self.start()
 

@@ -1,0 +1,204 @@
+"""Protocol 1.0 packets, rad<->tick conversion and the driver on the real dynamixel-sdk."""
+
+import math
+import os
+import select
+import time
+
+import numpy as np
+import pytest
+
+from hardware import widowx
+from hardware.config import RobotConfig, speed_units
+from hardware.driver import CommError, Driver, DriverError, ServoAlarm, TickMap
+from hardware.emulator import Emulator, packet
+
+FAST = RobotConfig(latency_timer_ms=1.0, rate_hz=100.0, moving_speed=5.0)
+
+
+def eventually(check, timeout=0.5):
+    """Poll ``check`` until true: broadcast packets get no reply to wait for."""
+    deadline = time.monotonic() + timeout
+    while not check():
+        assert time.monotonic() < deadline, "condition not met in time"
+        time.sleep(0.002)
+
+
+class Wire:
+    """Raw bytes on the emulator's pty, bypassing the SDK."""
+
+    def __init__(self, emu):
+        self.fd = os.open(emu.path, os.O_RDWR | os.O_NOCTTY)
+
+    def ask(self, raw: bytes, expect: int, wait: float = 1.0) -> bytes:
+        os.write(self.fd, raw)
+        got, deadline = b"", time.monotonic() + wait
+        while len(got) < expect and time.monotonic() < deadline:
+            if select.select([self.fd], [], [], 0.05)[0]:
+                got += os.read(self.fd, 64)
+        return got
+
+    def close(self):
+        os.close(self.fd)
+
+
+@pytest.fixture
+def emu():
+    with Emulator.for_config(FAST) as e:
+        yield e
+
+
+@pytest.fixture
+def wire(emu):
+    w = Wire(emu)
+    yield w
+    w.close()
+
+
+def test_packet_bytes_match_the_e_manual():
+    assert packet(1, 1) == bytes([0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFB])  # PING ID 1
+    assert packet(1, 2, [43, 1]) == bytes([0xFF, 0xFF, 0x01, 0x04, 0x02, 0x2B, 0x01, 0xCC])
+
+
+def test_ping_read_write_sync_write_round_trips(emu, wire):
+    assert wire.ask(packet(1, 1), 6) == bytes([0xFF, 0xFF, 0x01, 0x02, 0x00, 0xFC])
+    assert wire.ask(packet(2, 2, [0, 2]), 8) == packet(2, 0, [0x36, 0x01])  # MX-64: 310
+    assert wire.ask(packet(5, 2, [0, 2]), 8) == packet(5, 0, [12, 0])  # AX-12A: 12
+    assert wire.ask(packet(3, 3, [34, 0xFF, 0x01]), 6) == packet(3, 0)
+    assert emu.register(3, "torque_limit") == 511
+    sync = [30, 2, 1, 0x00, 0x08, 2, 0x10, 0x08]  # goal 2048 to ID 1, 2064 to ID 2
+    assert wire.ask(packet(0xFE, 0x83, sync), 1, wait=0.1) == b""  # broadcast: no status packet
+    assert emu.register(1, "goal_position") == 2048
+    assert emu.register(2, "goal_position") == 2064
+    assert emu.goal_writes()[-1][1] == {1: 2048, 2: 2064}
+
+
+def test_corrupt_instruction_gets_the_checksum_bit(wire):
+    bad = bytearray(packet(1, 2, [36, 2]))
+    bad[-1] ^= 0x55
+    reply = wire.ask(bytes(bad), 6)
+    assert reply[4] == 16  # ERRBIT_CHECKSUM
+
+
+def test_unknown_id_is_silent(wire):
+    assert wire.ask(packet(42, 1), 6, wait=0.1) == b""
+
+
+def test_ticks_by_hand():
+    tm = TickMap(RobotConfig())
+    # joint_1 MX-28: 2048 = 0 rad, 4096 ticks per turn.
+    q = tm.from_ticks([2048, 2048, 2048, 2048, 512, 512])
+    assert np.allclose(q, [0, 0, 0, 0, 0, 0.002])
+    q = tm.from_ticks([3072, 3072, 3072, 1024, 1023, 812])
+    assert q[0] == pytest.approx(math.pi / 2)  # 1024 ticks = 90°
+    assert q[1] == pytest.approx(math.pi / 2)
+    assert q[2] == pytest.approx(-math.pi / 2)  # joint_3 is inverted
+    assert q[3] == pytest.approx(math.pi / 2)  # joint_4 is inverted
+    assert q[4] == pytest.approx(math.radians(511 * 300 / 1024))  # AX: 1024 per 300°
+    assert q[5] == pytest.approx(0.031)  # gripper fully open
+    ticks = tm.to_ticks([math.pi / 4, -math.pi / 4, math.pi / 4, 0.5, -math.radians(150), 0.0165])
+    assert list(ticks) == [2560, 1536, 1536, 2048 - round(0.5 / (2 * math.pi / 4096)), 1, 662]
+
+
+def test_offsets_and_limit_safe_rounding():
+    c = RobotConfig()
+    servos = list(c.servos)
+    servos[0] = servos[0].__class__("joint_1", 1, "MX-28", offset=10)
+    tm = TickMap(c.with_overrides(servos=tuple(servos)))
+    assert tm.to_ticks([0, 0, 0, 0, 0, 0.01])[0] == 2058
+    # a target at the limit never rounds past it
+    plain = TickMap(c)
+    high = plain.quantize(np.asarray(c.target_high))
+    low = plain.quantize(np.asarray(c.target_low))
+    assert np.all(high <= np.asarray(c.target_high)) and np.all(low >= np.asarray(c.target_low))
+    for far in (1e6, -1e6):
+        ticks = plain.to_ticks(np.full(6, far))
+        assert np.all((ticks >= plain.tick_low) & (ticks <= plain.tick_high))
+        assert np.isin(ticks, [plain.tick_low, plain.tick_high]).all()
+
+
+def test_driver_opens_configures_and_moves(emu):
+    with Driver(FAST, emu.path) as drv:
+        drv.configure()
+        drv.enable_torque()
+        assert all(emu.register(i, "torque_limit") == 511 for i in range(1, 7))
+        assert emu.register(2, "moving_speed") == speed_units(5.0, "MX-64")
+        assert emu.torque() == dict.fromkeys(range(1, 7), 1)
+        assert np.allclose(drv.read_positions(), drv.ticks.quantize(FAST.reset_pose))
+        goal = np.asarray(FAST.reset_pose) + [0.1, 0.05, -0.05, 0.05, 0.2, -0.002]
+        sent = drv.write_goal(goal)
+        drv.read_ticks()  # a round trip: the bus has handled the sync write before it
+        assert [emu.register(i, "goal_position") for i in range(1, 7)] == list(sent)
+        time.sleep(0.15)
+        assert np.allclose(drv.read_positions(), drv.ticks.quantize(goal))
+        health = drv.read_health()
+        assert health["joint_1"] == {"temperature": 35, "load": 0, "voltage": 12.0}
+    eventually(lambda: emu.torque() == dict.fromkeys(range(1, 7), 0))  # leaving: torque off
+
+
+def test_wrong_model_is_named(emu):
+    emu.set_register(3, "model_number", 29)
+    with pytest.raises(DriverError, match=r"ID 3 \(joint_3\) is model 29 \(MX-28\).*MX-64"):
+        Driver(FAST, emu.path).open()
+
+
+def test_missing_id_is_named(emu):
+    emu.inject(4, "missing")
+    with pytest.raises(CommError, match=r"servo ID\(s\) 4 \(joint_4\) do not answer"):
+        Driver(FAST, emu.path).open()
+
+
+def test_silent_bus_names_port_and_what_to_check():
+    emu = Emulator()  # a pty nobody answers on
+    try:
+        with pytest.raises(CommError) as info:
+            Driver(FAST, emu.path).open()
+        assert emu.path in str(info.value) and "12 V power" in str(info.value)
+    finally:
+        emu.stop()
+
+
+def test_absent_port_names_port():
+    with pytest.raises(DriverError, match="/dev/ttyNOPE.*dialout"):
+        Driver(FAST, "/dev/ttyNOPE").open()
+
+
+def test_bounded_retries_then_comm_error(emu):
+    with Driver(FAST, emu.path) as drv:
+        emu.inject(2, "timeout", count=1)  # one lost reply: the retry absorbs it
+        drv.read_positions()
+        emu.inject(2, "checksum", count=1)
+        drv.read_positions()
+        emu.inject(2, "timeout")
+        start = time.monotonic()
+        with pytest.raises(CommError, match=r"servo 2 \(joint_2\).*after 2 tries"):
+            drv.read_positions()
+        assert time.monotonic() - start < 2 * FAST.packet_timeout + 0.01
+
+
+def test_alarm_bits_raise(emu):
+    with Driver(FAST, emu.path) as drv:
+        emu.inject(5, "overload", count=1)
+        with pytest.raises(ServoAlarm, match=r"servo 5 \(joint_5\) reports overload"):
+            drv.read_positions()
+        emu.set_register(6, "present_temperature", 75)
+        with pytest.raises(ServoAlarm, match="75 °C"):
+            drv.read_health()
+
+
+def test_torque_off_reaches_servos_even_with_one_silent(emu):
+    drv = Driver(FAST, emu.path)
+    drv.open()
+    drv.enable_torque()
+    emu.inject(3, "timeout")
+    drv.torque_off()
+    eventually(lambda: emu.torque() == dict.fromkeys(range(1, 7), 0))
+    drv.port.closePort()
+
+
+def test_servo_models_match_spec():
+    assert {m: widowx.SERVO_MODELS[m].model_number for m in widowx.SERVO_MODELS} == {
+        "AX-12A": 12,
+        "MX-28": 29,
+        "MX-64": 310,
+    }
