@@ -29,7 +29,6 @@ class Command:
     """A checked command: the joint targets to send and what the safety layer did."""
 
     target: np.ndarray
-    ee: np.ndarray
     clipped: bool  # the action or the targets had to be clipped
     rejected: bool  # the workspace rule kept the previous targets
 
@@ -71,10 +70,9 @@ class Safety:
                 proposal = np.where(over, proposal - back, proposal)
         wanted = target + raw * self.bounds * scale
         clipped = bool(np.any(np.abs(proposal - wanted) > 1e-9))
-        ee = end_effector(proposal)
-        if c.check_workspace and not self.inside(ee):
-            return Command(target, end_effector(target), clipped, True)
-        return Command(proposal, ee, clipped, False)
+        if c.check_workspace and not self.inside(end_effector(proposal)):
+            return Command(target, clipped, True)
+        return Command(proposal, clipped, False)
 
     def check_pose(self, pose) -> np.ndarray:
         """The quantized ``pose`` if it is inside the joint limits and the workspace."""
