@@ -117,7 +117,7 @@ def metrics(episodes: list[Episode], control_dt: float) -> dict:
         reach = [int(np.argmax(np.asarray(e.distances) <= t)) for e in success]
         out[f"success_{key}"] = len(success) / len(episodes)
         out[f"reach_time_{key}"] = float(np.mean(reach)) if reach else None
-    periods = np.concatenate([np.diff(e.step_times) for e in episodes if len(e.step_times) > 1])
+    periods = np.concatenate([np.diff(e.step_times) for e in episodes] + [np.zeros(0)])
     if periods.size:
         out["control_period_mean"] = float(periods.mean())
         out["control_period_max"] = float(periods.max())
@@ -249,9 +249,8 @@ class Runner:
                 self.driver.write_goal(cmd.target)
                 target = cmd.target
                 ep.rejected += cmd.rejected
-                row.update(
-                    _named("action", action), _named("target", target), rejected=int(cmd.rejected)
-                )
+                row.update(_named("action", action) | _named("target", target))
+                row["rejected"] = int(cmd.rejected)
             rows.append(row)
             if done:
                 break

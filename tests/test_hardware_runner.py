@@ -1,0 +1,241 @@
+"""The Env3/Env4 runner against the emulator: episodes, logs, metrics, refusals and faults."""
+
+import csv
+import json
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from hardware import widowx
+from hardware.config import RobotConfig
+from hardware.emulator import Emulator
+from hardware.policy import PolicyFileError, load_policy, save_policy
+from hardware.runner import Episode, RunFailed, Runner, Stopped, metrics
+
+FAST = RobotConfig(latency_timer_ms=1.0, rate_hz=100.0, moving_speed=5.0, health_every=5)
+
+
+def make_policy(path, goal="fixed", layout="goal", steps=10, hidden=(16,), **env):
+    """A small random tanh MLP policy file (save_policy), trained 'for' the given env."""
+    rng = np.random.default_rng(1)
+    sizes = [15 if layout != "paper" else 9, *hidden, 6]
+    pairs = zip(sizes[:-1], sizes[1:], strict=True)
+    layers = [(rng.normal(0, 0.5, (a, b)), rng.normal(0, 0.1, b)) for a, b in pairs]
+    name = "WidowxReach-Fixed-v0" if goal == "fixed" else "WidowxReach-Random-v0"
+    meta = {
+        "activation": "tanh",
+        "squash": "tanh",
+        "obs_layout": layout,
+        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 10.0},
+        "env": {"name": name, "goal": goal, "episode_length": steps, "termination": False, **env},
+        "algorithm": "ppo",
+        "seed": 0,
+    }
+    return load_policy(save_policy(path, layers, np.zeros(sizes[0]), np.ones(sizes[0]), meta))
+
+
+@pytest.fixture
+def emu():
+    with Emulator.for_config(FAST) as e:
+        yield e
+
+
+def wait_torque_off(emu, timeout=0.5):
+    deadline = time.monotonic() + timeout
+    while any(emu.torque().values()):
+        assert time.monotonic() < deadline, "torque still on"
+        time.sleep(0.002)
+
+
+def test_metrics_follow_spec_definitions():
+    eps = [
+        Episode(np.zeros(3), distances=[0.06, 0.03, 0.004, 0.001], rewards=[-1.0, -2.0]),
+        Episode(np.zeros(3), distances=[0.01, 0.01, 0.015, 0.015], rewards=[-3.0]),
+        Episode(np.zeros(3), distances=[0.001, 0.1, 0.1, 0.06], rewards=[0.0]),  # fails @50
+    ]
+    m = metrics(eps, 0.1)
+    assert m["average_return"] == pytest.approx(-2.0)
+    assert m["success_50mm"] == pytest.approx(2 / 3)
+    assert m["success_20mm"] == pytest.approx(2 / 3)
+    assert m["success_5mm"] == pytest.approx(1 / 3)
+    # reach time averages the first index <= X over the successful episodes only
+    assert m["reach_time_50mm"] == pytest.approx((1 + 0) / 2)
+    assert m["reach_time_20mm"] == pytest.approx((2 + 0) / 2)
+    assert m["reach_time_5mm"] == pytest.approx(2)
+    assert m["reach_time_0.5mm"] is None and m["success_0.5mm"] == 0
+
+
+def test_full_episodes_through_the_sdk(emu, tmp_path):
+    policy = make_policy(tmp_path / "p.npz", steps=15)
+    runner = Runner(FAST, policy, "fixed", emu.path, log_dir=tmp_path / "log", out=lambda s: None)
+    summary = runner.run(2)
+    wait_torque_off(emu)
+    assert summary["episodes"] == 2
+    for t in widowx.SUCCESS_THRESHOLDS:
+        key = f"{t * 1000:g}mm"
+        assert 0.0 <= summary[f"success_{key}"] <= 1.0 and f"reach_time_{key}" in summary
+    saved = json.loads((tmp_path / "log" / "metrics.json").read_text())
+    assert saved["average_return"] == pytest.approx(summary["average_return"])
+    assert saved["env"]["name"] == "WidowxReach-Fixed-v0"
+    with open(tmp_path / "log" / "episode_001.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 16 and rows[0]["reward"] == "" and rows[-1]["action_gripper"] == ""
+    assert [float(rows[0][k]) for k in ("goal_x", "goal_y", "goal_z")] == list(FAST.fixed_goal)
+    returns = sum(float(r["reward"]) for r in rows[1:])
+    distances = [float(r["distance"]) for r in rows[1:]]
+    assert returns == pytest.approx(-np.sum(np.square(distances)))
+    # joints logged are what the emulator reported; commands are what the runner sent
+    writes = emu.goal_writes()
+    assert len(writes) == 2 * (1 + 15)  # a reset write then one sync write per step
+    q = np.array([float(rows[-1][f"q_{d}"]) for d in widowx.ACTUATED])
+    target = np.array([float(rows[-2][f"target_{d}"]) for d in widowx.ACTUATED])
+    assert np.allclose(q, target, atol=0.006)  # the emulated arm tracked the last command
+
+
+def test_random_goals_lie_in_the_goal_region(emu, tmp_path):
+    policy = make_policy(tmp_path / "p.npz", goal="random", steps=3)
+    runner = Runner(FAST, policy, "random", emu.path, log_dir=tmp_path, seed=3, out=lambda s: 0)
+    runner.run(3)
+    goals = []
+    for i in range(3):
+        with open(tmp_path / f"episode_{i:03d}.csv") as f:
+            row = next(csv.DictReader(f))
+        goals.append([float(row[k]) for k in ("goal_x", "goal_y", "goal_z")])
+    goals = np.asarray(goals)
+    assert np.all(goals >= FAST.goal_low) and np.all(goals <= FAST.goal_high)
+    assert len({tuple(g) for g in goals}) == 3
+
+
+def test_early_stop_follows_the_policy_env(emu, tmp_path):
+    policy = make_policy(tmp_path / "p.npz", steps=5, termination=True, fixed_goal=[0.0, 0.0, 0.36])
+    config = FAST.with_overrides(fixed_goal=(0.0, 0.0, 0.36))
+    runner = Runner(config, policy, "fixed", emu.path, out=lambda s: 0)
+    assert runner.early_stop and runner.steps == 5
+
+
+@pytest.mark.parametrize(
+    "kwargs, goal, words",
+    [
+        ({}, "random", "--goal fixed"),
+        ({"layout": "paper", "hidden": (8,)}, "fixed", None),  # fine: paper layout
+        ({"action_bounds": [0.1] * 6}, "fixed", "action_bounds"),
+        ({"target_high": [1.0] * 6}, "fixed", "target_high"),
+        ({"goal_low": [0, 0, 0]}, "fixed", "goal_low"),
+    ],
+)
+def test_mismatched_policies_are_refused_before_any_packet(emu, tmp_path, kwargs, goal, words):
+    policy = make_policy(tmp_path / "p.npz", **kwargs)
+    if words is None:
+        Runner(FAST, policy, goal, emu.path)
+        return
+    with pytest.raises(PolicyFileError, match=words):
+        Runner(FAST, policy, goal, emu.path)
+    time.sleep(0.02)
+    assert len(emu.received) == 0  # refused before the port was even opened
+
+
+def test_wrong_shapes_are_refused(tmp_path):
+    policy = make_policy(tmp_path / "p.npz")
+    meta = dict(policy.meta, obs_layout="paper")  # 15 inputs but the paper layout has 9
+    bad = load_policy(
+        save_policy(tmp_path / "q.npz", policy.layers, policy.obs_mean, policy.obs_var, meta)
+    )
+    with pytest.raises(PolicyFileError, match="15 inputs"):
+        Runner(FAST, bad, "fixed", "/dev/null")
+    layers = policy.layers[:-1] + ((np.zeros((16, 5)), np.zeros(5)),)
+    bad = load_policy(
+        save_policy(tmp_path / "r.npz", layers, policy.obs_mean, policy.obs_var, policy.meta)
+    )
+    with pytest.raises(PolicyFileError, match="5 actions"):
+        Runner(FAST, bad, "fixed", "/dev/null")
+
+
+FAULTS = [
+    ("timeout", 3, r"servo 3 \(joint_3\) failed to read present_position after 2 tries"),
+    ("checksum", 2, r"servo 2 \(joint_2\) failed to read present_position after 2 tries"),
+    ("overheat", 4, r"servo 4 \(joint_4\) reports overheating"),
+    ("overload", 1, r"servo 1 \(joint_1\) reports overload"),
+    ("missing", 6, r"servo 6 \(gripper\) failed"),
+]
+
+
+@pytest.mark.parametrize("kind, dxl_id, message", FAULTS)
+def test_faults_end_with_torque_off_within_one_period(emu, tmp_path, kind, dxl_id, message):
+    policy = make_policy(tmp_path / "p.npz", steps=30)
+    runner = Runner(FAST, policy, "fixed", emu.path, out=lambda s: 0)
+    fault = emu.inject(dxl_id, kind, after=20)  # mid-episode, after open/configure/reset
+    with pytest.raises(RunFailed, match=message) as info:
+        runner.run(1)
+    assert "torque is off" in str(info.value)
+    wait_torque_off(emu)
+    off = [t for t in emu.torque_off_times() if t >= fault.started]
+    assert off and off[0] - fault.started <= FAST.control_dt
+
+
+def test_over_temperature_at_the_health_read(emu, tmp_path):
+    policy = make_policy(tmp_path / "p.npz", steps=30)
+    runner = Runner(FAST, policy, "fixed", emu.path, out=lambda s: 0)
+    emu.set_register(5, "present_temperature", FAST.max_temperature + 1)
+    with pytest.raises(RunFailed, match=r"servo 5 \(joint_5\) is at 71 °C"):
+        runner.run(1)
+    wait_torque_off(emu)
+
+
+def test_missing_servo_at_start_never_enables_torque(emu, tmp_path):
+    emu.inject(2, "missing")
+    runner = Runner(FAST, make_policy(tmp_path / "p.npz"), "fixed", emu.path, out=lambda s: 0)
+    with pytest.raises(RunFailed, match=r"servo ID\(s\) 2 \(joint_2\) do not answer"):
+        runner.run(1)
+    enable = widowx.CONTROL_TABLE["torque_enable"][0]
+    assert not [
+        r for r in emu.received if r.instruction == 3 and r.params[:2] == bytes([enable, 1])
+    ]
+
+
+@pytest.mark.parametrize(
+    "sig, error", [(signal.SIGTERM, Stopped), (signal.SIGINT, KeyboardInterrupt)]
+)
+def test_signals_end_with_torque_off(emu, tmp_path, sig, error):
+    runner = Runner(
+        FAST, make_policy(tmp_path / "p.npz", steps=200), "fixed", emu.path, out=lambda s: 0
+    )
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), sig))
+    timer.start()
+    try:
+        with pytest.raises(error):
+            runner.run(1)
+    finally:
+        timer.cancel()
+    wait_torque_off(emu)
+    assert signal.getsignal(signal.SIGTERM) is not None
+
+
+def test_holds_10_hz_within_5_percent(tmp_path):
+    config = RobotConfig(moving_speed=5.0)  # the shipped 10 Hz, 16 ms latency settings
+    with Emulator.for_config(config) as emu:
+        runner = Runner(
+            config, make_policy(tmp_path / "p.npz", steps=20), "fixed", emu.path, out=lambda s: 0
+        )
+        summary = runner.run(1)
+        ep_emu = emu
+    assert summary["control_rate_error"] <= 0.05
+    assert summary["control_period_max"] <= 1.05 * config.control_dt
+    assert not any(ep_emu.torque().values()) or wait_torque_off(ep_emu) is None
+
+
+def test_fault_at_10_hz_turns_torque_off_within_one_period(tmp_path):
+    config = RobotConfig(moving_speed=5.0)
+    with Emulator.for_config(config) as emu:
+        runner = Runner(
+            config, make_policy(tmp_path / "p.npz", steps=20), "fixed", emu.path, out=lambda s: 0
+        )
+        fault = emu.inject(3, "timeout", after=15)
+        with pytest.raises(RunFailed):
+            runner.run(1)
+        wait_torque_off(emu)
+        off = [t for t in emu.torque_off_times() if t >= fault.started]
+    assert off[0] - fault.started <= config.control_dt
