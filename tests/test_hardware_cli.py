@@ -1,0 +1,111 @@
+"""``mjx-reach-robot``: run against the emulator, refusals, and the ``emulate`` subcommand."""
+
+import json
+import os
+import select
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hardware.cli import main
+from hardware.config import RobotConfig
+from hardware.driver import Driver
+from hardware.emulator import Emulator
+from hardware.policy import save_policy
+
+FAST_TOML = "[bus]\nlatency_timer_ms = 1.0\n[control]\nrate_hz = 100.0\nmoving_speed = 5.0\n"
+
+
+def write_policy(path, goal="fixed"):
+    rng = np.random.default_rng(0)
+    layers = [(rng.normal(0, 0.3, (15, 8)), np.zeros(8)), (rng.normal(0, 0.3, (8, 6)), np.zeros(6))]
+    meta = {
+        "activation": "tanh",
+        "squash": "tanh",
+        "obs_layout": "goal",
+        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 10.0},
+        "env": {"name": "WidowxReach-Fixed-v0", "goal": goal, "episode_length": 5},
+        "algorithm": "td3",
+    }
+    return save_policy(path, layers, np.zeros(15), np.ones(15), meta)
+
+
+@pytest.fixture
+def fast_toml(tmp_path):
+    path = tmp_path / "robot.toml"
+    path.write_text(FAST_TOML)
+    return path
+
+
+def test_run_writes_logs_and_metrics(tmp_path, fast_toml, capsys):
+    policy = write_policy(tmp_path / "p.npz")
+    with Emulator.for_config(RobotConfig()) as emu:
+        args = ["run", str(policy), "--config", str(fast_toml), "--port", emu.path]
+        rc = main(args + ["--goal", "fixed", "--episodes", "2", "--log", str(tmp_path / "log")])
+    assert rc == 0
+    assert sorted(p.name for p in (tmp_path / "log").iterdir()) == [
+        "episode_000.csv",
+        "episode_001.csv",
+        "metrics.json",
+    ]
+    assert json.loads((tmp_path / "log" / "metrics.json").read_text())["episodes"] == 2
+    assert "success_50mm" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--goal", "random"], "--goal fixed"),
+        (["--goal", "fixed", "--config", "/nope.toml"], "no robot config"),
+        (["--goal", "fixed", "--episodes", "0"], "--episodes"),
+    ],
+)
+def test_refusals_exit_2_before_the_bus(tmp_path, capsys, extra, words):
+    policy = write_policy(tmp_path / "p.npz")
+    assert main(["run", str(policy), "--port", "/dev/ttyNOPE", *extra]) == 2
+    err = capsys.readouterr().err
+    assert "refused" in err and words in err
+
+
+def test_bad_policy_file_exit_2(tmp_path, capsys):
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"not a zip")
+    assert main(["run", str(junk), "--goal", "fixed"]) == 2
+    assert "not a readable .npz policy file" in capsys.readouterr().err
+
+
+def test_fault_exit_1(tmp_path, fast_toml, capsys):
+    policy = write_policy(tmp_path / "p.npz")
+    with Emulator.for_config(RobotConfig()) as emu:
+        emu.inject(3, "overload", after=12)
+        args = ["run", str(policy), "--config", str(fast_toml), "--port", emu.path]
+        assert main(args + ["--goal", "fixed", "--episodes", "3"]) == 1
+    assert "torque is off" in capsys.readouterr().err
+
+
+def test_emulate_prints_a_pty_the_driver_can_use():
+    root = Path(__file__).resolve().parents[1]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hardware.cli", "emulate"],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert select.select([proc.stdout], [], [], 10)[0], "emulate printed nothing"
+        path = proc.stdout.readline().strip()
+        assert os.path.exists(path)
+        config = RobotConfig(latency_timer_ms=1.0, rate_hz=100.0)
+        with Driver(config, path) as drv:
+            assert np.allclose(drv.read_positions(), config.reset_pose, atol=0.003)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=5) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
