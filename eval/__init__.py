@@ -1,0 +1,1 @@
+"""Evaluation: the study's metrics, tables and learning curves over any backend."""

@@ -1,0 +1,1 @@
+"""Training system: CLI, configs, trainers (one module per algorithm), checkpoints, export."""

@@ -1,0 +1,98 @@
+"""``mjx-reach`` command line: train (and, as they land, eval, report, tune, render, view)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
+
+
+def add_train_parser(sub) -> None:
+    p = sub.add_parser("train", help="train an agent (many seeds in one run)")
+    p.add_argument("--algo", default="ppo", help="algorithm (ppo, sac, td3, ...)")
+    p.add_argument("--env", default="WidowxReach-Fixed-v0", help="registered env name")
+    p.add_argument("--obs", default=None, help="observation layout: paper | goal | dict")
+    p.add_argument("--seeds", type=int, default=None, help="number of seeds trained together")
+    p.add_argument("--seed", type=int, default=None, help="first seed")
+    p.add_argument("--steps", type=int, default=None, help="env steps per seed")
+    p.add_argument("--num-envs", type=int, default=None, help="parallel envs per seed")
+    p.add_argument("--run", default=None, help="run name (directory under runs/)")
+    p.add_argument("--runs-dir", default=None, help="where run directories go (default runs/)")
+    p.add_argument("--hparams", type=Path, default=None, help="hyperparameter YAML file")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any config key (repeatable)")  # fmt: skip
+    p.add_argument("--resume", action="store_true", help="continue the named run")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def cmd_train(args) -> int:
+    from train.algos import trainer_class
+    from train.runner import default_run_name, load_config, train
+
+    if args.resume:
+        if not args.run:
+            raise ConfigError("--resume needs --run NAME of the run to continue")
+        run_dir = Path(args.runs_dir or "runs") / args.run
+        run, algo_cfg = load_config(run_dir)
+        if args.steps:
+            run = RunConfig(**{**run.to_dict(), "total_steps": args.steps})
+        summary = train(run, algo_cfg, resume=True, quiet=args.quiet)
+        return _report(summary, run_dir)
+
+    cls = trainer_class(args.algo)
+    user = load_yaml(args.hparams) if args.hparams else {}
+    first = {k: v for k, v in {"algo": args.algo, "env": args.env}.items()}
+    obs = args.obs or sections(user, args.env, "paper").get("obs") or _bundled_obs(args)
+    flags = {"seeds": args.seeds, "seed": args.seed, "total_steps": args.steps,
+             "num_envs": args.num_envs, "run": args.run, "runs_dir": args.runs_dir, "obs": obs}
+    flags = {k: v for k, v in flags.items() if v is not None}
+    overrides = [sections(user, args.env, obs), flags, parse_set(args.set)]
+    run, algo_cfg = resolve(cls.Config, RunConfig(**first), overrides, args.env, obs)
+    if not run.run:
+        run = RunConfig(**{**run.to_dict(), "run": default_run_name(run)})
+    summary = train(run, algo_cfg, quiet=args.quiet)
+    return _report(summary, Path(run.runs_dir) / run.run)
+
+
+def _bundled_obs(args) -> str:
+    from train.config import HPARAMS_DIR
+
+    path = HPARAMS_DIR / f"{args.algo}.yaml"
+    data = load_yaml(path) if path.exists() else {}
+    return sections(data, args.env, "paper").get("obs", "paper")
+
+
+def _report(summary: dict, run_dir: Path) -> int:
+    m = summary["eval_mean"]
+    print(f"run directory: {run_dir}")
+    print(f"train wall time: {summary['train_wall_s']:.1f} s for {len(summary['seeds'])} seed(s)"
+          f" (compile {summary['compile_s']:.1f} s)")  # fmt: skip
+    print("deterministic eval ({:.0f} episodes/seed): return {:.3f}  SR@50 {:.2f}  SR@20 {:.2f}  "
+          "SR@10 {:.2f}  SR@5 {:.2f}".format(m["episodes"], m["return"], m["success_50mm"],
+                                             m["success_20mm"], m["success_10mm"], m["success_5mm"]))  # fmt: skip
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mjx-reach", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_train_parser(sub)
+    return parser
+
+
+COMMANDS = {"train": cmd_train}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except (ConfigError, ValueError, FileNotFoundError) as exc:
+        print(f"mjx-reach {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,102 @@
+"""Pieces every trainer shares: the trainer interface, env batching and episode statistics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any, Protocol
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import mjx_reach
+from hardware.metrics import THRESHOLDS, threshold_key
+from mjx_reach.wrappers import AutoReset
+
+EPISODE_KEYS = ("return", "distance") + tuple(f"success_{threshold_key(t)}" for t in THRESHOLDS)
+
+
+@dataclass
+class PolicyExport:
+    """What ``train.export`` needs of a trained policy, as NumPy arrays."""
+
+    layers: list[tuple[np.ndarray, np.ndarray]]
+    obs_mean: np.ndarray
+    obs_var: np.ndarray
+    normalise: bool
+    activation: str
+    squash: str  # "tanh" | "clip"
+
+
+class Trainer(Protocol):
+    """One algorithm on one env, for ONE seed; the runner vmaps it over seeds.
+
+    ``hyper`` is a dict of float32 scalars (the config's dynamic fields), so a batch of seeds or
+    of tuning trials with different values trains in one compiled program.
+    """
+
+    steps_per_chunk: int
+
+    def init(self, key: jax.Array, hyper: dict) -> Any: ...
+
+    def chunk(self, state: Any, hyper: dict) -> tuple[Any, dict]: ...
+
+    def act(self, state: Any, obs: jax.Array) -> jax.Array: ...
+
+    def export(self, state: Any) -> PolicyExport: ...
+
+
+class AlgoConfig:
+    """Base of per-algorithm configs: ``DYNAMIC`` names the fields that become pytree leaves."""
+
+    DYNAMIC: tuple[str, ...] = ()
+
+    def hyper(self) -> dict:
+        return {name: jnp.float32(getattr(self, name)) for name in self.DYNAMIC}
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def make_env(env_name: str, env_options: dict) -> AutoReset:
+    """The batched-training form of a registered env: episode limit + auto-reset."""
+    return AutoReset(mjx_reach.make(env_name, **env_options))
+
+
+def flatten_obs(obs) -> jax.Array:
+    """A policy's input: the array, or a dict's entries in sorted key order (``hardware``)."""
+    if isinstance(obs, dict):
+        return jnp.concatenate([obs[k] for k in sorted(obs)], axis=-1)
+    return obs
+
+
+def obs_size(env) -> int:
+    size = env.observation_size
+    return sum(size.values()) if isinstance(size, dict) else size
+
+
+def episode_stats(dones: jax.Array, finals: dict) -> dict:
+    """Mean return/final distance/success over the episodes that ended in a rollout.
+
+    ``dones`` (T, N) and ``finals`` (``info['final']`` stacked over the rollout). Returns the
+    number of finished episodes too; means are NaN-free (0 when none finished).
+    """
+    count = dones.sum()
+    denom = jnp.maximum(count, 1.0)
+    stats = {"episodes": count}
+    for key in EPISODE_KEYS:
+        stats[key] = (finals[key] * dones).sum() / denom
+    return stats
+
+
+def summarise_chunk(metrics: dict) -> dict:
+    """One value per metric for a chunk of updates (leading axis): episode stats weighted by
+    the episodes each update finished (NaN when none did), everything else averaged."""
+    counts = metrics["episodes"]
+    total = counts.sum()
+    out = {k: v.mean() for k, v in metrics.items() if k not in EPISODE_KEYS}
+    out["episodes"] = total
+    for key in EPISODE_KEYS:
+        mean = (metrics[key] * counts).sum() / jnp.maximum(total, 1.0)
+        out[key] = jnp.where(total > 0, mean, jnp.nan)
+    return out

@@ -1,0 +1,68 @@
+"""Per-seed learning curves (CSV + TensorBoard) and a progress bar, written between chunks."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+CURVE = "curve.csv"
+
+
+class CurveLogger:
+    """Appends one row per chunk to ``seed_<k>/curve.csv`` and to TensorBoard event files."""
+
+    def __init__(self, run_dir: Path, seeds: list[int], resume_step: int | None = None):
+        from tensorboardX import SummaryWriter
+
+        self.paths = {s: run_dir / f"seed_{s}" / CURVE for s in seeds}
+        self.writers = {}
+        self.columns: list[str] | None = None
+        for seed, path in self.paths.items():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if resume_step is not None and path.exists():
+                self._truncate(path, resume_step)
+            self.writers[seed] = SummaryWriter(str(path.parent / "tb"))
+
+    @staticmethod
+    def _truncate(path: Path, step: int) -> None:
+        """Drop rows logged after the checkpoint a resumed run restarts from."""
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        if not rows:
+            return
+        keep = [r for r in rows if float(r["env_steps"]) <= step]
+        with open(path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(keep)
+
+    def log(self, seed: int, row: dict) -> None:
+        path = self.paths[seed]
+        new = not path.exists() or path.stat().st_size == 0
+        with open(path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        step = int(row["env_steps"])
+        for key, value in row.items():
+            if key != "env_steps" and isinstance(value, float) and math.isfinite(value):
+                self.writers[seed].add_scalar(key, value, step)
+
+    def close(self) -> None:
+        for writer in self.writers.values():
+            writer.close()
+
+
+def progress_bar() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        TextColumn("{task.completed:,.0f}/{task.total:,.0f} steps"),
+        TextColumn("{task.fields[status]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )

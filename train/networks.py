@@ -1,0 +1,41 @@
+"""Small MLPs shared by every trainer, with layer names the export maps one-to-one.
+
+Layers are named ``hidden_0``, ``hidden_1``, …, ``output`` so ``train.export`` writes them as
+the NumPy shim reads them (``hardware.policy``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu, "elu": nn.elu, "silu": nn.silu}
+
+
+class MLP(nn.Module):
+    """Dense layers with an activation between them; the output layer is linear."""
+
+    hidden: Sequence[int]
+    out: int
+    activation: str = "tanh"
+    output_scale: float = 1.0  # init scale of the output layer (small for policy means)
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        act = ACTIVATIONS[self.activation]
+        for i, width in enumerate(self.hidden):
+            x = act(nn.Dense(width, name=f"hidden_{i}", kernel_init=nn.initializers.orthogonal(
+                jnp.sqrt(2.0)))(x))  # fmt: skip
+        init = nn.initializers.orthogonal(self.output_scale)
+        return nn.Dense(self.out, name="output", kernel_init=init)(x)
+
+
+def mlp_layers(params: dict) -> list[tuple[jax.Array, jax.Array]]:
+    """(kernel, bias) pairs of an ``MLP``'s params in forward order, output last."""
+    p = params["params"] if "params" in params else params
+    n_hidden = sum(1 for k in p if k.startswith("hidden_"))
+    names = [f"hidden_{i}" for i in range(n_hidden)] + ["output"]
+    return [(p[n]["kernel"], p[n]["bias"]) for n in names]
