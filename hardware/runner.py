@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -164,8 +165,8 @@ class Runner:
 
     def run(self, episodes: int) -> dict:
         """Open the bus, run ``episodes`` episodes and return (and log) the metrics."""
-        previous = signal.getsignal(signal.SIGTERM)
-        signal.signal(signal.SIGTERM, _raise_stopped)
+        main_thread = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, _raise_stopped) if main_thread else None
         try:
             self.driver.open()
             self.driver.configure()
@@ -177,7 +178,8 @@ class Runner:
             raise RunFailed(f"stopped on a fault, torque is off: {exc}") from exc
         finally:
             self.driver.close()
-            signal.signal(signal.SIGTERM, previous)
+            if main_thread:
+                signal.signal(signal.SIGTERM, previous)
         summary = metrics(results, self.config.control_dt)
         self.report(summary)
         return summary

@@ -109,3 +109,15 @@ def test_emulate_prints_a_pty_the_driver_can_use():
         if proc.poll() is None:
             proc.kill()
             proc.wait(timeout=5)
+
+
+def test_robot_side_imports_only_numpy_sdk_and_stdlib():
+    code = (
+        "import sys, hardware.cli, hardware.runner, hardware.emulator, hardware.config;"
+        "heavy = {'jax', 'torch', 'yaml', 'mujoco', 'gymnasium', 'scipy', 'pandas'};"
+        "print(sorted(heavy & {m.split('.')[0] for m in sys.modules}))"
+    )
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
