@@ -26,7 +26,7 @@ from hardware.config import RobotConfig
 from hardware.driver import Driver, DriverError
 from hardware.kinematics import end_effector
 from hardware.policy import Policy, PolicyFileError
-from hardware.safety import Safety
+from hardware.safety import Safety, SafetyError
 
 GOALS = ("fixed", "random")
 THRESHOLDS = widowx.SUCCESS_THRESHOLDS
@@ -78,6 +78,7 @@ def check_policy(policy: Policy, config: RobotConfig, goal: str) -> dict:
         ("goal_low", config.goal_low),
         ("goal_high", config.goal_high),
         ("fixed_goal", config.fixed_goal),
+        ("reset_pose", config.reset_pose),
         ("workspace_low", config.workspace_low),
         ("workspace_high", config.workspace_high),
     ):
@@ -173,7 +174,7 @@ class Runner:
             self.reset_pose = self.safety.check_pose(self.config.reset_pose)
             self.driver.enable_torque()
             results = [self.episode(i) for i in range(episodes)]
-        except DriverError as exc:
+        except (DriverError, SafetyError) as exc:
             self.driver.torque_off()
             raise RunFailed(f"stopped on a fault, torque is off: {exc}") from exc
         finally:
