@@ -1,0 +1,33 @@
+"""Shared test set-up: a persistent JAX compilation cache and env factories that jit once."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import jax
+import pytest
+
+jax.config.update(
+    "jax_compilation_cache_dir",
+    os.environ.get("JAX_COMPILATION_CACHE_DIR", str(Path(__file__).parents[1] / ".jax_cache")),
+)
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
+@pytest.fixture(scope="session")
+def batched_env():
+    """``batched_env(name, **options) -> (env, jit(vmap(reset)), jit(vmap(step)))``, cached so
+    every test module that asks for the same env reuses one compiled program."""
+    import mjx_reach
+
+    cache = {}
+
+    def get(name: str, **options):
+        key = (name, tuple(sorted(options.items())))
+        if key not in cache:
+            env = mjx_reach.make(name, **options)
+            cache[key] = (env, jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step)))
+        return cache[key]
+
+    return get
