@@ -12,12 +12,14 @@ NUM_ENVS ?=
 OBS ?=
 RUN ?=
 HPARAMS ?=
+BACKEND ?= mjx
+RUNS ?=
 ARGS ?=
 
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
-.PHONY: setup train test test-fast lint format bench
+.PHONY: setup train eval report test test-fast lint format bench
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -33,6 +35,12 @@ train: $(STAMP)
 	$(VENV)/bin/mjx-reach train --algo $(ALGO) --env $(ENV) --seeds $(SEEDS) \
 	  $(if $(STEPS),--steps $(STEPS)) $(if $(NUM_ENVS),--num-envs $(NUM_ENVS)) \
 	  $(if $(OBS),--obs $(OBS)) $(if $(RUN),--run $(RUN)) $(if $(HPARAMS),--hparams $(HPARAMS)) $(ARGS)
+
+eval: $(STAMP)
+	$(VENV)/bin/mjx-reach eval --run $(RUN) --backend $(BACKEND) $(ARGS)
+
+report: $(STAMP)
+	$(VENV)/bin/mjx-reach report --runs "$(RUNS)" $(ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

@@ -75,14 +75,35 @@ def _report(summary: dict, run_dir: Path) -> int:
     return 0
 
 
+def add_eval_parsers(sub) -> None:
+    """``eval`` and ``report``: their options and commands live in ``eval.cli``."""
+    from eval.cli import add_eval_parser, add_report_parser
+
+    add_eval_parser(sub)
+    add_report_parser(sub)
+
+
+def cmd_eval(args) -> int:
+    from eval.cli import cmd_eval as run
+
+    return run(args)
+
+
+def cmd_report(args) -> int:
+    from eval.cli import cmd_report as run
+
+    return run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjx-reach", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     add_train_parser(sub)
+    add_eval_parsers(sub)
     return parser
 
 
-COMMANDS = {"train": cmd_train}
+COMMANDS = {"train": cmd_train, "eval": cmd_eval, "report": cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,0 +1,58 @@
+"""The ``eval`` and ``report`` subcommands of ``mjx-reach`` (wired in by ``train.cli``).
+
+This module imports nothing heavy at load time, so building the parser stays fast.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def add_eval_parser(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate a run's policy files (deterministic episodes)")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--run", help="run name (directory under --runs-dir)")
+    what.add_argument("--policy", type=Path, help="one exported policy file instead of a run")
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+    p.add_argument("--backend", default="mjx", help="mjx | mujoco | pybullet")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per seed")
+    p.add_argument("--env", default=None, help="refuse policies trained for another env")
+    p.add_argument("--eval-seed", type=int, default=0, help="seed of the episodes' goals")
+
+
+def add_report_parser(sub) -> None:
+    p = sub.add_parser("report", help="the study's tables, learning curves and transfer table")
+    p.add_argument("--runs", required=True, help='run names, space separated: "A B C"')
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+    p.add_argument("--out", type=Path, default=Path("runs/report"), help="output directory")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per seed")
+    p.add_argument("--no-transfer", action="store_true", help="skip the PyBullet transfer table")
+    p.add_argument("--eval-seed", type=int, default=0, help="seed of the episodes' goals")
+
+
+def cmd_eval(args) -> int:
+    from eval.evaluate import evaluate_run, load_run, policy_entry, write_eval
+
+    if args.run:
+        entries = load_run(args.runs_dir / args.run, env=args.env)
+        out = args.runs_dir / args.run / "eval"
+    else:
+        entries = [policy_entry(args.policy, env=args.env)]
+        out = args.policy.parent / "eval"
+    result = evaluate_run(entries, args.backend, episodes=args.episodes, eval_seed=args.eval_seed)
+    csv_path, md_path = write_eval(result, out)
+    print(md_path.read_text(), end="")
+    print(f"wrote {csv_path} and {md_path}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from eval.report import make_report
+
+    names = args.runs.split()
+    if not names:
+        raise ValueError('--runs needs at least one run name, e.g. --runs "ppo_fixed ppo_random"')
+    paths = make_report([args.runs_dir / n for n in names], args.out, episodes=args.episodes,
+                        transfer=not args.no_transfer, eval_seed=args.eval_seed)  # fmt: skip
+    print(f"wrote {len(paths)} files to {args.out}: {', '.join(p.name for p in paths)}")
+    return 0
