@@ -41,7 +41,12 @@ def cmd_train(args) -> int:
         summary = train(run, algo_cfg, resume=True, quiet=args.quiet)
         return _report(summary, run_dir)
 
-    cls = trainer_class(args.algo)
+    from train import sb3
+
+    if args.algo in sb3.SB3_ALGOS:  # SB3 baselines on the Gymnasium env: their own runner
+        cls, train = sb3.trainer_class(args.algo), sb3.train
+    else:
+        cls = trainer_class(args.algo)
     user = load_yaml(args.hparams) if args.hparams else {}
     first = {k: v for k, v in {"algo": args.algo, "env": args.env}.items()}
     obs = args.obs or sections(user, args.env, "paper").get("obs") or _bundled_obs(args)

@@ -1,0 +1,390 @@
+"""Stable-Baselines3 baselines (the study's other algorithms) on the Gymnasium reacher.
+
+``mjx-reach train --algo a2c`` (or any name in ``SB3_ALGOS``) lands here. A run keeps the JAX
+runner's layout — ``config.yaml``, ``versions.json``, ``summary.json`` and per seed
+``curve.csv``, ``tb/`` and ``policy.npz`` — and its metrics: curves carry the episode statistics
+of each chunk of ``log_every`` env steps, the summary the SPEC §4 metrics of ``eval_episodes``
+deterministic episodes per seed. Seeds train as parallel processes, up to the core count.
+
+Each algorithm's config is a dataclass made from its SB3 constructor's scalar keywords (so the
+YAML keys are SB3's own names) plus the fields of ``SB3Config``. Observations go through
+``VecNormalize`` (with ``train.normalization``'s epsilon and clip, which the policy file
+records), and every agent exports its deterministic actor to the robot-PC policy file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import inspect
+import json
+import math
+import os
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+from hardware.metrics import episode_metrics
+from train.config import RunConfig
+from train.normalization import CLIP, EPS
+
+SB3_ALGOS = {
+    "a2c": "stable_baselines3:A2C",
+    "sb3_ppo": "stable_baselines3:PPO",
+    "trpo": "sb3_contrib:TRPO",
+    "sb3_ddpg": "stable_baselines3:DDPG",
+    "sb3_sac": "stable_baselines3:SAC",
+    "sb3_td3": "stable_baselines3:TD3",
+    "sb3_sac_her": "stable_baselines3:SAC",
+    "sb3_td3_her": "stable_baselines3:TD3",
+}
+"""Algorithm name -> SB3 class. The ``_her`` ones add ``HerReplayBuffer`` (dict observations)."""
+
+ON_POLICY = ("a2c", "sb3_ppo", "trpo")
+SKIPPED = ("policy", "env", "verbose", "seed", "device", "tensorboard_log", "policy_kwargs",
+           "_init_setup_model", "stats_window_size", "optimize_memory_usage")  # fmt: skip
+PACKAGES = ("stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", "pybullet")
+
+
+@dataclass
+class SB3Config:
+    """Settings of ours around an SB3 algorithm; subclasses add the algorithm's keywords."""
+
+    num_envs: int = 1  # parallel envs of one seed (8 for A2C/PPO/TRPO, as in the study)
+    backend: str = "mujoco"  # "mujoco" (MuJoCo C) | "pybullet"
+    normalize: bool = True  # VecNormalize observations (and rewards, see norm_reward)
+    norm_reward: bool = True
+    hidden: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"  # "tanh" | "relu"
+    log_std_init: float = 0.0  # Gaussian policies (A2C, PPO, TRPO) only
+    action_noise_std: float = 0.1  # Gaussian exploration noise of DDPG/TD3
+    n_sampled_goal: int = 4  # HER
+    goal_selection_strategy: str = "future"  # HER
+    log_every: int = 10_000  # env steps per curve row (a "chunk", as the JAX runner's)
+
+    OWN = ("num_envs", "backend", "normalize", "norm_reward", "hidden", "activation",
+           "log_std_init", "action_noise_std", "n_sampled_goal", "goal_selection_strategy",
+           "log_every")  # fmt: skip
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def algo_kwargs(self) -> dict:
+        """The SB3 constructor's keywords held by this config."""
+        return {k: v for k, v in self.to_dict().items() if k not in self.OWN}
+
+
+def sb3_class(algo: str):
+    if algo not in SB3_ALGOS:
+        raise ValueError(f"unknown SB3 algorithm {algo!r}; choose one of {sorted(SB3_ALGOS)}")
+    module, attr = SB3_ALGOS[algo].split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
+def config_class(algo: str) -> type[SB3Config]:
+    """The config dataclass of ``algo``: ``SB3Config`` plus its SB3 class's scalar keywords."""
+    params = inspect.signature(sb3_class(algo).__init__).parameters
+    extra = []
+    for name, p in params.items():
+        if name == "self" or name in SKIPPED or name in SB3Config.OWN:
+            continue
+        if isinstance(p.default, bool | int | float | str):
+            extra.append((name, type(p.default), dataclasses.field(default=p.default)))
+    on_policy = algo in ON_POLICY
+    defaults = {"num_envs": 8, "hidden": (64, 64), "activation": "tanh"} if on_policy else {
+        "num_envs": 1, "hidden": (256, 256), "activation": "relu"}  # fmt: skip
+    own = [(k, type(v), dataclasses.field(default=v)) for k, v in defaults.items()]
+    return dataclasses.make_dataclass(f"{algo.upper()}Config", own + extra, bases=(SB3Config,))
+
+
+class Trainer:
+    """What ``train.cli`` asks of an algorithm's trainer before training: its ``Config``."""
+
+    def __init__(self, algo: str):
+        self.Config = config_class(algo)
+
+
+def trainer_class(algo: str) -> Trainer:
+    return Trainer(algo)
+
+
+def make_gym_env(run: RunConfig, backend: str):
+    from mjx_reach.gym_env import make_env
+
+    return make_env(run.env, backend=backend, **run.env_kwargs())
+
+
+def make_vec_env(run: RunConfig, cfg: SB3Config):
+    """``cfg.num_envs`` Monitor-wrapped envs in one process, under ``VecNormalize``."""
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = DummyVecEnv([lambda: Monitor(make_gym_env(run, cfg.backend))] * cfg.num_envs)
+    if not cfg.normalize:
+        return venv
+    gamma = getattr(cfg, "gamma", 0.99)
+    return VecNormalize(venv, norm_obs=True, norm_reward=cfg.norm_reward, clip_obs=CLIP,
+                        gamma=gamma, epsilon=EPS)  # fmt: skip
+
+
+def build_model(algo: str, cfg: SB3Config, venv, seed: int):
+    """The SB3 model of ``algo`` with ``cfg``'s keywords, network and (for HER) replay buffer."""
+    import torch
+
+    activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[cfg.activation]
+    hidden = list(cfg.hidden)
+    kwargs = cfg.algo_kwargs()
+    if algo in ON_POLICY:
+        policy_kwargs = {"net_arch": {"pi": hidden, "vf": hidden}, "activation_fn": activation,
+                         "log_std_init": cfg.log_std_init}  # fmt: skip
+    else:
+        policy_kwargs = {"net_arch": hidden, "activation_fn": activation}
+    if algo in ("sb3_ddpg", "sb3_td3", "sb3_td3_her") and cfg.action_noise_std > 0:
+        from stable_baselines3.common.noise import NormalActionNoise
+
+        n = venv.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(n), np.full(n, cfg.action_noise_std))
+    policy = "MlpPolicy"
+    if algo.endswith("_her"):
+        from stable_baselines3 import HerReplayBuffer
+
+        policy = "MultiInputPolicy"
+        kwargs["replay_buffer_class"] = HerReplayBuffer
+        kwargs["replay_buffer_kwargs"] = {
+            "n_sampled_goal": cfg.n_sampled_goal,
+            "goal_selection_strategy": cfg.goal_selection_strategy,
+        }
+    return sb3_class(algo)(policy, venv, policy_kwargs=policy_kwargs, seed=seed, device="cpu",
+                           **kwargs)  # fmt: skip
+
+
+def _callback_class():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from train.common import EPISODE_KEYS
+
+    class ChunkCallback(BaseCallback):
+        """Collects finished episodes; every ``every`` env steps hands a curve row to ``sink``.
+
+        A row has the JAX runner's columns: ``env_steps``, ``wall_time``, ``episodes`` and the
+        episode means (raw Monitor return, final distance, final-step success flags; NaN when
+        no episode ended in the chunk). ``sink(row)`` returning False stops training.
+        """
+
+        def __init__(self, every: int, sink):
+            super().__init__()
+            self.every, self.sink = every, sink
+            self.episodes: list[dict] = []
+            self.next_row = every
+            self.stopped = False
+
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            for done, info in zip(self.locals["dones"], self.locals["infos"], strict=True):
+                if done and "episode" in info:
+                    self.episodes.append({"return": info["episode"]["r"], **info})
+            if self.num_timesteps >= self.next_row:
+                self.next_row += self.every
+                return self._emit()
+            return True
+
+        def _on_training_end(self) -> None:
+            if self.episodes and not self.stopped:
+                self._emit()
+
+        def _emit(self) -> bool:
+            row = {"env_steps": self.num_timesteps,
+                   "wall_time": round(time.perf_counter() - self.t0, 3),
+                   "episodes": float(len(self.episodes))}  # fmt: skip
+            for key in EPISODE_KEYS:
+                values = [e[key] for e in self.episodes]
+                row[key] = float(np.mean(values)) if values else math.nan
+            self.episodes = []
+            self.stopped = self.sink(row) is False
+            return not self.stopped
+
+    return ChunkCallback
+
+
+def normalize(venv, obs):
+    """Observations as the policy saw them in training (``VecNormalize`` statistics)."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    return venv.normalize_obs(obs) if isinstance(venv, VecNormalize) else obs
+
+
+def evaluate(model, venv, run: RunConfig, backend: str, seed: int, episodes: int,
+             batch: int = 10) -> dict:  # fmt: skip
+    """SPEC §4 metrics of ``episodes`` deterministic episodes (``model.predict``), stepped in
+    lockstep batches; an episode that terminates early keeps its last distance."""
+    envs = [make_gym_env(run, backend) for _ in range(min(batch, episodes))]
+    steps = envs[0].config.episode_length
+    dist = np.zeros((episodes, steps))
+    lengths = np.full(episodes, steps)
+    returns = np.zeros(episodes)
+    for start in range(0, episodes, len(envs)):
+        ids = list(range(start, min(start + len(envs), episodes)))
+        obs = [envs[j].reset(seed=10_000 + 1000 * seed + i)[0] for j, i in enumerate(ids)]
+        alive = np.ones(len(ids), bool)
+        for t in range(steps):
+            action, _ = model.predict(normalize(venv, _stack(obs)), deterministic=True)
+            for j, i in enumerate(ids):
+                if not alive[j]:
+                    dist[i, t] = dist[i, t - 1]
+                    continue
+                obs[j], reward, terminated, _, info = envs[j].step(action[j])
+                dist[i, t], returns[i] = info["distance"], returns[i] + reward
+                if terminated:
+                    alive[j], lengths[i] = False, t + 1
+    for env in envs:
+        env.close()
+    return episode_metrics(dist, lengths, returns)
+
+
+def _stack(obs: list):
+    if isinstance(obs[0], dict):
+        return {k: np.stack([o[k] for o in obs]) for k in obs[0]}
+    return np.stack(obs)
+
+
+def policy_export(algo: str, model, venv, cfg: SB3Config):
+    """The deterministic actor of an SB3 model, with its VecNormalize statistics, as NumPy."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from train.common import PolicyExport
+
+    policy = model.policy
+    if algo in ON_POLICY:
+        modules, squash = [*policy.mlp_extractor.policy_net, policy.action_net], "clip"
+    elif algo in ("sb3_sac", "sb3_sac_her"):
+        modules, squash = [*policy.actor.latent_pi, policy.actor.mu], "tanh"
+    else:
+        modules, squash = list(policy.actor.mu), "tanh"
+    layers = [(m.weight.detach().double().numpy().T, m.bias.detach().double().numpy())
+              for m in modules if hasattr(m, "weight")]  # fmt: skip
+    size = layers[0][0].shape[0]
+    if isinstance(venv, VecNormalize):
+        rms = venv.obs_rms
+        stats = [rms[k] for k in sorted(rms)] if isinstance(rms, dict) else [rms]
+        mean = np.concatenate([s.mean for s in stats])
+        var = np.concatenate([s.var for s in stats])
+    else:
+        mean, var = np.zeros(size), np.ones(size)
+    return PolicyExport(layers, mean, var, isinstance(venv, VecNormalize), cfg.activation, squash)
+
+
+def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None) -> dict:
+    """Train, log, evaluate and export one seed; returns its metrics and wall time.
+
+    ``sink(row)`` also sees every curve row (tuning reports them; False stops training).
+    """
+    import torch
+
+    from train.export import export_policy
+    from train.logger import CurveLogger
+
+    torch.set_num_threads(1)
+    cfg = config_class(run.algo)(**algo_cfg)
+    seed_dir = Path(run.runs_dir) / run.run / f"seed_{seed}"
+    logger = CurveLogger(seed_dir.parent, [seed])
+
+    def log(row):
+        logger.log(seed, row)
+        return sink(row) if sink else True
+
+    venv = make_vec_env(run, cfg)
+    model = build_model(run.algo, cfg, venv, seed)
+    callback = _callback_class()(cfg.log_every, log)
+    t0 = time.perf_counter()
+    model.learn(run.total_steps, callback=callback)
+    wall = time.perf_counter() - t0
+    logger.close()
+    metrics = evaluate(model, venv, run, cfg.backend, seed, run.eval_episodes)
+    export_policy(seed_dir / "policy.npz", policy_export(run.algo, model, venv, cfg),
+                  algorithm=run.algo, seed=seed, env_name=run.env, env_kwargs=run.env_kwargs(),
+                  metrics={**metrics, "train_wall_s": wall})  # fmt: skip
+    model.save(seed_dir / "model.zip")
+    if cfg.normalize:
+        venv.save(str(seed_dir / "vecnormalize.pkl"))
+    venv.close()
+    return {"seed": seed, "metrics": metrics, "train_wall_s": wall, "stopped": callback.stopped}
+
+
+def _worker(args):
+    return train_seed(*args)
+
+
+def versions() -> dict:
+    from importlib import metadata
+
+    from train.runner import versions as jax_versions
+
+    out = jax_versions()
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def train(run: RunConfig, algo_cfg: SB3Config, *, quiet: bool = False) -> dict:
+    """Train ``run.seeds`` seeds (parallel processes up to the core count); the summary dict."""
+    from train.runner import save_config
+
+    run_dir = Path(run.runs_dir) / run.run
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_config(run_dir, run, algo_cfg)
+    (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
+    seeds = [run.seed + i for i in range(run.seeds)]
+    jobs = [(run, algo_cfg.to_dict(), s) for s in seeds]
+    workers = min(len(seeds), os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    if workers == 1:
+        results = [_worker(job) for job in jobs]
+    else:
+        with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
+            results = list(pool.map(_worker, jobs))
+    wall = time.perf_counter() - t0
+    train_wall = max(r["train_wall_s"] for r in results)
+    per_seed = {r["seed"]: r["metrics"] for r in results}
+    if not quiet:
+        for r in results:
+            m = r["metrics"]
+            print(f"seed {r['seed']}: {r['train_wall_s']:.1f} s, return {m['return']:.3f}, "
+                  f"SR@20 {m['success_20mm']:.2f}")  # fmt: skip
+    keys = per_seed[seeds[0]].keys()
+    with warnings.catch_warnings():  # reach times are NaN where no episode succeeded
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = {k: float(np.nanmean([m[k] for m in per_seed.values()])) for k in keys}
+        std = {k: float(np.nanstd([m[k] for m in per_seed.values()])) for k in keys}
+    summary = {
+        "algo": run.algo,
+        "env": run.env,
+        "obs": run.obs,
+        "env_options": run.env_options,
+        "backend": algo_cfg.backend,
+        "seeds": seeds,
+        "total_steps_per_seed": run.total_steps,
+        "train_wall_s": train_wall,  # seeds train at once: the slowest seed's learn() time
+        "train_wall_s_per_seed": {r["seed"]: r["train_wall_s"] for r in results},
+        "amortised_wall_s_per_seed": train_wall / len(seeds),
+        "run_wall_s": wall,  # everything: processes, set-up, training, evaluation, export
+        "parallel_processes": workers,
+        "compile_s": 0.0,
+        "eval": per_seed,
+        "eval_mean": mean,
+        "eval_std": std,
+        "algo_config": {
+            k: list(v) if isinstance(v, tuple) else v for k, v in algo_cfg.to_dict().items()
+        },  # fmt: skip
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    return summary
