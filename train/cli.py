@@ -100,15 +100,55 @@ def cmd_report(args) -> int:
     return run(args)
 
 
+def add_render_parsers(sub) -> None:
+    """``render`` (videos under runs/<RUN>/render/) and ``view``; both run ``mjx_reach.render``."""
+    p = sub.add_parser("render", help="render deterministic policy rollouts to MP4 and GIF")
+    p.add_argument("--run", help="run name (directory under --runs-dir)")
+    p.add_argument("--policy", type=Path, help="one exported policy file instead of a run")
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+    p.add_argument("--seed", type=int, default=0, help="render the run's seed_<k> policy")
+    p.add_argument("--episodes", type=int, default=4, help="episodes to render")
+    p.add_argument("--goal-seed", type=int, default=0, help="seed of the episodes' goals")
+    p.add_argument("--backend", default="mujoco", help="mujoco | pybullet | mjx (JAX rollouts)")
+    p.add_argument("--grid", type=int, default=0, help="also a grid video of N MJX episodes")
+    p.add_argument("--replay", type=Path, help="robot --log episode CSV (+ sim twin of a policy)")
+    p.add_argument("--out", type=Path, default=None, help="output directory")
+    p.add_argument("--no-gif", action="store_true", help="MP4 only")
+    v = sub.add_parser("view", help="watch a policy in the interactive MuJoCo viewer")
+    v.add_argument("policy", type=Path, help="exported policy file")
+    v.add_argument("--episodes", type=int, default=10, help="episodes to play")
+    v.add_argument("--goal-seed", type=int, default=0, help="seed of the episodes' goals")
+
+
+def cmd_render(args) -> int:
+    from mjx_reach.render import cli
+
+    return cli(args)
+
+
+def cmd_view(args) -> int:
+    from mjx_reach.render import view
+
+    view(args.policy, args.episodes, args.goal_seed)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjx-reach", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     add_train_parser(sub)
     add_eval_parsers(sub)
+    add_render_parsers(sub)
     return parser
 
 
-COMMANDS = {"train": cmd_train, "eval": cmd_eval, "report": cmd_report}
+COMMANDS = {
+    "train": cmd_train,
+    "eval": cmd_eval,
+    "report": cmd_report,
+    "render": cmd_render,
+    "view": cmd_view,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
