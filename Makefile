@@ -14,12 +14,15 @@ RUN ?=
 HPARAMS ?=
 BACKEND ?= mjx
 RUNS ?=
+SEED ?= 0
+EPISODES ?= 4
+GRID ?= 16
 ARGS ?=
 
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
-.PHONY: setup train eval report test test-fast lint format bench
+.PHONY: setup train eval report render test test-fast lint format bench
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -41,6 +44,15 @@ eval: $(STAMP)
 
 report: $(STAMP)
 	$(VENV)/bin/mjx-reach report --runs "$(RUNS)" $(ARGS)
+
+# Videos under runs/$(RUN)/render/ (mjx_reach.render); OSMesa renders MuJoCo on CPU, pass
+# MUJOCO_GL=egl on a GPU. BACKEND here: mujoco | pybullet | mjx (rollouts on the JAX env).
+render: BACKEND = mujoco
+render: $(STAMP)
+	@ldconfig -p | grep -q libOSMesa.so || { S=$$([ "$$(id -u)" = 0 ] || echo sudo); \
+	  $$S apt-get install -y -q libosmesa6 || { $$S apt-get update -q && $$S apt-get install -y -q libosmesa6; }; }
+	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(VENV)/bin/mjx-reach render --run $(RUN) --seed $(SEED) \
+	  --episodes $(EPISODES) --backend $(BACKEND) --grid $(GRID) $(ARGS)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
