@@ -6,6 +6,11 @@ import importlib
 
 ALGOS = {
     "ppo": "train.ppo:PPO",
+    "sac": "train.offpolicy:SAC",
+    "td3": "train.offpolicy:TD3",
+    "ddpg": "train.offpolicy:DDPG",
+    "sac_her": "train.offpolicy:SACHER",
+    "td3_her": "train.offpolicy:TD3HER",
 }
 """JAX trainers on the MJX env. Other modules add SB3 baselines through ``train.sb3``."""
 

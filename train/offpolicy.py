@@ -1,0 +1,424 @@
+"""One actor-critic core for SAC, TD3 and DDPG (and their HER variants), for one seed.
+
+The algorithms differ only in a few traits of the same update:
+
+* SAC: a tanh-squashed Gaussian actor, twin critics, soft targets with an entropy bonus whose
+  temperature is tuned to a target entropy of ``-action_size``;
+* TD3: a deterministic tanh actor with Gaussian exploration, twin critics, clipped noise on the
+  target action (target policy smoothing), actor and targets updated every ``policy_delay``
+  critic steps;
+* DDPG: TD3 with one critic, no target noise and no delay.
+
+One chunk is one jitted ``lax.scan`` over iterations; an iteration steps ``num_envs`` envs
+``collect_steps`` times into the replay buffer, then takes ``grad_steps`` gradient steps
+(update-to-data ratio ``grad_steps / collect_steps`` per env-step batch). For the first
+``learning_starts`` env steps actions are uniform and no update is applied. Targets bootstrap
+from ``info['final_obs']`` and are cut only at true terminations (time limits bootstrap).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+from hardware import widowx
+from train import her, replay
+from train.common import (
+    AlgoConfig,
+    PolicyExport,
+    episode_stats,
+    flatten_obs,
+    obs_size,
+    summarise_chunk,
+)
+from train.networks import MLP, mlp_layers
+from train.normalization import RunningStats
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+
+@dataclass
+class OffPolicyConfig(AlgoConfig):
+    """Settings shared by every off-policy trainer; algorithm entries change the defaults."""
+
+    num_envs: int = 1024
+    collect_steps: int = 1  # env-step batches per iteration
+    grad_steps: int = 1  # gradient steps per iteration (UTD = grad_steps / collect_steps)
+    iterations_per_chunk: int = 50
+    buffer_size: int = 1_000_000  # transitions (rows = buffer_size // num_envs)
+    batch_size: int = 512
+    learning_starts: int = 10_000  # env steps of uniform actions before updates
+    hidden: tuple[int, ...] = (256, 256)
+    activation: str = "relu"
+    normalize_obs: bool = True
+    n_critics: int = 2
+    policy_delay: int = 1
+    her_strategy: str = "future"
+    her_k: float = 4.0
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    alpha_lr: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    init_alpha: float = 1.0
+    exploration_noise: float = 0.1
+    target_noise: float = 0.0
+    noise_clip: float = 0.5
+    reward_scale: float = 1.0
+
+    DYNAMIC = ("actor_lr", "critic_lr", "alpha_lr", "gamma", "tau", "init_alpha",
+               "exploration_noise", "target_noise", "noise_clip", "reward_scale")  # fmt: skip
+
+    @property
+    def steps_per_iteration(self) -> int:
+        return self.num_envs * self.collect_steps
+
+
+@dataclass
+class SACConfig(OffPolicyConfig):
+    """SAC defaults: twin critics, automatic entropy tuning."""
+
+
+@dataclass
+class TD3Config(OffPolicyConfig):
+    """TD3 defaults: twin critics, target smoothing noise, actor every second critic step."""
+
+    policy_delay: int = 2
+    collect_steps: int = 2
+    grad_steps: int = 2
+    target_noise: float = 0.2
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+
+
+@dataclass
+class DDPGConfig(OffPolicyConfig):
+    """DDPG defaults: one critic, no target noise, no delay."""
+
+    n_critics: int = 1
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+
+
+@struct.dataclass
+class OffPolicyState:
+    actor: dict
+    critic: dict  # params stacked over the critic ensemble (leading axis n_critics)
+    target_critic: dict
+    target_actor: dict | None  # None for SAC (its targets use the online actor)
+    log_alpha: jax.Array | None  # SAC's temperature; None for the deterministic actors
+    actor_opt: optax.OptState
+    critic_opt: optax.OptState
+    alpha_opt: optax.OptState | None
+    obs_stats: RunningStats
+    env_state: object
+    buffer: replay.Replay
+    key: jax.Array
+    env_steps: jax.Array
+    grad_steps: jax.Array
+
+
+def squashed_gaussian(mean, log_std, noise):
+    """A tanh-squashed Gaussian sample and its log-probability (with the tanh Jacobian)."""
+    u = mean + jnp.exp(log_std) * noise
+    log_prob = jnp.sum(-0.5 * noise**2 - log_std - 0.5 * jnp.log(2 * jnp.pi), -1)
+    log_det = jnp.sum(2.0 * (jnp.log(2.0) - u - jax.nn.softplus(-2.0 * u)), -1)
+    return jnp.tanh(u), log_prob - log_det
+
+
+def polyak(target, online, tau):
+    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def make_networks(cfg: OffPolicyConfig, act_dim: int, stochastic: bool):
+    """(actor, critic) MLPs; the SAC actor outputs mean and log-std, the others the mean."""
+    actor = MLP(cfg.hidden, act_dim * (2 if stochastic else 1), cfg.activation, output_scale=0.01)
+    critic = MLP(cfg.hidden, 1, cfg.activation, output_scale=1.0)
+    return actor, critic
+
+
+def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool):
+    """Pure loss functions ``(params, batch, ..., hyper, key) -> (loss, info)`` and ``policy``.
+
+    ``batch`` holds normalised ``obs``/``next_obs``, ``action``, ``reward`` (scaled) and
+    ``termination``. ``policy(actor, obs, key)`` gives (action, log_prob) with gradients.
+    """
+
+    def q_values(critic, obs, action):
+        x = jnp.concatenate([obs, action], -1)
+        return jax.vmap(lambda p: critic_net.apply(p, x)[..., 0])(critic)  # (n_critics, B)
+
+    def policy(actor, obs, key):
+        out = actor_net.apply(actor, obs)
+        if not stochastic:
+            return jnp.tanh(out), jnp.zeros(out.shape[:-1])
+        mean, log_std = out[..., :act_dim], jnp.clip(out[..., act_dim:], LOG_STD_MIN, LOG_STD_MAX)
+        return squashed_gaussian(mean, log_std, jax.random.normal(key, mean.shape))
+
+    def critic_loss(critic, target_critic, target_actor, log_alpha, batch, hyper, key):
+        nxt = batch["next_obs"]
+        if stochastic:
+            next_action, next_logp = policy(target_actor, nxt, key)
+            bonus = -jnp.exp(log_alpha) * next_logp
+        else:
+            next_action = policy(target_actor, nxt, key)[0]
+            noise = hyper["target_noise"] * jax.random.normal(key, next_action.shape)
+            noise = jnp.clip(noise, -hyper["noise_clip"], hyper["noise_clip"])
+            next_action = jnp.clip(next_action + noise, -1.0, 1.0)
+            bonus = 0.0
+        next_q = q_values(target_critic, nxt, next_action).min(0) + bonus
+        target = batch["reward"] + hyper["gamma"] * (1.0 - batch["termination"]) * next_q
+        target = jax.lax.stop_gradient(target)
+        q = q_values(critic, batch["obs"], batch["action"])
+        loss = 0.5 * jnp.mean((q - target) ** 2, axis=1).sum()
+        return loss, {"critic_loss": loss, "q": q.mean(), "target_q": target.mean()}
+
+    def actor_loss(actor, critic, log_alpha, batch, key):
+        action, logp = policy(actor, batch["obs"], key)
+        q = q_values(critic, batch["obs"], action)
+        if stochastic:
+            loss = jnp.mean(jnp.exp(log_alpha) * logp - q.min(0))
+        else:
+            loss = -jnp.mean(q[0])
+        return loss, {"actor_loss": loss, "entropy": -logp.mean()}
+
+    def alpha_loss(log_alpha, entropy):
+        """Temperature loss: raise alpha while the entropy is below the target ``-act_dim``."""
+        loss = log_alpha * jax.lax.stop_gradient(entropy + act_dim)
+        return loss, {"alpha_loss": loss, "alpha": jnp.exp(log_alpha)}
+
+    return {"critic": critic_loss, "actor": actor_loss, "alpha": alpha_loss, "policy": policy}
+
+
+class OffPolicy:
+    """The shared trainer (``train.common.Trainer``); subclasses set the algorithm traits."""
+
+    name = "offpolicy"
+    Config = OffPolicyConfig
+    stochastic = False  # SAC's squashed Gaussian actor and entropy tuning
+    use_her = False
+
+    def __init__(self, env, config: OffPolicyConfig):
+        self.env = env
+        self.cfg = config
+        self.obs_dim = obs_size(env)
+        self.act_dim = env.action_size
+        if self.use_her and env.config.obs != "dict":
+            raise ValueError(f"{self.name} relabels goals: train it with obs='dict', "
+                             f"not {env.config.obs!r}")  # fmt: skip
+        if self.use_her and config.her_strategy not in her.STRATEGIES:
+            raise ValueError(f"her_strategy must be one of {her.STRATEGIES}")
+        if config.grad_steps % config.policy_delay:
+            raise ValueError(f"grad_steps={config.grad_steps} must divide by "
+                             f"policy_delay={config.policy_delay}")  # fmt: skip
+        self.rows = max(1, config.buffer_size // config.num_envs)
+        self.actor_net, self.critic_net = make_networks(config, self.act_dim, self.stochastic)
+        self.losses = make_losses(self.actor_net, self.critic_net, self.act_dim, self.stochastic)
+        self.steps_per_chunk = config.steps_per_iteration * config.iterations_per_chunk
+
+    # --- set-up ------------------------------------------------------------------------------
+
+    def _optimisers(self, hyper):
+        return (optax.adam(hyper["actor_lr"]), optax.adam(hyper["critic_lr"]),
+                optax.adam(hyper["alpha_lr"]))  # fmt: skip
+
+    def init(self, key, hyper) -> OffPolicyState:
+        k_actor, k_critic, k_env, key = jax.random.split(key, 4)
+        obs = jnp.zeros((self.obs_dim,))
+        actor = self.actor_net.init(k_actor, obs)
+        critic_in = jnp.zeros((self.obs_dim + self.act_dim,))
+        keys = jax.random.split(k_critic, self.cfg.n_critics)
+        critic = jax.vmap(lambda k: self.critic_net.init(k, critic_in))(keys)
+        log_alpha = jnp.log(hyper["init_alpha"]) if self.stochastic else None
+        a_opt, c_opt, al_opt = self._optimisers(hyper)
+        env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
+        example = self._transition(env_state, jnp.zeros((self.cfg.num_envs, self.act_dim)),
+                                   env_state)  # fmt: skip
+        return OffPolicyState(
+            actor=actor, critic=critic, target_critic=critic,
+            target_actor=None if self.stochastic else actor, log_alpha=log_alpha,
+            actor_opt=a_opt.init(actor), critic_opt=c_opt.init(critic),
+            alpha_opt=al_opt.init(log_alpha) if self.stochastic else None,
+            obs_stats=RunningStats.create(self.obs_dim), env_state=env_state,
+            buffer=replay.init(example, self.rows), key=key,
+            env_steps=jnp.int32(0), grad_steps=jnp.int32(0))  # fmt: skip
+
+    # --- acting ------------------------------------------------------------------------------
+
+    def _normalise(self, stats: RunningStats, obs):
+        return stats.normalise(obs) if self.cfg.normalize_obs else obs
+
+    def _mean_action(self, actor, x):
+        return jnp.tanh(self.actor_net.apply(actor, x)[..., : self.act_dim])
+
+    def act(self, state: OffPolicyState, obs) -> jax.Array:
+        """Deterministic action(s) for raw observations: tanh of the actor's mean."""
+        return self._mean_action(state.actor, self._normalise(state.obs_stats, flatten_obs(obs)))
+
+    def _explore(self, state: OffPolicyState, x, key, hyper):
+        if self.stochastic:
+            return self.losses["policy"](state.actor, x, key)[0]
+        action = self._mean_action(state.actor, x)
+        noise = hyper["exploration_noise"] * jax.random.normal(key, action.shape)
+        return jnp.clip(action + noise, -1.0, 1.0)
+
+    # --- collection --------------------------------------------------------------------------
+
+    @staticmethod
+    def _transition(env_state, action, next_state) -> dict:
+        info = next_state.info
+        return {"obs": env_state.obs, "action": action, "reward": next_state.reward,
+                "next_obs": info["final_obs"],
+                "termination": next_state.done * (1.0 - info["truncation"])}  # fmt: skip
+
+    def _collect(self, state: OffPolicyState, hyper):
+        """``collect_steps`` batched env steps into the buffer; returns the state and stats."""
+
+        def step(carry, _):
+            env_state, buf, key, env_steps = carry
+            key, k_act, k_rand = jax.random.split(key, 3)
+            x = self._normalise(state.obs_stats, flatten_obs(env_state.obs))
+            action = self._explore(state, x, k_act, hyper)
+            uniform = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
+            action = jnp.where(env_steps < self.cfg.learning_starts, uniform, action)
+            next_state = jax.vmap(self.env.step)(env_state, action)
+            buf = replay.insert(buf, self._transition(env_state, action, next_state),
+                                next_state.done)  # fmt: skip
+            out = {"obs": flatten_obs(env_state.obs), "done": next_state.done,
+                   "final": next_state.info["final"]}  # fmt: skip
+            return (next_state, buf, key, env_steps + self.cfg.num_envs), out
+
+        carry = (state.env_state, state.buffer, state.key, state.env_steps)
+        (env_state, buf, key, env_steps), traj = jax.lax.scan(
+            step, carry, None, length=self.cfg.collect_steps
+        )
+        obs_stats = (
+            state.obs_stats.update(traj["obs"]) if self.cfg.normalize_obs else state.obs_stats
+        )
+        state = state.replace(env_state=env_state, buffer=buf, key=key, env_steps=env_steps,
+                              obs_stats=obs_stats)  # fmt: skip
+        return state, episode_stats(traj["done"], traj["final"])
+
+    # --- updates -----------------------------------------------------------------------------
+
+    def _sample(self, state: OffPolicyState, key, hyper) -> dict:
+        """A normalised training batch (HER-relabelled for the HER variants)."""
+        cfg = self.cfg
+        if self.use_her:
+            stop = widowx.EARLY_STOP_DISTANCE if self.env.config.termination else None
+            batch = her.sample(
+                state.buffer, key, cfg.batch_size, strategy=cfg.her_strategy,
+                prob=her.relabel_prob(cfg.her_k), max_len=self.env.episode_length,
+                compute_reward=self.env.compute_reward, stop_distance=stop)  # fmt: skip
+        else:
+            batch = replay.sample(state.buffer, key, cfg.batch_size)
+        return {
+            "obs": self._normalise(state.obs_stats, flatten_obs(batch["obs"])),
+            "next_obs": self._normalise(state.obs_stats, flatten_obs(batch["next_obs"])),
+            "action": batch["action"],
+            "reward": batch["reward"] * hyper["reward_scale"],
+            "termination": batch["termination"],
+        }
+
+    def _critic_step(self, state: OffPolicyState, hyper):
+        key, k_batch, k_loss = jax.random.split(state.key, 3)
+        batch = self._sample(state, k_batch, hyper)
+        target_actor = state.actor if self.stochastic else state.target_actor
+        grads, info = jax.grad(self.losses["critic"], has_aux=True)(
+            state.critic, state.target_critic, target_actor, state.log_alpha, batch, hyper, k_loss
+        )
+        updates, critic_opt = self._optimisers(hyper)[1].update(grads, state.critic_opt)
+        critic = optax.apply_updates(state.critic, updates)
+        state = state.replace(critic=critic, critic_opt=critic_opt, key=key,
+                              grad_steps=state.grad_steps + 1)  # fmt: skip
+        return state, (batch, info)
+
+    def _actor_step(self, state: OffPolicyState, batch, hyper):
+        """Actor (and temperature) step, then the target networks' Polyak update."""
+        key, k_loss = jax.random.split(state.key)
+        a_opt, _, al_opt = self._optimisers(hyper)
+        grads, info = jax.grad(self.losses["actor"], has_aux=True)(
+            state.actor, state.critic, state.log_alpha, batch, k_loss
+        )
+        updates, actor_opt = a_opt.update(grads, state.actor_opt)
+        actor = optax.apply_updates(state.actor, updates)
+        log_alpha, alpha_opt = state.log_alpha, state.alpha_opt
+        if self.stochastic:
+            g, alpha_info = jax.grad(self.losses["alpha"], has_aux=True)(log_alpha, info["entropy"])
+            updates, alpha_opt = al_opt.update(g, alpha_opt)
+            log_alpha = optax.apply_updates(log_alpha, updates)
+            info = {**info, **alpha_info}
+        target_critic = polyak(state.target_critic, state.critic, hyper["tau"])
+        target_actor = None if self.stochastic else polyak(state.target_actor, actor, hyper["tau"])
+        state = state.replace(actor=actor, actor_opt=actor_opt, log_alpha=log_alpha,
+                              alpha_opt=alpha_opt, target_critic=target_critic,
+                              target_actor=target_actor, key=key)  # fmt: skip
+        return state, info
+
+    def _updates(self, state: OffPolicyState, hyper):
+        """``grad_steps`` critic steps; every ``policy_delay``-th is followed by an actor step."""
+        delay = self.cfg.policy_delay
+
+        def group(state, _):
+            state, (batch, c_info) = jax.lax.scan(
+                lambda s, _: self._critic_step(s, hyper), state, None, length=delay
+            )
+            last = jax.tree.map(lambda x: x[-1], batch)
+            state, a_info = self._actor_step(state, last, hyper)
+            return state, {**jax.tree.map(jnp.mean, c_info), **a_info}
+
+        return jax.lax.scan(group, state, None, length=self.cfg.grad_steps // delay)
+
+    def _iteration(self, state: OffPolicyState, hyper):
+        state, stats = self._collect(state, hyper)
+        ready = state.env_steps >= self.cfg.learning_starts
+        updated, info = self._updates(state, hyper)
+        keep = ("actor", "critic", "target_critic", "target_actor", "log_alpha", "actor_opt",
+                "critic_opt", "alpha_opt", "grad_steps")  # fmt: skip
+        merged = {k: jax.tree.map(lambda n, o: jnp.where(ready, n, o), getattr(updated, k),
+                                  getattr(state, k)) for k in keep}  # fmt: skip
+        state = state.replace(key=updated.key, **merged)
+        metrics = {k: v.mean() for k, v in info.items()}
+        return state, {**metrics, **stats}
+
+    def chunk(self, state: OffPolicyState, hyper):
+        """``iterations_per_chunk`` collect-and-update iterations in one ``lax.scan``."""
+        state, metrics = jax.lax.scan(lambda s, _: self._iteration(s, hyper), state, None,
+                                      length=self.cfg.iterations_per_chunk)  # fmt: skip
+        out = summarise_chunk(metrics)
+        out["grad_steps"] = state.grad_steps.astype(jnp.float32)
+        return state, out
+
+    def export(self, state: OffPolicyState) -> PolicyExport:
+        """The actor's mean path (SAC: the first ``action_size`` outputs) with a tanh squash."""
+        layers = [(np.asarray(w), np.asarray(b)) for w, b in mlp_layers(state.actor)]
+        w, b = layers[-1]
+        layers[-1] = (w[:, : self.act_dim], b[: self.act_dim])
+        stats = state.obs_stats
+        return PolicyExport(layers, np.asarray(stats.mean), np.asarray(stats.var),
+                            self.cfg.normalize_obs, self.cfg.activation, "tanh")  # fmt: skip
+
+
+class SAC(OffPolicy):
+    name, Config, stochastic = "sac", SACConfig, True
+
+
+class TD3(OffPolicy):
+    name, Config = "td3", TD3Config
+
+
+class DDPG(OffPolicy):
+    name, Config = "ddpg", DDPGConfig
+
+
+class SACHER(SAC):
+    name, use_her = "sac_her", True
+
+
+class TD3HER(TD3):
+    name, use_her = "td3_her", True
