@@ -1,0 +1,95 @@
+"""SB3 baselines: every algorithm trains on both backends and exports a parity-checked file."""
+
+from __future__ import annotations
+
+import csv
+import json
+import pickle
+
+import numpy as np
+import pytest
+
+from hardware.observation import flatten
+from hardware.policy import load_policy
+from train import sb3
+from train.cli import main
+from train.config import RunConfig
+
+BACKENDS = ("mujoco", "pybullet")
+
+
+def _run(tmp_path, algo, backend, steps=200):
+    obs = "dict" if algo.endswith("_her") else "paper"
+    run = RunConfig(algo=algo, obs=obs, total_steps=steps, run=f"{algo}_{backend}",
+                    runs_dir=str(tmp_path), eval_episodes=2)  # fmt: skip
+    small = {"backend": backend, "log_every": 100, "hidden": (32, 32)}
+    if algo not in sb3.ON_POLICY:
+        small.update(learning_starts=100, buffer_size=1000, batch_size=32)
+    if algo in ("sb3_ppo", "trpo"):
+        small.update(n_steps=16, batch_size=32)
+    cfg = sb3.config_class(algo)(**small)
+    return run, cfg, sb3.train(run, cfg, quiet=True)
+
+
+def _observations(run, backend, n=40):
+    """Observations of a random walk, raw (as the robot PC builds them)."""
+    env = sb3.make_gym_env(run, backend)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=1)
+    out = [obs]
+    for _ in range(n - 1):
+        obs, *_ = env.step(rng.uniform(-1, 1, 6))
+        out.append(obs)
+    env.close()
+    return sb3._stack(out)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("algo", sorted(sb3.SB3_ALGOS))
+def test_trains_and_exports_parity(tmp_path, algo, backend):
+    run, cfg, summary = _run(tmp_path, algo, backend)
+    seed_dir = tmp_path / run.run / "seed_0"
+    assert summary["eval"][0]["episodes"] == 2
+    assert summary["backend"] == backend
+    policy = load_policy(seed_dir / "policy.npz", env=run.env, obs_layout=run.obs)
+    assert policy.meta["algorithm"] == algo
+    env = sb3.make_vec_env(run, cfg) if algo.endswith("_her") else None  # HER's buffer needs it
+    model = sb3.sb3_class(algo).load(seed_dir / "model.zip", env=env, device="cpu")
+    with open(seed_dir / "vecnormalize.pkl", "rb") as f:
+        vecnorm = pickle.load(f)
+    assert policy.meta["obs_norm"] == {"enabled": True, "eps": vecnorm.epsilon,
+                                       "clip": vecnorm.clip_obs}  # fmt: skip
+    assert np.any(policy.obs_mean != 0)
+    obs = _observations(run, backend)
+    expected, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(policy.act(flatten(obs)), expected, atol=1e-5)
+
+
+@pytest.mark.slow
+def test_cli_run_layout_two_seeds(tmp_path):
+    """``mjx-reach train --algo a2c`` writes the JAX runner's layout, seeds in two processes."""
+    code = main(["train", "--algo", "a2c", "--seeds", "2", "--steps", "400", "--run", "r",
+                 "--runs-dir", str(tmp_path), "--quiet", "--set", "eval_episodes=3",
+                 "--set", "log_every=200"])  # fmt: skip
+    assert code == 0
+    run_dir = tmp_path / "r"
+    assert {p.name for p in run_dir.iterdir()} >= {"config.yaml", "versions.json", "summary.json"}
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["seeds"] == [0, 1] and summary["parallel_processes"] == 2
+    assert summary["algo_config"]["num_envs"] == 8 and summary["algo_config"]["n_steps"] == 5
+    for key in ("train_wall_s", "eval", "eval_mean", "eval_std"):
+        assert key in summary
+    assert summary["eval_mean"]["episodes"] == 3
+    for seed in (0, 1):
+        with open(run_dir / f"seed_{seed}" / "curve.csv") as f:
+            rows = list(csv.DictReader(f))
+        assert [int(r["env_steps"]) for r in rows] == [200, 400]
+        assert {"env_steps", "wall_time", "return", "success_50mm", "success_5mm"} <= set(rows[0])
+        assert (run_dir / f"seed_{seed}" / "tb").is_dir()
+        load_policy(run_dir / f"seed_{seed}" / "policy.npz")
+
+
+def test_unknown_key_names_valid_ones(tmp_path, capsys):
+    code = main(["train", "--algo", "trpo", "--runs-dir", str(tmp_path), "--set", "n_stepz=4"])
+    assert code == 2
+    assert "cg_damping" in capsys.readouterr().err
