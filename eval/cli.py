@@ -31,15 +31,16 @@ def add_report_parser(sub) -> None:
 
 
 def cmd_eval(args) -> int:
-    from eval.evaluate import evaluate_run, load_run, policy_entry, write_eval
+    from eval.evaluate import evaluate_run, load_run, policy_run
+    from eval.report import write_eval
 
     if args.run:
-        entries = load_run(args.runs_dir / args.run, env=args.env)
+        run = load_run(args.runs_dir / args.run, env=args.env)
         out = args.runs_dir / args.run / "eval"
     else:
-        entries = [policy_entry(args.policy, env=args.env)]
+        run = policy_run(args.policy, env=args.env)
         out = args.policy.parent / "eval"
-    result = evaluate_run(entries, args.backend, episodes=args.episodes, eval_seed=args.eval_seed)
+    result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=args.eval_seed)
     csv_path, md_path = write_eval(result, out)
     print(md_path.read_text(), end="")
     print(f"wrote {csv_path} and {md_path}")
