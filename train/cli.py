@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
+from train.tune import add_tune_parser, cmd_tune
 
 
 def add_train_parser(sub) -> None:
@@ -139,6 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_train_parser(sub)
     add_eval_parsers(sub)
     add_render_parsers(sub)
+    add_tune_parser(sub)
     return parser
 
 
@@ -148,6 +150,7 @@ COMMANDS = {
     "report": cmd_report,
     "render": cmd_render,
     "view": cmd_view,
+    "tune": cmd_tune,
 }
 
 

@@ -306,6 +306,9 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None) -> dict:
     model.learn(run.total_steps, callback=callback)
     wall = time.perf_counter() - t0
     logger.close()
+    if callback.stopped:  # pruned by a tuner: nothing to evaluate or keep
+        venv.close()
+        return {"seed": seed, "metrics": None, "train_wall_s": wall, "stopped": True}
     metrics = evaluate(model, venv, run, cfg.backend, seed, run.eval_episodes)
     export_policy(seed_dir / "policy.npz", policy_export(run.algo, model, venv, cfg),
                   algorithm=run.algo, seed=seed, env_name=run.env, env_kwargs=run.env_kwargs(),
@@ -314,7 +317,7 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None) -> dict:
     if cfg.normalize:
         venv.save(str(seed_dir / "vecnormalize.pkl"))
     venv.close()
-    return {"seed": seed, "metrics": metrics, "train_wall_s": wall, "stopped": callback.stopped}
+    return {"seed": seed, "metrics": metrics, "train_wall_s": wall, "stopped": False}
 
 
 def _worker(args):

@@ -1,0 +1,310 @@
+"""Optuna tuning for every algorithm (``mjx-reach tune``), as the study: TPE + median pruner.
+
+A trial resolves its config exactly as ``mjx-reach train`` does, with the trial's values from
+the search space (``train/search/<algo>.yaml``) on top, trains one seed and reports the training
+return of every chunk, so the median pruner stops trials that trail the median of finished ones
+at the same chunk. The objective is the deterministic evaluation return with the success ratio
+at 20 mm as tie-break (``TIE_BREAK`` × SR@20 added), or both as two objectives
+(``--objective multi``; Optuna cannot prune multi-objective trials).
+
+Studies live in an RDB storage — SQLite under ``runs/tune/`` by default, any SQLAlchemy URL via
+``--storage`` — so several worker processes (``--workers`` or separate commands) share one study,
+and a rerun resumes it: ``--trials`` is the study's total. JAX algorithms train ``--batch``
+trials in one compiled program (the config's dynamic fields vmapped; the search space may then
+hold dynamic fields only). The best values are written as a hyperparameter YAML for
+``mjx-reach train --hparams``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
+
+SEARCH_DIR = Path(__file__).resolve().parent / "search"
+TIE_BREAK = 1e-4
+"""Weight of SR@20 in the single objective: decides between (nearly) equal returns only."""
+
+
+def add_tune_parser(sub) -> None:
+    p = sub.add_parser("tune", help="tune hyperparameters with Optuna (TPE + median pruner)")
+    p.add_argument("--algo", default="ppo", help="algorithm (JAX or SB3 name)")
+    p.add_argument("--env", default="WidowxReach-Fixed-v0", help="registered env name")
+    p.add_argument("--obs", default=None, help="observation layout: paper | goal | dict")
+    p.add_argument("--trials", type=int, default=100, help="trials in the study, in all")
+    p.add_argument("--steps", type=int, default=None, help="env steps per trial")
+    p.add_argument("--study", default=None, help="study name (default <algo>_<env>_<obs>)")
+    p.add_argument("--storage", default=None,
+                   help="RDB URL (default sqlite:///runs/tune/<study>.db)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=1, help="worker processes sharing the study")
+    p.add_argument("--batch", type=int, default=1, help="JAX: trials per compiled program")
+    p.add_argument("--objective", choices=("return", "multi"), default="return",
+                   help="return (SR@20 tie-break) or multi: (return, SR@20)")  # fmt: skip
+    p.add_argument("--search", type=Path, default=None, help="search-space YAML")
+    p.add_argument("--hparams", type=Path, default=None, help="fixed hyperparameter YAML")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="fix any config key (repeatable)")  # fmt: skip
+    p.add_argument("--startup-trials", type=int, default=5, help="median pruner: trials before")
+    p.add_argument("--warmup-chunks", type=int, default=1, help="median pruner: chunks before")
+    p.add_argument("--eval-episodes", type=int, default=100, help="deterministic episodes")
+    p.add_argument("--seed", type=int, default=0, help="training seed of every trial")
+    p.add_argument("--out", type=Path, default=None, help="best-parameters YAML path")
+    p.add_argument("--enqueue", action="append", default=[], metavar="KEY=VALUE,...",
+                   help="evaluate these values first (repeatable, one trial each)")  # fmt: skip
+
+
+def load_space(path: Path, env: str, obs: str) -> dict:
+    """A search space: ``name: {low, high[, log, step]}`` or ``name: {choices: [...]}``."""
+    space = sections(load_yaml(path), env, obs)
+    for name, spec in space.items():
+        keys = set(spec) if isinstance(spec, dict) else set()
+        if "choices" not in keys and not {"low", "high"} <= keys:
+            raise ConfigError(f"{path}: {name} needs 'choices' or 'low' and 'high'")
+    return space
+
+
+def suggest(trial, space: dict) -> dict:
+    """The trial's values for every entry of ``space``."""
+    out = {}
+    for name, spec in space.items():
+        if "choices" in spec:
+            out[name] = trial.suggest_categorical(name, spec["choices"])
+        elif isinstance(spec["low"], int) and isinstance(spec["high"], int):
+            out[name] = trial.suggest_int(name, spec["low"], spec["high"], step=spec.get("step", 1),
+                                          log=spec.get("log", False))  # fmt: skip
+        else:
+            out[name] = trial.suggest_float(name, float(spec["low"]), float(spec["high"]),
+                                            log=spec.get("log", False))  # fmt: skip
+    return out
+
+
+@dataclasses.dataclass
+class Tuning:
+    """Everything a worker process needs (picklable)."""
+
+    algo: str
+    env: str
+    obs: str
+    study: str
+    storage: str
+    trials: int
+    batch: int
+    multi: bool
+    space: dict
+    fixed: list[dict]  # override layers, as ``mjx-reach train`` resolves them
+    startup_trials: int
+    warmup_chunks: int
+    seed: int
+
+    def is_sb3(self) -> bool:
+        from train.sb3 import SB3_ALGOS
+
+        return self.algo in SB3_ALGOS
+
+    def config_class(self):
+        if self.is_sb3():
+            from train.sb3 import config_class
+
+            return config_class(self.algo)
+        from train.algos import trainer_class
+
+        return trainer_class(self.algo).Config
+
+    def resolve(self, values: dict, run_name: str = ""):
+        run = RunConfig(algo=self.algo, env=self.env, runs_dir=str(Path("runs") / "tune"))
+        flags = {"run": f"{self.study}/{run_name}" if run_name else "", "obs": self.obs,
+                 "seed": self.seed, "seeds": 1}  # fmt: skip
+        return resolve(self.config_class(), run, [*self.fixed, flags, values], self.env, self.obs)
+
+    def open(self):
+        import optuna
+
+        retry = optuna.storages.RetryFailedTrialCallback(max_retry=1)
+        storage = optuna.storages.RDBStorage(self.storage, heartbeat_interval=30, grace_period=120,
+                                             failed_trial_callback=retry)  # fmt: skip
+        sampler = optuna.samplers.TPESampler()
+        pruner = optuna.pruners.MedianPruner(n_startup_trials=self.startup_trials,
+                                             n_warmup_steps=self.warmup_chunks)  # fmt: skip
+        return optuna.load_study(study_name=self.study, storage=storage, sampler=sampler,
+                                 pruner=pruner)  # fmt: skip
+
+
+def _started(study) -> int:
+    from optuna.trial import TrialState
+
+    states = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
+    return len(study.get_trials(deepcopy=False, states=states))
+
+
+def _values(tuning: Tuning, metrics: dict):
+    if tuning.multi:
+        return [metrics["return"], metrics["success_20mm"]]
+    return metrics["return"] + TIE_BREAK * metrics["success_20mm"]
+
+
+def _report(tuning: Tuning, trial, chunk: int, value: float) -> bool:
+    """Report a chunk's training return; True when the pruner says stop."""
+    if tuning.multi or not math.isfinite(value):
+        return False
+    trial.report(value, chunk)
+    return trial.should_prune()
+
+
+def _finish(study, tuning: Tuning, trial, metrics: dict | None, pruned: bool) -> None:
+    from optuna.trial import TrialState
+
+    if pruned:
+        study.tell(trial, state=TrialState.PRUNED)
+        return
+    values = _values(tuning, metrics)
+    if not np.all(np.isfinite(values)):
+        study.tell(trial, state=TrialState.FAIL)
+        return
+    for key, value in metrics.items():
+        trial.set_user_attr(key, value)
+    study.tell(trial, values)
+
+
+def sb3_trial(study, tuning: Tuning, trial, eval_episodes: int) -> None:
+    """One SB3 trial in this process (its run directory under ``runs/tune/<study>/``)."""
+    from train import sb3
+
+    run, cfg = tuning.resolve(suggest(trial, tuning.space), f"trial_{trial.number}")
+    run = dataclasses.replace(run, eval_episodes=eval_episodes)
+    chunks = iter(range(1, 1 << 30))
+
+    def sink(row: dict) -> bool:
+        return not _report(tuning, trial, next(chunks), row["return"])
+
+    result = sb3.train_seed(run, cfg.to_dict(), run.seed, sink=sink)
+    _finish(study, tuning, trial, result.get("metrics"), result["stopped"])
+
+
+def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
+    """A batch of JAX trials trained together: dynamic fields vmapped over a leading axis."""
+    import jax
+    import jax.numpy as jnp
+
+    from eval.rollout import evaluate
+    from hardware.metrics import episode_metrics
+    from train.algos import trainer_class
+    from train.common import make_env
+
+    configs = [tuning.resolve(suggest(t, tuning.space)) for t in trials]
+    run, cfg = configs[0]
+    dynamic = set(cfg.DYNAMIC)
+    for other_run, other in configs[1:]:
+        differ = {k for k, v in other.to_dict().items() if v != getattr(cfg, k)} - dynamic
+        differ |= {"run or env settings"} if other_run != run else set()
+        if differ:
+            raise ConfigError(f"batched trials may differ in dynamic fields only "
+                              f"({', '.join(sorted(dynamic))}), not {sorted(differ)}")  # fmt: skip
+    hyper = jax.tree.map(lambda *xs: jnp.stack(xs), *[c.hyper() for _, c in configs])
+    cfg = cfg.with_budget(run.total_steps) if hasattr(cfg, "with_budget") else cfg
+    trainer = trainer_class(run.algo)(make_env(run.env, run.env_kwargs()), cfg)
+    keys = jnp.stack([jax.random.PRNGKey(run.seed)] * len(trials))
+    state = jax.jit(jax.vmap(trainer.init))(keys, hyper)
+    chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
+    alive = list(range(len(trials)))
+    for c in range(max(1, math.ceil(run.total_steps / trainer.steps_per_chunk))):
+        state, metrics = chunk(state, hyper)
+        returns = np.asarray(metrics["return"])
+        for i in list(alive):
+            if _report(tuning, trials[i], c + 1, float(returns[i])):
+                _finish(study, tuning, trials[i], None, pruned=True)
+                alive.remove(i)
+        if not alive:
+            return
+    eval_env = make_env(run.env, run.env_kwargs()).env
+    for i in alive:
+        seed_state = jax.tree.map(lambda x, i=i: x[i], state)
+        traces = evaluate(eval_env, trainer.act, seed_state, jax.random.PRNGKey(10_000 + run.seed),
+                          eval_episodes)  # fmt: skip
+        metrics = episode_metrics(traces["distances"], traces["lengths"], traces["returns"])
+        _finish(study, tuning, trials[i], metrics, pruned=False)
+
+
+def worker(tuning: Tuning, eval_episodes: int) -> None:
+    """Run trials until the study holds ``tuning.trials`` (finished, pruned or running)."""
+    study = tuning.open()
+    while (left := tuning.trials - _started(study)) > 0:
+        if tuning.is_sb3():
+            sb3_trial(study, tuning, study.ask(), eval_episodes)
+        else:
+            jax_trials(study, tuning, [study.ask() for _ in range(min(tuning.batch, left))],
+                       eval_episodes)  # fmt: skip
+
+
+def _parse_enqueue(item: str) -> dict:
+    return parse_set([kv for kv in item.split(",") if kv])
+
+
+def write_best(study, tuning: Tuning, path: Path) -> Path:
+    """The best trial's values (with the tuned env's obs layout) as an RL-Zoo-style YAML."""
+    best = max(study.best_trials, key=lambda t: t.values[0]) if tuning.multi else study.best_trial
+    params = {k: list(v) if isinstance(v, tuple) else v for k, v in best.params.items()}
+    header = (f"# Tuned by `mjx-reach tune` (study {tuning.study!r}, trial {best.number}, "
+              f"value(s) {best.values}).\n# Use: mjx-reach train --algo {tuning.algo} "
+              f"--env {tuning.env} --hparams {path}\n")  # fmt: skip
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(header + yaml.safe_dump({tuning.env: {"obs": tuning.obs, **params}}))
+    return path
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    import optuna
+
+    from train.cli import _bundled_obs
+
+    user = load_yaml(args.hparams) if args.hparams else {}
+    obs = args.obs or sections(user, args.env, "paper").get("obs") or _bundled_obs(args)
+    short = args.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
+    name = args.study or f"{args.algo}_{short}_{obs}"
+    storage = args.storage or f"sqlite:///{Path('runs') / 'tune' / name}.db"
+    if storage.startswith("sqlite:///"):
+        Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    fixed = [sections(user, args.env, obs), parse_set(args.set)]
+    if args.steps:
+        fixed.append({"total_steps": args.steps})
+    space = load_space(args.search or SEARCH_DIR / f"{args.algo}.yaml", args.env, obs)
+    tuning = Tuning(args.algo, args.env, obs, name, storage, args.trials, args.batch,
+                    args.objective == "multi", space, fixed, args.startup_trials,
+                    args.warmup_chunks, args.seed)  # fmt: skip
+    tuning.resolve({})  # fail early on bad keys
+    directions = ["maximize", "maximize"] if tuning.multi else ["maximize"]
+    study = optuna.create_study(study_name=name, storage=storage, directions=directions,
+                                load_if_exists=True)  # fmt: skip
+    for item in args.enqueue:
+        study.enqueue_trial(_parse_enqueue(item))
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    t0 = time.perf_counter()
+    if args.workers <= 1:
+        worker(tuning, args.eval_episodes)
+    else:
+        ctx = get_context("spawn")
+        procs = [ctx.Process(target=worker, args=(tuning, args.eval_episodes))
+                 for _ in range(args.workers)]  # fmt: skip
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join()
+        if any(p.exitcode for p in procs):
+            raise RuntimeError(f"a tuning worker failed (exit codes {[p.exitcode for p in procs]})")
+    study = tuning.open()
+    states = [t.state.name for t in study.get_trials(deepcopy=False)]
+    wall = time.perf_counter() - t0
+    print(f"study {name} ({storage}): {len(states)} trials, {states.count('COMPLETE')} complete, "
+          f"{states.count('PRUNED')} pruned; {wall:.1f} s this session")  # fmt: skip
+    if not states.count("COMPLETE"):
+        raise ValueError(f"study {name} has no complete trial yet: nothing to write")
+    path = write_best(study, tuning, args.out or Path("runs") / "tune" / name / "best.yaml")
+    print(f"best hyperparameters: {path}")
+    return 0
