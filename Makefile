@@ -22,7 +22,7 @@ ARGS ?=
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
-.PHONY: setup train eval report render test test-fast lint format bench
+.PHONY: setup train eval report benchmark-study render test test-fast lint format bench
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -44,6 +44,9 @@ eval: $(STAMP)
 
 report: $(STAMP)
 	$(VENV)/bin/mjx-reach report --runs "$(RUNS)" $(ARGS)
+
+benchmark-study: $(STAMP)
+	$(PY) bench/benchmark_study.py $(ARGS)
 
 # Videos under runs/$(RUN)/render/ (mjx_reach.render); OSMesa renders MuJoCo on CPU, pass
 # MUJOCO_GL=egl on a GPU. BACKEND here: mujoco | pybullet | mjx (rollouts on the JAX env).

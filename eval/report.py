@@ -64,7 +64,7 @@ def _digits(key: str) -> int:
         return 0
     if key.startswith("reach_time"):
         return 1
-    return 3 if key in ("return", "final_distance") else 2
+    return {"return": 3, "final_distance": 4}.get(key, 2)
 
 
 def cell(mean: float | None, std: float | None, key: str) -> str:
@@ -311,10 +311,11 @@ def transfer_rows(pairs: list[tuple[EvalResult, EvalResult]]) -> list[dict]:
 
 
 def transfer_markdown(rows: list[dict]) -> str:
-    headers = ["Run", "Env"] + [f"{k} (MJX / PyBullet / Δ)" for k in TRANSFER_METRICS]
+    names = {**dict(COLUMNS), "final_distance": "final distance (m)"}
+    headers = ["Run", "Env"] + [f"{names[k]}: MJX / PyBullet / Δ" for k in TRANSFER_METRICS]
     body = [[f"{r['label']} ({r['run']})", env_label(r["env"])]
-            + [" / ".join(cell(r[f"{k}_{s}"], None, k) for s in ("mjx", "pybullet", "diff"))
-               for k in TRANSFER_METRICS] for r in rows]  # fmt: skip
+            + [f"{cell(r[k + '_mjx'], None, k)} / {cell(r[k + '_pybullet'], None, k)} / "
+               f"{r[k + '_diff']:+.2g}" for k in TRANSFER_METRICS] for r in rows]  # fmt: skip
     return markdown_table(headers, body)
 
 
@@ -329,7 +330,7 @@ def write_transfer_csv(path: Path, rows: list[dict]) -> Path:
 # --- eval files and the whole report -----------------------------------------------------------
 
 
-def notes(results: list[EvalResult]) -> list[str]:
+def partial_notes(results: list[EvalResult]) -> list[str]:
     """Partial runs: which configured seeds had no policy file."""
     return [f"run {r.run.name}: seed(s) {r.run.missing} have no policy file; reported over the "
             f"{len(r.run.seeds)} seed(s) that do" for r in results if r.run.missing]  # fmt: skip
@@ -353,7 +354,7 @@ def write_eval(result: EvalResult, out_dir) -> tuple[Path, Path]:
              f"{env_label(run.env['name'])}, obs {run.env.get('obs')}, dynamics "
              f"{run.env.get('dynamics')}; {result.episodes} deterministic episodes per seed, "
              f"seeds {run.seeds}.\n"]  # fmt: skip
-    lines += [f"\n*{n}*\n" for n in notes([result])]
+    lines += [f"\n*{n}*\n" for n in partial_notes([result])]
     if "compile_s" in result.timing:
         lines.append(f"\nMJX: compile {result.timing['compile_s']:.1f} s, all seeds × episodes in "
                      f"{result.timing['run_s']:.2f} s.\n")  # fmt: skip
@@ -362,16 +363,23 @@ def write_eval(result: EvalResult, out_dir) -> tuple[Path, Path]:
     return csv_path, md_path
 
 
+def timing_markdown(results: list[EvalResult]) -> str:
+    """Compile and run time of each run's batched MJX evaluation (all seeds, all episodes)."""
+    body = [[r.run.name, str(len(r.run.seeds)), str(r.episodes), f"{r.timing['compile_s']:.1f}",
+             f"{r.timing['run_s']:.2f}"] for r in results]  # fmt: skip
+    return markdown_table(["Run", "Seeds", "Episodes/seed", "Compile s", "Run s"], body)
+
+
 def _link(target: Path, md_path: Path) -> str:
     return os.path.relpath(target, md_path.parent).replace(os.sep, "/")
 
 
 def make_report(run_dirs, out, episodes: int = 100, transfer: bool = True, eval_seed: int = 0,
-                markdown: Path | None = None) -> list[Path]:  # fmt: skip
+                markdown: Path | None = None, notes: list[str] = ()) -> list[Path]:  # fmt: skip
     """Evaluate ``run_dirs`` and write the tables, curves and transfer table to ``out``.
 
-    ``markdown`` puts ``results.md`` elsewhere (image links made relative to it). Returns the
-    paths written.
+    ``markdown`` puts ``results.md`` elsewhere (image links made relative to it); ``notes``
+    (e.g. runs that failed) are listed at its top. Returns the paths written.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -386,8 +394,9 @@ def make_report(run_dirs, out, episodes: int = 100, transfer: bool = True, eval_
              f"on MJX (eval seed {eval_seed}); cells are mean ± std over seeds; train s is each "
              f"seed's training wall time; RT is the reach step, averaged over successful "
              f"episodes.\n\n"]  # fmt: skip
-    lines += [f"*{n}*\n\n" for n in notes(results)]
+    lines += [f"*{n}*\n\n" for n in [*notes, *partial_notes(results)]]
     lines += ["## The study's tables\n\n", results_markdown(rows)]
+    lines += ["## MJX evaluation time\n\n", timing_markdown(results), "\n"]
     if curve_paths:
         lines.append("## Learning curves\n\n")
         lines += [f"![{p.stem}]({_link(p, md_path)})\n\n" for p in curve_paths]
