@@ -8,7 +8,7 @@ and ``overlay`` stamps the step, the distance and the SPEC §4 success radii rea
 
 * ``MujocoRenderer``: ``mujoco.Renderer`` offscreen; ``MUJOCO_GL`` must be chosen before mujoco
   is first imported (``osmesa`` on CPU, ``egl`` on GPU). Without a display this module picks one
-  when imported first; the trail is added to the scene as capsules.
+  when imported first; the trail is added to the scene as lines.
 * ``BulletRenderer``: PyBullet's TinyRenderer (CPU, no GL); the trail is drawn on the image.
 
 ``view`` plays rollouts in the interactive MuJoCo viewer (needs a display; not tested in CI)::
@@ -25,7 +25,9 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
     os.environ["MUJOCO_GL"] = "egl" if Path("/dev/nvidia0").exists() else "osmesa"
 
 import csv  # noqa: E402
+import functools  # noqa: E402
 import time  # noqa: E402
+import warnings  # noqa: E402
 from dataclasses import dataclass, replace  # noqa: E402
 
 import mujoco  # noqa: E402
@@ -236,7 +238,7 @@ class MujocoRenderer:
         self._cam.elevation = camera.elevation
 
     def frame(self, joints, goal, trail) -> np.ndarray:
-        """RGB image (H, W, 3) of one step with the trail (points (n, 3)) as capsules."""
+        """RGB image (H, W, 3) of one step with the trail (points (n, 3)) drawn as lines."""
         set_pose(self.model, self.data, joints, goal)
         self._renderer.update_scene(self.data, camera=self._cam)
         add_trail(self._renderer.scene, trail)
@@ -254,22 +256,29 @@ def set_pose(model: mujoco.MjModel, data: mujoco.MjData, joints, goal) -> None:
     mujoco.mj_kinematics(model, data)
 
 
-def add_trail(scene: mujoco.MjvScene, trail, width: float = 0.0015) -> None:
-    """Append capsules joining consecutive trail points to a scene (as many as fit)."""
-    points = np.asarray(trail, dtype=np.float64)
+def add_trail(scene: mujoco.MjvScene, trail, width: float = 3.0, spacing: float = 0.002) -> None:
+    """Append lines (``width`` pixels) through the trail's points to a scene, as many as fit.
+
+    Points closer than ``spacing`` to the last kept one are skipped: OSMesa pays for every geom
+    (capsules cost a millisecond each, hence lines).
+    """
+    points = [np.asarray(trail[0], dtype=np.float64)] if len(trail) else []
+    for point in np.asarray(trail, dtype=np.float64)[1:]:
+        if np.linalg.norm(point - points[-1]) >= spacing:
+            points.append(point)
     for a, b in zip(points[:-1], points[1:], strict=True):
         if scene.ngeom >= scene.maxgeom:
             return
         geom = scene.geoms[scene.ngeom]
         mujoco.mjv_initGeom(
             geom,
-            mujoco.mjtGeom.mjGEOM_CAPSULE,
+            mujoco.mjtGeom.mjGEOM_LINE,
             np.zeros(3),
             np.zeros(3),
             np.eye(3).ravel(),
             np.asarray(TRAIL_RGBA, dtype=np.float32),
         )
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, width, a, b)
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, a, b)
         scene.ngeom += 1
 
 
@@ -347,6 +356,7 @@ def make_renderer(backend: str, width: int = 320, height: int = 240, camera: Cam
 # --- frames and videos ---------------------------------------------------------------------------
 
 
+@functools.lru_cache(maxsize=8)
 def _font(size: int):
     return ImageFont.load_default(size=size)
 
@@ -424,9 +434,11 @@ def write_video(path, frames: list[np.ndarray], fps: float = 10.0) -> Path:
         return path
     import imageio.v2 as imageio
 
-    with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8) as out:
-        for frame in frames:
-            out.append_data(frame)
+    with warnings.catch_warnings():  # JAX warns of any fork; ffmpeg's fork execs at once
+        warnings.filterwarnings("ignore", "os.fork", RuntimeWarning)
+        with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8) as w:
+            for frame in frames:
+                w.append_data(frame)
     return path
 
 
@@ -447,8 +459,11 @@ def render_policy(
     """Episode videos (MP4, and GIF) of a policy file, and a grid video of ``grid`` MJX episodes.
 
     Files are named after the policy's seed directory (``seed_0_episode_1.mp4``, ``..._grid.mp4``).
+    A fixed-goal policy's episodes are all alike: it gets one.
     """
     policy = load_policy(policy_path)
+    if policy.env.get("goal") == "fixed":
+        episodes = 1
     stem = Path(policy_path).parent.name
     out_dir = Path(out_dir)
     if backend == "mjx":
