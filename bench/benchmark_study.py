@@ -30,6 +30,7 @@ TINY = dict(num_envs=16, rollout_len=8, minibatches=2, epochs=2, updates_per_chu
 def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--algos", nargs="+", help="algorithms (default: every one in train.algos)")
+    p.add_argument("--obs", nargs="+", help="only these layouts (default: all of each algorithm)")
     p.add_argument("--seeds", type=int, default=10, help="seeds per run")
     p.add_argument("--steps", type=int, help="env steps per seed (default: the bundled hparams)")
     p.add_argument("--episodes", type=int, default=100, help="evaluation episodes per seed")
@@ -84,7 +85,7 @@ def main(argv=None) -> int:
     run_dirs, failed = [], []
     for algo in algos:
         for short, env in ENVS.items():
-            for obs in layouts(algo):
+            for obs in [o for o in layouts(algo) if not args.obs or o in args.obs]:
                 name = f"{algo}_{short}_{obs}"
                 run_dir = args.runs_dir / name
                 if (run_dir / "summary.json").is_file() and not args.retrain:

@@ -1,0 +1,331 @@
+"""Evaluation: SPEC §4 metrics on hand-made traces, the jnp policy forward pass, MJX/PyBullet
+evaluation of tiny trained runs, the report files, the study benchmark and bad-input errors."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import shutil
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eval.evaluate import (
+    JNP_ACTIVATIONS,
+    JNP_SQUASHES,
+    EvalError,
+    evaluate_run,
+    jax_policy,
+    load_run,
+    policy_run,
+)
+from eval.report import make_report, rolling_mean, write_eval
+from eval.study import STUDY
+from hardware.metrics import episode_metrics
+from hardware.observation import flatten
+from hardware.policy import ACTIVATIONS, SQUASHES, PolicyFileError, load_policy, save_policy
+from train import cli
+from train.export import env_settings
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location(
+        "benchmark_study", ROOT / "bench" / "benchmark_study.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    """The tiny study benchmark (PPO, Env1 and Env2, paper layout, 2 seeds, one chunk), run once:
+    its run directories serve every test below."""
+    tmp = tmp_path_factory.mktemp("study")
+    out = tmp / "docs" / "results.md"
+    argv = [
+        "--tiny",
+        "--algos",
+        "ppo",
+        "--runs-dir",
+        str(tmp / "runs"),
+        "--out",
+        str(out),
+        "--obs",
+        "paper",
+        "--no-transfer",
+    ]
+    assert _bench().main(argv) == 0
+    return tmp / "runs", out
+
+
+def _gym_ready() -> bool:
+    try:
+        import gymnasium
+        import pybullet  # noqa: F401
+    except ImportError:
+        return False
+    return f"mjx_reach/{ENV1}" in gymnasium.registry
+
+
+# --- metrics -----------------------------------------------------------------------------------
+
+
+def test_metrics_on_hand_made_traces():
+    """Three 5-step episodes; every expected value worked out by hand below."""
+    distances = [
+        [0.060, 0.040, 0.030, 0.015, 0.012],  # ends at 12 mm: within 50 mm from step 2, 20 from 4
+        [0.050, 0.030, 0.008, 0.0004, 0.900],  # early stop after step 4 (0.4 mm); 0.9 is padding
+        [0.010, 0.020, 0.060, 0.070, 0.080],  # was within 10 mm at step 1 but ends at 80 mm
+    ]
+    m = episode_metrics(distances, lengths=[5, 4, 5], returns=[-1.0, -2.0, -3.0])
+    assert m["episodes"] == 3 and m["return"] == pytest.approx(-2.0)
+    assert m["final_distance"] == pytest.approx((0.012 + 0.0004 + 0.080) / 3)
+    # success is judged on the final step only (episode 2 fails everywhere)
+    assert m["success_50mm"] == pytest.approx(2 / 3)  # 0.05 <= 0.05 counts
+    assert m["success_20mm"] == pytest.approx(2 / 3)
+    for key in ("10mm", "5mm", "2mm", "1mm", "0.5mm"):
+        assert m[f"success_{key}"] == pytest.approx(1 / 3)  # episode 1 only
+    # reach time: first step within X, averaged over ALL successful episodes
+    assert m["reach_time_50mm"] == pytest.approx((2 + 1) / 2)  # the last-episode bug gives 1
+    assert m["reach_time_20mm"] == pytest.approx((4 + 3) / 2)  # the last-episode bug gives 3
+    assert m["reach_time_10mm"] == 3
+    assert m["reach_time_5mm"] == m["reach_time_0.5mm"] == 4
+
+
+def test_metrics_without_success_and_shapes():
+    m = episode_metrics([[0.3, 0.2], [0.2, 0.1]])
+    assert m["success_50mm"] == 0 and np.isnan(m["reach_time_50mm"]) and "return" not in m
+    with pytest.raises(ValueError, match="lengths"):
+        episode_metrics([[0.1, 0.1]], lengths=[3])
+
+
+def test_rolling_mean_skips_nan():
+    x = np.array([1.0, np.nan, 3.0, 5.0])
+    assert np.allclose(rolling_mean(x, window=2), [1.0, 1.0, 3.0, 4.0])
+    assert np.allclose(rolling_mean(np.arange(4.0), window=50), [0.0, 0.5, 1.0, 1.5])
+
+
+def test_study_numbers():
+    assert STUDY[ENV1]["TD3"]["success_10mm"] == 1.0 and STUDY[ENV2]["SAC+HER"]["return"] == -0.27
+    assert STUDY[ENV1]["random"]["train_wall_s"] is None and len(STUDY[ENV2]) == 10
+
+
+# --- the jnp forward pass ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("layout", ["paper", "goal", "dict"])
+def test_jax_forward_matches_numpy_policy(tmp_path, layout):
+    """Every activation and squash, with and without normalisation, to 1e-5."""
+    assert set(JNP_ACTIVATIONS) == set(ACTIVATIONS) and set(JNP_SQUASHES) == set(SQUASHES)
+    rng = np.random.default_rng(0)
+    size = 9 if layout == "paper" else 15
+    obs = (
+        {
+            "observation": rng.normal(size=(64, 9)),
+            "achieved_goal": rng.normal(size=(64, 3)),
+            "desired_goal": rng.normal(size=(64, 3)),
+        }
+        if layout == "dict"
+        else rng.normal(size=(64, size))
+    )
+    for i, (activation, squash) in enumerate((a, s) for a in ACTIVATIONS for s in SQUASHES):
+        layers = [
+            (rng.normal(size=(size, 32)), rng.normal(size=32)),
+            (rng.normal(size=(32, 16)) * 0.5, rng.normal(size=16)),
+            (rng.normal(size=(16, 6)) * 0.5, rng.normal(size=6)),
+        ]
+        meta = {
+            "algorithm": "ppo",
+            "seed": 0,
+            "activation": activation,
+            "squash": squash,
+            "obs_layout": layout,
+            "obs_norm": {"enabled": i % 2 == 0, "eps": 1e-8, "clip": 5.0},
+            "env": env_settings(ENV2, {"obs": layout}),
+        }
+        path = save_policy(
+            tmp_path / f"p{i}.npz", layers, rng.normal(size=size), rng.uniform(0.1, 2.0, size), meta
+        )
+        policy = load_policy(path)
+        params, act = jax_policy(policy)
+        jobs = (
+            {k: jnp.asarray(v, jnp.float32) for k, v in obs.items()}
+            if layout == "dict"
+            else jnp.asarray(obs, jnp.float32)
+        )
+        np.testing.assert_allclose(
+            np.asarray(act(params, jobs)),
+            policy.act(flatten(obs)),
+            atol=1e-5,
+            err_msg=f"{activation}/{squash}",
+        )
+
+
+# --- evaluation of trained runs ----------------------------------------------------------------
+
+
+def test_mjx_eval_matches_the_trainer(study):
+    """Env1's goal is fixed, so every episode is the same: the policy-file evaluation must give
+    the trainer's own deterministic evaluation (summary.json)."""
+    runs, _ = study
+    run = load_run(runs / "ppo_env1_paper")
+    assert run.seeds == [0, 1] and run.missing == [] and run.label == "ppo"
+    result = evaluate_run(run, "mjx", episodes=10)
+    summary = json.loads((runs / "ppo_env1_paper" / "summary.json").read_text())
+    for seed in (0, 1):
+        ours, trainer = result.per_seed[seed], summary["eval"][str(seed)]
+        assert ours["episodes"] == 10
+        for key in ("return", "final_distance", "success_50mm", "success_20mm"):
+            assert ours[key] == pytest.approx(trainer[key], abs=1e-5), key
+    assert set(result.random) == {0, 1}
+    for m in result.random.values():
+        assert -4.0 < m["return"] < -2.0  # the study's random Env1 return is -2.98
+    assert result.random[0]["return"] != result.random[1]["return"]  # one stream per seed
+
+
+def test_cli_eval_writes_csv_and_markdown(study, capsys):
+    runs, _ = study
+    argv = ["eval", "--run", "ppo_env2_paper", "--runs-dir", str(runs), "--episodes", "10"]
+    assert cli.main(argv) == 0
+    eval_dir = runs / "ppo_env2_paper" / "eval"
+    with open(eval_dir / "mjx.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["policy"], r["seed"]) for r in rows] == [
+        ("ppo", "0"),
+        ("ppo", "1"),
+        ("random", "0"),
+        ("random", "1"),
+    ]
+    assert {"return", "success_5mm", "reach_time_0.5mm"} <= set(rows[0])
+    md = (eval_dir / "mjx.md").read_text()
+    assert "Env2 (random goal)" in md and "| ppo | 2 |" in md and "| random |" in md
+    assert "mjx.md" in capsys.readouterr().out
+
+
+def test_report_from_two_runs(study, tmp_path):
+    runs, _ = study
+    out = tmp_path / "report"
+    paths = make_report(
+        [runs / "ppo_env1_paper", runs / "ppo_env2_paper"], out, episodes=10, transfer=False
+    )
+    names = {p.name for p in paths}
+    assert {
+        "results.md",
+        "results.csv",
+        "results.tex",
+        "curves_env1.png",
+        "curves_env2.png",
+        "curves_ppo.png",
+    } <= names
+    for p in paths:
+        assert p.stat().st_size > 0
+        if p.suffix == ".png":
+            assert p.read_bytes()[:4] == b"\x89PNG"
+    md = (out / "results.md").read_text()
+    assert "Table 1 — Env1 (fixed goal)" in md and "Table 2 — Env2 (random goal)" in md
+    assert "-0.140" in md and "TD3+HER (study only)" in md  # the study's numbers beside ours
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["env"], r["algorithm"]) for r in rows] == [
+        (ENV1, "ppo"),
+        (ENV1, "random"),
+        (ENV2, "ppo"),
+        (ENV2, "random"),
+    ]
+    assert float(rows[0]["train_wall_s_mean"]) > 0 and rows[0]["seeds"] == "0 1"
+    tex = (out / "results.tex").read_text()
+    assert tex.count(r"\begin{tabular}") == 2 and r"SR@50mm" in tex and r"$\pm$" in tex
+
+
+def test_benchmark_study_writes_docs(study):
+    runs, out = study
+    assert sorted(p.name for p in runs.iterdir()) == ["ppo_env1_paper", "ppo_env2_paper"]
+    md = out.read_text()
+    assert "| ppo | 2 |" in md and "MJX evaluation time" in md and "SAC+HER" in md
+    assert (
+        "](results/curves_env1.png)" in md and (out.parent / "results" / "curves_ppo.png").is_file()
+    )
+
+
+@pytest.mark.skipif(not _gym_ready(), reason="needs gymnasium, pybullet and mjx_reach.gym_env")
+def test_pybullet_matches_mjx_in_kinematic_mode(study, tmp_path):
+    """The same policies on the same goals: < 1 mm apart in mean final distance; the report's
+    transfer table holds the differences."""
+    runs, _ = study
+    run = load_run(runs / "ppo_env2_paper")
+    assert run.env["dynamics"] == "kinematic"
+    mjx = evaluate_run(run, "mjx", episodes=10, random=False)
+    bullet = evaluate_run(run, "pybullet", episodes=10, random=False)
+    for seed in run.seeds:
+        a, b = mjx.per_seed[seed], bullet.per_seed[seed]
+        assert abs(a["final_distance"] - b["final_distance"]) < 1e-3
+        assert a["return"] == pytest.approx(b["return"], abs=1e-3)
+    paths = make_report([runs / "ppo_env1_paper"], tmp_path, episodes=10)
+    with open(tmp_path / "transfer.csv", newline="") as f:
+        (row,) = list(csv.DictReader(f))
+    assert abs(float(row["final_distance_diff"])) < 1e-3 and tmp_path / "transfer.csv" in paths
+    assert "MJX → PyBullet" in (tmp_path / "results.md").read_text()
+
+
+@pytest.mark.skipif(not _gym_ready(), reason="needs gymnasium and mjx_reach.gym_env")
+def test_mujoco_backend_and_single_policy_file(study, tmp_path):
+    runs, _ = study
+    run = policy_run(runs / "ppo_env1_paper" / "seed_0" / "policy.npz")
+    result = evaluate_run(run, "mujoco", episodes=10, random=False)
+    mjx = evaluate_run(run, "mjx", episodes=10, random=False)
+    assert result.per_seed[0]["final_distance"] == pytest.approx(
+        mjx.per_seed[0]["final_distance"], abs=1e-3
+    )
+    csv_path, md_path = write_eval(result, tmp_path)
+    assert csv_path.name == "mujoco.csv" and "on mujoco" in md_path.read_text()
+
+
+# --- bad input ---------------------------------------------------------------------------------
+
+
+def test_missing_run_and_run_without_policies(study, tmp_path, capsys):
+    runs, _ = study
+    with pytest.raises(EvalError, match="no run directory .*mjx-reach train --run nope"):
+        load_run(tmp_path / "nope")
+    empty = tmp_path / "unfinished"
+    empty.mkdir()
+    shutil.copy(runs / "ppo_env1_paper" / "config.yaml", empty)
+    with pytest.raises(EvalError, match="no policy files.*--resume --run unfinished"):
+        load_run(empty)
+    assert cli.main(["eval", "--run", "nope", "--runs-dir", str(tmp_path)]) == 2
+    assert "mjx-reach eval: error: no run directory" in capsys.readouterr().err
+    assert cli.main(["report", "--runs", " ", "--runs-dir", str(tmp_path)]) == 2
+    assert "at least one run name" in capsys.readouterr().err
+
+
+def test_partial_run_reports_what_it_has(study, tmp_path):
+    runs, _ = study
+    partial = tmp_path / "partial"
+    shutil.copytree(runs / "ppo_env1_paper", partial, ignore=shutil.ignore_patterns("eval"))
+    (partial / "seed_1" / "policy.npz").unlink()
+    run = load_run(partial)
+    assert run.seeds == [0] and run.missing == [1]
+    _, md = write_eval(evaluate_run(run, "mjx", episodes=10), tmp_path / "eval")
+    assert "seed(s) [1] have no policy file; reported over the 1 seed(s)" in md.read_text()
+    paths = make_report([partial], tmp_path / "report", episodes=10, transfer=False)
+    assert "seed(s) [1] have no policy file" in paths[0].read_text()
+
+
+def test_policy_for_another_env_and_unknown_backend(study, tmp_path):
+    runs, _ = study
+    mixed = tmp_path / "mixed"
+    shutil.copytree(runs / "ppo_env1_paper", mixed, ignore=shutil.ignore_patterns("eval"))
+    shutil.copy(runs / "ppo_env2_paper" / "seed_1" / "policy.npz", mixed / "seed_1")
+    with pytest.raises(PolicyFileError, match="trained on 'WidowxReach-Random-v0' but mixed is"):
+        load_run(mixed)
+    with pytest.raises(PolicyFileError, match="not 'WidowxReach-Random-v0'"):
+        load_run(runs / "ppo_env1_paper", env=ENV2)
+    with pytest.raises(EvalError, match="unknown backend 'isaac'; choose one of mjx, mujoco"):
+        evaluate_run(load_run(runs / "ppo_env1_paper"), "isaac")
