@@ -1,0 +1,202 @@
+"""Off-policy trainers on the GPU: throughput, wall time to success on Env2, Brax SAC beside ours.
+
+Three parts, one run, one JSON (and a Markdown table) under ``--out``:
+
+1. throughput: env-steps/s and gradient-steps/s of every algorithm with its bundled Env2
+   settings (steady state, compile timed apart);
+2. time to success: ``sac_her`` and ``td3_her`` on Env2 (dict obs, kinematic), deterministic
+   evaluation (100 episodes) after every chunk; the training wall time (evaluation excluded)
+   at which SR@20mm >= 0.95 and SR@5mm >= 0.8 first hold, up to ``--time-limit`` s each;
+3. Brax SAC (``brax.training.agents.sac.train``) on the same env through
+   ``mjx_reach.wrappers.brax_env`` with our SAC's settings (envs, batch, UTD, network, gamma,
+   reward scale, buffer), its env-steps/s measured between progress callbacks.
+
+    python bench/offpolicy.py --out runs/bench_offpolicy          # GPU
+    python bench/offpolicy.py --tiny --out /tmp/bench_offpolicy   # CPU, end-to-end check
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ENV = "WidowxReach-Random-v0"
+ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
+TARGETS = {"success_20mm": 0.95, "success_5mm": 0.8}
+TINY = dict(num_envs=8, batch_size=32, buffer_size=4000, learning_starts=64, hidden=(16, 16),
+            iterations_per_chunk=4)  # fmt: skip
+
+
+def parse_args() -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, required=True, help="directory for results.json/.md")
+    p.add_argument("--tiny", action="store_true", help="CPU, tiny sizes: checks it runs")
+    p.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
+    p.add_argument("--chunks", type=int, default=5, help="timed chunks per throughput case")
+    p.add_argument("--time-limit", type=float, default=300.0, help="s per time-to-success run")
+    p.add_argument("--brax-steps", type=int, default=2_000_000, help="env steps of Brax SAC")
+    p.add_argument("--skip-brax", action="store_true")
+    args = p.parse_args()
+    if args.tiny:
+        jax.config.update("jax_platforms", "cpu")
+        args.chunks, args.time_limit, args.brax_steps = 2, 20.0, 2000
+    return args
+
+
+def make_trainer(algo: str, tiny: bool):
+    """Trainer and config of ``algo`` on Env2 with the bundled YAML (``TINY`` on top)."""
+    from train.algos import trainer_class
+    from train.common import make_env
+    from train.config import RunConfig, resolve
+
+    cls = trainer_class(algo)
+    obs = "dict" if algo.endswith("_her") else "goal"
+    overrides = [{"obs": obs}] + ([TINY] if tiny else [])
+    run, cfg = resolve(cls.Config, RunConfig(algo=algo, env=ENV), overrides, ENV, obs)
+    return cls(make_env(ENV, run.env_kwargs()), cfg), run
+
+
+def compiled(trainer):
+    hyper = trainer.cfg.hyper()
+    init = jax.jit(trainer.init)
+    state = init(jax.random.PRNGKey(0), hyper)
+    t0 = time.perf_counter()
+    chunk = jax.jit(trainer.chunk, donate_argnums=0).lower(state, hyper).compile()
+    return state, hyper, chunk, time.perf_counter() - t0
+
+
+def throughput(algo: str, args) -> dict:
+    """Steady-state env-steps/s and gradient-steps/s (warm-up chunks excluded)."""
+    trainer, _ = make_trainer(algo, args.tiny)
+    cfg = trainer.cfg
+    state, hyper, chunk, compile_s = compiled(trainer)
+    while int(state.env_steps) < cfg.learning_starts:  # time updates, not the random warm-up
+        state, _ = chunk(state, hyper)
+    jax.block_until_ready(state)
+    g0, t0 = int(state.grad_steps), time.perf_counter()
+    for _ in range(args.chunks):
+        state, _ = chunk(state, hyper)
+    jax.block_until_ready(state)
+    wall = time.perf_counter() - t0
+    return {"algo": algo, "num_envs": cfg.num_envs, "batch_size": cfg.batch_size,
+            "utd": cfg.grad_steps / cfg.collect_steps, "compile_s": compile_s,
+            "env_steps_per_s": args.chunks * trainer.steps_per_chunk / wall,
+            "grad_steps_per_s": (int(state.grad_steps) - g0) / wall}  # fmt: skip
+
+
+def time_to_success(algo: str, args) -> dict:
+    """Training wall time until both ``TARGETS`` hold in deterministic evaluation."""
+    from eval.rollout import rollout_fn
+    from hardware.metrics import episode_metrics
+
+    trainer, _ = make_trainer(algo, args.tiny)
+    state, hyper, chunk, compile_s = compiled(trainer)
+    rollout = jax.jit(rollout_fn(trainer.env.env, trainer.act, 100))
+    train_wall, reached, curve = 0.0, {}, []
+    while train_wall < args.time_limit and len(reached) < len(TARGETS):
+        t0 = time.perf_counter()
+        state, _ = chunk(state, hyper)
+        jax.block_until_ready(state)
+        train_wall += time.perf_counter() - t0
+        dist, lengths, returns = rollout(state, jax.random.PRNGKey(len(curve)))
+        m = episode_metrics(np.asarray(dist), np.asarray(lengths), np.asarray(returns))
+        row = {"wall_s": train_wall, "env_steps": int(state.env_steps),
+               **{k: float(m[k]) for k in TARGETS}}  # fmt: skip
+        curve.append(row)
+        for key, target in TARGETS.items():
+            if key not in reached and row[key] >= target:
+                reached[key] = {"wall_s": train_wall, "env_steps": row["env_steps"]}
+    both = len(reached) == len(TARGETS)
+    return {"algo": algo, "env": ENV, "obs": "dict", "compile_s": compile_s, "reached": reached,
+            "wall_s_to_targets": max(r["wall_s"] for r in reached.values()) if both else None,
+            "curve": curve}  # fmt: skip
+
+
+def patch_device_put_replicated() -> None:
+    """brax 0.14.2 calls ``jax.device_put_replicated``, gone from recent JAX: put it back."""
+    if hasattr(jax, "device_put_replicated"):
+        return
+
+    def device_put_replicated(x, devices):
+        return jax.tree.map(lambda a: jnp.broadcast_to(a, (len(devices),) + jnp.shape(a)), x)
+
+    jax.device_put_replicated = device_put_replicated
+
+
+def brax_sac(args) -> dict:
+    """Brax SAC on Env2 (goal obs) with our SAC's settings; steady env-steps/s."""
+    from brax.training.agents.sac import networks as sac_networks
+    from brax.training.agents.sac import train as sac_train
+
+    import mjx_reach
+    from mjx_reach.wrappers import brax_env
+
+    patch_device_put_replicated()
+    trainer, run = make_trainer("sac", args.tiny)
+    cfg = trainer.cfg
+    env = brax_env(mjx_reach.make(ENV, **run.env_kwargs()))
+    marks = []
+    network = functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=cfg.hidden)
+    t_start = time.perf_counter()
+    sac_train.train(
+        environment=env, num_timesteps=args.brax_steps, episode_length=trainer.env.episode_length,
+        num_envs=cfg.num_envs, num_eval_envs=16 if args.tiny else 128, batch_size=cfg.batch_size,
+        grad_updates_per_step=cfg.grad_steps // cfg.collect_steps, learning_rate=cfg.actor_lr,
+        discounting=cfg.gamma, reward_scaling=cfg.reward_scale, tau=cfg.tau,
+        normalize_observations=cfg.normalize_obs, min_replay_size=cfg.learning_starts,
+        max_replay_size=cfg.buffer_size, num_evals=6, network_factory=network,
+        progress_fn=lambda step, metrics: marks.append((step, time.perf_counter())),
+    )  # fmt: skip
+    (s0, t0), (s1, t1) = marks[1], marks[-1]  # marks[0] is before training, [1] after compile
+    return {"num_envs": cfg.num_envs, "batch_size": cfg.batch_size,
+            "utd": cfg.grad_steps / cfg.collect_steps,
+            "total_wall_s": time.perf_counter() - t_start,
+            "env_steps_per_s": (s1 - s0) / max(t1 - t0, 1e-9), "marks": marks}  # fmt: skip
+
+
+def markdown(results: dict) -> str:
+    lines = ["| algo | envs | UTD | env-steps/s | grad-steps/s | compile s |",
+             "|---|---|---|---|---|---|"]  # fmt: skip
+    for r in results["throughput"]:
+        lines.append(f"| {r['algo']} | {r['num_envs']} | {r['utd']:g} "
+                     f"| {r['env_steps_per_s']:,.0f} | {r['grad_steps_per_s']:,.0f} "
+                     f"| {r['compile_s']:.1f} |")  # fmt: skip
+    if "brax_sac" in results:
+        b = results["brax_sac"]
+        rate = f"{b['env_steps_per_s']:,.0f}"
+        lines.append(f"| brax sac | {b['num_envs']} | {b['utd']:g} | {rate} | | |")
+    lines += ["", "| algo | SR@20 >= 0.95 (s) | SR@5 >= 0.8 (s) | both (s) |", "|---|---|---|---|"]
+    for r in results["time_to_success"]:
+        cells = [f"{r['reached'][k]['wall_s']:.1f}" if k in r["reached"] else "—" for k in TARGETS]
+        both = "—" if r["wall_s_to_targets"] is None else f"{r['wall_s_to_targets']:.1f}"
+        lines.append(f"| {r['algo']} | {' | '.join(cells)} | {both} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    args = parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = {"devices": [str(d) for d in jax.devices()], "tiny": args.tiny,
+               "throughput": [throughput(a, args) for a in args.algos],
+               "time_to_success": [time_to_success(a, args) for a in ("sac_her", "td3_her")
+                                   if a in args.algos]}  # fmt: skip
+    if not args.skip_brax:
+        results["brax_sac"] = brax_sac(args)
+        ours = next((r for r in results["throughput"] if r["algo"] == "sac"), None)
+        if ours:
+            brax_rate = results["brax_sac"]["env_steps_per_s"]
+            results["sac_vs_brax_env_steps"] = ours["env_steps_per_s"] / brax_rate
+    (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+    (args.out / "results.md").write_text(markdown(results))
+    print(markdown(results))
+
+
+if __name__ == "__main__":
+    main()

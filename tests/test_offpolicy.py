@@ -1,0 +1,212 @@
+"""SAC, TD3, DDPG and their HER variants: loss numerics, export parity, short CPU learning."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from eval.rollout import evaluate
+from hardware.metrics import episode_metrics
+from hardware.policy import load_policy
+from train.algos import trainer_class
+from train.common import flatten_obs, make_env
+from train.config import RunConfig, resolve
+from train.export import export_policy
+from train.networks import MLP
+from train.offpolicy import make_losses, polyak, squashed_gaussian
+
+ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
+HYPER = {"gamma": jnp.float32(0.9), "target_noise": jnp.float32(0.0),
+         "noise_clip": jnp.float32(0.5)}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def envs():
+    """One env per layout, shared by every test of the module."""
+    return {obs: make_env(name, {"obs": obs}) for name, obs in
+            (("WidowxReach-Fixed-v0", "goal"), ("WidowxReach-Random-v0", "dict"))}  # fmt: skip
+
+
+def linear(key, n_in, n_out):
+    k1, k2 = jax.random.split(key)
+    return {"params": {"output": {"kernel": jax.random.normal(k1, (n_in, n_out)) * 0.5,
+                                  "bias": jax.random.normal(k2, (n_out,)) * 0.1}}}  # fmt: skip
+
+
+def np_linear(p, x):
+    return np.asarray(x) @ np.asarray(p["params"]["output"]["kernel"]) + np.asarray(
+        p["params"]["output"]["bias"]
+    )
+
+
+def tiny_batch(key, obs_dim=3, act_dim=2, n=5):
+    k = jax.random.split(key, 4)
+    return {"obs": jax.random.normal(k[0], (n, obs_dim)),
+            "next_obs": jax.random.normal(k[1], (n, obs_dim)),
+            "action": jax.random.uniform(k[2], (n, act_dim), minval=-1, maxval=1),
+            "reward": jax.random.normal(k[3], (n,)),
+            "termination": jnp.array([0.0, 1.0, 0.0, 0.0, 1.0])}  # fmt: skip
+
+
+def test_squashed_gaussian_log_prob_matches_change_of_variables():
+    mean, log_std = jnp.array([[0.3, -1.2]]), jnp.array([[-0.5, 0.2]])
+    noise = jnp.array([[0.7, -1.1]])
+    action, logp = squashed_gaussian(mean, log_std, noise)
+    u = np.asarray(mean + np.exp(log_std) * noise)
+    std = np.exp(np.asarray(log_std))
+    gauss = -0.5 * ((u - np.asarray(mean)) / std) ** 2 - np.log(std) - 0.5 * np.log(2 * np.pi)
+    expected = gauss.sum() - np.log(1 - np.tanh(u) ** 2).sum()
+    np.testing.assert_allclose(action, np.tanh(u), rtol=1e-6)
+    np.testing.assert_allclose(logp[0], expected, rtol=1e-5)
+
+
+def test_td3_critic_loss_by_hand():
+    """Twin-critic target r + γ(1 - term)·min Q'(s', μ'(s')) and 0.5·Σ MSE, linear nets."""
+    keys = jax.random.split(jax.random.PRNGKey(0), 6)
+    actor_net, critic_net = MLP((), 2, "relu"), MLP((), 1, "relu")
+    losses = make_losses(actor_net, critic_net, act_dim=2, stochastic=False)
+    target_actor = linear(keys[0], 3, 2)
+    critic = jax.tree.map(lambda *x: jnp.stack(x), linear(keys[1], 5, 1), linear(keys[2], 5, 1))
+    target = jax.tree.map(lambda *x: jnp.stack(x), linear(keys[3], 5, 1), linear(keys[4], 5, 1))
+    batch = tiny_batch(keys[5])
+    loss, _ = losses["critic"](critic, target, target_actor, None, batch, HYPER, keys[5])
+
+    b = jax.device_get(batch)
+    next_a = np.tanh(np_linear(target_actor, b["next_obs"]))
+    sa_next = np.concatenate([b["next_obs"], next_a], -1)
+    q_next = [np_linear(jax.tree.map(lambda x, i=i: x[i], target), sa_next)[:, 0] for i in (0, 1)]
+    y = b["reward"] + 0.9 * (1 - b["termination"]) * np.minimum(*q_next)
+    sa = np.concatenate([b["obs"], b["action"]], -1)
+    q = [np_linear(jax.tree.map(lambda x, i=i: x[i], critic), sa)[:, 0] for i in (0, 1)]
+    expected = 0.5 * sum(np.mean((qi - y) ** 2) for qi in q)
+    np.testing.assert_allclose(loss, expected, rtol=1e-5)
+
+
+def test_sac_losses_by_hand():
+    """Soft target with −α·log π(a'|s'), actor loss α·log π − min Q, temperature gradient sign."""
+    keys = jax.random.split(jax.random.PRNGKey(1), 6)
+    actor_net, critic_net = MLP((), 4, "relu"), MLP((), 1, "relu")
+    losses = make_losses(actor_net, critic_net, act_dim=2, stochastic=True)
+    actor = linear(keys[0], 3, 4)
+    critic = jax.tree.map(lambda *x: jnp.stack(x), linear(keys[1], 5, 1), linear(keys[2], 5, 1))
+    batch, log_alpha = tiny_batch(keys[3]), jnp.log(jnp.float32(0.2))
+    b = jax.device_get(batch)
+
+    def np_policy(obs, key):
+        out = np_linear(actor, obs)
+        mean, log_std = out[:, :2], np.clip(out[:, 2:], -20, 2)
+        u = mean + np.exp(log_std) * np.asarray(jax.random.normal(key, mean.shape))
+        a, logp = squashed_gaussian(jnp.asarray(mean), jnp.asarray(log_std),
+                                    (jnp.asarray(u) - mean) / np.exp(log_std))  # fmt: skip
+        return np.asarray(a), np.asarray(logp)
+
+    def np_q(obs, a):
+        sa = np.concatenate([obs, a], -1)
+        return np.stack([np_linear(jax.tree.map(lambda x, i=i: x[i], critic), sa)[:, 0]
+                         for i in (0, 1)])  # fmt: skip
+
+    loss, _ = losses["critic"](critic, critic, actor, log_alpha, batch, HYPER, keys[4])
+    a2, logp2 = np_policy(b["next_obs"], keys[4])
+    y = b["reward"] + 0.9 * (1 - b["termination"]) * (np_q(b["next_obs"], a2).min(0) - 0.2 * logp2)
+    expected = 0.5 * ((np_q(b["obs"], b["action"]) - y) ** 2).mean(1).sum()
+    np.testing.assert_allclose(loss, expected, rtol=1e-4)
+
+    a_loss, info = losses["actor"](actor, critic, log_alpha, batch, keys[5])
+    a1, logp1 = np_policy(b["obs"], keys[5])
+    np.testing.assert_allclose(a_loss, np.mean(0.2 * logp1 - np_q(b["obs"], a1).min(0)), rtol=1e-4)
+    np.testing.assert_allclose(info["entropy"], -logp1.mean(), rtol=1e-5)
+
+    grad = jax.grad(lambda la, h: losses["alpha"](la, h)[0])
+    assert grad(log_alpha, jnp.float32(-3.0)) < 0  # entropy below target -2: alpha rises
+    assert grad(log_alpha, jnp.float32(-1.0)) > 0  # above target: alpha falls
+
+
+def test_polyak_average():
+    out = polyak({"w": jnp.ones(3)}, {"w": jnp.zeros(3)}, 0.25)
+    np.testing.assert_allclose(out["w"], 0.75)
+
+
+def test_every_algorithm_resolves_its_bundled_yaml():
+    for algo in ALGOS:
+        for env in ("WidowxReach-Fixed-v0", "WidowxReach-Random-v0"):
+            cls = trainer_class(algo)
+            obs = "dict" if algo.endswith("_her") else "goal"
+            run, cfg = resolve(cls.Config, RunConfig(algo=algo, env=env), [{"obs": obs}], env, obs)
+            assert isinstance(cfg, cls.Config) and run.total_steps > 0
+            assert cfg.grad_steps % cfg.policy_delay == 0
+
+
+def test_her_refuses_a_flat_observation(envs):
+    with pytest.raises(ValueError, match="obs='dict'"):
+        trainer_class("sac_her")(envs["goal"], trainer_class("sac_her").Config(num_envs=4))
+
+
+@pytest.mark.parametrize(("algo", "obs"), [("sac", "goal"), ("td3", "goal"), ("sac_her", "dict")])
+def test_export_parity(envs, tmp_path, algo, obs):
+    """The NumPy shim's actions equal ``trainer.act`` to 1e-5 on 1000 random observations."""
+    env = envs[obs]
+    cls = trainer_class(algo)
+    trainer = cls(env, cls.Config(num_envs=4, buffer_size=400, hidden=(32, 32)))
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0), trainer.cfg.hyper())
+    k1, k2, k3 = jax.random.split(jax.random.PRNGKey(1), 3)
+    dim = trainer.obs_dim
+    stats = state.obs_stats.replace(
+        mean=jax.random.normal(k1, (dim,)) * 0.1,
+        var=jax.random.uniform(k2, (dim,), minval=0.01, maxval=0.5),
+    )
+    state = state.replace(obs_stats=stats)  # fmt: skip
+    path = export_policy(tmp_path / "policy.npz", trainer.export(state), algorithm=algo, seed=0,
+                         env_name=env.name, env_kwargs={"obs": obs})  # fmt: skip
+    policy = load_policy(path, env=env.name, obs_layout=obs)
+    flat = jax.random.normal(k3, (1000, dim)) * 0.3
+    if obs == "dict":  # sorted-key order: achieved_goal, desired_goal, observation
+        raw = {
+            "achieved_goal": flat[:, :3],
+            "desired_goal": flat[:, 3:6],
+            "observation": flat[:, 6:],
+        }
+        np.testing.assert_array_equal(flatten_obs(raw), flat)
+    else:
+        raw = flat
+    expected = np.asarray(jax.jit(trainer.act)(state, raw))
+    np.testing.assert_allclose(policy.act(np.asarray(flat)), expected, atol=1e-5)
+    assert np.abs(expected).max() > 0.01  # a non-trivial policy
+
+
+LEARN = {
+    # algo: (obs layout, config overrides, iterations, metric, threshold)
+    "sac": ("goal", {}, 500, "success_50mm", 0.9),
+    "td3": ("goal", {"exploration_noise": 0.3}, 500, "success_50mm", 0.9),
+    "ddpg": ("goal", {"exploration_noise": 0.3}, 1000, "success_50mm", 0.9),
+    "sac_her": ("dict", {}, 1500, "success_50mm", 0.5),
+    "td3_her": ("dict", {"exploration_noise": 0.3}, 750, "success_50mm", 0.5),
+}
+SMALL = dict(num_envs=16, batch_size=256, learning_starts=1000, buffer_size=50_000,
+             hidden=(64, 64), gamma=0.95, reward_scale=10.0, actor_lr=1e-3, critic_lr=1e-3,
+             alpha_lr=1e-3, init_alpha=0.05)  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ALGOS)
+def test_short_cpu_run_learns_to_reach(envs, algo):
+    """A few thousand env steps on 2 CPU cores lift deterministic success from (near) zero."""
+    obs, overrides, iterations, metric, threshold = LEARN[algo]
+    env = envs[obs]
+    cls = trainer_class(algo)
+    cfg = cls.Config(**{**SMALL, "grad_steps": 4, "iterations_per_chunk": iterations,
+                        **overrides})  # fmt: skip
+    trainer = cls(env, cfg)
+    hyper = cfg.hyper()
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0), hyper)
+
+    def success(state):
+        traces = evaluate(env.env, trainer.act, state, jax.random.PRNGKey(7), 64)
+        return episode_metrics(traces["distances"], traces["lengths"], traces["returns"])[metric]
+
+    before = success(state)
+    state, metrics = jax.jit(trainer.chunk)(state, hyper)
+    after = success(state)
+    assert np.isfinite(float(metrics["critic_loss"]))
+    assert after >= threshold and after > before + 0.3, (before, after)

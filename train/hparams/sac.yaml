@@ -1,0 +1,29 @@
+# SAC hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
+# Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
+# gamma 0.95, reward_scale 10, init_alpha 0.05 and lr 1e-3 come from short CPU runs (16 envs,
+# UTD 4, 64x64: Env1 SR@50 1.0 and SR@20 ~1.0 after ~15k steps); the parallel-env, batch and
+# UTD settings are their GPU scale-up.
+default:
+  num_envs: 1024
+  collect_steps: 1
+  grad_steps: 8
+  iterations_per_chunk: 100
+  buffer_size: 1000000
+  batch_size: 1024
+  learning_starts: 10000
+  hidden: [256, 256]
+  gamma: 0.95
+  reward_scale: 10.0
+  init_alpha: 0.05
+  actor_lr: 0.001
+  critic_lr: 0.001
+  alpha_lr: 0.001
+  tau: 0.005
+
+WidowxReach-Fixed-v0:
+  obs: goal
+  total_steps: 2000000
+
+WidowxReach-Random-v0:
+  obs: goal
+  total_steps: 5000000
