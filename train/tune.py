@@ -9,10 +9,10 @@ at 20 mm as tie-break (``TIE_BREAK`` × SR@20 added), or both as two objectives
 
 Studies live in an RDB storage — SQLite under ``runs/tune/`` by default, any SQLAlchemy URL via
 ``--storage`` — so several worker processes (``--workers`` or separate commands) share one study,
-and a rerun resumes it: ``--trials`` is the study's total. JAX algorithms train ``--batch``
-trials in one compiled program (the config's dynamic fields vmapped; the search space may then
-hold dynamic fields only). The best values are written as a hyperparameter YAML for
-``mjx-reach train --hparams``.
+and a rerun resumes it: ``--trials`` is the study's total (running trials count, so workers never
+overshoot it). JAX algorithms train ``--batch`` trials in one compiled program (the config's
+dynamic fields vmapped; the search space may then hold dynamic fields only). The best values are
+written as a hyperparameter YAML for ``mjx-reach train --hparams``.
 """
 
 from __future__ import annotations
@@ -57,6 +57,8 @@ def add_tune_parser(sub) -> None:
     p.add_argument("--eval-episodes", type=int, default=100, help="deterministic episodes")
     p.add_argument("--seed", type=int, default=0, help="training seed of every trial")
     p.add_argument("--out", type=Path, default=None, help="best-parameters YAML path")
+    p.add_argument("--fail-stale", action="store_true",
+                   help="mark trials left running by a killed session as failed")  # fmt: skip
     p.add_argument("--enqueue", action="append", default=[], metavar="KEY=VALUE,...",
                    help="evaluate these values first (repeatable, one trial each)")  # fmt: skip
 
@@ -127,13 +129,10 @@ class Tuning:
     def open(self):
         import optuna
 
-        retry = optuna.storages.RetryFailedTrialCallback(max_retry=1)
-        storage = optuna.storages.RDBStorage(self.storage, heartbeat_interval=30, grace_period=120,
-                                             failed_trial_callback=retry)  # fmt: skip
         sampler = optuna.samplers.TPESampler()
         pruner = optuna.pruners.MedianPruner(n_startup_trials=self.startup_trials,
                                              n_warmup_steps=self.warmup_chunks)  # fmt: skip
-        return optuna.load_study(study_name=self.study, storage=storage, sampler=sampler,
+        return optuna.load_study(study_name=self.study, storage=self.storage, sampler=sampler,
                                  pruner=pruner)  # fmt: skip
 
 
@@ -282,6 +281,13 @@ def cmd_tune(args: argparse.Namespace) -> int:
     directions = ["maximize", "maximize"] if tuning.multi else ["maximize"]
     study = optuna.create_study(study_name=name, storage=storage, directions=directions,
                                 load_if_exists=True)  # fmt: skip
+    running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
+    if running and args.fail_stale:
+        for t in running:
+            study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+    elif running:
+        print(f"note: {len(running)} trial(s) of {name} are running (other workers, or a killed "
+              "session: --fail-stale frees their places)")  # fmt: skip
     for item in args.enqueue:
         study.enqueue_trial(_parse_enqueue(item))
     optuna.logging.set_verbosity(optuna.logging.WARNING)

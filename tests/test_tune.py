@@ -1,0 +1,74 @@
+"""Optuna tuning: a tiny study shared by two worker processes finishes, prunes, resumes and
+writes a hyperparameter YAML that ``mjx-reach train`` accepts."""
+
+from __future__ import annotations
+
+import optuna
+import pytest
+import yaml
+
+from train.cli import main
+
+# A sparse-reward trial returns about -100 per episode against about -3 for a dense one, so the
+# median pruner must stop it at its first chunk with episodes once a dense trial has finished
+# (2 envs: episodes end every 200 env steps).
+SPACE = """
+learning_rate: {low: 1.0e-4, high: 1.0e-3, log: true}
+reward: {choices: [dense, sparse]}
+"""
+
+
+def _tune(tmp_path, trials, *extra):
+    args = ["tune", "--algo", "a2c", "--trials", str(trials), "--steps", "400",
+            "--search", str(tmp_path / "space.yaml"), "--set", "log_every=100",
+            "--set", "num_envs=2", "--storage", f"sqlite:///{tmp_path / 'study.db'}",
+            "--study", "tiny", "--eval-episodes", "2", "--startup-trials", "1",
+            "--warmup-chunks", "0", *extra]  # fmt: skip
+    assert main(args) == 0
+
+
+def _states(tmp_path):
+    study = optuna.load_study(study_name="tiny", storage=f"sqlite:///{tmp_path / 'study.db'}")
+    return [t.state for t in study.get_trials()]
+
+
+def test_tiny_study_two_workers_prunes_resumes_writes_yaml(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "space.yaml").write_text(SPACE)
+    _tune(tmp_path, 2, "--workers", "2", "--enqueue", "reward=dense", "--enqueue", "reward=dense")
+    states = _states(tmp_path)
+    assert len(states) == 2 and optuna.trial.TrialState.COMPLETE in states
+
+    _tune(tmp_path, 3, "--enqueue", "reward=sparse")  # resumes the study: one more trial
+    states = _states(tmp_path)
+    assert len(states) == 3
+    assert states[2] == optuna.trial.TrialState.PRUNED
+
+    out = capsys.readouterr().out
+    best = tmp_path / "runs" / "tune" / "tiny" / "best.yaml"
+    assert f"best hyperparameters: {best.relative_to(tmp_path)}" in out
+    tuned = yaml.safe_load(best.read_text())["WidowxReach-Fixed-v0"]
+    assert tuned["reward"] == "dense" and tuned["obs"] == "paper"
+    assert main(["train", "--algo", "a2c", "--hparams", str(best), "--steps", "80", "--run", "t",
+                 "--quiet", "--set", "eval_episodes=1"]) == 0  # fmt: skip
+    saved = yaml.safe_load((tmp_path / "runs" / "t" / "config.yaml").read_text())
+    assert saved["algo"]["learning_rate"] == pytest.approx(tuned["learning_rate"])
+
+
+@pytest.mark.slow
+def test_jax_trials_train_batched(tmp_path, monkeypatch):
+    """Two JAX PPO trials train in one compiled program (vmapped dynamic fields)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "space.yaml").write_text("learning_rate: {low: 1.0e-4, high: 1.0e-2, log: true}\n")
+    args = ["tune", "--algo", "ppo", "--trials", "2", "--batch", "2", "--steps", "512",
+            "--search", str(tmp_path / "space.yaml"), "--eval-episodes", "4",
+            "--set", "num_envs=8", "--set", "rollout_len=16", "--set", "updates_per_chunk=2",
+            "--set", "minibatches=2", "--set", "epochs=1"]  # fmt: skip
+    assert main(args) == 0
+    study = optuna.load_study(study_name="ppo_fixed_paper",
+                              storage="sqlite:///runs/tune/ppo_fixed_paper.db")  # fmt: skip
+    trials = study.get_trials()
+    assert len(trials) == 2
+    assert trials[0].params["learning_rate"] != trials[1].params["learning_rate"]
+    assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
+    assert all(t.user_attrs["episodes"] == 4 for t in trials)
