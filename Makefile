@@ -12,6 +12,9 @@ NUM_ENVS ?=
 OBS ?=
 RUN ?=
 HPARAMS ?=
+TRIALS ?= 100
+WORKERS ?= 1
+BATCH ?= 1
 BACKEND ?= mjx
 RUNS ?=
 SEED ?= 0
@@ -22,7 +25,7 @@ ARGS ?=
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
-.PHONY: setup train eval report benchmark-study render test test-fast lint format bench
+.PHONY: setup train tune eval report benchmark-study render test test-fast lint format bench
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -38,6 +41,12 @@ train: $(STAMP)
 	$(VENV)/bin/mjx-reach train --algo $(ALGO) --env $(ENV) --seeds $(SEEDS) \
 	  $(if $(STEPS),--steps $(STEPS)) $(if $(NUM_ENVS),--num-envs $(NUM_ENVS)) \
 	  $(if $(OBS),--obs $(OBS)) $(if $(RUN),--run $(RUN)) $(if $(HPARAMS),--hparams $(HPARAMS)) $(ARGS)
+
+# Optuna study runs/tune/<algo>_<env>_<obs>.db (resumes; --storage URL in ARGS to share one);
+# prints the path of the best-parameters YAML for `make train HPARAMS=...`.
+tune: $(STAMP)
+	$(VENV)/bin/mjx-reach tune --algo $(ALGO) --env $(ENV) --trials $(TRIALS) --workers $(WORKERS) \
+	  --batch $(BATCH) $(if $(STEPS),--steps $(STEPS)) $(if $(OBS),--obs $(OBS)) $(ARGS)
 
 eval: $(STAMP)
 	$(VENV)/bin/mjx-reach eval --run $(RUN) --backend $(BACKEND) $(ARGS)
