@@ -95,9 +95,6 @@ def project(points, eye, forward, up, fovy: float, width: int, height: int) -> n
     return np.stack([col, row], axis=-1)
 
 
-# --- traces --------------------------------------------------------------------------------------
-
-
 def env_options(policy: Policy) -> dict:
     """The ReachConfig options a policy was trained with (its file's env settings)."""
     names = task.ReachConfig.option_names()
@@ -189,9 +186,6 @@ def read_log(path) -> Trace:
     ee = columns(["ee_x", "ee_y", "ee_z"])
     goal = columns(["goal_x", "goal_y", "goal_z"])[0]
     return Trace(joints, ee, goal, len(rows) - 1, "real arm")
-
-
-# --- renderers -----------------------------------------------------------------------------------
 
 
 def scene_model(fovy: float = 45.0) -> mujoco.MjModel:
@@ -353,9 +347,6 @@ def make_renderer(backend: str, width: int = 320, height: int = 240, camera: Cam
     return cls(width, height, camera)
 
 
-# --- frames and videos ---------------------------------------------------------------------------
-
-
 @functools.lru_cache(maxsize=8)
 def _font(size: int):
     return ImageFont.load_default(size=size)
@@ -440,9 +431,6 @@ def write_video(path, frames: list[np.ndarray], fps: float = 10.0) -> Path:
             for frame in frames:
                 w.append_data(frame)
     return path
-
-
-# --- what the CLI runs ---------------------------------------------------------------------------
 
 
 def render_policy(
