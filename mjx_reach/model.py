@@ -54,20 +54,35 @@ class Chain:
     base_rot: np.ndarray
 
     def end_effector(self, joints: jnp.ndarray) -> jnp.ndarray:
-        """End-effector position (3,) for arm joints (>= 5 values; the first five are used)."""
-        rot = jnp.asarray(self.base_rot, dtype=jnp.float32)
-        pos = jnp.asarray(self.base_pos, dtype=jnp.float32)
-        for i in range(5):
-            pos = pos + rot @ self.offsets[i]
-            rot = rot @ self.rotations[i] @ _axis_rotation(self.axes[i], joints[i])
-        return pos + rot @ self.ee_offset
+        """End-effector position (3,) for arm joints (>= 5 values; the first five are used).
+
+        Evaluated from the wrist outwards, ``v <- offset + rotation @ axis_rotation(q) @ v``, as
+        scalar arithmetic on the constant chain with its zero entries left out: no matrix
+        products, so under ``vmap`` it fuses into one elementwise kernel and stays full float32
+        on GPUs (where float32 matrix products default to TF32).
+        """
+        v = tuple(float(x) for x in self.ee_offset)
+        for i in reversed(range(5)):
+            v = _rotate(self.axes[i], joints[i], v)
+            v = _affine(self.rotations[i], self.offsets[i], v)
+        return jnp.stack(_affine(self.base_rot, self.base_pos, v))
 
 
-def _axis_rotation(axis: np.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
-    """Rodrigues' rotation about a constant unit axis; zero terms fold away under jit."""
+def _affine(m: np.ndarray, t: np.ndarray, v: tuple) -> tuple:
+    """``t + m @ v`` for a constant matrix and offset, as scalars; zero entries of ``m`` skipped."""
+    return tuple(
+        sum((float(m[r, c]) * v[c] for c in range(3) if m[r, c] != 0), float(t[r]))
+        for r in range(3)
+    )
+
+
+def _rotate(axis: np.ndarray, angle: jnp.ndarray, v: tuple) -> tuple:
+    """Rotate ``v`` about a constant unit axis ``k`` (Rodrigues): c v + s k×v + (1 - c) k (k·v)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+    cross = _affine(k, np.zeros(3), v)
+    along = _affine(np.outer(axis, axis), np.zeros(3), v)
+    return tuple(c * v[r] + s * cross[r] + (1.0 - c) * along[r] for r in range(3))
 
 
 @functools.lru_cache(maxsize=1)
