@@ -33,6 +33,9 @@ def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--cpu-only", action="store_true", help="CPU, 64 envs, small step counts")
     p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    p.add_argument(
+        "--cases", nargs="+", help="only these cases (env, chain_fk, mjx_kinematics, ...)"
+    )
     p.add_argument("--sizes", nargs="+", type=int, help="parallel envs (default 1k..64k)")
     p.add_argument("--kinematic-steps", type=int, help="env steps per call, kinematic mode")
     p.add_argument("--position-steps", type=int, help="env steps per call, position mode")
@@ -201,6 +204,8 @@ def run(args) -> list[dict]:
     for n, mode in order:
         steps = args.kinematic_steps if mode == "kinematic" else args.position_steps
         for name, make in cases(mode).items():
+            if args.cases and name not in args.cases:
+                continue
             if args.time_limit and time.perf_counter() - start > args.time_limit:
                 print(f"skipped {mode} {name} n={n}: past --time-limit", flush=True)
                 continue
