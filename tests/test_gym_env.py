@@ -1,0 +1,224 @@
+"""The Gymnasium env on MuJoCo C and PyBullet: API checkers, registration, HER compatibility and
+trajectories cross-checked against the MJX env."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+import mjx_reach  # noqa: E402  (registers the Gymnasium ids)
+from hardware import widowx  # noqa: E402
+from hardware.kinematics import end_effector  # noqa: E402
+from mjx_reach import task  # noqa: E402
+from mjx_reach.gym_env import BACKENDS, make_env  # noqa: E402
+
+IDS = [f"mjx_reach/{name}" for name in mjx_reach.ENVS]
+RESET_EE = end_effector(task.RESET_POSE)
+
+
+@pytest.fixture(params=BACKENDS)
+def backend(request):
+    if request.param == "pybullet":
+        pytest.importorskip("pybullet")
+    return request.param
+
+
+def action_sequence(seed: int, steps: int = 100) -> np.ndarray:
+    """Random actions, with a stretch pushing the shoulder forward into the workspace wall."""
+    actions = np.random.default_rng(seed).uniform(-1, 1, (steps, 6)).astype(np.float32)
+    actions[40:70] = [0, 1, 0, 0, 0, 0]
+    return actions
+
+
+def rollout(env, actions: np.ndarray, goal=None) -> dict[str, np.ndarray]:
+    obs, _ = env.reset(seed=0, options=None if goal is None else {"goal": goal})
+    out = {"obs": [], "reward": [], "rejected": []}
+    for action in actions:
+        obs, reward, *_, info = env.step(action)
+        out["obs"].append(obs)
+        out["reward"].append(reward)
+        out["rejected"].append(info["rejected"])
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+@pytest.mark.parametrize("dynamics", task.DYNAMICS)
+@pytest.mark.parametrize("obs", task.OBS_LAYOUTS)
+def test_api_checkers_pass(backend, obs, dynamics):
+    import stable_baselines3.common.env_checker as sb3_checker
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(IDS[1], backend=backend, obs=obs, dynamics=dynamics)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+        sb3_checker.check_env(env.unwrapped)
+    assert hasattr(env.unwrapped, "compute_reward") == (obs == "dict")
+    env.close()
+
+
+def test_registration():
+    for env_id in IDS:
+        spec = gymnasium.spec(env_id)
+        assert spec.max_episode_steps == 100
+        assert set(spec.kwargs) == {"name", "backend", *mjx_reach.ReachConfig.option_names()}
+        assert spec.kwargs["backend"] == "mujoco"
+    env = gymnasium.make(IDS[0], termination=False)
+    env.reset(seed=0)
+    for t in range(1, 101):
+        _, _, terminated, truncated, _ = env.step(np.zeros(6, np.float32))
+        assert not terminated and truncated == (t == 100)
+    env.close()
+
+
+def test_errors_list_the_valid_choices():
+    with pytest.raises(ValueError, match="mujoco.*pybullet"):
+        make_env("WidowxReach-Fixed-v0", backend="isaac")
+    with pytest.raises(ValueError, match="termination"):
+        gymnasium.make(IDS[0], speed=2)
+    with pytest.raises(ValueError, match="dense"):
+        make_env("WidowxReach-Fixed-v0", obs="dict", reward="progress")
+
+
+def test_package_imports_without_gymnasium_and_pybullet():
+    """The GPU machine has neither: ``import mjx_reach`` must not need them."""
+    code = (
+        "import sys; sys.modules['gymnasium'] = sys.modules['pybullet'] = None\n"
+        "import mjx_reach; mjx_reach.env_config('WidowxReach-Random-v0', obs='goal')"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+@pytest.mark.parametrize("termination", [True, False])
+def test_info_and_early_termination(backend, termination):
+    """A goal at the reset end effector is reached at once; ``info`` has every success flag."""
+    env = make_env("WidowxReach-Fixed-v0", backend=backend, termination=termination)
+    env.reset(seed=0, options={"goal": RESET_EE})
+    _, reward, terminated, truncated, info = env.step(np.zeros(6, np.float32))
+    assert terminated == termination and not truncated
+    assert info["distance"] < widowx.EARLY_STOP_DISTANCE and reward > -1e-6
+    expected = {"distance", "rejected", "is_success", *map(task.threshold_name, task.THRESHOLDS)}
+    assert set(info) == expected
+    assert info["is_success"] == 1.0 and info["success_0.5mm"] == 1.0 and info["rejected"] == 0.0
+    env.close()
+
+
+def test_random_goals(backend):
+    env = make_env("WidowxReach-Random-v0", backend=backend, obs="goal")
+    goals = np.array([env.reset(seed=s)[0][9:12] for s in (0, 0, 1)])
+    np.testing.assert_array_equal(goals[0], goals[1])
+    assert np.any(goals[0] != goals[2])
+    assert np.all((goals >= task.GOAL_LOW) & (goals <= task.GOAL_HIGH))
+    env.close()
+
+
+def test_compute_reward_batched(backend):
+    """HerReplayBuffer's call: (n, 3) goal batches and a list of infos give (n,) rewards that
+    equal the step rewards."""
+    env = make_env("WidowxReach-Random-v0", backend=backend, obs="dict", reward="sparse")
+    obs, _ = env.reset(seed=0)
+    achieved, desired, rewards, infos = [], [], [], []
+    for action in action_sequence(1, 8):
+        obs, reward, *_, info = env.step(action)
+        achieved.append(obs["achieved_goal"])
+        desired.append(obs["desired_goal"])
+        rewards.append(reward)
+        infos.append(info)
+    batch = env.compute_reward(np.array(achieved), np.array(desired), np.array(infos))
+    assert batch.shape == (8,)
+    np.testing.assert_array_equal(batch, rewards)
+    near = np.array(desired) + 0.01
+    np.testing.assert_array_equal(env.compute_reward(near, np.array(desired), infos), 0.0)
+    dense = make_env("WidowxReach-Random-v0", backend=backend, obs="dict")
+    d = np.linalg.norm(np.array(achieved) - np.array(desired), axis=-1)
+    np.testing.assert_allclose(
+        dense.compute_reward(np.array(achieved), np.array(desired), infos), -(d**2), rtol=1e-6
+    )
+    env.close()
+    dense.close()
+
+
+@pytest.mark.slow
+def test_her_replay_buffer_trains():
+    """SB3's SAC with HerReplayBuffer runs on the dict layout (relabelling calls compute_reward)."""
+    from stable_baselines3 import SAC, HerReplayBuffer
+
+    env = gymnasium.make(IDS[1], obs="dict")
+    model = SAC(
+        "MultiInputPolicy",
+        env,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=100,
+        batch_size=32,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+        device="cpu",
+    )
+    model.learn(300)
+    assert model.replay_buffer.size() > 0
+    env.close()
+
+
+def test_kinematic_trajectories_match_mjx(batched_env, backend):
+    """The same actions from the reset pose give the same trajectory in MJX and on the CPU
+    backend: joints, end effector (1e-4 m), rewards and rejections."""
+    import jax
+
+    _, reset, step = batched_env("WidowxReach-Fixed-v0", obs="paper", dynamics="kinematic")
+    sequences = np.stack([action_sequence(seed) for seed in range(4)], axis=1)  # (T, 4, 6)
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 4))
+    mjx_obs, mjx_reward, mjx_rejected = [], [], []
+    for actions in sequences:
+        state = step(state, actions)
+        mjx_obs.append(np.asarray(state.obs))
+        mjx_reward.append(np.asarray(state.reward))
+        mjx_rejected.append(np.asarray(state.metrics["rejected"]))
+    env = make_env("WidowxReach-Fixed-v0", backend=backend)
+    for lane in range(4):
+        cpu = rollout(env, sequences[:, lane])
+        obs = np.stack(mjx_obs)[:, lane]
+        np.testing.assert_allclose(cpu["obs"][:, :3], obs[:, :3], atol=1e-4)
+        np.testing.assert_allclose(cpu["obs"][:, 3:], obs[:, 3:], atol=1e-6)
+        np.testing.assert_allclose(cpu["reward"], np.stack(mjx_reward)[:, lane], atol=1e-5)
+        np.testing.assert_array_equal(cpu["rejected"], np.stack(mjx_rejected)[:, lane])
+        assert cpu["rejected"].sum() > 0
+    env.close()
+
+
+def test_position_step_tracked_within_100ms(backend):
+    """From rest, a full-size step of every joint target is tracked to 1 mm of end-effector
+    position by the end of one 100 ms control step."""
+    env = make_env("WidowxReach-Fixed-v0", backend=backend, dynamics="position")
+    for action in ([1, 1, 1, 1, 1, 1], [-1, -1, -1, -1, -1, -1], [1, -1, 1, -1, 1, 0]):
+        action = np.asarray(action, np.float32)
+        obs, _ = env.reset(seed=0)
+        np.testing.assert_allclose(obs[:3], RESET_EE, atol=1e-6)
+        obs, *_, info = env.step(action)
+        target = task.next_targets(task.RESET_POSE, action, np)
+        assert info["rejected"] == 0.0
+        assert np.linalg.norm(obs[:3] - end_effector(target)) < 1e-3
+    env.close()
+
+
+def test_position_trajectories_match_mjx(batched_env):
+    """MuJoCo C and MJX integrate the same model with the same rate-limited set-points."""
+    import jax
+
+    _, reset, step = batched_env("WidowxReach-Fixed-v0", obs="paper", dynamics="position")
+    sequences = np.stack([action_sequence(seed, 5) for seed in range(4)], axis=1)
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 4))
+    mjx_obs = []
+    for actions in sequences:
+        state = step(state, actions)
+        mjx_obs.append(np.asarray(state.obs))
+    env = make_env("WidowxReach-Fixed-v0", dynamics="position")
+    for lane in range(4):
+        cpu = rollout(env, sequences[:, lane])
+        np.testing.assert_allclose(cpu["obs"], np.stack(mjx_obs)[:, lane], atol=1e-4)
+    env.close()
