@@ -107,7 +107,9 @@ def brax_env(env: ReachEnv):
             s = State(state.pipeline_state, state.obs, state.reward, state.done,
                       dict(state.metrics), inner_info)  # fmt: skip
             out = self._to_brax(self._inner.step(s, action))
-            return out.replace(info={**state.info, **out.info})
+            return out.replace(
+                metrics={**state.metrics, **out.metrics}, info={**state.info, **out.info}
+            )
 
         @property
         def observation_size(self) -> int:

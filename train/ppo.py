@@ -57,7 +57,7 @@ class PPOConfig(AlgoConfig):
     reward_scale: float = 1.0
 
     DYNAMIC = ("learning_rate", "gamma", "gae_lambda", "clip_eps", "vf_coef", "ent_coef",
-               "max_grad_norm", "reward_scale")  # fmt: skip
+               "max_grad_norm", "init_log_std", "reward_scale")  # fmt: skip
 
     @property
     def steps_per_update(self) -> int:
@@ -159,7 +159,7 @@ class PPO:
         dummy = jnp.zeros((self.obs_dim,))
         policy = self.policy_net.init(k_pi, dummy)
         value = self.value_net.init(k_v, dummy)
-        log_std = jnp.full((self.act_dim,), self.cfg.init_log_std, dtype=jnp.float32)
+        log_std = jnp.full((self.act_dim,), hyper["init_log_std"], dtype=jnp.float32)
         opt_state = self._optimiser(hyper).init((policy, value, log_std))
         env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
         return PPOState(policy, value, log_std, opt_state, RunningStats.create(self.obs_dim),

@@ -1,0 +1,211 @@
+"""PPO benchmark: throughput, seed scaling, time to success, and Brax's PPO in the same run.
+
+Sections (each timed with compile separate from steady state):
+
+* ``throughput`` — our PPO env-steps/s on Env1 vs ``brax.training.agents.ppo`` with matched
+  env count, rollout, minibatches, epochs and network;
+* ``seeds`` — wall time of the same training for 1, 10 and 100 seeds in one program;
+* ``success`` — wall time (compile included) until the deterministic SR@5 mm ≥ 0.95 on Env1
+  (paper obs) and Env2 (goal obs), evaluating 100 episodes after every chunk;
+* ``sweep`` — a batch of hyperparameter settings trained together (vmapped dynamic fields),
+  reporting which reach the target first.
+
+Brax 0.14.2 calls ``jax.device_put_replicated``, removed from recent JAX; ``_patch_brax``
+restores that one function for this script only.
+
+    source bench/device_setup.sh && python bench/ppo.py --out $OUT/ppo.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from eval.rollout import rollout_fn
+from hardware.metrics import episode_metrics
+from train.common import make_env
+from train.ppo import PPO, PPOConfig
+
+GPU = dict(num_envs=4096, rollout_len=16, minibatches=8, epochs=4, updates_per_chunk=5,
+           hidden=(64, 64), init_log_std=-1.0, learning_rate=1e-3)  # fmt: skip
+TINY = dict(num_envs=32, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2,
+            hidden=(16, 16))  # fmt: skip
+
+
+def _patch_brax() -> None:
+    if not hasattr(jax, "device_put_replicated"):
+        def device_put_replicated(x, devices):
+            return jax.tree.map(lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x)
+
+        jax.device_put_replicated = device_put_replicated
+
+
+def peak_memory() -> float | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    peak = stats.get("peak_bytes_in_use")
+    return peak / 2**20 if peak else None
+
+
+def batched(trainer, hyper, seeds: int):
+    hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,)) if jnp.ndim(x) == 0 else x, hyper)
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
+    init = jax.jit(jax.vmap(trainer.init))
+    chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
+    return init, chunk, keys, hyper
+
+
+def throughput(env_name, obs, settings, seeds=1, chunks=4) -> dict:
+    """Env-steps/s of our PPO after compile, for ``seeds`` seeds in one program."""
+    env = make_env(env_name, {"obs": obs})
+    cfg = PPOConfig(**settings).with_budget(10**9)
+    trainer = PPO(env, cfg)
+    init, chunk, keys, hyper = batched(trainer, cfg.hyper(), seeds)
+    t0 = time.perf_counter()
+    state = init(keys, hyper)
+    state, m = chunk(state, hyper)
+    jax.block_until_ready(m)
+    compile_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    for _ in range(chunks):
+        state, m = chunk(state, hyper)
+    jax.block_until_ready(m)
+    wall = time.perf_counter() - t1
+    steps = chunks * trainer.steps_per_chunk * seeds
+    return {"seeds": seeds, "compile_s": compile_s, "steady_s": wall, "env_steps_per_s": steps / wall,
+            "peak_mib": peak_memory()}  # fmt: skip
+
+
+def brax_throughput(env_name, obs, settings, chunks=4) -> dict:
+    """Brax's PPO on the same env through ``mjx_reach.wrappers.brax_env``, matched settings."""
+    _patch_brax()
+    from brax.training.agents.ppo import networks as ppo_networks
+    from brax.training.agents.ppo import train as brax_ppo
+
+    import mjx_reach
+    from mjx_reach.wrappers import brax_env
+
+    s = {**PPOConfig().to_dict(), **settings}
+    env = brax_env(mjx_reach.make(env_name, obs=obs))
+    per_update = s["num_envs"] * s["rollout_len"]
+    epoch_updates = s["updates_per_chunk"]
+    total = per_update * epoch_updates * (chunks + 1)
+    times = []
+
+    def progress(step, metrics):
+        times.append((step, time.perf_counter()))
+
+    network = functools.partial(ppo_networks.make_ppo_networks,
+                                policy_hidden_layer_sizes=tuple(s["hidden"]),
+                                value_hidden_layer_sizes=tuple(s["hidden"]))  # fmt: skip
+    t0 = time.perf_counter()
+    brax_ppo.train(
+        environment=env, num_timesteps=total, episode_length=100, num_envs=s["num_envs"],
+        unroll_length=s["rollout_len"], batch_size=s["num_envs"] // s["minibatches"],
+        num_minibatches=s["minibatches"], num_updates_per_batch=s["epochs"],
+        learning_rate=s["learning_rate"], entropy_cost=0.0, discounting=s["gamma"],
+        gae_lambda=s["gae_lambda"], clipping_epsilon=s["clip_eps"], normalize_observations=True,
+        max_grad_norm=s["max_grad_norm"], num_evals=chunks + 2, num_eval_envs=128,
+        network_factory=network, progress_fn=progress, seed=0,
+    )  # fmt: skip
+    # progress at step 0 (eval only), after the first epoch (compile), then steady epochs
+    (s1, t1), (s2, t2) = times[1], times[-1]
+    return {"compile_s": t1 - t0, "steady_s": t2 - t1, "env_steps_per_s": (s2 - s1) / (t2 - t1),
+            "steps_timed": s2 - s1}  # fmt: skip
+
+
+def time_to_success(env_name, obs, settings, target=0.95, radius="5mm", limit_s=120.0,
+                    seeds=1, hyper_batch=None) -> dict:
+    """Wall time (compile included) until the deterministic SR@radius reaches ``target``."""
+    env = make_env(env_name, {"obs": obs})
+    cfg = PPOConfig(**settings).with_budget(int(limit_s * 3e7))
+    trainer = PPO(env, cfg)
+    hyper = hyper_batch or cfg.hyper()
+    n = seeds if hyper_batch is None else len(next(iter(hyper_batch.values())))
+    init, chunk, keys, hyper = batched(trainer, hyper, n)
+    rollout = jax.jit(jax.vmap(rollout_fn(env.env, trainer.act, 100), in_axes=(0, None)))
+    key = jax.random.PRNGKey(123)
+    t0 = time.perf_counter()
+    state = init(keys, hyper)
+    history, reached = [], [None] * n
+    while not history or time.perf_counter() - t0 < limit_s:
+        state, m = chunk(state, hyper)
+        dist, lengths, returns = jax.device_get(rollout(state, key))
+        elapsed = time.perf_counter() - t0
+        sr = [episode_metrics(dist[i], lengths[i], returns[i])[f"success_{radius}"] for i in range(n)]
+        steps = int(np.asarray(state.env_steps)[0])
+        history.append({"wall_s": elapsed, "env_steps": steps, "sr": sr})
+        for i in range(n):
+            if reached[i] is None and sr[i] >= target:
+                reached[i] = {"wall_s": elapsed, "env_steps": steps}
+        if all(r is not None for r in reached):
+            break
+    return {"env": env_name, "obs": obs, "target": f"SR@{radius} >= {target}", "reached": reached,
+            "final_sr": history[-1]["sr"], "history": history[-5:]}  # fmt: skip
+
+
+def sweep_hypers(base: PPOConfig) -> dict:
+    """A grid of dynamic hyperparameters trained together in one program."""
+    grid = [(lr, ls, rs) for lr in (3e-4, 1e-3) for ls in (-1.0, -2.0) for rs in (1.0, 10.0)]
+    out = {k: [] for k in base.hyper()}
+    for lr, ls, rs in grid:
+        h = dataclasses.replace(base, learning_rate=lr, init_log_std=ls, reward_scale=rs).hyper()
+        for k, v in h.items():
+            out[k].append(v)
+    return {k: jnp.stack(v) for k, v in out.items()}, grid
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="runs/bench/ppo.json")
+    parser.add_argument("--tiny", action="store_true", help="CPU smoke test at tiny sizes")
+    parser.add_argument("--limit", type=float, default=90.0, help="seconds per success search")
+    parser.add_argument("--skip", default="", help="comma-separated sections to skip")
+    args = parser.parse_args()
+    settings = TINY if args.tiny else GPU
+    skip = set(args.skip.split(","))
+    result = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "settings": settings}
+
+    def save():
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=2, default=float)
+
+    if "throughput" not in skip:
+        result["ours"] = throughput("WidowxReach-Fixed-v0", "paper", settings)
+        print("ours", result["ours"], flush=True)
+        result["brax"] = brax_throughput("WidowxReach-Fixed-v0", "paper", settings)
+        print("brax", result["brax"], flush=True)
+        result["ratio_vs_brax"] = result["ours"]["env_steps_per_s"] / result["brax"]["env_steps_per_s"]
+        save()
+    if "seeds" not in skip:
+        result["seeds"] = [throughput("WidowxReach-Fixed-v0", "paper", settings, seeds=s, chunks=2)
+                           for s in ((1, 2) if args.tiny else (1, 10, 100))]  # fmt: skip
+        print("seeds", result["seeds"], flush=True)
+        save()
+    if "success" not in skip:
+        limit = 10.0 if args.tiny else args.limit
+        for env_name, obs in (("WidowxReach-Fixed-v0", "paper"), ("WidowxReach-Random-v0", "goal")):
+            r = time_to_success(env_name, obs, settings, limit_s=limit)
+            result.setdefault("success", []).append(r)
+            print("success", {k: v for k, v in r.items() if k != "history"}, flush=True)
+            save()
+    if "sweep" not in skip:
+        base = PPOConfig(**settings)
+        hyper, grid = sweep_hypers(base)
+        r = time_to_success("WidowxReach-Random-v0", "goal", settings, limit_s=10.0 if args.tiny
+                            else args.limit, hyper_batch=hyper)  # fmt: skip
+        r["grid"] = [dict(learning_rate=a, init_log_std=b, reward_scale=c) for a, b, c in grid]
+        result["sweep"] = r
+        print("sweep", {k: v for k, v in r.items() if k != "history"}, flush=True)
+        save()
+    save()
+
+
+if __name__ == "__main__":
+    main()
