@@ -192,7 +192,7 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
     import jax
     import jax.numpy as jnp
 
-    from eval.rollout import evaluate
+    from eval.rollout import rollout_fn
     from hardware.metrics import episode_metrics
     from train.algos import trainer_class
     from train.common import make_env
@@ -222,12 +222,14 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
                 alive.remove(i)
         if not alive:
             return
-    eval_env = make_env(run.env, run.env_kwargs()).env
-    for i in alive:
-        seed_state = jax.tree.map(lambda x, i=i: x[i], state)
-        traces = evaluate(eval_env, trainer.act, seed_state, jax.random.PRNGKey(10_000 + run.seed),
-                          eval_episodes)  # fmt: skip
-        metrics = episode_metrics(traces["distances"], traces["lengths"], traces["returns"])
+    # every surviving trial's evaluation episodes in one program too
+    rollout = rollout_fn(make_env(run.env, run.env_kwargs()).env, trainer.act, eval_episodes)
+    survivors = jax.tree.map(lambda x: x[np.asarray(alive)], state)
+    key = jax.random.PRNGKey(10_000 + run.seed)
+    dist, lengths, returns = jax.device_get(
+        jax.jit(jax.vmap(rollout, in_axes=(0, None)))(survivors, key))  # fmt: skip
+    for j, i in enumerate(alive):
+        metrics = episode_metrics(dist[j], lengths[j], returns[j])
         _finish(study, tuning, trials[i], metrics, pruned=False)
 
 
