@@ -33,16 +33,28 @@ from hardware.metrics import episode_metrics
 from train.common import make_env
 from train.ppo import PPO, PPOConfig
 
-GPU = dict(num_envs=4096, rollout_len=16, minibatches=8, epochs=4, updates_per_chunk=5,
-           hidden=(64, 64), init_log_std=-1.0, learning_rate=1e-3)  # fmt: skip
-TINY = dict(num_envs=32, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2,
-            hidden=(16, 16))  # fmt: skip
+GPU = dict(
+    num_envs=4096,
+    rollout_len=16,
+    minibatches=8,
+    epochs=4,
+    updates_per_chunk=5,
+    hidden=(64, 64),
+    init_log_std=-1.0,
+    learning_rate=1e-3,
+)
+TINY = dict(
+    num_envs=32, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2, hidden=(16, 16)
+)
 
 
 def _patch_brax() -> None:
     if not hasattr(jax, "device_put_replicated"):
+
         def device_put_replicated(x, devices):
-            return jax.tree.map(lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x)
+            return jax.tree.map(
+                lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x
+            )
 
         jax.device_put_replicated = device_put_replicated
 
@@ -78,8 +90,13 @@ def throughput(env_name, obs, settings, seeds=1, chunks=4) -> dict:
     jax.block_until_ready(m)
     wall = time.perf_counter() - t1
     steps = chunks * trainer.steps_per_chunk * seeds
-    return {"seeds": seeds, "compile_s": compile_s, "steady_s": wall, "env_steps_per_s": steps / wall,
-            "peak_mib": peak_memory()}  # fmt: skip
+    return {
+        "seeds": seeds,
+        "compile_s": compile_s,
+        "steady_s": wall,
+        "env_steps_per_s": steps / wall,
+        "peak_mib": peak_memory(),
+    }
 
 
 def brax_throughput(env_name, obs, settings, chunks=4) -> dict:
@@ -101,27 +118,47 @@ def brax_throughput(env_name, obs, settings, chunks=4) -> dict:
     def progress(step, metrics):
         times.append((step, time.perf_counter()))
 
-    network = functools.partial(ppo_networks.make_ppo_networks,
-                                policy_hidden_layer_sizes=tuple(s["hidden"]),
-                                value_hidden_layer_sizes=tuple(s["hidden"]))  # fmt: skip
+    network = functools.partial(
+        ppo_networks.make_ppo_networks,
+        policy_hidden_layer_sizes=tuple(s["hidden"]),
+        value_hidden_layer_sizes=tuple(s["hidden"]),
+    )
     t0 = time.perf_counter()
     brax_ppo.train(
-        environment=env, num_timesteps=total, episode_length=100, num_envs=s["num_envs"],
-        unroll_length=s["rollout_len"], batch_size=s["num_envs"] // s["minibatches"],
-        num_minibatches=s["minibatches"], num_updates_per_batch=s["epochs"],
-        learning_rate=s["learning_rate"], entropy_cost=0.0, discounting=s["gamma"],
-        gae_lambda=s["gae_lambda"], clipping_epsilon=s["clip_eps"], normalize_observations=True,
-        max_grad_norm=s["max_grad_norm"], num_evals=chunks + 2, num_eval_envs=128,
-        network_factory=network, progress_fn=progress, seed=0,
-    )  # fmt: skip
+        environment=env,
+        num_timesteps=total,
+        episode_length=100,
+        num_envs=s["num_envs"],
+        unroll_length=s["rollout_len"],
+        batch_size=s["num_envs"] // s["minibatches"],
+        num_minibatches=s["minibatches"],
+        num_updates_per_batch=s["epochs"],
+        learning_rate=s["learning_rate"],
+        entropy_cost=0.0,
+        discounting=s["gamma"],
+        gae_lambda=s["gae_lambda"],
+        clipping_epsilon=s["clip_eps"],
+        normalize_observations=True,
+        max_grad_norm=s["max_grad_norm"],
+        num_evals=chunks + 2,
+        num_eval_envs=128,
+        network_factory=network,
+        progress_fn=progress,
+        seed=0,
+    )
     # progress at step 0 (eval only), after the first epoch (compile), then steady epochs
     (s1, t1), (s2, t2) = times[1], times[-1]
-    return {"compile_s": t1 - t0, "steady_s": t2 - t1, "env_steps_per_s": (s2 - s1) / (t2 - t1),
-            "steps_timed": s2 - s1}  # fmt: skip
+    return {
+        "compile_s": t1 - t0,
+        "steady_s": t2 - t1,
+        "env_steps_per_s": (s2 - s1) / (t2 - t1),
+        "steps_timed": s2 - s1,
+    }
 
 
-def time_to_success(env_name, obs, settings, target=0.95, radius="5mm", limit_s=120.0,
-                    seeds=1, hyper_batch=None) -> dict:
+def time_to_success(
+    env_name, obs, settings, target=0.95, radius="5mm", limit_s=120.0, seeds=1, hyper_batch=None
+) -> dict:
     """Wall time (compile included) until the deterministic SR@radius reaches ``target``."""
     env = make_env(env_name, {"obs": obs})
     cfg = PPOConfig(**settings).with_budget(int(limit_s * 3e7))
@@ -138,7 +175,9 @@ def time_to_success(env_name, obs, settings, target=0.95, radius="5mm", limit_s=
         state, m = chunk(state, hyper)
         dist, lengths, returns = jax.device_get(rollout(state, key))
         elapsed = time.perf_counter() - t0
-        sr = [episode_metrics(dist[i], lengths[i], returns[i])[f"success_{radius}"] for i in range(n)]
+        sr = [
+            episode_metrics(dist[i], lengths[i], returns[i])[f"success_{radius}"] for i in range(n)
+        ]
         steps = int(np.asarray(state.env_steps)[0])
         history.append({"wall_s": elapsed, "env_steps": steps, "sr": sr})
         for i in range(n):
@@ -146,8 +185,14 @@ def time_to_success(env_name, obs, settings, target=0.95, radius="5mm", limit_s=
                 reached[i] = {"wall_s": elapsed, "env_steps": steps}
         if all(r is not None for r in reached):
             break
-    return {"env": env_name, "obs": obs, "target": f"SR@{radius} >= {target}", "reached": reached,
-            "final_sr": history[-1]["sr"], "history": history[-5:]}  # fmt: skip
+    return {
+        "env": env_name,
+        "obs": obs,
+        "target": f"SR@{radius} >= {target}",
+        "reached": reached,
+        "final_sr": history[-1]["sr"],
+        "history": history[-5:],
+    }
 
 
 def sweep_hypers(base: PPOConfig) -> dict:
@@ -170,7 +215,11 @@ def main() -> None:
     args = parser.parse_args()
     settings = TINY if args.tiny else GPU
     skip = set(args.skip.split(","))
-    result = {"device": str(jax.devices()[0].device_kind), "jax": jax.__version__, "settings": settings}
+    result = {
+        "device": str(jax.devices()[0].device_kind),
+        "jax": jax.__version__,
+        "settings": settings,
+    }
 
     def save():
         with open(args.out, "w") as f:
@@ -181,11 +230,15 @@ def main() -> None:
         print("ours", result["ours"], flush=True)
         result["brax"] = brax_throughput("WidowxReach-Fixed-v0", "paper", settings)
         print("brax", result["brax"], flush=True)
-        result["ratio_vs_brax"] = result["ours"]["env_steps_per_s"] / result["brax"]["env_steps_per_s"]
+        result["ratio_vs_brax"] = (
+            result["ours"]["env_steps_per_s"] / result["brax"]["env_steps_per_s"]
+        )
         save()
     if "seeds" not in skip:
-        result["seeds"] = [throughput("WidowxReach-Fixed-v0", "paper", settings, seeds=s, chunks=2)
-                           for s in ((1, 2) if args.tiny else (1, 10, 100))]  # fmt: skip
+        result["seeds"] = [
+            throughput("WidowxReach-Fixed-v0", "paper", settings, seeds=s, chunks=2)
+            for s in ((1, 2) if args.tiny else (1, 10, 100))
+        ]
         print("seeds", result["seeds"], flush=True)
         save()
     if "success" not in skip:
@@ -198,8 +251,13 @@ def main() -> None:
     if "sweep" not in skip:
         base = PPOConfig(**settings)
         hyper, grid = sweep_hypers(base)
-        r = time_to_success("WidowxReach-Random-v0", "goal", settings, limit_s=10.0 if args.tiny
-                            else args.limit, hyper_batch=hyper)  # fmt: skip
+        r = time_to_success(
+            "WidowxReach-Random-v0",
+            "goal",
+            settings,
+            limit_s=10.0 if args.tiny else args.limit,
+            hyper_batch=hyper,
+        )
         r["grid"] = [dict(learning_rate=a, init_log_std=b, reward_scale=c) for a, b, c in grid]
         result["sweep"] = r
         print("sweep", {k: v for k, v in r.items() if k != "history"}, flush=True)

@@ -50,8 +50,11 @@ def _bcast(mask, x):
 def evaluate(env, act, params, key, episodes: int = 100) -> dict[str, np.ndarray]:
     """Run ``episodes`` deterministic episodes; NumPy traces for ``hardware.metrics``."""
     dist, lengths, returns = jax.jit(rollout_fn(env, act, episodes))(params, key)
-    return {"distances": np.asarray(dist), "lengths": np.asarray(lengths),
-            "returns": np.asarray(returns)}  # fmt: skip
+    return {
+        "distances": np.asarray(dist),
+        "lengths": np.asarray(lengths),
+        "returns": np.asarray(returns),
+    }
 
 
 def episode_goals(env, key, episodes: int) -> np.ndarray:

@@ -131,8 +131,9 @@ class ReachEnv:
         d = task.distance(ee, goal, jnp)
         metrics = {"distance": d, **task.success_metrics(d, jnp), "rejected": jnp.float32(0)}
         info = {"goal": goal, "target": joints, "ee": ee}
-        return State(data, self._observe(ee, joints, goal), jnp.float32(0), jnp.float32(0),
-                     metrics, info)  # fmt: skip
+        return State(
+            data, self._observe(ee, joints, goal), jnp.float32(0), jnp.float32(0), metrics, info
+        )
 
     def step(self, state: State, action: jax.Array) -> State:
         """Apply one action: new joint targets, workspace check, dynamics, reward."""
@@ -157,9 +158,14 @@ class ReachEnv:
             "rejected": 1.0 - accepted.astype(jnp.float32),
         }
         info = {**state.info, "target": target, "ee": ee}
-        return state.replace(data=data, obs=self._observe(ee, joints, goal),
-                             reward=reward.astype(jnp.float32), done=done.astype(jnp.float32),
-                             metrics=metrics, info=info)  # fmt: skip
+        return state.replace(
+            data=data,
+            obs=self._observe(ee, joints, goal),
+            reward=reward.astype(jnp.float32),
+            done=done.astype(jnp.float32),
+            metrics=metrics,
+            info=info,
+        )
 
     def compute_reward(self, achieved_goal: jax.Array, desired_goal: jax.Array) -> jax.Array:
         """Batched goal-only reward for HER relabelling (the env's own reward kind)."""

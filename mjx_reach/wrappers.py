@@ -77,8 +77,12 @@ class AutoReset:
 
         data = jax.tree.map(pick, fresh.data, stepped.data)
         obs = jax.tree.map(pick, fresh.obs, stepped.obs)
-        reset_info = {**fresh.info, "final_obs": state.obs, "final": final,
-                      "truncation": truncation}  # fmt: skip
+        reset_info = {
+            **fresh.info,
+            "final_obs": state.obs,
+            "final": final,
+            "truncation": truncation,
+        }
         info = jax.tree.map(pick, reset_info, stepped.info)
         return stepped.replace(data=data, obs=obs, info=info)
 
@@ -96,16 +100,28 @@ def brax_env(env: ReachEnv):
             self._inner = inner
 
         def _to_brax(self, s: State) -> BraxState:
-            return BraxState(pipeline_state=s.data, obs=s.obs, reward=s.reward, done=s.done,
-                             metrics=dict(s.metrics), info=dict(s.info))  # fmt: skip
+            return BraxState(
+                pipeline_state=s.data,
+                obs=s.obs,
+                reward=s.reward,
+                done=s.done,
+                metrics=dict(s.metrics),
+                info=dict(s.info),
+            )
 
         def reset(self, rng: jax.Array) -> BraxState:
             return self._to_brax(self._inner.reset(rng))
 
         def step(self, state: BraxState, action: jax.Array) -> BraxState:
             inner_info = {k: state.info[k] for k in ("goal", "target", "ee")}
-            s = State(state.pipeline_state, state.obs, state.reward, state.done,
-                      dict(state.metrics), inner_info)  # fmt: skip
+            s = State(
+                state.pipeline_state,
+                state.obs,
+                state.reward,
+                state.done,
+                dict(state.metrics),
+                inner_info,
+            )
             out = self._to_brax(self._inner.step(s, action))
             return out.replace(
                 metrics={**state.metrics, **out.metrics}, info={**state.info, **out.info}

@@ -18,15 +18,24 @@ from train.config import ConfigError, RunConfig, resolve
 from train.ppo import PPO, PPOConfig, gae
 from train.runner import NonFiniteError, load_config, train
 
-TINY = dict(num_envs=16, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2,
-            hidden=(16, 16))  # fmt: skip
+TINY = dict(
+    num_envs=16, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2, hidden=(16, 16)
+)
 STEPS_PER_CHUNK = 16 * 8 * 2
 
 
 def tiny_run(tmp_path, name, chunks=2, seeds=1, seed=0, **algo):
-    run = RunConfig(algo="ppo", env="WidowxReach-Fixed-v0", obs="paper", seeds=seeds, seed=seed,
-                    total_steps=chunks * STEPS_PER_CHUNK, run=name, runs_dir=str(tmp_path),
-                    eval_episodes=8)  # fmt: skip
+    run = RunConfig(
+        algo="ppo",
+        env="WidowxReach-Fixed-v0",
+        obs="paper",
+        seeds=seeds,
+        seed=seed,
+        total_steps=chunks * STEPS_PER_CHUNK,
+        run=name,
+        runs_dir=str(tmp_path),
+        eval_episodes=8,
+    )
     return run, PPOConfig(**{**TINY, **algo})
 
 
@@ -65,16 +74,19 @@ def test_exported_policy_matches_trainer(trained):
     run, cfg = load_config(run_dir)
     env = make_env(run.env, run.env_kwargs())
     trainer = PPO(env, cfg)
-    state = jax.vmap(trainer.init)(jnp.stack([jax.random.PRNGKey(s) for s in (0, 1)]),
-                                   jax.tree.map(lambda x: jnp.stack([x, x]), cfg.hyper()))
+    state = jax.vmap(trainer.init)(
+        jnp.stack([jax.random.PRNGKey(s) for s in (0, 1)]),
+        jax.tree.map(lambda x: jnp.stack([x, x]), cfg.hyper()),
+    )
     from train.checkpoint import Checkpointer
 
     _, state = Checkpointer(run_dir / "checkpoints").restore(state)
     seed_state = jax.tree.map(lambda x: x[1], state)
     obs = np.random.default_rng(0).uniform(-1.0, 1.0, size=(1000, 9))
     expected = np.asarray(trainer.act(seed_state, jnp.asarray(obs, dtype=jnp.float32)))
-    policy = load_policy(run_dir / "seed_1" / "policy.npz", env="WidowxReach-Fixed-v0",
-                         obs_layout="paper")  # fmt: skip
+    policy = load_policy(
+        run_dir / "seed_1" / "policy.npz", env="WidowxReach-Fixed-v0", obs_layout="paper"
+    )
     np.testing.assert_allclose(policy.act(obs), expected, atol=1e-5)
     assert policy.meta["algorithm"] == "ppo" and policy.meta["seed"] == 1
     assert policy.meta["env"]["action_bounds"] == [0.05, 0.025, 0.025, 0.025, 0.05, 0.0005]
@@ -144,8 +156,13 @@ def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
 
 def test_config_precedence_and_errors(tmp_path):
     base = RunConfig(algo="ppo", env="WidowxReach-Random-v0")
-    run, cfg = resolve(PPOConfig, base, [{"num_envs": 32}, {"learning_rate": "1e-3"}],
-                       "WidowxReach-Random-v0", "goal")  # fmt: skip
+    run, cfg = resolve(
+        PPOConfig,
+        base,
+        [{"num_envs": 32}, {"learning_rate": "1e-3"}],
+        "WidowxReach-Random-v0",
+        "goal",
+    )
     assert cfg.num_envs == 32 and cfg.learning_rate == pytest.approx(1e-3)
     assert run.total_steps == 5_000_000  # from the bundled YAML's env section
     with pytest.raises(ConfigError, match="unknown key 'lr'.*learning_rate"):
@@ -182,8 +199,11 @@ def test_gae_matches_hand_computation():
 
 
 def test_dict_observations_flatten_in_sorted_key_order():
-    obs = {"observation": jnp.ones(9), "desired_goal": jnp.full(3, 2.0),
-           "achieved_goal": jnp.full(3, 3.0)}  # fmt: skip
+    obs = {
+        "observation": jnp.ones(9),
+        "desired_goal": jnp.full(3, 2.0),
+        "achieved_goal": jnp.full(3, 3.0),
+    }
     flat = flatten_obs(obs)
     np.testing.assert_array_equal(flat[:3], 3.0)
     np.testing.assert_array_equal(flat[3:6], 2.0)
@@ -191,8 +211,14 @@ def test_dict_observations_flatten_in_sorted_key_order():
 
 @pytest.mark.slow
 def test_ppo_learns_fixed_goal(tmp_path):
-    run = RunConfig(env="WidowxReach-Fixed-v0", obs="paper", total_steps=400_000, run="learn",
-                    runs_dir=str(tmp_path), eval_episodes=20)  # fmt: skip
+    run = RunConfig(
+        env="WidowxReach-Fixed-v0",
+        obs="paper",
+        total_steps=400_000,
+        run="learn",
+        runs_dir=str(tmp_path),
+        eval_episodes=20,
+    )
     cfg = PPOConfig(init_log_std=-1.0)
     summary = train(run, cfg, quiet=True)
     first = read_curve(tmp_path / "learn" / "seed_0" / "curve.csv")[0]

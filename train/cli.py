@@ -22,8 +22,13 @@ def add_train_parser(sub) -> None:
     p.add_argument("--run", default=None, help="run name (directory under runs/)")
     p.add_argument("--runs-dir", default=None, help="where run directories go (default runs/)")
     p.add_argument("--hparams", type=Path, default=None, help="hyperparameter YAML file")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any config key (repeatable)")  # fmt: skip
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override any config key (repeatable)",
+    )
     p.add_argument("--resume", action="store_true", help="continue the named run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -51,8 +56,15 @@ def cmd_train(args) -> int:
     user = load_yaml(args.hparams) if args.hparams else {}
     first = {k: v for k, v in {"algo": args.algo, "env": args.env}.items()}
     obs = args.obs or sections(user, args.env, "paper").get("obs") or _bundled_obs(args)
-    flags = {"seeds": args.seeds, "seed": args.seed, "total_steps": args.steps,
-             "num_envs": args.num_envs, "run": args.run, "runs_dir": args.runs_dir, "obs": obs}
+    flags = {
+        "seeds": args.seeds,
+        "seed": args.seed,
+        "total_steps": args.steps,
+        "num_envs": args.num_envs,
+        "run": args.run,
+        "runs_dir": args.runs_dir,
+        "obs": obs,
+    }
     flags = {k: v for k, v in flags.items() if v is not None}
     overrides = [sections(user, args.env, obs), flags, parse_set(args.set)]
     run, algo_cfg = resolve(cls.Config, RunConfig(**first), overrides, args.env, obs)
@@ -73,11 +85,21 @@ def _bundled_obs(args) -> str:
 def _report(summary: dict, run_dir: Path) -> int:
     m = summary["eval_mean"]
     print(f"run directory: {run_dir}")
-    print(f"train wall time: {summary['train_wall_s']:.1f} s for {len(summary['seeds'])} seed(s)"
-          f" (compile {summary['compile_s']:.1f} s)")  # fmt: skip
-    print("deterministic eval ({:.0f} episodes/seed): return {:.3f}  SR@50 {:.2f}  SR@20 {:.2f}  "
-          "SR@10 {:.2f}  SR@5 {:.2f}".format(m["episodes"], m["return"], m["success_50mm"],
-                                             m["success_20mm"], m["success_10mm"], m["success_5mm"]))  # fmt: skip
+    print(
+        f"train wall time: {summary['train_wall_s']:.1f} s for {len(summary['seeds'])} seed(s)"
+        f" (compile {summary['compile_s']:.1f} s)"
+    )
+    print(
+        "deterministic eval ({:.0f} episodes/seed): return {:.3f}  SR@50 {:.2f}  SR@20 {:.2f}  "
+        "SR@10 {:.2f}  SR@5 {:.2f}".format(
+            m["episodes"],
+            m["return"],
+            m["success_50mm"],
+            m["success_20mm"],
+            m["success_10mm"],
+            m["success_5mm"],
+        )
+    )
     return 0
 
 

@@ -28,8 +28,16 @@ def env_settings(env_name: str, env_kwargs: dict) -> dict:
     }
 
 
-def export_policy(path: Path, policy: PolicyExport, *, algorithm: str, seed: int, env_name: str,
-                  env_kwargs: dict, metrics: dict | None = None) -> Path:  # fmt: skip
+def export_policy(
+    path: Path,
+    policy: PolicyExport,
+    *,
+    algorithm: str,
+    seed: int,
+    env_name: str,
+    env_kwargs: dict,
+    metrics: dict | None = None,
+) -> Path:
     """Save ``policy`` with the env settings, algorithm, seed and metrics it came from."""
     env = env_settings(env_name, env_kwargs)
     meta = {

@@ -27,8 +27,11 @@ class MLP(nn.Module):
     def __call__(self, x: jax.Array) -> jax.Array:
         act = ACTIVATIONS[self.activation]
         for i, width in enumerate(self.hidden):
-            x = act(nn.Dense(width, name=f"hidden_{i}", kernel_init=nn.initializers.orthogonal(
-                jnp.sqrt(2.0)))(x))  # fmt: skip
+            x = act(
+                nn.Dense(
+                    width, name=f"hidden_{i}", kernel_init=nn.initializers.orthogonal(jnp.sqrt(2.0))
+                )(x)
+            )
         init = nn.initializers.orthogonal(self.output_scale)
         return nn.Dense(self.out, name="output", kernel_init=init)(x)
 

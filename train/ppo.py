@@ -56,8 +56,17 @@ class PPOConfig(AlgoConfig):
     init_log_std: float = -0.5
     reward_scale: float = 1.0
 
-    DYNAMIC = ("learning_rate", "gamma", "gae_lambda", "clip_eps", "vf_coef", "ent_coef",
-               "max_grad_norm", "init_log_std", "reward_scale")  # fmt: skip
+    DYNAMIC = (
+        "learning_rate",
+        "gamma",
+        "gae_lambda",
+        "clip_eps",
+        "vf_coef",
+        "ent_coef",
+        "max_grad_norm",
+        "init_log_std",
+        "reward_scale",
+    )
 
     @property
     def steps_per_update(self) -> int:
@@ -82,7 +91,9 @@ class PPOState:
 
 
 def gaussian_log_prob(x, mean, log_std):
-    return jnp.sum(-0.5 * ((x - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi), -1)
+    return jnp.sum(
+        -0.5 * ((x - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi), -1
+    )
 
 
 def gae(rewards, values, next_values, terminations, dones, gamma, lam):
@@ -94,8 +105,12 @@ def gae(rewards, values, next_values, terminations, dones, gamma, lam):
         carry = delta + gamma * lam * (1.0 - done) * carry
         return carry, carry
 
-    _, adv = jax.lax.scan(backward, jnp.zeros_like(rewards[0]),
-                          (rewards, values, next_values, terminations, dones), reverse=True)  # fmt: skip
+    _, adv = jax.lax.scan(
+        backward,
+        jnp.zeros_like(rewards[0]),
+        (rewards, values, next_values, terminations, dones),
+        reverse=True,
+    )
     return adv, adv + values
 
 
@@ -114,14 +129,20 @@ def make_losses(policy_net: MLP, value_net: MLP, clip_value: bool):
         v = value_net.apply(value, obs)[..., 0]
         v_loss = (v - batch["target"]) ** 2
         if clip_value:
-            v_clip = batch["value"] + jnp.clip(v - batch["value"], -hyper["clip_eps"], hyper["clip_eps"])
+            v_clip = batch["value"] + jnp.clip(
+                v - batch["value"], -hyper["clip_eps"], hyper["clip_eps"]
+            )
             v_loss = jnp.maximum(v_loss, (v_clip - batch["target"]) ** 2)
         value_loss = 0.5 * jnp.mean(v_loss)
         entropy = jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e)) * jnp.ones(())
         total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
         approx_kl = jnp.mean(batch["log_prob"] - log_prob)
-        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy,
-                       "approx_kl": approx_kl}  # fmt: skip
+        return total, {
+            "policy_loss": policy_loss,
+            "value_loss": value_loss,
+            "entropy": entropy,
+            "approx_kl": approx_kl,
+        }
 
     return loss_fn
 
@@ -143,7 +164,9 @@ class PPO:
         self.steps_per_chunk = config.steps_per_update * config.updates_per_chunk
         batch = config.steps_per_update
         if batch % config.minibatches:
-            raise ValueError(f"num_envs*rollout_len={batch} must divide by minibatches={config.minibatches}")
+            raise ValueError(
+                f"num_envs*rollout_len={batch} must divide by minibatches={config.minibatches}"
+            )
 
     def _optimiser(self, hyper):
         cfg = self.cfg
@@ -152,7 +175,9 @@ class PPO:
             lr = optax.linear_schedule(hyper["learning_rate"], 0.0, steps)
         else:
             lr = hyper["learning_rate"]
-        return optax.chain(optax.clip_by_global_norm(hyper["max_grad_norm"]), optax.adam(lr, eps=1e-5))
+        return optax.chain(
+            optax.clip_by_global_norm(hyper["max_grad_norm"]), optax.adam(lr, eps=1e-5)
+        )
 
     def init(self, key, hyper) -> PPOState:
         k_pi, k_v, k_env, key = jax.random.split(key, 4)
@@ -162,8 +187,17 @@ class PPO:
         log_std = jnp.full((self.act_dim,), hyper["init_log_std"], dtype=jnp.float32)
         opt_state = self._optimiser(hyper).init((policy, value, log_std))
         env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
-        return PPOState(policy, value, log_std, opt_state, RunningStats.create(self.obs_dim),
-                        env_state, key, jnp.int32(0), jnp.float32(0))  # fmt: skip
+        return PPOState(
+            policy,
+            value,
+            log_std,
+            opt_state,
+            RunningStats.create(self.obs_dim),
+            env_state,
+            key,
+            jnp.int32(0),
+            jnp.float32(0),
+        )
 
     def _normalise(self, stats: RunningStats, obs):
         return stats.normalise(obs) if self.cfg.normalize_obs else obs
@@ -188,22 +222,36 @@ class PPO:
             final_x = self._normalise(state.obs_stats, flatten_obs(info["final_obs"]))
             next_value = self.value_net.apply(state.value, final_x)[..., 0]
             out = {
-                "raw_obs": obs, "obs": x, "action": action, "log_prob": log_prob, "value": value,
-                "next_value": next_value, "reward": next_state.reward * hyper["reward_scale"],
-                "done": next_state.done, "termination": next_state.done * (1 - info["truncation"]),
+                "raw_obs": obs,
+                "obs": x,
+                "action": action,
+                "log_prob": log_prob,
+                "value": value,
+                "next_value": next_value,
+                "reward": next_state.reward * hyper["reward_scale"],
+                "done": next_state.done,
+                "termination": next_state.done * (1 - info["truncation"]),
                 "final": info["final"],
-            }  # fmt: skip
+            }
             return (next_state, key), out
 
-        (env_state, key), traj = jax.lax.scan(step, (state.env_state, state.key), None,
-                                              length=self.cfg.rollout_len)  # fmt: skip
+        (env_state, key), traj = jax.lax.scan(
+            step, (state.env_state, state.key), None, length=self.cfg.rollout_len
+        )
         return env_state, key, traj
 
     def _update(self, state: PPOState, hyper):
         cfg = self.cfg
         env_state, key, traj = self._rollout(state, hyper)
-        adv, target = gae(traj["reward"], traj["value"], traj["next_value"], traj["termination"],
-                          traj["done"], hyper["gamma"], hyper["gae_lambda"])  # fmt: skip
+        adv, target = gae(
+            traj["reward"],
+            traj["value"],
+            traj["next_value"],
+            traj["termination"],
+            traj["done"],
+            hyper["gamma"],
+            hyper["gae_lambda"],
+        )
         batch = {k: traj[k] for k in ("obs", "action", "log_prob", "value")}
         batch["advantage"], batch["target"] = adv, target
         batch = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
@@ -221,30 +269,48 @@ class PPO:
         def epoch(carry, k):
             perm = jax.random.permutation(k, cfg.steps_per_update)
             shuffled = jax.tree.map(
-                lambda x: x[perm].reshape((cfg.minibatches, -1) + x.shape[1:]), batch)
+                lambda x: x[perm].reshape((cfg.minibatches, -1) + x.shape[1:]), batch
+            )
             return jax.lax.scan(minibatch_step, carry, shuffled)
 
         key, k_epochs = jax.random.split(key)
         params = (state.policy, state.value, state.log_std)
         (params, opt_state), losses = jax.lax.scan(
-            epoch, (params, state.opt_state), jax.random.split(k_epochs, cfg.epochs))
-        obs_stats = state.obs_stats.update(traj["raw_obs"]) if cfg.normalize_obs else state.obs_stats
+            epoch, (params, state.opt_state), jax.random.split(k_epochs, cfg.epochs)
+        )
+        obs_stats = (
+            state.obs_stats.update(traj["raw_obs"]) if cfg.normalize_obs else state.obs_stats
+        )
         policy, value, log_std = params
         new_state = state.replace(
-            policy=policy, value=value, log_std=log_std, opt_state=opt_state, obs_stats=obs_stats,
-            env_state=env_state, key=key, updates=state.updates + 1,
-            env_steps=state.env_steps + cfg.steps_per_update)  # fmt: skip
+            policy=policy,
+            value=value,
+            log_std=log_std,
+            opt_state=opt_state,
+            obs_stats=obs_stats,
+            env_state=env_state,
+            key=key,
+            updates=state.updates + 1,
+            env_steps=state.env_steps + cfg.steps_per_update,
+        )
         metrics = {k: v.mean() for k, v in losses.items()}
         metrics.update(episode_stats(traj["done"], traj["final"]))
         return new_state, metrics
 
     def chunk(self, state: PPOState, hyper):
         """``updates_per_chunk`` updates; metrics averaged over them (episodes weighted)."""
-        state, metrics = jax.lax.scan(lambda s, _: self._update(s, hyper), state, None,
-                                      length=self.cfg.updates_per_chunk)  # fmt: skip
+        state, metrics = jax.lax.scan(
+            lambda s, _: self._update(s, hyper), state, None, length=self.cfg.updates_per_chunk
+        )
         return state, summarise_chunk(metrics)
 
     def export(self, state: PPOState) -> PolicyExport:
         layers = [(np.asarray(w), np.asarray(b)) for w, b in mlp_layers(state.policy)]
-        return PolicyExport(layers, np.asarray(state.obs_stats.mean), np.asarray(state.obs_stats.var),
-                            self.cfg.normalize_obs, self.cfg.activation, "clip")  # fmt: skip
+        return PolicyExport(
+            layers,
+            np.asarray(state.obs_stats.mean),
+            np.asarray(state.obs_stats.var),
+            self.cfg.normalize_obs,
+            self.cfg.activation,
+            "clip",
+        )

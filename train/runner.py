@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import operator
 import platform
 import sys
 import time
@@ -31,8 +32,18 @@ from train.config import RunConfig
 from train.export import export_policy
 from train.logger import CurveLogger, progress_bar
 
-PACKAGES = ("jax", "jaxlib", "flax", "optax", "mujoco", "mujoco-mjx", "brax", "orbax-checkpoint",
-            "numpy", "mjx-reach")  # fmt: skip
+PACKAGES = (
+    "jax",
+    "jaxlib",
+    "flax",
+    "optax",
+    "mujoco",
+    "mujoco-mjx",
+    "brax",
+    "orbax-checkpoint",
+    "numpy",
+    "mjx-reach",
+)
 
 
 class NonFiniteError(RuntimeError):
@@ -94,7 +105,9 @@ def check_finite(metrics: dict, state, seeds: list[int], step: int) -> None:
             if not finite.all():
                 seed = seeds[int(np.argmin(finite))]
                 name = jax.tree_util.keystr(path)
-                raise NonFiniteError(f"seed {seed}: parameter {name} is not finite at env step {step}")
+                raise NonFiniteError(
+                    f"seed {seed}: parameter {name} is not finite at env step {step}"
+                )
 
 
 def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False) -> dict:
@@ -104,7 +117,9 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
     seeds = [run.seed + i for i in range(run.seeds)]
     env = make_env(run.env, run.env_kwargs())
     cls = trainer_class(run.algo)
-    algo_cfg = algo_cfg.with_budget(run.total_steps) if hasattr(algo_cfg, "with_budget") else algo_cfg
+    algo_cfg = (
+        algo_cfg.with_budget(run.total_steps) if hasattr(algo_cfg, "with_budget") else algo_cfg
+    )
     trainer = cls(env, algo_cfg)
     n_chunks = max(1, math.ceil(run.total_steps / trainer.steps_per_chunk))
     if not resume:
@@ -122,14 +137,20 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
     done_chunks = 0
     if resume and ckpt.latest() is not None:
         done_chunks, state = ckpt.restore(state)
-    logger = CurveLogger(run_dir, seeds, resume_step=done_chunks * trainer.steps_per_chunk if resume else None)
+    logger = CurveLogger(
+        run_dir, seeds, resume_step=done_chunks * trainer.steps_per_chunk if resume else None
+    )
     prior_wall = _prior_wall(run_dir) if resume else 0.0
 
     compile_s = None
     with progress_bar() as bar:
-        task = bar.add_task(f"{run.algo} {run.env} x{len(seeds)}", total=n_chunks * trainer.steps_per_chunk,
-                            completed=done_chunks * trainer.steps_per_chunk, status="compiling…",
-                            visible=not quiet)  # fmt: skip
+        task = bar.add_task(
+            f"{run.algo} {run.env} x{len(seeds)}",
+            total=n_chunks * trainer.steps_per_chunk,
+            completed=done_chunks * trainer.steps_per_chunk,
+            status="compiling…",
+            visible=not quiet,
+        )
         for c in range(done_chunks, n_chunks):
             tc = time.perf_counter()
             state, metrics = chunk(state, hyper)
@@ -145,9 +166,11 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
                 row.update({k: float(np.asarray(v)[i]) for k, v in metrics.items()})
                 logger.log(seed, row)
             sps = trainer.steps_per_chunk * len(seeds) / max(now - tc, 1e-9)
-            status = (f"{sps:,.0f} steps/s  return {np.nanmean(metrics['return']):.3f}  "
-                      f"SR@50 {np.nanmean(metrics['success_50mm']):.2f}  "
-                      f"SR@5 {np.nanmean(metrics['success_5mm']):.2f}")  # fmt: skip
+            status = (
+                f"{sps:,.0f} steps/s  return {np.nanmean(metrics['return']):.3f}  "
+                f"SR@50 {np.nanmean(metrics['success_50mm']):.2f}  "
+                f"SR@5 {np.nanmean(metrics['success_5mm']):.2f}"
+            )
             bar.update(task, completed=steps, status=status)
             if (c + 1) % run.checkpoint_every == 0 or c + 1 == n_chunks:
                 ckpt.save(c + 1, state)
@@ -163,14 +186,21 @@ def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, comp
     eval_env = make_env(run.env, run.env_kwargs()).env
     per_seed = {}
     for i, seed in enumerate(seeds):
-        seed_state = jax.tree.map(lambda x: x[i], state)
-        traces = evaluate(eval_env, trainer.act, seed_state, jax.random.PRNGKey(10_000 + seed),
-                          run.eval_episodes)  # fmt: skip
+        seed_state = jax.tree.map(operator.itemgetter(i), state)
+        traces = evaluate(
+            eval_env, trainer.act, seed_state, jax.random.PRNGKey(10_000 + seed), run.eval_episodes
+        )
         metrics = episode_metrics(traces["distances"], traces["lengths"], traces["returns"])
         per_seed[seed] = metrics
-        export_policy(run_dir / f"seed_{seed}" / "policy.npz", trainer.export(seed_state),
-                      algorithm=run.algo, seed=seed, env_name=run.env, env_kwargs=run.env_kwargs(),
-                      metrics={**metrics, "train_wall_s": train_wall})  # fmt: skip
+        export_policy(
+            run_dir / f"seed_{seed}" / "policy.npz",
+            trainer.export(seed_state),
+            algorithm=run.algo,
+            seed=seed,
+            env_name=run.env,
+            env_kwargs=run.env_kwargs(),
+            metrics={**metrics, "train_wall_s": train_wall},
+        )
     keys = per_seed[seeds[0]].keys()
     summary = {
         "algo": run.algo,
