@@ -113,11 +113,11 @@ def random_row(result: EvalResult) -> Row:
 
 def table_rows(results: list[EvalResult]) -> list[Row]:
     """Rows grouped by env (Env1, Env2, then others); each env's random row last."""
-    labels = [r.run.label for r in results]
+    keys = [(r.run.env["name"], r.run.label) for r in results]
     rows, randoms = [], {}
-    for result, label in zip(results, labels, strict=True):
-        clash = labels.count(label) > 1
-        rows.append(policy_row(result, f"{label} ({result.run.name})" if clash else None))
+    for result, key in zip(results, keys, strict=True):
+        clash = keys.count(key) > 1  # two runs of one algorithm on one env: name the runs
+        rows.append(policy_row(result, f"{key[1]} ({result.run.name})" if clash else None))
         randoms.setdefault(result.run.env["name"], random_row(result))
     rows += list(randoms.values())
     order = {env: i for i, env in enumerate(ENV_LABELS)}
