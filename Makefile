@@ -49,7 +49,7 @@ tune: $(STAMP)
 	  --batch $(BATCH) $(if $(STEPS),--steps $(STEPS)) $(if $(OBS),--obs $(OBS)) $(ARGS)
 
 eval: $(STAMP)
-	$(VENV)/bin/mjx-reach eval --run $(RUN) --backend $(BACKEND) $(ARGS)
+	$(VENV)/bin/mjx-reach eval $(if $(RUN),--run $(RUN)) --backend $(BACKEND) $(ARGS)
 
 report: $(STAMP)
 	$(VENV)/bin/mjx-reach report --runs "$(RUNS)" $(ARGS)
