@@ -220,5 +220,18 @@ def test_position_trajectories_match_mjx(batched_env):
     env = make_env("WidowxReach-Fixed-v0", dynamics="position")
     for lane in range(4):
         cpu = rollout(env, sequences[:, lane])
-        np.testing.assert_allclose(cpu["obs"], np.stack(mjx_obs)[:, lane], atol=1e-4)
+        np.testing.assert_allclose(cpu["obs"], np.stack(mjx_obs)[:, lane], atol=2e-5)
     env.close()
+
+
+def test_position_mujoco_and_pybullet_agree():
+    """The two CPU simulators track the same targets to within 1 mm (MuJoCo's position
+    actuators sag a few tenths of a millimetre under gravity; PyBullet's motors do not)."""
+    pytest.importorskip("pybullet")
+    actions = action_sequence(2, 20)
+    ee = {}
+    for backend in BACKENDS:
+        env = make_env("WidowxReach-Fixed-v0", backend=backend, dynamics="position")
+        ee[backend] = rollout(env, actions)["obs"][:, :3]
+        env.close()
+    assert np.max(np.linalg.norm(ee["mujoco"] - ee["pybullet"], axis=-1)) < 1e-3
