@@ -31,12 +31,18 @@ def add_train_parser(sub) -> None:
     )
     p.add_argument("--resume", action="store_true", help="continue the named run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--distributed", action="store_true",
+                   help="join a multi-host run via jax.distributed.initialize()")  # fmt: skip
 
 
 def cmd_train(args) -> int:
     from train.algos import trainer_class
     from train.runner import default_run_name, load_config, train
 
+    if args.distributed:
+        from train.parallel import initialize_distributed
+
+        initialize_distributed()
     if args.resume:
         if not args.run:
             raise ConfigError("--resume needs --run NAME of the run to continue")

@@ -25,6 +25,7 @@ import yaml
 
 from eval.rollout import evaluate
 from hardware.metrics import episode_metrics
+from train import parallel
 from train.algos import trainer_class
 from train.checkpoint import Checkpointer
 from train.common import make_env
@@ -113,6 +114,8 @@ def check_finite(metrics: dict, state, seeds: list[int], step: int) -> None:
 def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False) -> dict:
     """Train ``run.seeds`` seeds of ``run.algo`` together; returns the summary dict."""
     run_dir = Path(run.runs_dir) / run.run
+    if jax.process_index() > 0:  # multi-host: each extra process keeps its own copy
+        run_dir = run_dir / f"process_{jax.process_index()}"
     run_dir.mkdir(parents=True, exist_ok=True)
     seeds = [run.seed + i for i in range(run.seeds)]
     env = make_env(run.env, run.env_kwargs())
@@ -137,6 +140,12 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
     done_chunks = 0
     if resume and ckpt.latest() is not None:
         done_chunks, state = ckpt.restore(state)
+    mesh = parallel.device_mesh()
+    if mesh is not None:  # spread the env batch (and replay buffer) over every device
+        shardings = parallel.state_shardings(state, algo_cfg.num_envs, mesh)
+        state = jax.device_put(state, shardings)
+        out = (shardings, parallel.replicated(mesh))
+        chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, out_shardings=out)
     logger = CurveLogger(
         run_dir, seeds, resume_step=done_chunks * trainer.steps_per_chunk if resume else None
     )
