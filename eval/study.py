@@ -46,5 +46,6 @@ STUDY: dict[str, dict[str, dict]] = {
 
 
 def study_name(algorithm: str) -> str:
-    """The study's row name for one of our algorithm names (itself when unknown)."""
-    return ALGORITHM_NAMES.get(algorithm, algorithm)
+    """The study's row name for one of our algorithm names, JAX or SB3 (``sb3_td3`` -> TD3);
+    the name itself when the study has no such row."""
+    return ALGORITHM_NAMES.get(algorithm.removeprefix("sb3_"), algorithm)

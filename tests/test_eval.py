@@ -23,7 +23,7 @@ from eval.evaluate import (
     policy_run,
 )
 from eval.report import make_report, rolling_mean, write_eval
-from eval.study import STUDY
+from eval.study import STUDY, study_name
 from hardware.metrics import episode_metrics
 from hardware.observation import flatten
 from hardware.policy import ACTIVATIONS, SQUASHES, PolicyFileError, load_policy, save_policy
@@ -115,6 +115,12 @@ def test_rolling_mean_skips_nan():
 def test_study_numbers():
     assert STUDY[ENV1]["TD3"]["success_10mm"] == 1.0 and STUDY[ENV2]["SAC+HER"]["return"] == -0.27
     assert STUDY[ENV1]["random"]["train_wall_s"] is None and len(STUDY[ENV2]) == 10
+    assert [study_name(a) for a in ("td3_her", "sb3_sac_her", "a2c", "new")] == [
+        "TD3+HER",
+        "SAC+HER",
+        "A2C",
+        "new",
+    ]
 
 
 # --- the jnp forward pass ----------------------------------------------------------------------
