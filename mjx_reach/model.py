@@ -18,6 +18,7 @@ from hardware import widowx
 
 MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "widowx_mk2.xml"
 URDF_PATH = MODEL_PATH.with_suffix(".urdf")
+OBSTACLE_BIT = 2
 
 
 @functools.lru_cache(maxsize=4)
@@ -29,6 +30,30 @@ def load_model(sim_dt: float | None = None) -> mujoco.MjModel:
     if sim_dt is not None:
         model.opt.timestep = sim_dt
     return model
+
+
+@functools.lru_cache(maxsize=4)
+def obstacle_model(sim_dt: float, pos: tuple, radius: float) -> mujoco.MjModel:
+    """The model with a sphere obstacle in the world that the arm's link boxes collide with.
+
+    Only the obstacle has ``contype``; the links get ``conaffinity``, so the arm still never
+    collides with itself or the floor and MJX only adds the link-obstacle pairs.
+    """
+    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+    spec.option.timestep = sim_dt
+    for geom in spec.geoms:
+        if geom.name.endswith("_link_geom"):
+            geom.conaffinity = OBSTACLE_BIT
+    spec.worldbody.add_geom(
+        name="obstacle",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[radius, 0, 0],
+        pos=list(pos),
+        contype=OBSTACLE_BIT,
+        conaffinity=0,
+        rgba=[0.8, 0.1, 0.1, 0.6],
+    )
+    return spec.compile()
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
@@ -61,11 +86,28 @@ class Chain:
         products, so under ``vmap`` it fuses into one elementwise kernel and stays full float32
         on GPUs (where float32 matrix products default to TF32).
         """
-        v = tuple(float(x) for x in self.ee_offset)
-        for i in reversed(range(5)):
+        return jnp.stack(self._to_world(joints, self.ee_offset, 5))
+
+    def approach_axis(self, joints: jnp.ndarray) -> jnp.ndarray:
+        """Unit vector (3,) from the wrist to the end effector: the gripper's approach axis."""
+        axis = self.ee_offset / np.linalg.norm(self.ee_offset)
+        return jnp.stack(self._to_world(joints, axis, 5, translate=False))
+
+    def points(self, joints: jnp.ndarray) -> jnp.ndarray:
+        """World positions (5, 3) of the elbow, wrist joints and end effector along the arm.
+
+        With the shoulder (joint_2's origin) first, consecutive rows bound the arm's links.
+        """
+        origins = [self._to_world(joints, np.zeros(3), i + 1) for i in range(1, 5)]
+        return jnp.stack([jnp.stack(p) for p in origins] + [self.end_effector(joints)])
+
+    def _to_world(self, joints, v: np.ndarray, count: int, translate: bool = True) -> tuple:
+        """A point (or, without ``translate``, a direction) fixed in body ``count - 1``."""
+        v = tuple(float(x) for x in v)
+        for i in reversed(range(count)):
             v = _rotate(self.axes[i], joints[i], v)
-            v = _affine(self.rotations[i], self.offsets[i], v)
-        return jnp.stack(_affine(self.base_rot, self.base_pos, v))
+            v = _affine(self.rotations[i], self.offsets[i] if translate else np.zeros(3), v)
+        return _affine(self.base_rot, self.base_pos if translate else np.zeros(3), v)
 
 
 def _affine(m: np.ndarray, t: np.ndarray, v: tuple) -> tuple:

@@ -6,11 +6,12 @@ Gymnasium backends and the robot PC apply exactly the same arithmetic.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
 from hardware import widowx
+from hardware.config import RobotConfig
 from hardware.observation import assemble
 
 ACTION_BOUNDS = np.asarray(widowx.ACTION_BOUNDS, dtype=np.float32)
@@ -29,6 +30,31 @@ REWARDS = ("dense", "distance", "sparse", "action_penalty", "progress")
 GOAL_ONLY_REWARDS = ("dense", "distance", "sparse")
 DYNAMICS = ("kinematic", "position")
 GOALS = ("fixed", "random")
+
+PHYSICS_RANDOMIZATION = ("rand_kp", "rand_kv", "rand_friction", "rand_armature", "rand_mass")
+SENSOR_RANDOMIZATION = ("quantize", "latency", "obs_noise", "joint_offset", "backlash")
+RANDOMIZATION = PHYSICS_RANDOMIZATION + SENSOR_RANDOMIZATION
+"""Domain-randomisation options of ``ReachConfig``; every one is off by default."""
+TASK_VARIANTS = ("orientation", "goal_speed", "obstacle")
+"""Task-variant options the JAX env implements (the Gymnasium backends refuse them)."""
+
+
+def _tick_grid() -> tuple[np.ndarray, np.ndarray]:
+    """(base, resolution) of the six DoFs' servo ticks (SPEC §2): joint = base + k * resolution.
+
+    Arm joints: 4096 ticks per 2π (MX) or 1024 per 300° (AX), 0 rad on a tick; the gripper's
+    opening is linear in the ticks of the robot config's default calibration, as on the robot PC.
+    """
+    c = RobotConfig()
+    (closed, opened), (t_closed, t_open) = c.gripper_opening, c.gripper_ticks
+    res = [widowx.SERVO_MODELS[s.model].rad_per_tick for s in widowx.SERVOS[:5]]
+    base = [0.0] * 5 + [closed]
+    return np.asarray(base, np.float32), np.asarray(
+        res + [(opened - closed) / (t_open - t_closed)], np.float32
+    )
+
+
+TICK_BASE, TICK_SIZE = _tick_grid()
 
 
 def threshold_name(threshold: float) -> str:
@@ -53,6 +79,30 @@ class ReachConfig:
     ctrl_dt: float = widowx.CONTROL_DT
     sim_dt: float = 0.002
     fixed_goal: tuple[float, float, float] = field(default=widowx.FIXED_GOAL)
+    # Domain randomisation (JAX env only), drawn per env and per episode from the reset key.
+    # Physics mode: relative ranges (0.2 = each value scaled by U(0.8, 1.2)) and a friction cap.
+    rand_kp: float = 0.0  # actuator position gain
+    rand_kv: float = 0.0  # actuator damping
+    rand_friction: float = 0.0  # joint friction loss U(0, value) N·m
+    rand_armature: float = 0.0  # joint armature
+    rand_mass: float = 0.0  # link masses (and inertias)
+    # Both modes: what the servos and their bus do to observations and commands.
+    quantize: bool = False  # observed joints rounded to servo ticks (SPEC §2)
+    latency: int = 0  # actions take effect U{0..latency} control steps late
+    obs_noise: float = 0.0  # std (rad, m for the gripper) of Gaussian noise on observed joints
+    joint_offset: float = 0.0  # calibration error: observed = true + U(-value, value) rad
+    backlash: float = 0.0  # dead band U(0, value) rad between commanded and achieved joints
+    # Task variants (the study's future work).
+    orientation: bool = False  # gripper approach axis in obs and reward
+    target_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    orientation_weight: float = 0.05  # reward term -weight * (1 - axis · target_axis)
+    goal_speed: float = (
+        0.0  # > 0: the goal drifts at up to this speed (m/s), bouncing in the region
+    )
+    obstacle: bool = False  # a sphere the arm must not touch
+    obstacle_pos: tuple[float, float, float] = (0.08, 0.0, 0.33)
+    obstacle_radius: float = 0.025
+    collision_penalty: float = 1.0  # subtracted from the reward on every step in contact
 
     def __post_init__(self):
         choices = {"goal": GOALS, "obs": OBS_LAYOUTS, "reward": REWARDS, "dynamics": DYNAMICS}
@@ -68,6 +118,24 @@ class ReachConfig:
             raise ValueError(f"action_scale must lie in (0, 1], not {self.action_scale}")
         if self.dynamics == "position" and round(self.ctrl_dt / self.sim_dt) < 1:
             raise ValueError("ctrl_dt must be at least sim_dt in position mode")
+        for name in RANDOMIZATION + ("goal_speed", "obstacle_radius", "collision_penalty"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, not {getattr(self, name)}")
+        if not isinstance(self.latency, int) or isinstance(self.latency, bool):
+            raise ValueError(
+                f"latency must be a whole number of control steps, not {self.latency!r}"
+            )
+        for name in ("rand_kp", "rand_kv", "rand_armature", "rand_mass"):
+            if getattr(self, name) >= 1.0:
+                raise ValueError(f"{name} is a relative range and must be < 1")
+        if self.dynamics == "kinematic" and any(getattr(self, n) for n in PHYSICS_RANDOMIZATION):
+            raise ValueError(
+                f"{PHYSICS_RANDOMIZATION} randomise the physics: use dynamics='position'"
+            )
+        if self.orientation and self.obs == "dict":
+            raise ValueError("orientation needs obs='paper' or 'goal': HER relabels positions only")
+        if self.orientation and not np.linalg.norm(self.target_axis) > 0:
+            raise ValueError("target_axis must be a non-zero vector")
 
     @classmethod
     def option_names(cls) -> tuple[str, ...]:
@@ -79,6 +147,16 @@ class ReachConfig:
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @property
+    def randomized(self) -> bool:
+        """Whether any domain randomisation is on."""
+        return any(getattr(self, name) for name in RANDOMIZATION)
+
+    def nominal(self) -> ReachConfig:
+        """This config with every domain randomisation off."""
+        defaults = ReachConfig()
+        return replace(self, **{name: getattr(defaults, name) for name in RANDOMIZATION})
 
 
 def next_targets(targets, action, xp, action_scale: float = 1.0):
@@ -124,6 +202,11 @@ def reward(config: ReachConfig, achieved, desired, action, prev_distance, xp):
 def success_metrics(d, xp) -> dict:
     """Success flags (1.0/0.0) at every SPEC §4 radius for distances ``d``."""
     return {threshold_name(t): (d <= t).astype(xp.float32) for t in THRESHOLDS}
+
+
+def quantize(joints, xp):
+    """Joint values rounded to the servos' ticks, as the robot PC reads them."""
+    return TICK_BASE + xp.round((joints - TICK_BASE) / TICK_SIZE) * TICK_SIZE
 
 
 def observation(layout: str, ee, joints, goal, xp):

@@ -113,7 +113,7 @@ def brax_env(env: ReachEnv):
             return self._to_brax(self._inner.reset(rng))
 
         def step(self, state: BraxState, action: jax.Array) -> BraxState:
-            inner_info = {k: state.info[k] for k in ("goal", "target", "ee")}
+            inner_info = {k: state.info[k] for k in self._inner.info_keys}
             s = State(
                 state.pipeline_state,
                 state.obs,
