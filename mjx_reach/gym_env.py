@@ -39,6 +39,12 @@ BACKENDS = ("mujoco", "pybullet")
 GRIPPER_SPEED = 0.05
 """Gripper set-point speed (m/s); the arm joints' set-points move at their servos' no-load speed."""
 
+SUPPORTED_OPTIONS = frozenset(
+    ("goal", "obs", "reward", "dynamics", "termination", "episode_length", "sparse_threshold",
+     "action_penalty", "action_scale", "ctrl_dt", "sim_dt", "fixed_goal")
+)  # fmt: skip
+"""ReachConfig fields these backends implement; any other must keep its default (JAX env only)."""
+
 POSITION_BOUND = 1.0
 """Observation bound (m) of every position entry: the arm reaches about 0.55 m from the origin."""
 
@@ -213,6 +219,17 @@ class WidowxReachEnv(gymnasium.Env):
     def __init__(self, config: ReachConfig, backend: str = "mujoco"):
         if backend not in SIMULATORS:
             raise ValueError(f"unknown backend {backend!r}; choose one of {BACKENDS}")
+        defaults = ReachConfig()
+        unsupported = [
+            name
+            for name in ReachConfig.option_names()
+            if name not in SUPPORTED_OPTIONS and getattr(config, name) != getattr(defaults, name)
+        ]
+        if unsupported:
+            raise ValueError(
+                f"options {unsupported} exist only in the JAX env (mjx_reach.make); the "
+                f"Gymnasium backends support {sorted(SUPPORTED_OPTIONS)}"
+            )
         self.config = config
         self.backend = backend
         self.sim = SIMULATORS[backend](config)

@@ -16,7 +16,7 @@ import mjx_reach  # noqa: E402  (registers the Gymnasium ids)
 from hardware import widowx  # noqa: E402
 from hardware.kinematics import end_effector  # noqa: E402
 from mjx_reach import task  # noqa: E402
-from mjx_reach.gym_env import BACKENDS, make_env  # noqa: E402
+from mjx_reach.gym_env import BACKENDS, SUPPORTED_OPTIONS, make_env  # noqa: E402
 
 IDS = [f"mjx_reach/{name}" for name in mjx_reach.ENVS]
 RESET_EE = end_effector(task.RESET_POSE)
@@ -83,6 +83,16 @@ def test_errors_list_the_valid_choices():
         gymnasium.make(IDS[0], speed=2)
     with pytest.raises(ValueError, match="dense"):
         make_env("WidowxReach-Fixed-v0", obs="dict", reward="progress")
+    defaults = mjx_reach.ReachConfig()
+    switches = [  # the JAX env's on/off options beyond these backends' (randomisation, variants)
+        n for n in defaults.option_names() if n not in SUPPORTED_OPTIONS
+        if isinstance(getattr(defaults, n), bool)
+    ]  # fmt: skip
+    for name in switches:
+        with pytest.raises(ValueError, match="JAX env"):
+            make_env(
+                "WidowxReach-Fixed-v0", dynamics="position", **{name: not getattr(defaults, name)}
+            )
 
 
 def test_package_imports_without_gymnasium_and_pybullet():
