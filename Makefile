@@ -25,7 +25,7 @@ ARGS ?=
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
-.PHONY: setup train tune eval report benchmark-study render test test-fast lint format bench
+.PHONY: setup train tune eval report robustness benchmark-study render test test-fast lint format bench
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -53,6 +53,11 @@ eval: $(STAMP)
 
 report: $(STAMP)
 	$(VENV)/bin/mjx-reach report --runs "$(RUNS)" $(ARGS)
+
+# Robustness table (runs/report/robustness.md): RUNS trained with and without randomisation on
+# nominal MJX, randomised MJX, PyBullet and the servo emulator.
+robustness: $(STAMP)
+	$(VENV)/bin/mjx-reach robustness --runs "$(RUNS)" $(ARGS)
 
 benchmark-study: $(STAMP)
 	$(PY) bench/benchmark_study.py $(ARGS)

@@ -30,6 +30,17 @@ def add_report_parser(sub) -> None:
     p.add_argument("--eval-seed", type=int, default=0, help="seed of the episodes' goals")
 
 
+def add_robustness_parser(sub) -> None:
+    p = sub.add_parser("robustness", help="runs on nominal/randomised MJX, PyBullet, emulator")
+    p.add_argument("--runs", required=True, help='run names, space separated: "A B"')
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+    p.add_argument("--out", type=Path, default=Path("runs/report"), help="output directory")
+    p.add_argument("--episodes", type=int, default=100, help="simulator episodes per seed")
+    p.add_argument("--emulator-episodes", type=int, default=5, help="emulator episodes per seed")
+    p.add_argument("--latency", type=int, default=1, help="emulator action delay (steps)")
+    p.add_argument("--eval-seed", type=int, default=0, help="seed of the episodes' goals")
+
+
 def cmd_eval(args) -> int:
     from eval.evaluate import evaluate_run, load_run, policy_run
     from eval.report import write_eval
@@ -57,3 +68,9 @@ def cmd_report(args) -> int:
                         transfer=not args.no_transfer, eval_seed=args.eval_seed)  # fmt: skip
     print(f"wrote {len(paths)} files to {args.out}: {', '.join(p.name for p in paths)}")
     return 0
+
+
+def cmd_robustness(args) -> int:
+    from eval.robustness import cmd
+
+    return cmd(args)

@@ -110,11 +110,12 @@ def _report(summary: dict, run_dir: Path) -> int:
 
 
 def add_eval_parsers(sub) -> None:
-    """``eval`` and ``report``: their options and commands live in ``eval.cli``."""
-    from eval.cli import add_eval_parser, add_report_parser
+    """``eval``, ``report`` and ``robustness``: their options and commands live in ``eval.cli``."""
+    from eval.cli import add_eval_parser, add_report_parser, add_robustness_parser
 
     add_eval_parser(sub)
     add_report_parser(sub)
+    add_robustness_parser(sub)
 
 
 def cmd_eval(args) -> int:
@@ -125,6 +126,12 @@ def cmd_eval(args) -> int:
 
 def cmd_report(args) -> int:
     from eval.cli import cmd_report as run
+
+    return run(args)
+
+
+def cmd_robustness(args) -> int:
+    from eval.cli import cmd_robustness as run
 
     return run(args)
 
@@ -176,6 +183,7 @@ COMMANDS = {
     "train": cmd_train,
     "eval": cmd_eval,
     "report": cmd_report,
+    "robustness": cmd_robustness,
     "render": cmd_render,
     "view": cmd_view,
     "tune": cmd_tune,

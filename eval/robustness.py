@@ -1,0 +1,207 @@
+"""Sim-to-real robustness table: runs evaluated on nominal MJX, randomised MJX, PyBullet and the
+servo emulator (``mjx-reach robustness --runs "A B"``, ``make robustness``).
+
+Every run is played in four settings, with the same episode goals where the setting allows:
+
+* ``mjx``: the MJX env with every domain randomisation off (what the policy's own settings
+  turn on is removed), so runs trained with and without randomisation meet the same env;
+* ``mjx_dr``: the MJX env under ``PRESET`` (plus ``PHYSICS_PRESET`` in position mode), one
+  draw per episode;
+* ``pybullet``: the nominal Gymnasium env on PyBullet (the CPU backends have no randomisation);
+* ``emulator``: ``hardware.runner.Runner`` against ``hardware.emulator.Emulator`` over a pty —
+  the real robot-PC path: positions read as servo ticks (quantisation), goals written as
+  ticks, servos moving at a finite speed, and ``latency`` control steps of action delay.
+
+Columns: return and success ratio at 20/10/5 mm (mean over seeds), and the drop of SR@10 mm from
+``mjx`` to ``emulator`` — the issue's target is that randomisation halves that drop.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import mjx_reach
+from eval.evaluate import Run, aggregate, env_spec, gym_env, gym_traces, jax_policy, load_run
+from eval.rollout import episode_goals, rollout_fn
+from hardware.config import RobotConfig
+from hardware.emulator import Emulator
+from hardware.metrics import episode_metrics
+from hardware.observation import flatten
+from hardware.runner import Runner
+
+SETTINGS = ("mjx", "mjx_dr", "pybullet", "emulator")
+METRICS = (("return", "Return"), ("success_20mm", "SR@20"), ("success_10mm", "SR@10"),
+           ("success_5mm", "SR@5"))  # fmt: skip
+PRESET = {"quantize": True, "latency": 2, "obs_noise": 0.003, "joint_offset": 0.01,
+          "backlash": 0.005}  # fmt: skip
+"""Sensor and bus randomisation of the ``mjx_dr`` column (both dynamics modes)."""
+PHYSICS_PRESET = {"rand_kp": 0.2, "rand_kv": 0.2, "rand_friction": 0.02, "rand_armature": 0.2,
+                  "rand_mass": 0.2}  # fmt: skip
+"""Added to ``PRESET`` for policies trained in position mode."""
+EMULATOR = RobotConfig(latency_timer_ms=1.0, rate_hz=50.0, moving_speed=5.0, health_every=10)
+"""Emulator settings: 50 Hz so a few episodes take seconds; servos fast enough to track a step."""
+
+
+class DelayedPolicy:
+    """A policy whose actions reach the arm ``steps`` control steps late (zeros before)."""
+
+    def __init__(self, policy, steps: int):
+        self._policy, self._queue = policy, [np.zeros(policy.action_size)] * steps
+
+    def __getattr__(self, name):
+        return getattr(self._policy, name)
+
+    def act(self, obs) -> np.ndarray:
+        self._queue.append(self._policy.act(obs))
+        return self._queue.pop(0)
+
+
+class _GoalRunner(Runner):
+    """The robot-PC runner playing a given list of goals (the simulators' episode goals)."""
+
+    def __init__(self, *args, goals, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._goals = iter(goals)
+
+    def goal(self) -> np.ndarray:
+        return np.asarray(next(self._goals), dtype=np.float64)
+
+
+def _options(run: Run, randomized: bool) -> tuple[str, dict]:
+    """Env name and options of a setting: the run's own, randomisation off, preset on top."""
+    name, options = env_spec(run.env)
+    config = mjx_reach.env_config(name, **options).nominal()
+    if randomized:
+        preset = {**PRESET, **(PHYSICS_PRESET if config.dynamics == "position" else {})}
+        config = replace(config, **preset)
+    return name, config.to_dict()
+
+
+def mjx_metrics(run: Run, randomized: bool, episodes: int, eval_seed: int) -> dict[int, dict]:
+    """Per-seed metrics on the MJX env, every seed and episode in one compiled call."""
+    name, options = _options(run, randomized)
+    env = mjx_reach.make(name, **options)
+    pairs = [jax_policy(p) for p in run.policies]
+    params = jax.tree.map(lambda *xs: jnp.stack(xs), *[p for p, _ in pairs])
+    rollout = jax.vmap(rollout_fn(env, pairs[0][1], episodes), in_axes=(0, None))
+    dist, lengths, returns = map(
+        np.asarray, jax.jit(rollout)(params, jax.random.PRNGKey(eval_seed))
+    )
+    return {s: episode_metrics(dist[i], lengths[i], returns[i]) for i, s in enumerate(run.seeds)}
+
+
+def pybullet_metrics(run: Run, episodes: int, eval_seed: int) -> dict[int, dict]:
+    """Per-seed metrics on the nominal PyBullet env, on the MJX episodes' goals."""
+    from mjx_reach.gym_env import SUPPORTED_OPTIONS
+
+    name, options = _options(run, False)
+    goals = episode_goals(mjx_reach.make(name, **options), jax.random.PRNGKey(eval_seed), episodes)
+    supported = {k: v for k, v in options.items() if k in SUPPORTED_OPTIONS}
+    env = gym_env({"name": name, **supported}, "pybullet")
+    try:
+        traces = [gym_traces(env, lambda o, p=p: p.act(flatten(o)), goals, eval_seed)
+                  for p in run.policies]  # fmt: skip
+    finally:
+        env.close()
+    return {s: episode_metrics(*t) for s, t in zip(run.seeds, traces, strict=True)}
+
+
+def emulator_metrics(run: Run, episodes: int, latency: int, eval_seed: int) -> dict[int, dict]:
+    """Per-seed metrics of the robot-PC runner on the emulated servo bus."""
+    name, options = _options(run, False)
+    goals = episode_goals(mjx_reach.make(name, **options), jax.random.PRNGKey(eval_seed), episodes)
+    goal_mode = options["goal"]
+    config = replace(EMULATOR, fixed_goal=tuple(options["fixed_goal"]))
+    out = {}
+    for seed, policy in zip(run.seeds, run.policies, strict=True):
+        with Emulator.for_config(config) as emu:
+            runner = _GoalRunner(config, DelayedPolicy(policy, latency), goal_mode, emu.path,
+                                 goals=goals, out=lambda _: None)  # fmt: skip
+            summary = runner.run(episodes)
+        out[seed] = {"return": summary["average_return"],
+                     **{k: summary[k] for k, _ in METRICS[1:]}}  # fmt: skip
+    return out
+
+
+def robustness(run_dirs, episodes: int = 100, emulator_episodes: int = 5, latency: int = 1,
+               eval_seed: int = 0) -> list[dict]:  # fmt: skip
+    """One row per run: mean over seeds of every ``METRICS`` entry in every ``SETTINGS`` one."""
+    rows = []
+    for run_dir in run_dirs:
+        run = load_run(run_dir)
+        t0 = time.perf_counter()
+        per_setting = {
+            "mjx": mjx_metrics(run, False, episodes, eval_seed),
+            "mjx_dr": mjx_metrics(run, True, episodes, eval_seed),
+            "pybullet": pybullet_metrics(run, episodes, eval_seed),
+            "emulator": emulator_metrics(run, emulator_episodes, latency, eval_seed),
+        }
+        name, options = env_spec(run.env)
+        randomized = mjx_reach.env_config(name, **options).randomized
+        row = {"run": run.name, "algorithm": run.algorithm, "randomized": randomized,
+               "seeds": len(run.seeds), "eval_s": 0.0}  # fmt: skip
+        for setting, per_seed in per_setting.items():
+            mean, _ = aggregate(per_seed)
+            for key, _ in METRICS:
+                row[f"{setting}/{key}"] = mean[key]
+        row["drop_sr10"] = row["mjx/success_10mm"] - row["emulator/success_10mm"]
+        row["eval_s"] = time.perf_counter() - t0
+        rows.append(row)
+    return rows
+
+
+def markdown(rows: list[dict], latency: int) -> str:
+    """The table, and for each randomised run the ratio of its SR@10 drop to a nominal run's."""
+    head = ["Run", "DR"] + [f"{s} {h}" for s in SETTINGS for _, h in METRICS] + ["ΔSR@10"]
+    lines = [
+        f"## Robustness (emulator: servo ticks, {latency}-step action latency)",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for r in rows:
+        cells = [r["run"], "yes" if r["randomized"] else "no"]
+        cells += [f"{r[f'{s}/{k}']:.3f}" if k == "return" else f"{r[f'{s}/{k}']:.2f}"
+                  for s in SETTINGS for k, _ in METRICS]  # fmt: skip
+        lines.append("| " + " | ".join(cells + [f"{r['drop_sr10']:.2f}"]) + " |")
+    nominal = [r for r in rows if not r["randomized"]]
+    for r in (r for r in rows if r["randomized"] and nominal):
+        base = nominal[0]["drop_sr10"]
+        ratio = r["drop_sr10"] / base if base > 0 else float("nan")
+        lines.append(
+            f"\n{r['run']}: SR@10 drop {r['drop_sr10']:.2f} vs {base:.2f} without randomisation "
+            f"({nominal[0]['run']}): ratio {ratio:.2f} (target ≤ 0.5)"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_robustness(rows: list[dict], out: Path, latency: int) -> tuple[Path, Path]:
+    """``robustness.csv`` and ``robustness.md`` in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = out / "robustness.csv", out / "robustness.md"
+    with open(csv_path, "w", newline="") as f:
+        writer = csv.DictWriter(f, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    md_path.write_text(markdown(rows, latency))
+    return csv_path, md_path
+
+
+def cmd(args) -> int:
+    """``mjx-reach robustness``: evaluate, write the table files and print the table."""
+    names = args.runs.split()
+    if not names:
+        raise ValueError('--runs needs run names, e.g. --runs "ppo_nominal ppo_randomized"')
+    rows = robustness([args.runs_dir / n for n in names], args.episodes, args.emulator_episodes,
+                      args.latency, args.eval_seed)  # fmt: skip
+    csv_path, md_path = write_robustness(rows, args.out, args.latency)
+    print(md_path.read_text(), end="")
+    print(f"wrote {csv_path} and {md_path}")
+    return 0
