@@ -25,11 +25,11 @@ from hardware import observation, widowx
 from hardware.config import RobotConfig
 from hardware.driver import Driver, DriverError
 from hardware.kinematics import end_effector
+from hardware.metrics import episode_metrics
 from hardware.policy import Policy, PolicyFileError
 from hardware.safety import Safety, SafetyError
 
 GOALS = ("fixed", "random")
-THRESHOLDS = widowx.SUCCESS_THRESHOLDS
 
 
 class Stopped(Exception):  # noqa: N818 - reads as "the run was stopped"
@@ -38,11 +38,6 @@ class Stopped(Exception):  # noqa: N818 - reads as "the run was stopped"
 
 class RunFailed(RuntimeError):
     """The run ended on a fault; torque is already off when this is raised."""
-
-
-def threshold_key(threshold: float) -> str:
-    """'50mm', '0.5mm': the metric suffix the sim evaluation uses for a success radius."""
-    return f"{threshold * 1000.0:g}mm"
 
 
 def check_policy(policy: Policy, config: RobotConfig, goal: str) -> dict:
@@ -105,20 +100,21 @@ class Episode:
 
 
 def metrics(episodes: list[Episode], control_dt: float) -> dict:
-    """SPEC §4 metrics: return, success ratio and reach time (over successful episodes)."""
-    out = {
-        "episodes": len(episodes),
-        "average_return": float(np.mean([sum(e.rewards) for e in episodes])),
-        "std_return": float(np.std([sum(e.rewards) for e in episodes])),
-        "final_distance": float(np.mean([e.distances[-1] for e in episodes])),
-        "workspace_rejections": int(sum(e.rejected for e in episodes)),
-    }
-    for t in THRESHOLDS:
-        key = threshold_key(t)
-        success = [e for e in episodes if e.distances[-1] <= t]
-        reach = [int(np.argmax(np.asarray(e.distances) <= t)) for e in success]
-        out[f"success_{key}"] = len(success) / len(episodes)
-        out[f"reach_time_{key}"] = float(np.mean(reach)) if reach else None
+    """SPEC §4 metrics (``hardware.metrics``, shared with the simulator) plus loop timing.
+
+    Episodes may differ in length (early stop at 0.5 mm); a radius no episode reached has a
+    reach time of None.
+    """
+    steps = max(len(e.distances) for e in episodes)
+    distances = np.array([e.distances + [e.distances[-1]] * (steps - len(e.distances))
+                          for e in episodes])  # fmt: skip
+    lengths = np.array([len(e.distances) for e in episodes])
+    returns = np.array([sum(e.rewards) for e in episodes])
+    out = {k: (None if isinstance(v, float) and np.isnan(v) else v)
+           for k, v in episode_metrics(distances, lengths, returns).items()}  # fmt: skip
+    out["episodes"] = len(episodes)
+    out["std_return"] = float(np.std(returns))
+    out["workspace_rejections"] = int(sum(e.rejected for e in episodes))
     periods = np.concatenate([np.diff(e.step_times) for e in episodes] + [np.zeros(0)])
     if periods.size:
         out["control_period_mean"] = float(periods.mean())

@@ -58,14 +58,14 @@ def test_metrics_follow_spec_definitions():
         Episode(np.zeros(3), distances=[0.001, 0.1, 0.1, 0.06], rewards=[0.0]),  # fails @50
     ]
     m = metrics(eps, 0.1)
-    assert m["average_return"] == pytest.approx(-2.0)
+    assert m["return"] == pytest.approx(-2.0)
     assert m["success_50mm"] == pytest.approx(2 / 3)
     assert m["success_20mm"] == pytest.approx(2 / 3)
     assert m["success_5mm"] == pytest.approx(1 / 3)
-    # reach time averages the first index <= X over the successful episodes only
-    assert m["reach_time_50mm"] == pytest.approx((1 + 0) / 2)
-    assert m["reach_time_20mm"] == pytest.approx((2 + 0) / 2)
-    assert m["reach_time_5mm"] == pytest.approx(2)
+    # reach time averages the first step number (1-based) <= X over the successful episodes
+    assert m["reach_time_50mm"] == pytest.approx((2 + 1) / 2)
+    assert m["reach_time_20mm"] == pytest.approx((3 + 1) / 2)
+    assert m["reach_time_5mm"] == pytest.approx(3)
     assert m["reach_time_0.5mm"] is None and m["success_0.5mm"] == 0
 
 
@@ -79,7 +79,7 @@ def test_full_episodes_through_the_sdk(emu, tmp_path):
         key = f"{t * 1000:g}mm"
         assert 0.0 <= summary[f"success_{key}"] <= 1.0 and f"reach_time_{key}" in summary
     saved = json.loads((tmp_path / "log" / "metrics.json").read_text())
-    assert saved["average_return"] == pytest.approx(summary["average_return"])
+    assert saved["return"] == pytest.approx(summary["return"])
     assert saved["env"]["name"] == "WidowxReach-Fixed-v0"
     with open(tmp_path / "log" / "episode_001.csv") as f:
         rows = list(csv.DictReader(f))
