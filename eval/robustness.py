@@ -126,7 +126,7 @@ def emulator_metrics(run: Run, episodes: int, latency: int, eval_seed: int) -> d
             runner = _GoalRunner(config, DelayedPolicy(policy, latency), goal_mode, emu.path,
                                  goals=goals, out=lambda _: None)  # fmt: skip
             summary = runner.run(episodes)
-        out[seed] = {"return": summary["average_return"],
+        out[seed] = {"return": summary["return"],
                      **{k: summary[k] for k, _ in METRICS[1:]}}  # fmt: skip
     return out
 
