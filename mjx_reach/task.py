@@ -105,6 +105,8 @@ class ReachConfig:
     collision_penalty: float = 1.0  # subtracted from the reward on every step in contact
 
     def __post_init__(self):
+        for name in ("fixed_goal", "target_axis", "obstacle_pos"):  # lists from YAML/JSON
+            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
         choices = {"goal": GOALS, "obs": OBS_LAYOUTS, "reward": REWARDS, "dynamics": DYNAMICS}
         for name, allowed in choices.items():
             value = getattr(self, name)
