@@ -23,33 +23,37 @@ def rpy_matrix(rpy) -> np.ndarray:
     )
 
 
+def _cross_matrix(axis) -> np.ndarray:
+    x, y, z = axis
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
 def axis_rotation(axis, angle: np.ndarray) -> np.ndarray:
     """Rotation matrices (..., 3, 3) about a unit ``axis`` by ``angle`` (Rodrigues)."""
-    x, y, z = axis
-    c, s = np.cos(angle), np.sin(angle)
-    C = 1.0 - c
-    rows = [
-        [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-        [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-        [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
-    ]
-    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    k = _cross_matrix(axis)
+    angle = np.asarray(angle, dtype=np.float64)[..., None, None]
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
 
 
 _ARM = [link for link in widowx.CHAIN if link.kind == "revolute"]
-_EE_OFFSET = next(link for link in widowx.CHAIN if link.child == widowx.EE_LINK)
+_EE_OFFSET = np.asarray(next(link for link in widowx.CHAIN if link.child == widowx.EE_LINK).xyz)
+# Constant per-joint pieces, computed once: offset, fixed rotation, K and K² of the axis.
+_OFFSETS = [np.asarray(link.xyz, dtype=np.float64) for link in _ARM]
+_FIXED = [rpy_matrix(link.rpy) for link in _ARM]
+_K = [_cross_matrix(link.axis) for link in _ARM]
+_K2 = [k @ k for k in _K]
 
 
 def end_effector(joints: np.ndarray) -> np.ndarray:
     """End-effector position (..., 3) for arm joint angles (..., 5) (extra columns ignored)."""
     q = np.asarray(joints, dtype=np.float64)[..., : len(_ARM)]
-    batch = q.shape[:-1]
-    rot = np.broadcast_to(np.eye(3), batch + (3, 3))
-    pos = np.zeros(batch + (3,))
-    for i, link in enumerate(_ARM):
-        pos = pos + rot @ np.asarray(link.xyz)
-        rot = rot @ rpy_matrix(link.rpy) @ axis_rotation(link.axis, q[..., i])
-    return pos + rot @ np.asarray(_EE_OFFSET.xyz)
+    rot = np.eye(3)
+    pos = np.zeros(3)
+    for i in range(len(_ARM)):
+        pos = pos + rot @ _OFFSETS[i]
+        s, c = np.sin(q[..., i])[..., None, None], np.cos(q[..., i])[..., None, None]
+        rot = rot @ (_FIXED[i] @ (np.eye(3) + s * _K[i] + (1.0 - c) * _K2[i]))
+    return pos + rot @ _EE_OFFSET
 
 
 def in_workspace(ee: np.ndarray) -> np.ndarray:
