@@ -183,17 +183,26 @@ def markdown(results: dict) -> str:
 def main() -> None:
     args = parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    results = {"devices": [str(d) for d in jax.devices()], "tiny": args.tiny,
-               "throughput": [throughput(a, args) for a in args.algos],
-               "time_to_success": [time_to_success(a, args) for a in ("sac_her", "td3_her")
-                                   if a in args.algos]}  # fmt: skip
+    results = {"devices": [str(d) for d in jax.devices()], "tiny": args.tiny, "throughput": [],
+               "time_to_success": []}  # fmt: skip
+
+    def save() -> None:  # after every case, so a run cut short keeps what it measured
+        (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+
+    for algo in args.algos:
+        results["throughput"].append(throughput(algo, args))
+        save()
     if not args.skip_brax:
         results["brax_sac"] = brax_sac(args)
         ours = next((r for r in results["throughput"] if r["algo"] == "sac"), None)
         if ours:
             brax_rate = results["brax_sac"]["env_steps_per_s"]
             results["sac_vs_brax_env_steps"] = ours["env_steps_per_s"] / brax_rate
-    (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
+        save()
+    for algo in ("sac_her", "td3_her"):
+        if algo in args.algos:
+            results["time_to_success"].append(time_to_success(algo, args))
+            save()
     (args.out / "results.md").write_text(markdown(results))
     print(markdown(results))
 
