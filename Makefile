@@ -25,7 +25,7 @@ ARGS ?=
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
-.PHONY: setup train tune eval report robustness benchmark-study render test test-fast lint format bench
+.PHONY: osmesa setup train tune eval report robustness benchmark-study render test test-fast lint format bench
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -65,13 +65,17 @@ benchmark-study: $(STAMP)
 # Videos under runs/$(RUN)/render/ (mjx_reach.render); OSMesa renders MuJoCo on CPU, pass
 # MUJOCO_GL=egl on a GPU. BACKEND here: mujoco | pybullet | mjx (rollouts on the JAX env).
 render: BACKEND = mujoco
-render: $(STAMP)
+# MuJoCo's CPU offscreen renderer (OSMesa) for render and its tests.
+osmesa:
 	@ldconfig -p | grep -q libOSMesa.so || { S=$$([ "$$(id -u)" = 0 ] || echo sudo); \
-	  $$S apt-get install -y -q libosmesa6 || { $$S apt-get update -q && $$S apt-get install -y -q libosmesa6; }; }
+	  $$S apt-get install -y -q libosmesa6 || { $$S apt-get update -q && $$S apt-get install -y -q libosmesa6; }; } \
+	  || echo "libosmesa6 could not be installed: rendering tests will be skipped"
+
+render: $(STAMP) osmesa
 	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(VENV)/bin/mjx-reach render --run $(RUN) --seed $(SEED) \
 	  --episodes $(EPISODES) --backend $(BACKEND) --grid $(GRID) $(ARGS)
 
-test: $(STAMP)
+test: $(STAMP) osmesa
 	$(PY) -m pytest -q
 
 test-fast: $(STAMP)
