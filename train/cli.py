@@ -49,8 +49,8 @@ def cmd_train(args) -> int:
         run_dir = Path(args.runs_dir or "runs") / args.run
         from train import sb3
 
-        algo = (run_dir / "config.yaml").is_file() and load_yaml(run_dir / "config.yaml")
-        if algo and algo.get("run", {}).get("algo") in sb3.SB3_ALGOS:
+        saved = (run_dir / "config.yaml").is_file() and load_yaml(run_dir / "config.yaml")
+        if saved and saved.get("run", {}).get("algo") in sb3.SB3_ALGOS:
             raise ConfigError(
                 f"{run_dir} is an SB3 baseline run; --resume covers the JAX trainers only: "
                 "start the SB3 run again under a new --run name"
