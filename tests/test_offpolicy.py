@@ -193,7 +193,8 @@ SMALL = dict(num_envs=16, batch_size=256, learning_starts=1000, buffer_size=50_0
 @pytest.mark.parametrize("algo", [
     *ALGOS[:4],
     pytest.param("td3_her", marks=pytest.mark.xfail(
-        reason="open: TD3+HER stays at SR@50 0 after 16k CPU steps on Env1 (SAC+HER and TD3 learn)",
+        reason="open: TD3+HER stays at SR@50 0 after 16k CPU steps on Env1; plain TD3 also stays"
+               " at ~0.1 on Env2 (goal or dict obs) where SAC learns, so not HER-specific",
         strict=False)),
 ])  # fmt: skip
 def test_short_cpu_run_learns_to_reach(envs, algo):

@@ -1,7 +1,8 @@
 # TD3 hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
 # Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
-# gamma 0.95, reward_scale 10 and lr 1e-3 come from short CPU runs (16 envs,
-# UTD 4, 64x64: Env1 SR@50 1.0 and SR@20 ~1.0 after ~15k steps); the parallel-env, batch and
+# gamma 0.95, reward_scale 10 and lr 1e-3 come from short CPU runs (16 envs, grad_steps 4,
+# collect_steps 2, 64x64, noise 0.3; measured: Env1 goal obs SR@50 1.0 from 9.6k to 16k steps,
+# SR@20 0 or 1 between checkpoints; Env2 SR@50 ~0.1 at 24k); the parallel-env, batch and
 # UTD settings are their GPU scale-up.
 default:
   num_envs: 1024

@@ -1,8 +1,9 @@
 # TD3+HER hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
 # Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
-# gamma 0.95, reward_scale 10 and lr 1e-3 come from short CPU runs (16 envs,
-# UTD 4, 64x64: Env2 SR@50 ~0.6 training after ~20k steps); the parallel-env, batch and
-# UTD settings are their GPU scale-up.
+# gamma 0.95, reward_scale 10 and lr 1e-3 are the TD3/SAC+HER values, not tuned for TD3+HER:
+# short CPU runs (16 envs, grad_steps 4, collect_steps 2, 64x64, noise 0.3) stay at deterministic
+# SR@50 ~0.06 on Env2 after 24k steps and 0.0 on Env1 after 16k (tests/test_offpolicy.py, xfail).
+# The parallel-env, batch and UTD settings are a GPU scale-up.
 default:
   num_envs: 1024
   collect_steps: 1
