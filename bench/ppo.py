@@ -43,6 +43,8 @@ GPU = dict(
     init_log_std=-1.0,
     learning_rate=1e-3,
 )
+CPU = dict(num_envs=128, rollout_len=32, minibatches=4, epochs=4, updates_per_chunk=5,
+           hidden=(64, 64), init_log_std=-1.0)
 TINY = dict(
     num_envs=32, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2, hidden=(16, 16)
 )
@@ -210,10 +212,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="runs/bench/ppo.json")
     parser.add_argument("--tiny", action="store_true", help="CPU smoke test at tiny sizes")
+    parser.add_argument("--cpu", action="store_true", help="the CPU default PPO sizes")
     parser.add_argument("--limit", type=float, default=90.0, help="seconds per success search")
     parser.add_argument("--skip", default="", help="comma-separated sections to skip")
     args = parser.parse_args()
-    settings = TINY if args.tiny else GPU
+    settings = TINY if args.tiny else CPU if args.cpu else GPU
     skip = set(args.skip.split(","))
     result = {
         "device": str(jax.devices()[0].device_kind),

@@ -146,6 +146,9 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
         state = jax.device_put(state, shardings)
         out = (shardings, parallel.replicated(mesh))
         chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, out_shardings=out)
+    # Let init/restore finish before the first chunk takes (donates) the state: on the CPU
+    # backend, donating a still-pending buffer into the first chunk deadlocked now and then.
+    state = jax.block_until_ready(state)
     logger = CurveLogger(
         run_dir, seeds, resume_step=done_chunks * trainer.steps_per_chunk if resume else None
     )
