@@ -135,7 +135,9 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
     chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
 
     t0 = time.perf_counter()
-    state = init(keys, hyper)
+    # Finish init before Orbax or the first chunk touch the state: on the 2-core CPU backend,
+    # leaving it in flight deadlocked XLA now and then (seen at the first block on the state).
+    state = jax.block_until_ready(init(keys, hyper))
     ckpt = Checkpointer(run_dir / "checkpoints")
     done_chunks = 0
     if resume and ckpt.latest() is not None:
@@ -146,9 +148,6 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
         state = jax.device_put(state, shardings)
         out = (shardings, parallel.replicated(mesh))
         chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, out_shardings=out)
-    # Let init/restore finish before the first chunk takes (donates) the state: on the CPU
-    # backend, donating a still-pending buffer into the first chunk deadlocked now and then.
-    state = jax.block_until_ready(state)
     logger = CurveLogger(
         run_dir, seeds, resume_step=done_chunks * trainer.steps_per_chunk if resume else None
     )
