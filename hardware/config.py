@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,21 +28,6 @@ RPM_PER_SPEED_UNIT = {"AX-12A": 0.111, "MX-28": 0.114, "MX-64": 0.114}
 
 class ConfigError(ValueError):
     """A robot config that cannot drive the arm safely; the message names the key and fix."""
-
-
-@dataclass(frozen=True)
-class ServoConfig:
-    """One servo: the DoF it drives, its bus ID and model, direction and zero calibration."""
-
-    dof: str
-    id: int
-    model: str
-    inverted: bool = False
-    offset: int = 0  # ticks added to the model's centre tick (0 rad), from calibration
-
-
-def _default_servos() -> tuple[ServoConfig, ...]:
-    return tuple(ServoConfig(s.dof, s.id, s.model, s.inverted) for s in widowx.SERVOS)
 
 
 @dataclass(frozen=True)
@@ -74,7 +59,7 @@ class RobotConfig:
     goal_high: tuple[float, ...] = widowx.GOAL_HIGH
     gripper_opening: tuple[float, ...] = widowx.GRIPPER_OPENING
     gripper_ticks: tuple[int, ...] = (512, 812)  # ticks at closed and fully open: calibrate
-    servos: tuple[ServoConfig, ...] = field(default_factory=_default_servos)
+    servos: tuple[widowx.Servo, ...] = widowx.SERVOS
 
     @property
     def control_dt(self) -> float:
@@ -151,7 +136,7 @@ def _vector(name: str, value, size: int, kind) -> tuple:
     return tuple(_typed(f"{name}[{i}]", v, kind) for i, v in enumerate(value))
 
 
-def _servo(i: int, table) -> ServoConfig:
+def _servo(i: int, table) -> widowx.Servo:
     where = f"servos[{i}]"
     if not isinstance(table, dict):
         raise ConfigError(f"{where} must be a [[servos]] table")
@@ -161,7 +146,7 @@ def _servo(i: int, table) -> ServoConfig:
     for key in ("dof", "id", "model"):
         if key not in table:
             raise ConfigError(f"{where} lacks '{key}' (each [[servos]] needs dof, id, model)")
-    return ServoConfig(
+    return widowx.Servo(
         dof=_typed(f"{where}.dof", table["dof"], str),
         id=_typed(f"{where}.id", table["id"], int),
         model=_typed(f"{where}.model", table["model"], str),

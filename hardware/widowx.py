@@ -124,12 +124,13 @@ SERVO_MODELS = {
 
 @dataclass(frozen=True)
 class Servo:
-    """One servo on the bus: which DoF it drives and how its ticks map to radians."""
+    """One servo on the bus: the DoF it drives, its ID and model, direction and zero calibration."""
 
     dof: str
     id: int
     model: str
     inverted: bool = False
+    offset: int = 0  # ticks added to the model's centre tick (0 rad), from calibration
 
 
 SERVOS = (
