@@ -224,3 +224,21 @@ def test_ppo_learns_fixed_goal(tmp_path):
     first = read_curve(tmp_path / "learn" / "seed_0" / "curve.csv")[0]
     assert summary["eval_mean"]["success_50mm"] >= 0.9
     assert summary["eval_mean"]["return"] > first["return"] + 0.2
+
+
+def test_non_finite_parameter_names_its_seed_and_leaf():
+    from flax import struct
+
+    from train.runner import check_finite
+
+    @struct.dataclass
+    class State:
+        policy: dict
+        steps: jax.Array
+
+    state = State({"w": jnp.array([[1.0, 2.0], [jnp.nan, 1.0]])}, jnp.array([1, 2]))
+    with pytest.raises(NonFiniteError, match=r"seed 4: parameter \.policy\['w'\] .* step 10"):
+        check_finite({"policy_loss": np.zeros(2)}, state, [3, 4], 10)
+    check_finite(
+        {"policy_loss": np.zeros(2)}, State({"w": jnp.ones((2, 2))}, state.steps), [3, 4], 10
+    )

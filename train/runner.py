@@ -99,16 +99,22 @@ def check_finite(metrics: dict, state, seeds: list[int], step: int) -> None:
         if bad.any():
             seed = seeds[int(np.argmax(bad))]
             raise NonFiniteError(f"seed {seed}: {key} is not finite at env step {step}")
-    leaves = jax.tree_util.tree_leaves_with_path(state)
-    for path, leaf in leaves:
-        if jnp.issubdtype(leaf.dtype, jnp.floating):
-            finite = np.isfinite(np.asarray(leaf)).reshape(len(seeds), -1).all(axis=1)
-            if not finite.all():
-                seed = seeds[int(np.argmin(finite))]
-                name = jax.tree_util.keystr(path)
-                raise NonFiniteError(
-                    f"seed {seed}: parameter {name} is not finite at env step {step}"
-                )
+    flags = jax.device_get(_finite_per_seed(state))  # small bools, not the whole state
+    for name, finite in flags.items():
+        if not finite.all():
+            seed = seeds[int(np.argmin(finite))]
+            raise NonFiniteError(f"seed {seed}: parameter {name} is not finite at env step {step}")
+
+
+@jax.jit
+def _finite_per_seed(state):
+    """Per floating leaf, whether each seed's slice (leading axis) is all finite, on device."""
+    floats = {
+        jax.tree_util.keystr(path): leaf
+        for path, leaf in jax.tree_util.tree_leaves_with_path(state)
+        if jnp.issubdtype(leaf.dtype, jnp.floating)
+    }
+    return {k: jnp.isfinite(v).reshape(v.shape[0], -1).all(axis=1) for k, v in floats.items()}
 
 
 def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False) -> dict:
