@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from eval.rollout import evaluate
+from eval.rollout import rollout_fn
 from hardware.metrics import episode_metrics
 from train import parallel
 from train.algos import trainer_class
@@ -201,13 +201,13 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
 def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, compile_s) -> dict:
     """Evaluate each seed (deterministic, ``run.eval_episodes``), export, write the summary."""
     eval_env = make_env(run.env, run.env_kwargs()).env
+    rollout = jax.jit(jax.vmap(rollout_fn(eval_env, trainer.act, run.eval_episodes)))
+    keys = jnp.stack([jax.random.PRNGKey(10_000 + seed) for seed in seeds])
+    distances, lengths, returns = jax.device_get(rollout(state, keys))  # all seeds at once
     per_seed = {}
     for i, seed in enumerate(seeds):
         seed_state = jax.tree.map(operator.itemgetter(i), state)
-        traces = evaluate(
-            eval_env, trainer.act, seed_state, jax.random.PRNGKey(10_000 + seed), run.eval_episodes
-        )
-        metrics = episode_metrics(traces["distances"], traces["lengths"], traces["returns"])
+        metrics = episode_metrics(distances[i], lengths[i], returns[i])
         per_seed[seed] = metrics
         export_policy(
             run_dir / f"seed_{seed}" / "policy.npz",
