@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import time
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,11 +27,11 @@ import yaml
 
 import mjx_reach
 from eval.rollout import episode_goals, rollout_fn
-from hardware.metrics import episode_metrics
+from hardware.metrics import episode_metrics, over_seeds
 from hardware.observation import flatten
 from hardware.policy import Policy, PolicyFileError, load_policy
 from mjx_reach.registry import ENVS, env_config
-from mjx_reach.task import ReachConfig
+from mjx_reach.task import STUDY_REWARD, ReachConfig
 
 BACKENDS = ("mjx", "mujoco", "pybullet")
 
@@ -149,7 +148,11 @@ def policy_run(path, env: str | None = None) -> Run:
 
 
 def env_spec(meta_env: dict) -> tuple[str, dict]:
-    """Env name and ``ReachConfig`` options of a policy file's ``meta['env']``."""
+    """Env name and ``ReachConfig`` options for scoring a policy file's ``meta['env']``.
+
+    The reward is the study's (−d², ``STUDY_REWARD``) whatever the policy trained with, so
+    every return in a table compares with the paper's and with every other row.
+    """
     name = meta_env.get("name")
     if name not in ENVS:
         raise EvalError(
@@ -159,7 +162,7 @@ def env_spec(meta_env: dict) -> tuple[str, dict]:
     keys = ReachConfig.option_names()
     options = {k: tuple(v) if isinstance(v, list) else v for k, v in meta_env.items() if k in keys}
     env_config(name, **options)  # validates the values
-    return name, options
+    return name, {**options, "reward": STUDY_REWARD}
 
 
 def jax_policy(policy: Policy):
@@ -315,10 +318,4 @@ def evaluate_run(run: Run, backend: str = "mjx", episodes: int = 100, eval_seed:
 
 def aggregate(per_seed: dict[int, dict]) -> tuple[dict, dict]:
     """Mean and standard deviation over seeds of each metric (NaN-aware: reach times)."""
-    keys = next(iter(per_seed.values())).keys()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN reach times stay NaN
-        values = {k: np.array([m[k] for m in per_seed.values()], dtype=float) for k in keys}
-        mean = {k: float(np.nanmean(v)) for k, v in values.items()}
-        std = {k: float(np.nanstd(v)) for k, v in values.items()}
-    return mean, std
+    return over_seeds(per_seed)

@@ -7,6 +7,8 @@ is the ``t+1``-th step.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from hardware import widowx
@@ -48,3 +50,15 @@ def episode_metrics(distances, lengths=None, returns=None, thresholds=THRESHOLDS
         out[f"success_{key}"] = float(success.mean())
         out[f"reach_time_{key}"] = float(first[success].mean()) if success.any() else float("nan")
     return out
+
+
+def over_seeds(per_seed: dict) -> tuple[dict, dict]:
+    """Mean and standard deviation over seeds of each metric, NaN-aware (a reach time is NaN
+    where no episode succeeded; one that is NaN for every seed stays NaN, silently)."""
+    keys = next(iter(per_seed.values())).keys()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        values = {k: np.array([m[k] for m in per_seed.values()], dtype=float) for k in keys}
+        mean = {k: float(np.nanmean(v)) for k, v in values.items()}
+        std = {k: float(np.nanstd(v)) for k, v in values.items()}
+    return mean, std

@@ -28,6 +28,8 @@ THRESHOLDS = widowx.SUCCESS_THRESHOLDS
 OBS_LAYOUTS = ("paper", "goal", "dict")
 REWARDS = ("dense", "distance", "sparse", "action_penalty", "progress")
 GOAL_ONLY_REWARDS = ("dense", "distance", "sparse")
+STUDY_REWARD = "dense"
+"""The study's reward (−d²): evaluations score every policy with it, whatever it trained on."""
 DYNAMICS = ("kinematic", "position")
 GOALS = ("fixed", "random")
 

@@ -293,6 +293,20 @@ def test_mujoco_backend_and_single_policy_file(study, tmp_path):
     assert csv_path.name == "mujoco.csv" and "on mujoco" in md_path.read_text()
 
 
+def test_scores_use_the_study_reward_whatever_the_training_reward(study, tmp_path):
+    """A policy trained on −d keeps the paper's −Σd² return on MJX and MuJoCo C alike."""
+    runs, _ = study
+    policy = load_policy(runs / "ppo_env1_paper" / "seed_0" / "policy.npz")
+    meta = {**policy.meta, "env": {**policy.meta["env"], "reward": "distance"}}
+    path = save_policy(tmp_path / "policy.npz", policy.layers, policy.obs_mean, policy.obs_var,
+                       {k: v for k, v in meta.items() if k not in ("format", "format_version")})
+    base = evaluate_run(policy_run(runs / "ppo_env1_paper" / "seed_0" / "policy.npz"), "mjx",
+                        episodes=5, random=False).per_seed[0]  # fmt: skip
+    for backend in ("mjx", "mujoco"):
+        ours = evaluate_run(policy_run(path), backend, episodes=5, random=False).per_seed[0]
+        assert ours["return"] == pytest.approx(base["return"], rel=1e-3), backend
+
+
 # --- bad input ---------------------------------------------------------------------------------
 
 

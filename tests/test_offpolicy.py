@@ -18,6 +18,7 @@ from train.networks import MLP
 from train.offpolicy import make_losses, polyak, squashed_gaussian
 
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
+ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 HYPER = {"gamma": jnp.float32(0.9), "target_noise": jnp.float32(0.0),
          "noise_clip": jnp.float32(0.5)}  # fmt: skip
 
@@ -25,9 +26,7 @@ HYPER = {"gamma": jnp.float32(0.9), "target_noise": jnp.float32(0.0),
 @pytest.fixture(scope="module")
 def envs():
     """One env per layout, shared by every test of the module."""
-    return {"goal": make_env("WidowxReach-Fixed-v0", {"obs": "goal"}),
-            "dict": make_env("WidowxReach-Random-v0", {"obs": "dict"}),
-            "fixed_dict": make_env("WidowxReach-Fixed-v0", {"obs": "dict"})}  # fmt: skip
+    return {"goal": make_env(ENV1, {"obs": "goal"}), "dict": make_env(ENV2, {"obs": "dict"})}
 
 
 def linear(key, n_in, n_out):
@@ -63,8 +62,8 @@ def test_squashed_gaussian_log_prob_matches_change_of_variables():
     np.testing.assert_allclose(logp[0], expected, rtol=1e-5)
 
 
-def test_td3_critic_loss_by_hand():
-    """Twin-critic target r + γ(1 - term)·min Q'(s', μ'(s')) and 0.5·Σ MSE, linear nets."""
+def test_td3_losses_by_hand():
+    """Twin-critic target r + γ(1 - term)·min Q'(s', μ'(s')), 0.5·Σ MSE; actor −Q₁ + λ·Σu²."""
     keys = jax.random.split(jax.random.PRNGKey(0), 6)
     actor_net, critic_net = MLP((), 2, "relu"), MLP((), 1, "relu")
     losses = make_losses(actor_net, critic_net, act_dim=2, stochastic=False)
@@ -83,6 +82,13 @@ def test_td3_critic_loss_by_hand():
     q = [np_linear(jax.tree.map(lambda x, i=i: x[i], critic), sa)[:, 0] for i in (0, 1)]
     expected = 0.5 * sum(np.mean((qi - y) ** 2) for qi in q)
     np.testing.assert_allclose(loss, expected, rtol=1e-5)
+
+    # actor: −Q₁(s, tanh(u)) plus the L2 cost λ·Σu² on the pre-tanh output u
+    a_loss, info = losses["actor"](target_actor, critic, None, batch, {"action_l2": 0.3}, keys[0])
+    u = np_linear(target_actor, b["obs"])
+    q1 = np_linear(jax.tree.map(lambda x: x[0], critic), np.concatenate([b["obs"], np.tanh(u)], -1))
+    np.testing.assert_allclose(a_loss, -q1.mean() + 0.3 * (u**2).sum(-1).mean(), rtol=1e-5)
+    np.testing.assert_allclose(info["pre_tanh"], np.abs(u).mean(), rtol=1e-5)
 
 
 def test_sac_losses_by_hand():
@@ -114,7 +120,7 @@ def test_sac_losses_by_hand():
     expected = 0.5 * ((np_q(b["obs"], b["action"]) - y) ** 2).mean(1).sum()
     np.testing.assert_allclose(loss, expected, rtol=1e-4)
 
-    a_loss, info = losses["actor"](actor, critic, log_alpha, batch, keys[5])
+    a_loss, info = losses["actor"](actor, critic, log_alpha, batch, {"action_l2": 0.0}, keys[5])
     a1, logp1 = np_policy(b["obs"], keys[5])
     np.testing.assert_allclose(a_loss, np.mean(0.2 * logp1 - np_q(b["obs"], a1).min(0)), rtol=1e-4)
     np.testing.assert_allclose(info["entropy"], -logp1.mean(), rtol=1e-5)
@@ -177,33 +183,30 @@ def test_export_parity(envs, tmp_path, algo, obs):
 
 
 LEARN = {
-    # algo: (obs layout, config overrides, iterations, metric, threshold)
-    "sac": ("goal", {}, 500, "success_50mm", 0.9),
-    "td3": ("goal", {"exploration_noise": 0.3}, 500, "success_50mm", 0.9),
-    "ddpg": ("goal", {"exploration_noise": 0.3}, 1000, "success_50mm", 0.9),
-    "sac_her": ("dict", {}, 1500, "success_50mm", 0.5),
-    "td3_her": ("fixed_dict", {"exploration_noise": 0.3}, 500, "success_50mm", 0.9),
+    # algo: (env, obs layout, config overrides, iterations, metric, threshold)
+    "sac": (ENV1, "goal", {}, 500, "success_50mm", 0.9),
+    "td3": (ENV2, "goal", {"exploration_noise": 0.3, "action_l2": 0.01}, 1500, "success_50mm", 0.6),
+    "ddpg": (ENV1, "goal", {"exploration_noise": 0.3, "action_l2": 0.01}, 1000, "success_50mm", 0.9),
+    "sac_her": (ENV2, "dict", {}, 1500, "success_50mm", 0.5),
+    "td3_her": (ENV2, "dict", {"exploration_noise": 0.3, "action_l2": 0.01}, 1500, "success_50mm",
+                0.5),
 }
-SMALL = dict(num_envs=16, batch_size=256, learning_starts=1000, buffer_size=50_000,
-             hidden=(64, 64), gamma=0.95, reward_scale=10.0, actor_lr=1e-3, critic_lr=1e-3,
-             alpha_lr=1e-3, init_alpha=0.05)  # fmt: skip
+SMALL = dict(num_envs=16, collect_steps=1, grad_steps=4, batch_size=256, learning_starts=1000,
+             buffer_size=50_000, hidden=(64, 64), gamma=0.95, reward_scale=10.0, actor_lr=1e-3,
+             critic_lr=1e-3, alpha_lr=1e-3, init_alpha=0.05)  # fmt: skip
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algo", [
-    *ALGOS[:4],
-    pytest.param("td3_her", marks=pytest.mark.xfail(
-        reason="open: TD3+HER stays at SR@50 0 after 16k CPU steps on Env1; plain TD3 also stays"
-               " at ~0.1 on Env2 (goal or dict obs) where SAC learns, so not HER-specific",
-        strict=False)),
-])  # fmt: skip
-def test_short_cpu_run_learns_to_reach(envs, algo):
-    """A few thousand env steps on 2 CPU cores lift deterministic success from (near) zero."""
-    obs, overrides, iterations, metric, threshold = LEARN[algo]
-    env = envs[obs]
+@pytest.mark.parametrize("algo", ALGOS)
+def test_short_cpu_run_learns_to_reach(algo):
+    """A few thousand env steps on 2 CPU cores lift deterministic success from (near) zero.
+
+    Training uses the bundled reward (−d); success is scored on the same episodes either way.
+    """
+    env_name, obs, overrides, iterations, metric, threshold = LEARN[algo]
+    env = make_env(env_name, {"obs": obs, "reward": "distance"})
     cls = trainer_class(algo)
-    cfg = cls.Config(**{**SMALL, "grad_steps": 4, "iterations_per_chunk": iterations,
-                        **overrides})  # fmt: skip
+    cfg = cls.Config(**{**SMALL, "iterations_per_chunk": iterations, **overrides})
     trainer = cls(env, cfg)
     hyper = cfg.hyper()
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0), hyper)

@@ -70,9 +70,11 @@ class OffPolicyConfig(AlgoConfig):
     target_noise: float = 0.0
     noise_clip: float = 0.5
     reward_scale: float = 1.0
+    action_l2: float = 0.0  # actor penalty on its pre-tanh mean: keeps tanh out of saturation
 
     DYNAMIC = ("actor_lr", "critic_lr", "alpha_lr", "gamma", "tau", "init_alpha",
-               "exploration_noise", "target_noise", "noise_clip", "reward_scale")  # fmt: skip
+               "exploration_noise", "target_noise", "noise_clip", "reward_scale",
+               "action_l2")  # fmt: skip
 
     @property
     def steps_per_iteration(self) -> int:
@@ -153,12 +155,15 @@ def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool)
         x = jnp.concatenate([obs, action], -1)
         return jax.vmap(lambda p: critic_net.apply(p, x)[..., 0])(critic)  # (n_critics, B)
 
-    def policy(actor, obs, key):
-        out = actor_net.apply(actor, obs)
+    def policy_from_output(out, key):
+        """(action, log_prob) from the actor's raw output; deterministic actors log 0."""
         if not stochastic:
             return jnp.tanh(out), jnp.zeros(out.shape[:-1])
         mean, log_std = out[..., :act_dim], jnp.clip(out[..., act_dim:], LOG_STD_MIN, LOG_STD_MAX)
         return squashed_gaussian(mean, log_std, jax.random.normal(key, mean.shape))
+
+    def policy(actor, obs, key):
+        return policy_from_output(actor_net.apply(actor, obs), key)
 
     def critic_loss(critic, target_critic, target_actor, log_alpha, batch, hyper, key):
         nxt = batch["next_obs"]
@@ -178,14 +183,23 @@ def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool)
         loss = 0.5 * jnp.mean((q - target) ** 2, axis=1).sum()
         return loss, {"critic_loss": loss, "q": q.mean(), "target_q": target.mean()}
 
-    def actor_loss(actor, critic, log_alpha, batch, key):
-        action, logp = policy(actor, batch["obs"], key)
+    def actor_loss(actor, critic, log_alpha, batch, hyper, key):
+        """Maximise Q (SAC: minus the entropy cost) with an L2 cost on the pre-tanh mean.
+
+        Without that cost a deterministic actor drifts into tanh's flat tails (bang-bang
+        actions whose gradient vanishes), which overshoots the goal by a whole action step.
+        """
+        out = actor_net.apply(actor, batch["obs"])
+        action, logp = policy_from_output(out, key)
         q = q_values(critic, batch["obs"], action)
         if stochastic:
             loss = jnp.mean(jnp.exp(log_alpha) * logp - q.min(0))
         else:
             loss = -jnp.mean(q[0])
-        return loss, {"actor_loss": loss, "entropy": -logp.mean()}
+        pre_tanh = out[..., :act_dim]
+        loss = loss + hyper["action_l2"] * jnp.mean(jnp.sum(pre_tanh**2, -1))
+        info = {"actor_loss": loss, "entropy": -logp.mean(), "pre_tanh": jnp.abs(pre_tanh).mean()}
+        return loss, info
 
     def alpha_loss(log_alpha, entropy):
         """Temperature loss: raise alpha while the entropy is below the target ``-act_dim``."""
@@ -343,7 +357,7 @@ class OffPolicy:
         key, k_loss = jax.random.split(state.key)
         a_opt, _, al_opt = self._optimisers(hyper)
         grads, info = jax.grad(self.losses["actor"], has_aux=True)(
-            state.actor, state.critic, state.log_alpha, batch, k_loss
+            state.actor, state.critic, state.log_alpha, batch, hyper, k_loss
         )
         updates, actor_opt = a_opt.update(grads, state.actor_opt)
         actor = optax.apply_updates(state.actor, updates)

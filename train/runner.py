@@ -24,7 +24,8 @@ import numpy as np
 import yaml
 
 from eval.rollout import rollout_fn
-from hardware.metrics import episode_metrics
+from hardware.metrics import episode_metrics, over_seeds
+from mjx_reach.task import STUDY_REWARD
 from train import parallel
 from train.algos import trainer_class
 from train.checkpoint import Checkpointer
@@ -199,8 +200,9 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
 
 
 def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, compile_s) -> dict:
-    """Evaluate each seed (deterministic, ``run.eval_episodes``), export, write the summary."""
-    eval_env = make_env(run.env, run.env_kwargs()).env
+    """Evaluate each seed (deterministic, ``run.eval_episodes``, the study's reward), export,
+    write the summary."""
+    eval_env = make_env(run.env, {**run.env_kwargs(), "reward": STUDY_REWARD}).env
     rollout = jax.jit(jax.vmap(rollout_fn(eval_env, trainer.act, run.eval_episodes)))
     keys = jnp.stack([jax.random.PRNGKey(10_000 + seed) for seed in seeds])
     distances, lengths, returns = jax.device_get(rollout(state, keys))  # all seeds at once
@@ -218,7 +220,7 @@ def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, comp
             env_kwargs=run.env_kwargs(),
             metrics={**metrics, "train_wall_s": train_wall},
         )
-    keys = per_seed[seeds[0]].keys()
+    mean, std = over_seeds(per_seed)
     summary = {
         "algo": run.algo,
         "env": run.env,
@@ -230,8 +232,8 @@ def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, comp
         "amortised_wall_s_per_seed": train_wall / len(seeds),
         "compile_s": compile_s,
         "eval": per_seed,
-        "eval_mean": {k: float(np.nanmean([m[k] for m in per_seed.values()])) for k in keys},
-        "eval_std": {k: float(np.nanstd([m[k] for m in per_seed.values()])) for k in keys},
+        "eval_mean": mean,
+        "eval_std": std,
         "algo_config": _plain(dataclasses.asdict(algo_cfg)),
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))

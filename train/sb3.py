@@ -21,7 +21,6 @@ import json
 import math
 import os
 import time
-import warnings
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -29,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hardware.metrics import episode_metrics
+from hardware.metrics import episode_metrics, over_seeds
 from train.config import RunConfig
 from train.normalization import CLIP, EPS
 
@@ -363,11 +362,7 @@ def train(run: RunConfig, algo_cfg: SB3Config, *, quiet: bool = False) -> dict:
             m = r["metrics"]
             print(f"seed {r['seed']}: {r['train_wall_s']:.1f} s, return {m['return']:.3f}, "
                   f"SR@20 {m['success_20mm']:.2f}")  # fmt: skip
-    keys = per_seed[seeds[0]].keys()
-    with warnings.catch_warnings():  # reach times are NaN where no episode succeeded
-        warnings.simplefilter("ignore", RuntimeWarning)
-        mean = {k: float(np.nanmean([m[k] for m in per_seed.values()])) for k in keys}
-        std = {k: float(np.nanstd([m[k] for m in per_seed.values()])) for k in keys}
+    mean, std = over_seeds(per_seed)
     summary = {
         "algo": run.algo,
         "env": run.env,

@@ -3,6 +3,9 @@
 # gamma 0.95, reward_scale 10, init_alpha 0.05 and lr 1e-3 come from short CPU runs (16 envs,
 # UTD 4, 64x64: Env2 SR@50 ~0.6 training after ~20k steps); the parallel-env, batch and
 # UTD settings are their GPU scale-up.
+# reward -d (not the study's -d², which evaluation still scores): near the goal -d² differs by
+# less than the critic's fitting error, so SAC/TD3 stalled at ~5 cm; -d keeps a constant slope
+# (CPU, 16 envs, 32k steps, Env2 goal obs: TD3 SR@50 0.45 -> 0.86, SAC 0.81 -> 0.89).
 default:
   num_envs: 1024
   collect_steps: 1
@@ -19,6 +22,7 @@ default:
   critic_lr: 0.001
   alpha_lr: 0.001
   tau: 0.005
+  reward: distance
   her_strategy: future
   her_k: 4
 

@@ -4,6 +4,11 @@
 # collect_steps 2, 64x64, noise 0.3; measured: Env1 goal obs SR@50 1.0 from 9.6k to 16k steps,
 # SR@20 0 or 1 between checkpoints; Env2 SR@50 ~0.1 at 24k); the parallel-env, batch and
 # UTD settings are their GPU scale-up.
+# reward -d (not the study's -d², which evaluation still scores): near the goal -d² differs by
+# less than the critic's fitting error, so SAC/TD3 stalled at ~5 cm; -d keeps a constant slope
+# (CPU, 16 envs, 32k steps, Env2 goal obs: TD3 SR@50 0.45 -> 0.86, SAC 0.81 -> 0.89).
+# action_l2 0.01 (pre-tanh L2 cost) keeps the deterministic actor out of tanh saturation: without it
+# |pre-tanh| grew to 6.8 with 68 % of actions at ±1 after 32k steps (bang-bang); with it |u| ~ 1.
 default:
   num_envs: 1024
   collect_steps: 1
@@ -22,6 +27,8 @@ default:
   actor_lr: 0.001
   critic_lr: 0.001
   tau: 0.005
+  reward: distance
+  action_l2: 0.01
 
 WidowxReach-Fixed-v0:
   obs: goal

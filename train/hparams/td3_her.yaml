@@ -1,9 +1,14 @@
 # TD3+HER hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
 # Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
-# gamma 0.95, reward_scale 10 and lr 1e-3 are the TD3/SAC+HER values, not tuned for TD3+HER:
-# short CPU runs (16 envs, grad_steps 4, collect_steps 2, 64x64, noise 0.3) stay at deterministic
-# SR@50 ~0.06 on Env2 after 24k steps and 0.0 on Env1 after 16k (tests/test_offpolicy.py, xfail).
+# gamma 0.95, reward_scale 10 and lr 1e-3 are the TD3/SAC+HER values. Short CPU runs (16 envs,
+# grad_steps 4, collect_steps 1, 64x64, noise 0.3, the -d reward and action_l2 below): Env2
+# deterministic SR@50 0.88 / SR@20 0.70 after 32k steps; Env1 SR@20 1.0 after 20k.
 # The parallel-env, batch and UTD settings are a GPU scale-up.
+# reward -d (not the study's -d², which evaluation still scores): near the goal -d² differs by
+# less than the critic's fitting error, so SAC/TD3 stalled at ~5 cm; -d keeps a constant slope
+# (CPU, 16 envs, 32k steps, Env2 goal obs: TD3 SR@50 0.45 -> 0.86, SAC 0.81 -> 0.89).
+# action_l2 0.01 (pre-tanh L2 cost) keeps the deterministic actor out of tanh saturation: without it
+# |pre-tanh| grew to 6.8 with 68 % of actions at ±1 after 32k steps (bang-bang); with it |u| ~ 1.
 default:
   num_envs: 1024
   collect_steps: 1
@@ -22,6 +27,8 @@ default:
   actor_lr: 0.001
   critic_lr: 0.001
   tau: 0.005
+  reward: distance
+  action_l2: 0.01
   her_strategy: future
   her_k: 4
 
