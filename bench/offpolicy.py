@@ -30,6 +30,7 @@ import numpy as np
 ENV = "WidowxReach-Random-v0"
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
 TARGETS = {"success_20mm": 0.95, "success_5mm": 0.8}
+CURVE_KEYS = ("success_50mm", "success_20mm", "success_5mm")
 TINY = dict(num_envs=8, batch_size=32, buffer_size=4000, learning_starts=64, hidden=(16, 16),
             iterations_per_chunk=4)  # fmt: skip
 
@@ -43,6 +44,9 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--time-limit", type=float, default=300.0, help="s per time-to-success run")
     p.add_argument("--brax-steps", type=int, default=2_000_000, help="env steps of Brax SAC")
     p.add_argument("--skip-brax", action="store_true")
+    p.add_argument("--sb3", type=Path, help="bench/sb3_baseline.py JSON: speed-up at its success")
+    p.add_argument("--compare-only", action="store_true",
+                   help="no training: add the --sb3 comparison to --out's results.json")
     args = p.parse_args()
     if args.tiny:
         jax.config.update("jax_platforms", "cpu")
@@ -108,7 +112,7 @@ def time_to_success(algo: str, args) -> dict:
         dist, lengths, returns = rollout(state, jax.random.PRNGKey(len(curve)))
         m = episode_metrics(np.asarray(dist), np.asarray(lengths), np.asarray(returns))
         row = {"wall_s": train_wall, "env_steps": int(state.env_steps),
-               **{k: float(m[k]) for k in TARGETS}}  # fmt: skip
+               **{k: float(m[k]) for k in CURVE_KEYS}}  # fmt: skip
         curve.append(row)
         for key, target in TARGETS.items():
             if key not in reached and row[key] >= target:
@@ -161,6 +165,23 @@ def brax_sac(args) -> dict:
             "env_steps_per_s": (s1 - s0) / max(t1 - t0, 1e-9), "marks": marks}  # fmt: skip
 
 
+def versus_sb3(results: dict, sb3: dict) -> list[dict]:
+    """For each HER algorithm and success radius: the wall time SB3 (CPU) took to first reach
+    its best success there, ours to first reach the same, and their ratio."""
+    rows = []
+    for ours in results["time_to_success"]:
+        for key in CURVE_KEYS:
+            level = sb3["best"][key]
+            if level <= 0:
+                continue
+            t_sb3 = next(r["wall_s"] for r in sb3["curve"] if r[key] >= level)
+            t_ours = next((r["wall_s"] for r in ours["curve"] if r[key] >= level), None)
+            rows.append({"algo": ours["algo"], "metric": key, "level": level, "sb3_wall_s": t_sb3,
+                         "ours_wall_s": t_ours,
+                         "speedup": t_sb3 / t_ours if t_ours else None})  # fmt: skip
+    return rows
+
+
 def markdown(results: dict) -> str:
     lines = ["| algo | envs | UTD | env-steps/s | grad-steps/s | compile s |",
              "|---|---|---|---|---|---|"]  # fmt: skip
@@ -177,6 +198,14 @@ def markdown(results: dict) -> str:
         cells = [f"{r['reached'][k]['wall_s']:.1f}" if k in r["reached"] else "—" for k in TARGETS]
         both = "—" if r["wall_s_to_targets"] is None else f"{r['wall_s_to_targets']:.1f}"
         lines.append(f"| {r['algo']} | {' | '.join(cells)} | {both} |")
+    if results.get("vs_sb3"):
+        lines += ["", "| ours | metric | SB3 SAC+HER best | SB3 s (CPU) | ours s | speed-up |",
+                  "|---|---|---|---|---|---|"]  # fmt: skip
+        for r in results["vs_sb3"]:
+            ours = "—" if r["ours_wall_s"] is None else f"{r['ours_wall_s']:.1f}"
+            speed = "—" if r["speedup"] is None else f"{r['speedup']:,.1f}×"
+            lines.append(f"| {r['algo']} | {r['metric']} | {r['level']:.2f} "
+                         f"| {r['sb3_wall_s']:.0f} | {ours} | {speed} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
@@ -189,20 +218,26 @@ def main() -> None:
     def save() -> None:  # after every case, so a run cut short keeps what it measured
         (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))
 
-    for algo in args.algos:
-        results["throughput"].append(throughput(algo, args))
-        save()
-    if not args.skip_brax:
-        results["brax_sac"] = brax_sac(args)
-        ours = next((r for r in results["throughput"] if r["algo"] == "sac"), None)
-        if ours:
-            brax_rate = results["brax_sac"]["env_steps_per_s"]
-            results["sac_vs_brax_env_steps"] = ours["env_steps_per_s"] / brax_rate
-        save()
-    for algo in ("sac_her", "td3_her"):
-        if algo in args.algos:
-            results["time_to_success"].append(time_to_success(algo, args))
+    if args.compare_only:
+        results = json.loads((args.out / "results.json").read_text())
+    else:  # time to success first: a run cut short keeps the issue's headline numbers
+        for algo in ("sac_her", "td3_her"):
+            if algo in args.algos:
+                results["time_to_success"].append(time_to_success(algo, args))
+                save()
+        for algo in args.algos:
+            results["throughput"].append(throughput(algo, args))
             save()
+        if not args.skip_brax:
+            results["brax_sac"] = brax_sac(args)
+            ours = next((r for r in results["throughput"] if r["algo"] == "sac"), None)
+            if ours:
+                brax_rate = results["brax_sac"]["env_steps_per_s"]
+                results["sac_vs_brax_env_steps"] = ours["env_steps_per_s"] / brax_rate
+            save()
+    if args.sb3:
+        results["vs_sb3"] = versus_sb3(results, json.loads(args.sb3.read_text()))
+        save()
     (args.out / "results.md").write_text(markdown(results))
     print(markdown(results))
 
