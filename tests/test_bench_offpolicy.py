@@ -11,7 +11,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_offpolicy", ROOT / "bench" / "offpolicy.py")
+    path = ROOT / "bench" / "offpolicy.py"
+    spec = importlib.util.spec_from_file_location("bench_offpolicy", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module

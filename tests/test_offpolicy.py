@@ -182,14 +182,14 @@ def test_export_parity(envs, tmp_path, algo, obs):
     assert np.abs(expected).max() > 0.01  # a non-trivial policy
 
 
+DETERMINISTIC = {"exploration_noise": 0.3, "action_l2": 0.01}  # TD3/DDPG(+HER) bundled values
 LEARN = {
     # algo: (env, obs layout, config overrides, iterations, metric, threshold)
     "sac": (ENV1, "goal", {}, 500, "success_50mm", 0.9),
-    "td3": (ENV2, "goal", {"exploration_noise": 0.3, "action_l2": 0.01}, 1500, "success_50mm", 0.6),
-    "ddpg": (ENV1, "goal", {"exploration_noise": 0.3, "action_l2": 0.01}, 1000, "success_50mm", 0.9),
+    "td3": (ENV2, "goal", DETERMINISTIC, 1500, "success_50mm", 0.6),
+    "ddpg": (ENV1, "goal", DETERMINISTIC, 1000, "success_50mm", 0.9),
     "sac_her": (ENV2, "dict", {}, 1500, "success_50mm", 0.5),
-    "td3_her": (ENV2, "dict", {"exploration_noise": 0.3, "action_l2": 0.01}, 1500, "success_50mm",
-                0.5),
+    "td3_her": (ENV2, "dict", DETERMINISTIC, 1500, "success_50mm", 0.5),
 }
 SMALL = dict(num_envs=16, collect_steps=1, grad_steps=4, batch_size=256, learning_starts=1000,
              buffer_size=50_000, hidden=(64, 64), gamma=0.95, reward_scale=10.0, actor_lr=1e-3,
