@@ -45,8 +45,11 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--brax-steps", type=int, default=2_000_000, help="env steps of Brax SAC")
     p.add_argument("--skip-brax", action="store_true")
     p.add_argument("--sb3", type=Path, help="bench/sb3_baseline.py JSON: speed-up at its success")
-    p.add_argument("--compare-only", action="store_true",
-                   help="no training: add the --sb3 comparison to --out's results.json")
+    p.add_argument(
+        "--compare-only",
+        action="store_true",
+        help="no training: add the --sb3 comparison to --out's results.json",
+    )
     args = p.parse_args()
     if args.tiny:
         jax.config.update("jax_platforms", "cpu")

@@ -298,8 +298,13 @@ def test_scores_use_the_study_reward_whatever_the_training_reward(study, tmp_pat
     runs, _ = study
     policy = load_policy(runs / "ppo_env1_paper" / "seed_0" / "policy.npz")
     meta = {**policy.meta, "env": {**policy.meta["env"], "reward": "distance"}}
-    path = save_policy(tmp_path / "policy.npz", policy.layers, policy.obs_mean, policy.obs_var,
-                       {k: v for k, v in meta.items() if k not in ("format", "format_version")})
+    path = save_policy(
+        tmp_path / "policy.npz",
+        policy.layers,
+        policy.obs_mean,
+        policy.obs_var,
+        {k: v for k, v in meta.items() if k not in ("format", "format_version")},
+    )
     base = evaluate_run(policy_run(runs / "ppo_env1_paper" / "seed_0" / "policy.npz"), "mjx",
                         episodes=5, random=False).per_seed[0]  # fmt: skip
     for backend in ("mjx", "mujoco"):
