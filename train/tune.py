@@ -18,6 +18,7 @@ written as a hyperparameter YAML for ``mjx-reach train --hparams``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import time
@@ -233,15 +234,21 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
         _finish(study, tuning, trials[i], metrics, pruned=False)
 
 
-def worker(tuning: Tuning, eval_episodes: int) -> None:
-    """Run trials until the study holds ``tuning.trials`` (finished, pruned or running)."""
+def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
+    """Run trials until the study holds ``tuning.trials`` (finished, pruned or running).
+
+    ``ask_lock`` (shared by this machine's workers) serialises ``study.ask``: on SQLite two
+    processes can otherwise pop the same enqueued trial and both run it (optuna#4002).
+    """
     study = tuning.open()
+    lock = ask_lock or contextlib.nullcontext()
     while (left := tuning.trials - _started(study)) > 0:
+        with lock:
+            trials = [study.ask() for _ in range(1 if tuning.is_sb3() else min(tuning.batch, left))]
         if tuning.is_sb3():
-            sb3_trial(study, tuning, study.ask(), eval_episodes)
+            sb3_trial(study, tuning, trials[0], eval_episodes)
         else:
-            jax_trials(study, tuning, [study.ask() for _ in range(min(tuning.batch, left))],
-                       eval_episodes)  # fmt: skip
+            jax_trials(study, tuning, trials, eval_episodes)
 
 
 def _parse_enqueue(item: str) -> dict:
@@ -298,7 +305,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
         worker(tuning, args.eval_episodes)
     else:
         ctx = get_context("spawn")
-        procs = [ctx.Process(target=worker, args=(tuning, args.eval_episodes))
+        ask_lock = ctx.Lock()
+        procs = [ctx.Process(target=worker, args=(tuning, args.eval_episodes, ask_lock))
                  for _ in range(args.workers)]  # fmt: skip
         for p in procs:
             p.start()
