@@ -39,6 +39,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--no-transfer", action="store_true", help="skip the PyBullet transfer table")
     p.add_argument("--retrain", action="store_true", help="train runs that already finished")
     p.add_argument("--tiny", action="store_true", help="CPU smoke test: 2 seeds, one chunk")
+    p.add_argument(
+        "--cpu",
+        action="store_true",
+        help="CPU scale: off-policy agents with train.offpolicy.CPU_SCALE",
+    )
     args = p.parse_args(argv)
     if args.tiny:
         args.seeds, args.episodes = min(args.seeds, 2), min(args.episodes, 10)
@@ -64,8 +69,13 @@ def train_run(algo: str, env: str, obs: str, name: str, args) -> Path:
     if args.steps:
         flags["total_steps"] = args.steps
     overrides = [flags]
+    names = {f.name for f in dataclasses.fields(cls.Config)}
+    if args.cpu:  # PPO's bundled settings are CPU-sized already
+        from train.offpolicy import CPU_SCALE, OffPolicyConfig
+
+        if issubclass(cls.Config, OffPolicyConfig):
+            overrides.append(CPU_SCALE)
     if args.tiny:
-        names = {f.name for f in dataclasses.fields(cls.Config)}
         overrides.append({**{k: v for k, v in TINY.items() if k in names}, "total_steps": 1})
     run, cfg = resolve(cls.Config, RunConfig(algo=algo, env=env), overrides, env, obs)
     train(run, cfg, quiet=True)
@@ -74,7 +84,7 @@ def train_run(algo: str, env: str, obs: str, name: str, args) -> Path:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.tiny:
+    if args.tiny or args.cpu:
         import jax
 
         jax.config.update("jax_platforms", "cpu")

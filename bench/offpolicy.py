@@ -12,6 +12,7 @@ Three parts, one run, one JSON (and a Markdown table) under ``--out``:
    reward scale, buffer), its env-steps/s measured between progress callbacks.
 
     python bench/offpolicy.py --out runs/bench_offpolicy          # GPU
+    python bench/offpolicy.py --cpu --skip-brax --out runs/bench/offpolicy_cpu  # CPU scale
     python bench/offpolicy.py --tiny --out /tmp/bench_offpolicy   # CPU, end-to-end check
 """
 
@@ -27,10 +28,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from train.offpolicy import CPU_SCALE
+
 ENV = "WidowxReach-Random-v0"
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
 TARGETS = {"success_20mm": 0.95, "success_5mm": 0.8}
 CURVE_KEYS = ("success_50mm", "success_20mm", "success_5mm")
+CPU = {**CPU_SCALE, "iterations_per_chunk": 125}
+"""The CPU scale of the learning tests, 2,000 env steps a chunk: ``--cpu``."""
 TINY = dict(num_envs=8, batch_size=32, buffer_size=4000, learning_starts=64, hidden=(16, 16),
             iterations_per_chunk=4)  # fmt: skip
 
@@ -39,6 +44,7 @@ def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True, help="directory for results.json/.md")
     p.add_argument("--tiny", action="store_true", help="CPU, tiny sizes: checks it runs")
+    p.add_argument("--cpu", action="store_true", help="CPU, the learning tests' scale")
     p.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
     p.add_argument("--chunks", type=int, default=5, help="timed chunks per throughput case")
     p.add_argument("--time-limit", type=float, default=300.0, help="s per time-to-success run")
@@ -51,21 +57,23 @@ def parse_args() -> argparse.Namespace:
         help="no training: add the --sb3 comparison to --out's results.json",
     )
     args = p.parse_args()
-    if args.tiny:
+    if args.tiny or args.cpu:
         jax.config.update("jax_platforms", "cpu")
+    args.scale = TINY if args.tiny else CPU if args.cpu else {}
+    if args.tiny:
         args.chunks, args.time_limit, args.brax_steps = 2, 20.0, 2000
     return args
 
 
-def make_trainer(algo: str, tiny: bool):
-    """Trainer and config of ``algo`` on Env2 with the bundled YAML (``TINY`` on top)."""
+def make_trainer(algo: str, scale: dict):
+    """Trainer and config of ``algo`` on Env2 with the bundled YAML (``scale`` on top)."""
     from train.algos import trainer_class
     from train.common import make_env
     from train.config import RunConfig, resolve
 
     cls = trainer_class(algo)
     obs = "dict" if algo.endswith("_her") else "goal"
-    overrides = [{"obs": obs}] + ([TINY] if tiny else [])
+    overrides = [{"obs": obs}, scale]
     run, cfg = resolve(cls.Config, RunConfig(algo=algo, env=ENV), overrides, ENV, obs)
     return cls(make_env(ENV, run.env_kwargs()), cfg), run
 
@@ -81,7 +89,7 @@ def compiled(trainer):
 
 def throughput(algo: str, args) -> dict:
     """Steady-state env-steps/s and gradient-steps/s (warm-up chunks excluded)."""
-    trainer, _ = make_trainer(algo, args.tiny)
+    trainer, _ = make_trainer(algo, args.scale)
     cfg = trainer.cfg
     state, hyper, chunk, compile_s = compiled(trainer)
     while int(state.env_steps) < cfg.learning_starts:  # time updates, not the random warm-up
@@ -103,7 +111,7 @@ def time_to_success(algo: str, args) -> dict:
     from eval.rollout import rollout_fn
     from hardware.metrics import episode_metrics
 
-    trainer, _ = make_trainer(algo, args.tiny)
+    trainer, _ = make_trainer(algo, args.scale)
     state, hyper, chunk, compile_s = compiled(trainer)
     rollout = jax.jit(rollout_fn(trainer.env.env, trainer.act, 100))
     train_wall, reached, curve = 0.0, {}, []
@@ -146,7 +154,7 @@ def brax_sac(args) -> dict:
     from mjx_reach.wrappers import brax_env
 
     patch_device_put_replicated()
-    trainer, run = make_trainer("sac", args.tiny)
+    trainer, run = make_trainer("sac", args.scale)
     cfg = trainer.cfg
     env = brax_env(mjx_reach.make(ENV, **run.env_kwargs()))
     marks = []
@@ -215,7 +223,7 @@ def markdown(results: dict) -> str:
 def main() -> None:
     args = parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    results = {"devices": [str(d) for d in jax.devices()], "tiny": args.tiny, "throughput": [],
+    results = {"devices": [str(d) for d in jax.devices()], "scale": args.scale, "throughput": [],
                "time_to_success": []}  # fmt: skip
 
     def save() -> None:  # after every case, so a run cut short keeps what it measured

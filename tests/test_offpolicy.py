@@ -15,7 +15,7 @@ from train.common import flatten_obs, make_env
 from train.config import RunConfig, resolve
 from train.export import export_policy
 from train.networks import MLP
-from train.offpolicy import make_losses, polyak, squashed_gaussian
+from train.offpolicy import CPU_SCALE, make_losses, polyak, squashed_gaussian
 
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
@@ -191,9 +191,8 @@ LEARN = {
     "sac_her": (ENV2, "dict", {}, 1500, "success_50mm", 0.5),
     "td3_her": (ENV2, "dict", DETERMINISTIC, 1500, "success_50mm", 0.5),
 }
-SMALL = dict(num_envs=16, collect_steps=1, grad_steps=4, batch_size=256, learning_starts=1000,
-             buffer_size=50_000, hidden=(64, 64), gamma=0.95, reward_scale=10.0, actor_lr=1e-3,
-             critic_lr=1e-3, alpha_lr=1e-3, init_alpha=0.05)  # fmt: skip
+SMALL = dict(**CPU_SCALE, gamma=0.95, reward_scale=10.0, actor_lr=1e-3, critic_lr=1e-3,
+             alpha_lr=1e-3, init_alpha=0.05)  # fmt: skip
 
 
 @pytest.mark.slow
