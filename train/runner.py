@@ -142,8 +142,8 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
     chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
 
     t0 = time.perf_counter()
-    # Finish init before Orbax or the first chunk touch the state: on the 2-core CPU backend,
-    # leaving it in flight deadlocked XLA now and then (seen at the first block on the state).
+    # init finishes before Orbax or the first chunk touch the state (the CPU hang this once
+    # seemed to avoid was jax-ml/jax#25861, which ``import train`` now works around).
     state = jax.block_until_ready(init(keys, hyper))
     ckpt = Checkpointer(run_dir / "checkpoints")
     done_chunks = 0
