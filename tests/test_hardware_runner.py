@@ -1,10 +1,10 @@
 """The Env3/Env4 runner against the emulator: episodes, logs, metrics, refusals and faults."""
 
 import csv
+import itertools
 import json
 import os
 import signal
-import threading
 import time
 
 import numpy as np
@@ -200,16 +200,20 @@ def test_missing_servo_at_start_never_enables_torque(emu, tmp_path):
     "sig, error", [(signal.SIGTERM, Stopped), (signal.SIGINT, KeyboardInterrupt)]
 )
 def test_signals_end_with_torque_off(emu, tmp_path, sig, error):
-    runner = Runner(
-        FAST, make_policy(tmp_path / "p.npz", steps=200), "fixed", emu.path, out=lambda s: 0
-    )
-    timer = threading.Timer(0.3, os.kill, (os.getpid(), sig))
-    timer.start()
-    try:
-        with pytest.raises(error):
-            runner.run(1)
-    finally:
-        timer.cancel()
+    """The signal arrives mid-episode (from the runner's clock on its 30th reading, not from a
+    timer thread, whose timing a loaded machine could stretch past the episode's end)."""
+    readings = itertools.count()
+
+    def clock():
+        if next(readings) == 30:
+            os.kill(os.getpid(), sig)
+        return time.monotonic()
+
+    runner = Runner(FAST, make_policy(tmp_path / "p.npz", steps=200), "fixed", emu.path,
+                    clock=clock, out=lambda s: 0)  # fmt: skip
+    with pytest.raises(error):
+        runner.run(1)
+    assert next(readings) > 30  # it stopped after the signal, not before
     wait_torque_off(emu)
     assert signal.getsignal(signal.SIGTERM) is not None
 
