@@ -211,8 +211,13 @@ def test_signals_end_with_torque_off(emu, tmp_path, sig, error):
 
     runner = Runner(FAST, make_policy(tmp_path / "p.npz", steps=200), "fixed", emu.path,
                     clock=clock, out=lambda s: 0)  # fmt: skip
-    with pytest.raises(error):
-        runner.run(1)
+    # Python's Ctrl-C handler, even where SIGINT came ignored (`nohup`, a `cmd &` job)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(error):
+            runner.run(1)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert next(readings) > 30  # it stopped after the signal, not before
     wait_torque_off(emu)
     assert signal.getsignal(signal.SIGTERM) is not None
