@@ -43,15 +43,9 @@ GPU = dict(
     init_log_std=-1.0,
     learning_rate=1e-3,
 )
-CPU = dict(
-    num_envs=128,
-    rollout_len=32,
-    minibatches=4,
-    epochs=4,
-    updates_per_chunk=5,
-    hidden=(64, 64),
-    init_log_std=-1.0,
-)
+CPU = {k: v for k, v in GPU.items() if k != "learning_rate"} | dict(
+    num_envs=128, rollout_len=32, minibatches=4
+)  # the GPU settings at the CPU run's scale, PPOConfig's learning rate
 TINY = dict(
     num_envs=32, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2, hidden=(16, 16)
 )

@@ -1,9 +1,9 @@
 # TD3 hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
 # Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
 # gamma 0.95, reward_scale 10 and lr 1e-3 come from short CPU runs (16 envs, grad_steps 4,
-# collect_steps 2, 64x64, noise 0.3; measured: Env1 goal obs SR@50 1.0 from 9.6k to 16k steps,
-# SR@20 0 or 1 between checkpoints; Env2 SR@50 ~0.1 at 24k); the parallel-env, batch and
-# UTD settings are their GPU scale-up.
+# 64x64, noise 0.3: Env1 goal obs SR@50 1.0 from 9.6k steps); with the -d reward and action_l2
+# below, Env2 goal obs reaches SR@50 0.89 / SR@20 0.55 after 32k steps (0.45 / 0.03 without).
+# The parallel-env, batch and UTD settings are their GPU scale-up.
 # reward -d (not the study's -d², which evaluation still scores): near the goal -d² differs by
 # less than the critic's fitting error, so SAC/TD3 stalled at ~5 cm; -d keeps a constant slope
 # (CPU, 16 envs, 32k steps, Env2 goal obs: TD3 SR@50 0.45 -> 0.86, SAC 0.81 -> 0.89).
