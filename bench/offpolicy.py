@@ -51,6 +51,8 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--brax-steps", type=int, default=2_000_000, help="env steps of Brax SAC")
     p.add_argument("--skip-brax", action="store_true")
     p.add_argument("--sb3", type=Path, help="bench/sb3_baseline.py JSON: speed-up at its success")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a bundled setting for every algorithm (repeatable)")  # fmt: skip
     p.add_argument(
         "--compare-only",
         action="store_true",
@@ -59,7 +61,9 @@ def parse_args() -> argparse.Namespace:
     args = p.parse_args()
     if args.tiny or args.cpu:
         jax.config.update("jax_platforms", "cpu")
-    args.scale = TINY if args.tiny else CPU if args.cpu else {}
+    from train.config import parse_set
+
+    args.scale = {**(TINY if args.tiny else CPU if args.cpu else {}), **parse_set(args.set)}
     if args.tiny:
         args.chunks, args.time_limit, args.brax_steps = 2, 20.0, 2000
     return args

@@ -26,8 +26,8 @@ RESET_POSE = np.asarray(widowx.RESET_POSE, dtype=np.float32)
 THRESHOLDS = widowx.SUCCESS_THRESHOLDS
 
 OBS_LAYOUTS = ("paper", "goal", "dict")
-REWARDS = ("dense", "distance", "sparse", "action_penalty", "progress")
-GOAL_ONLY_REWARDS = ("dense", "distance", "sparse")
+REWARDS = ("dense", "distance", "sparse", "distance_sparse", "action_penalty", "progress")
+GOAL_ONLY_REWARDS = ("dense", "distance", "sparse", "distance_sparse")
 STUDY_REWARD = "dense"
 """The study's reward (−d²): evaluations score every policy with it, whatever it trained on."""
 DYNAMICS = ("kinematic", "position")
@@ -190,7 +190,10 @@ def goal_reward(kind: str, achieved, desired, xp, sparse_threshold: float):
         return -(d**2)
     if kind == "distance":
         return -d
-    return -(d > sparse_threshold).astype(d.dtype)
+    missed = -(d > sparse_threshold).astype(d.dtype)
+    if kind == "distance_sparse":  # −d's slope plus a step cost until inside the threshold
+        return missed - d
+    return missed
 
 
 def reward(config: ReachConfig, achieved, desired, action, prev_distance, xp):

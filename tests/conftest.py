@@ -8,12 +8,13 @@ from pathlib import Path
 import jax
 import pytest
 
+import train  # noqa: F401  (its import works around two XLA CPU hangs: see its docstring)
+
 jax.config.update(
     "jax_compilation_cache_dir",
     os.environ.get("JAX_COMPILATION_CACHE_DIR", str(Path(__file__).parents[1] / ".jax_cache")),
 )
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-jax.config.update("jax_cpu_enable_async_dispatch", False)  # as `import train` does (its docstring)
 
 
 @pytest.fixture(scope="session")

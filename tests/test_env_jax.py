@@ -236,6 +236,11 @@ def test_compute_reward_batched():
     sparse = mjx_reach.make("WidowxReach-Random-v0", obs="dict", reward="sparse")
     r = jax.vmap(sparse.compute_reward)(achieved[0], desired[0])
     np.testing.assert_array_equal(r, -(d[0] > sparse.config.sparse_threshold).astype(np.float32))
+    both = mjx_reach.make(
+        "WidowxReach-Random-v0", obs="dict", reward="distance_sparse", sparse_threshold=0.01
+    )
+    r = jax.jit(both.compute_reward)(achieved, desired)
+    np.testing.assert_allclose(r, -d - (d > 0.01), atol=1e-6)
     with pytest.raises(ValueError, match="dense"):
         mjx_reach.make("WidowxReach-Random-v0", reward="progress").compute_reward(achieved, desired)
 

@@ -15,7 +15,7 @@ from train.common import flatten_obs, make_env
 from train.config import RunConfig, resolve
 from train.export import export_policy
 from train.networks import MLP
-from train.offpolicy import CPU_SCALE, make_losses, polyak, squashed_gaussian
+from train.offpolicy import CPU_SCALE, OffPolicy, make_losses, polyak, squashed_gaussian
 
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
@@ -133,6 +133,31 @@ def test_sac_losses_by_hand():
 def test_polyak_average():
     out = polyak({"w": jnp.ones(3)}, {"w": jnp.zeros(3)}, 0.25)
     np.testing.assert_allclose(out["w"], 0.75)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.9])
+def test_exploration_noise_is_ar1_with_unit_variance_and_restarts_each_episode(rho):
+    """Correlated exploration keeps a standard-normal marginal; ``rho`` is its lag-1 correlation
+    within an episode, and an episode's first step is independent of the last one's noise."""
+    envs, steps = 64, 2000
+    done = jnp.zeros(envs).at[: envs // 2].set(1.0)  # half the envs restart every step
+
+    def step(noise, key):
+        nxt = OffPolicy._next_noise(noise, done, key, jnp.float32(rho))
+        return nxt, (noise, nxt)
+
+    keys = jax.random.split(jax.random.PRNGKey(0), steps)
+    _, (before, after) = jax.lax.scan(step, jnp.zeros((envs, 3)), keys)
+    before, after = np.asarray(before[100:]), np.asarray(after[100:])  # past the zero start
+
+    def corr(a, b):
+        return np.corrcoef(a.ravel(), b.ravel())[0, 1]
+
+    walking, restarting = slice(envs // 2, None), slice(None, envs // 2)
+    assert abs(after[:, walking].std() - 1.0) < 0.05
+    assert abs(corr(before[:, walking], after[:, walking]) - rho) < 0.03
+    assert abs(after[:, restarting].std() - 1.0) < 0.05
+    assert abs(corr(before[:, restarting], after[:, restarting])) < 0.03
 
 
 def test_every_algorithm_resolves_its_bundled_yaml():

@@ -1,11 +1,21 @@
 """Training system: CLI, configs, trainers (one module per algorithm), checkpoints, export.
 
-Importing it turns off JAX's asynchronous dispatch on the CPU backend (read once, when the CPU
-client starts): with it on, a computation now and then never completes and the run waits
-forever in ``block_until_ready`` (jax-ml/jax#25861; seen here on 2 cores at a training run's
-first sync). Training dispatches whole jitted chunks, so running them inline costs nothing.
+Importing it works around two XLA CPU hangs where a computation now and then never completes
+and the run waits forever in ``block_until_ready`` (seen here on 2 cores, at a training run's
+first sync and in ``init``; all pool threads idle, the caller waiting on a lost notification):
+it turns off JAX's asynchronous dispatch on the CPU backend (jax-ml/jax#25861) and XLA's
+multi-threaded Eigen intra-op pool (``--xla_cpu_multi_thread_eigen=false``, the fix reported
+for the same wedge on vmapped graphs in PyAutoLabs/PyAutoFit#1528). Both are read once, when
+the CPU client starts, and touch only the CPU backend; training dispatches whole jitted chunks
+of small matrices, so neither costs measurable speed (docs/benchmarks.md).
 """
+
+import os
 
 import jax
 
+if "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "") + " --xla_cpu_multi_thread_eigen=false"
+    ).strip()
 jax.config.update("jax_cpu_enable_async_dispatch", False)

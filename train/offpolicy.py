@@ -67,14 +67,15 @@ class OffPolicyConfig(AlgoConfig):
     tau: float = 0.005
     init_alpha: float = 1.0
     exploration_noise: float = 0.1
+    noise_correlation: float = 0.0  # AR(1) coefficient of the exploration noise within an episode
     target_noise: float = 0.0
     noise_clip: float = 0.5
     reward_scale: float = 1.0
     action_l2: float = 0.0  # actor penalty on its pre-tanh mean: keeps tanh out of saturation
 
     DYNAMIC = ("actor_lr", "critic_lr", "alpha_lr", "gamma", "tau", "init_alpha",
-               "exploration_noise", "target_noise", "noise_clip", "reward_scale",
-               "action_l2")  # fmt: skip
+               "exploration_noise", "noise_correlation", "target_noise", "noise_clip",
+               "reward_scale", "action_l2")  # fmt: skip
 
     @property
     def steps_per_iteration(self) -> int:
@@ -125,6 +126,7 @@ class OffPolicyState:
     alpha_opt: optax.OptState | None
     obs_stats: RunningStats
     env_state: object
+    noise: jax.Array  # (num_envs, act_dim) standard-normal exploration noise, AR(1) in time
     buffer: replay.Replay
     key: jax.Array
     env_steps: jax.Array
@@ -151,25 +153,30 @@ def make_networks(cfg: OffPolicyConfig, act_dim: int, stochastic: bool):
 
 
 def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool):
-    """Pure loss functions ``(params, batch, ..., hyper, key) -> (loss, info)`` and ``policy``.
+    """Pure loss functions ``(params, batch, ..., hyper, key) -> (loss, info)`` and ``sample``.
 
     ``batch`` holds normalised ``obs``/``next_obs``, ``action``, ``reward`` (scaled) and
-    ``termination``. ``policy(actor, obs, key)`` gives (action, log_prob) with gradients.
+    ``termination``. ``sample(actor, obs, noise)`` gives (action, log_prob) for standard-normal
+    ``noise``, which the collector draws itself (it may be correlated in time).
     """
 
     def q_values(critic, obs, action):
         x = jnp.concatenate([obs, action], -1)
         return jax.vmap(lambda p: critic_net.apply(p, x)[..., 0])(critic)  # (n_critics, B)
 
-    def policy_from_output(out, key):
-        """(action, log_prob) from the actor's raw output; deterministic actors log 0."""
+    def policy_from_output(out, noise):
+        """(action, log_prob) from the actor's raw output and standard-normal ``noise``;
+        deterministic actors ignore the noise and log 0."""
         if not stochastic:
             return jnp.tanh(out), jnp.zeros(out.shape[:-1])
         mean, log_std = out[..., :act_dim], jnp.clip(out[..., act_dim:], LOG_STD_MIN, LOG_STD_MAX)
-        return squashed_gaussian(mean, log_std, jax.random.normal(key, mean.shape))
+        return squashed_gaussian(mean, log_std, noise)
+
+    def sample(actor, obs, noise):
+        return policy_from_output(actor_net.apply(actor, obs), noise)
 
     def policy(actor, obs, key):
-        return policy_from_output(actor_net.apply(actor, obs), key)
+        return sample(actor, obs, jax.random.normal(key, obs.shape[:-1] + (act_dim,)))
 
     def critic_loss(critic, target_critic, target_actor, log_alpha, batch, hyper, key):
         nxt = batch["next_obs"]
@@ -196,7 +203,8 @@ def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool)
         actions whose gradient vanishes), which overshoots the goal by a whole action step.
         """
         out = actor_net.apply(actor, batch["obs"])
-        action, logp = policy_from_output(out, key)
+        noise = jax.random.normal(key, out.shape[:-1] + (act_dim,))
+        action, logp = policy_from_output(out, noise)
         q = q_values(critic, batch["obs"], action)
         if stochastic:
             loss = jnp.mean(jnp.exp(log_alpha) * logp - q.min(0))
@@ -212,7 +220,7 @@ def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool)
         loss = log_alpha * jax.lax.stop_gradient(entropy + act_dim)
         return loss, {"alpha_loss": loss, "alpha": jnp.exp(log_alpha)}
 
-    return {"critic": critic_loss, "actor": actor_loss, "alpha": alpha_loss, "policy": policy}
+    return {"critic": critic_loss, "actor": actor_loss, "alpha": alpha_loss, "sample": sample}
 
 
 class OffPolicy:
@@ -265,6 +273,7 @@ class OffPolicy:
             actor_opt=a_opt.init(actor), critic_opt=c_opt.init(critic),
             alpha_opt=al_opt.init(log_alpha) if self.stochastic else None,
             obs_stats=RunningStats.create(self.obs_dim), env_state=env_state,
+            noise=jax.random.normal(k_env, (self.cfg.num_envs, self.act_dim)),
             buffer=replay.init(example, self.rows), key=key,
             env_steps=jnp.int32(0), grad_steps=jnp.int32(0))  # fmt: skip
 
@@ -280,12 +289,20 @@ class OffPolicy:
         """Deterministic action(s) for raw observations: tanh of the actor's mean."""
         return self._mean_action(state.actor, self._normalise(state.obs_stats, flatten_obs(obs)))
 
-    def _explore(self, state: OffPolicyState, x, key, hyper):
+    def _explore(self, state: OffPolicyState, x, noise, hyper):
+        """Exploratory actions from standard-normal ``noise`` (SAC: its Gaussian's own draw)."""
         if self.stochastic:
-            return self.losses["policy"](state.actor, x, key)[0]
+            return self.losses["sample"](state.actor, x, noise)[0]
         action = self._mean_action(state.actor, x)
-        noise = hyper["exploration_noise"] * jax.random.normal(key, action.shape)
-        return jnp.clip(action + noise, -1.0, 1.0)
+        return jnp.clip(action + hyper["exploration_noise"] * noise, -1.0, 1.0)
+
+    @staticmethod
+    def _next_noise(noise, done, key, rho):
+        """AR(1) noise with a standard-normal marginal: ``rho`` > 0 makes exploration persist
+        over steps (a base turn of many steps), and a new episode starts from a fresh draw."""
+        fresh = jax.random.normal(key, noise.shape)
+        walked = rho * noise + jnp.sqrt(1.0 - rho**2) * fresh
+        return jnp.where(done[:, None] > 0, fresh, walked)
 
     # --- collection --------------------------------------------------------------------------
 
@@ -300,10 +317,10 @@ class OffPolicy:
         """``collect_steps`` batched env steps into the buffer; returns the state and stats."""
 
         def step(carry, _):
-            env_state, buf, key, env_steps = carry
-            key, k_act, k_rand = jax.random.split(key, 3)
+            env_state, noise, buf, key, env_steps = carry
+            key, k_noise, k_rand = jax.random.split(key, 3)
             x = self._normalise(state.obs_stats, flatten_obs(env_state.obs))
-            action = self._explore(state, x, k_act, hyper)
+            action = self._explore(state, x, noise, hyper)
             uniform = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(env_steps < self.cfg.learning_starts, uniform, action)
             next_state = jax.vmap(self.env.step)(env_state, action)
@@ -311,17 +328,18 @@ class OffPolicy:
                                 next_state.done)  # fmt: skip
             out = {"obs": flatten_obs(env_state.obs), "done": next_state.done,
                    "final": next_state.info["final"]}  # fmt: skip
-            return (next_state, buf, key, env_steps + self.cfg.num_envs), out
+            noise = self._next_noise(noise, next_state.done, k_noise, hyper["noise_correlation"])
+            return (next_state, noise, buf, key, env_steps + self.cfg.num_envs), out
 
-        carry = (state.env_state, state.buffer, state.key, state.env_steps)
-        (env_state, buf, key, env_steps), traj = jax.lax.scan(
+        carry = (state.env_state, state.noise, state.buffer, state.key, state.env_steps)
+        (env_state, noise, buf, key, env_steps), traj = jax.lax.scan(
             step, carry, None, length=self.cfg.collect_steps
         )
         obs_stats = (
             state.obs_stats.update(traj["obs"]) if self.cfg.normalize_obs else state.obs_stats
         )
-        state = state.replace(env_state=env_state, buffer=buf, key=key, env_steps=env_steps,
-                              obs_stats=obs_stats)  # fmt: skip
+        state = state.replace(env_state=env_state, noise=noise, buffer=buf, key=key,
+                              env_steps=env_steps, obs_stats=obs_stats)  # fmt: skip
         return state, episode_stats(traj["done"], traj["final"])
 
     # --- updates -----------------------------------------------------------------------------
