@@ -6,8 +6,9 @@ first sync and in ``init``; all pool threads idle, the caller waiting on a lost 
 it turns off JAX's asynchronous dispatch on the CPU backend (jax-ml/jax#25861) and XLA's
 multi-threaded Eigen intra-op pool (``--xla_cpu_multi_thread_eigen=false``, the fix reported
 for the same wedge on vmapped graphs in PyAutoLabs/PyAutoFit#1528). Both are read once, when
-the CPU client starts, and touch only the CPU backend; training dispatches whole jitted chunks
-of small matrices, so neither costs measurable speed (docs/benchmarks.md).
+the CPU client starts, and touch only the CPU backend. Their cost on 2 cores at
+``train.offpolicy.CPU_SCALE``: TD3 4,431 -> 4,091 env-steps/s (-8 %), SAC unchanged
+(docs/benchmarks.md); set ``XLA_FLAGS=--xla_cpu_multi_thread_eigen=true`` to take the risk.
 """
 
 import os
