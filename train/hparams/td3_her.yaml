@@ -36,6 +36,14 @@ WidowxReach-Fixed-v0:
   obs: dict
   total_steps: 2000000
 
+# Env2: the sparse 5 mm reward and gamma 0.98. Under -d (or the study's -d²) turning the base
+# ~180° to a low goal behind the arm scores no better than hovering ~6 cm above it with the
+# shoulder tilted back, so the agent settles there; a -1 per step until within 5 mm makes the
+# reach worth it (CPU, 2 seeds x 600k steps: SR@20 0.79 -> 0.95, SR@5 0.70 -> 0.71;
+# docs/benchmarks.md).
 WidowxReach-Random-v0:
   obs: dict
   total_steps: 5000000
+  reward: sparse
+  sparse_threshold: 0.005
+  gamma: 0.98
