@@ -39,7 +39,8 @@ WidowxReach-Fixed-v0:
 # Env2: the sparse 5 mm reward and gamma 0.98. Under -d (or the study's -d²) turning the base
 # ~180° to a low goal behind the arm scores no better than hovering ~6 cm above it with the
 # shoulder tilted back, so the agent settles there; a -1 per step until within 5 mm makes the
-# reach worth it (CPU, 2 seeds x 600k steps: SR@20 0.79 -> 0.95, SR@5 0.70 -> 0.71;
+# reach worth it (CPU, 2 seeds x 600k steps: SR@20 0.79 -> 0.95, SR@5 0.70 -> 0.71; H100:
+# SR@20 >= 0.95 and SR@5 >= 0.8 after 3.8 s of training, SR@20 >= 0.95 not in 60 s on -d;
 # docs/benchmarks.md).
 WidowxReach-Random-v0:
   obs: dict
