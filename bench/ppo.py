@@ -30,7 +30,7 @@ import numpy as np
 
 from eval.rollout import rollout_fn
 from hardware.metrics import episode_metrics
-from train.common import make_env
+from train.common import init_batch, make_env
 from train.ppo import PPO, PPOConfig
 
 GPU = dict(
@@ -71,7 +71,7 @@ def peak_memory() -> float | None:
 def batched(trainer, hyper, seeds: int):
     hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,)) if jnp.ndim(x) == 0 else x, hyper)
     keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
-    init = jax.jit(jax.vmap(trainer.init))
+    init = functools.partial(init_batch, trainer)
     chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
     return init, chunk, keys, hyper
 

@@ -13,7 +13,7 @@ import yaml
 
 from hardware.policy import FORMAT_VERSION, PolicyFileError, load_policy
 from train import cli
-from train.common import flatten_obs, make_env
+from train.common import flatten_obs, init_batch, make_env
 from train.config import ConfigError, RunConfig, resolve
 from train.ppo import PPO, PPOConfig, gae
 from train.runner import NonFiniteError, load_config, train
@@ -121,6 +121,26 @@ def test_batched_seeds_equal_single_seed_runs(tmp_path):
             assert row_b[key] == pytest.approx(row_s[key], rel=1e-4, abs=1e-6), key
     other = read_curve(tmp_path / "pair" / "seed_0" / "curve.csv")
     assert other[0]["policy_loss"] != pytest.approx(batched[0]["policy_loss"], rel=1e-3)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_init_batch_equals_the_vmapped_init(algo):
+    """The runner builds seeds' states one at a time (a vmapped init can deadlock jaxlib's CPU
+    QR kernels); the states are those of ``jax.vmap(trainer.init)``."""
+    from train.algos import trainer_class
+
+    cls = trainer_class(algo)
+    small = TINY if algo == "ppo" else dict(num_envs=4, buffer_size=64, hidden=(8, 8))
+    cfg = cls.Config(**small)
+    trainer = cls(make_env("WidowxReach-Fixed-v0", {"obs": "goal"}), cfg)
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in (3, 4)])
+    hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (2,)), cfg.hyper())
+    ours, ref = init_batch(trainer, keys, hyper), jax.jit(jax.vmap(trainer.init))(keys, hyper)
+    assert jax.tree.structure(ours) == jax.tree.structure(ref)
+    for a, b in zip(jax.tree.leaves(ours), jax.tree.leaves(ref), strict=True):
+        if jnp.issubdtype(a.dtype, jax.dtypes.prng_key):
+            a, b = jax.random.key_data(a), jax.random.key_data(b)
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
 
 
 def test_resume_continues_with_the_same_curve(tmp_path):

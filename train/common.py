@@ -100,3 +100,23 @@ def summarise_chunk(metrics: dict) -> dict:
         mean = (metrics[key] * counts).sum() / jnp.maximum(total, 1.0)
         out[key] = jnp.where(total > 0, mean, jnp.nan)
     return out
+
+
+def init_batch(trainer, keys: jax.Array, hyper: dict):
+    """The trainer's state for each (key, hyper) row, stacked: what ``jax.vmap(trainer.init)``
+    gives, built one row at a time with one compiled ``init``.
+
+    Not vmapped because a vmapped init batches the orthogonal initialisers' QR
+    factorisations, and jaxlib's CPU LAPACK kernels split a batch over the XLA thread pool and
+    block waiting for it; two such kernels running at once on a 2-thread pool wait for each
+    other for ever (seen here: both pool threads in ``ParallelBatchMap``, training stuck in
+    ``init``). Unbatched, each QR runs inline.
+    """
+    init = jax.jit(trainer.init)
+    rows = [init(key, row) for key, row in zip(keys, _rows(hyper, len(keys)), strict=True)]
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *rows)
+
+
+def _rows(tree, n: int) -> list:
+    """The ``n`` slices along the leading axis of every leaf of ``tree``."""
+    return [jax.tree.map(lambda x, i=i: x[i], tree) for i in range(n)]

@@ -261,7 +261,10 @@ class OffPolicy:
         actor = self.actor_net.init(k_actor, obs)
         critic_in = jnp.zeros((self.obs_dim + self.act_dim,))
         keys = jax.random.split(k_critic, self.cfg.n_critics)
-        critic = jax.vmap(lambda k: self.critic_net.init(k, critic_in))(keys)
+        # one init per critic, stacked: a vmapped init batches the orthogonal initialisers' QR,
+        # which can deadlock on the CPU (train.common.init_batch says why)
+        critic = jax.tree.map(lambda *ps: jnp.stack(ps),
+                              *[self.critic_net.init(k, critic_in) for k in keys])  # fmt: skip
         log_alpha = jnp.log(hyper["init_alpha"]) if self.stochastic else None
         a_opt, c_opt, al_opt = self._optimisers(hyper)
         env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))

@@ -29,7 +29,7 @@ from mjx_reach.task import STUDY_REWARD
 from train import parallel
 from train.algos import trainer_class
 from train.checkpoint import Checkpointer
-from train.common import make_env
+from train.common import init_batch, make_env
 from train.config import RunConfig
 from train.export import export_policy
 from train.logger import CurveLogger, progress_bar
@@ -138,13 +138,10 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
 
     hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (len(seeds),)), algo_cfg.hyper())
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-    init = jax.jit(jax.vmap(trainer.init))
     chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
 
     t0 = time.perf_counter()
-    # init finishes before Orbax or the first chunk touch the state (the CPU hang this once
-    # seemed to avoid was jax-ml/jax#25861, which ``import train`` now works around).
-    state = jax.block_until_ready(init(keys, hyper))
+    state = jax.block_until_ready(init_batch(trainer, keys, hyper))
     ckpt = Checkpointer(run_dir / "checkpoints")
     done_chunks = 0
     if resume and ckpt.latest() is not None:

@@ -196,7 +196,7 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
     from eval.rollout import rollout_fn
     from hardware.metrics import episode_metrics
     from train.algos import trainer_class
-    from train.common import make_env
+    from train.common import init_batch, make_env
 
     configs = [tuning.resolve(suggest(t, tuning.space)) for t in trials]
     run, cfg = configs[0]
@@ -211,7 +211,7 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
     cfg = cfg.with_budget(run.total_steps) if hasattr(cfg, "with_budget") else cfg
     trainer = trainer_class(run.algo)(make_env(run.env, run.env_kwargs()), cfg)
     keys = jnp.stack([jax.random.PRNGKey(run.seed)] * len(trials))
-    state = jax.jit(jax.vmap(trainer.init))(keys, hyper)
+    state = init_batch(trainer, keys, hyper)
     chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
     alive = list(range(len(trials)))
     for c in range(max(1, math.ceil(run.total_steps / trainer.steps_per_chunk))):
