@@ -256,7 +256,7 @@ class OffPolicy:
                 optax.adam(hyper["alpha_lr"]))  # fmt: skip
 
     def init(self, key, hyper) -> OffPolicyState:
-        k_actor, k_critic, k_env, key = jax.random.split(key, 4)
+        k_actor, k_critic, k_env, k_noise, key = jax.random.split(key, 5)
         obs = jnp.zeros((self.obs_dim,))
         actor = self.actor_net.init(k_actor, obs)
         critic_in = jnp.zeros((self.obs_dim + self.act_dim,))
@@ -276,7 +276,7 @@ class OffPolicy:
             actor_opt=a_opt.init(actor), critic_opt=c_opt.init(critic),
             alpha_opt=al_opt.init(log_alpha) if self.stochastic else None,
             obs_stats=RunningStats.create(self.obs_dim), env_state=env_state,
-            noise=jax.random.normal(k_env, (self.cfg.num_envs, self.act_dim)),
+            noise=jax.random.normal(k_noise, (self.cfg.num_envs, self.act_dim)),
             buffer=replay.init(example, self.rows), key=key,
             env_steps=jnp.int32(0), grad_steps=jnp.int32(0))  # fmt: skip
 
