@@ -8,7 +8,7 @@ from pathlib import Path
 import jax
 import pytest
 
-import train  # noqa: F401  (its import works around two XLA CPU hangs: see its docstring)
+import train  # noqa: F401  (its import turns off CPU async dispatch: see its docstring)
 
 jax.config.update(
     "jax_compilation_cache_dir",

@@ -113,10 +113,10 @@ def init_batch(trainer, keys: jax.Array, hyper: dict):
     ``init``). Unbatched, each QR runs inline.
     """
     init = jax.jit(trainer.init)
-    rows = [init(key, row) for key, row in zip(keys, _rows(hyper, len(keys)), strict=True)]
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *rows)
+    rows = [jax.tree.map(lambda x, i=i: x[i], hyper) for i in range(len(keys))]
+    return stack_trees([init(key, row) for key, row in zip(keys, rows, strict=True)])
 
 
-def _rows(tree, n: int) -> list:
-    """The ``n`` slices along the leading axis of every leaf of ``tree``."""
-    return [jax.tree.map(lambda x, i=i: x[i], tree) for i in range(n)]
+def stack_trees(trees: list):
+    """Pytrees of one structure -> one pytree whose leaves gain a leading axis."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)

@@ -34,6 +34,7 @@ from train.common import (
     episode_stats,
     flatten_obs,
     obs_size,
+    stack_trees,
     summarise_chunk,
 )
 from train.networks import MLP, mlp_layers
@@ -263,8 +264,7 @@ class OffPolicy:
         keys = jax.random.split(k_critic, self.cfg.n_critics)
         # one init per critic, stacked: a vmapped init batches the orthogonal initialisers' QR,
         # which can deadlock on the CPU (train.common.init_batch says why)
-        critic = jax.tree.map(lambda *ps: jnp.stack(ps),
-                              *[self.critic_net.init(k, critic_in) for k in keys])  # fmt: skip
+        critic = stack_trees([self.critic_net.init(k, critic_in) for k in keys])
         log_alpha = jnp.log(hyper["init_alpha"]) if self.stochastic else None
         a_opt, c_opt, al_opt = self._optimisers(hyper)
         env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))

@@ -196,7 +196,7 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
     from eval.rollout import rollout_fn
     from hardware.metrics import episode_metrics
     from train.algos import trainer_class
-    from train.common import init_batch, make_env
+    from train.common import init_batch, make_env, stack_trees
 
     configs = [tuning.resolve(suggest(t, tuning.space)) for t in trials]
     run, cfg = configs[0]
@@ -207,7 +207,7 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
         if differ:
             raise ConfigError(f"batched trials may differ in dynamic fields only "
                               f"({', '.join(sorted(dynamic))}), not {sorted(differ)}")  # fmt: skip
-    hyper = jax.tree.map(lambda *xs: jnp.stack(xs), *[c.hyper() for _, c in configs])
+    hyper = stack_trees([c.hyper() for _, c in configs])
     cfg = cfg.with_budget(run.total_steps) if hasattr(cfg, "with_budget") else cfg
     trainer = trainer_class(run.algo)(make_env(run.env, run.env_kwargs()), cfg)
     keys = jnp.stack([jax.random.PRNGKey(run.seed)] * len(trials))
