@@ -14,6 +14,7 @@ from pathlib import Path
 
 import yaml
 
+from mjx_reach.errors import ConfigError
 from mjx_reach.registry import ENVS, env_config
 from mjx_reach.task import ReachConfig
 
@@ -42,10 +43,6 @@ class RunConfig:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
-
-
-class ConfigError(ValueError):
-    """A malformed config: the message names the key and what would be valid."""
 
 
 def _coerce(name: str, value, annotation):
