@@ -6,6 +6,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+EVAL_SEED = 0
+"""Seed of every evaluation's episode goals (``jax.random.PRNGKey(EVAL_SEED)``, shared by all
+seeds of a run): training's final eval, ``eval``, ``tune``, ``sb3``, ``render`` and
+``robustness`` use it, so one run scores the same wherever its numbers are printed."""
+
 
 def rollout_fn(env, act, episodes: int):
     """A jittable ``(params, key) -> (distances (E, T), lengths (E,), returns (E,))``.
