@@ -13,7 +13,14 @@ from collections.abc import Iterable
 
 
 class ConfigError(ValueError):
-    """A bad option value or key; the message is one line that names the key and the fix."""
+    """A bad option value or key; the message is one line that names the key and the fix.
+
+    ``key`` is the option at fault (when there is one), so a caller can add where it was read.
+    """
+
+    def __init__(self, message: str, key: str | None = None):
+        super().__init__(message)
+        self.key = key
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
@@ -28,4 +35,4 @@ def unknown_key(key: str, choices: Iterable[str], where: str, what: str = "key")
     hint = did_you_mean(key, choices)
     if not hint:
         hint = f"; valid {what}s: {', '.join(choices)}"
-    return ConfigError(f"unknown {what} {key!r} in {where}{hint}")
+    return ConfigError(f"unknown {what} {key!r} in {where}{hint}", key=str(key))

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from train import platform
 from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
 from train.tune import add_tune_parser, cmd_tune
 
@@ -30,6 +31,8 @@ def add_train_parser(sub) -> None:
         help="override any config key (repeatable)",
     )
     p.add_argument("--resume", action="store_true", help="continue the named run")
+    p.add_argument("--platform", default=None,
+                   help="bundled settings scale: auto (cpu if no GPU) | cpu | gpu")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--distributed", action="store_true",
                    help="join a multi-host run via jax.distributed.initialize()")  # fmt: skip
@@ -69,7 +72,8 @@ def cmd_train(args) -> int:
         cls = trainer_class(args.algo)
     user = load_yaml(args.hparams) if args.hparams else {}
     first = {k: v for k, v in {"algo": args.algo, "env": args.env}.items()}
-    obs = args.obs or sections(user, args.env, "paper").get("obs") or _bundled_obs(args)
+    where = str(args.hparams)
+    obs = args.obs or sections(user, args.env, "paper", where).get("obs") or _bundled_obs(args)
     flags = {
         "seeds": args.seeds,
         "seed": args.seed,
@@ -78,12 +82,18 @@ def cmd_train(args) -> int:
         "run": args.run,
         "runs_dir": args.runs_dir,
         "obs": obs,
+        "platform": args.platform,
     }
     flags = {k: v for k, v in flags.items() if v is not None}
-    overrides = [sections(user, args.env, obs), flags, parse_set(args.set)]
+    overrides = [
+        (where, sections(user, args.env, obs, where)),
+        ("the command line", flags),
+        ("--set", parse_set(args.set)),
+    ]
     run, algo_cfg = resolve(cls.Config, RunConfig(**first), overrides, args.env, obs)
     if not run.run:
         run = RunConfig(**{**run.to_dict(), "run": default_run_name(run)})
+    print(platform.banner(run.platform, args.platform or "auto"))
     summary = train(run, algo_cfg, quiet=args.quiet)
     return _report(summary, Path(run.runs_dir) / run.run)
 

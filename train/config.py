@@ -1,22 +1,27 @@
 """Typed run configuration, resolved from defaults, RL-Zoo-style YAML files and the CLI.
 
 Precedence (later wins): dataclass defaults < ``train/hparams/<algo>.yaml`` (``default``, then
-``<env>``, then ``<env>/<obs>`` sections) < a user ``--hparams`` file (same layout, or flat) <
-CLI flags and ``--set key=value``.
+``<env>``, then ``<env>/<obs>`` sections, then on a CPU its ``cpu`` section) < a user
+``--hparams`` file (same layout, or flat) < CLI flags and ``--set key=value``. Every value is
+checked when read (``Check``): a bad one raises ``ConfigError`` naming the key, the value, what
+is allowed and the layer it came from.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from mjx_reach.errors import ConfigError
+from mjx_reach.errors import ConfigError, did_you_mean, unknown_key
 from mjx_reach.registry import ENVS, env_config
-from mjx_reach.task import ReachConfig
+from mjx_reach.task import OBS_LAYOUTS, ReachConfig
+from train import her, platform
+from train.networks import ACTIVATIONS
 
 HPARAMS_DIR = Path(__file__).resolve().parent / "hparams"
 ENV_OPTION_KEYS = tuple(k for k in ReachConfig.option_names() if k != "obs")
@@ -37,6 +42,7 @@ class RunConfig:
     runs_dir: str = "runs"
     eval_episodes: int = 100
     checkpoint_every: int = 1  # chunks between checkpoints
+    platform: str = "auto"  # "auto" | "cpu" | "gpu": which bundled scale (train.platform)
 
     def env_kwargs(self) -> dict:
         return {"obs": self.obs, **self.env_options}
@@ -45,75 +51,320 @@ class RunConfig:
         return dataclasses.asdict(self)
 
 
-def _coerce(name: str, value, annotation):
+@dataclass(frozen=True)
+class Check:
+    """What one option accepts: a range (each end open or closed) or a set of choices.
+
+    Declare one beside a config field (``field(default=..., metadata={"check": Check(...)})``)
+    or rely on ``CHECKS``, which covers option names every algorithm shares. ``nonempty`` and
+    ``low``/``high`` apply to each element of a tuple field (``hidden``).
+    """
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple = ()
+    nonempty: bool = False
+    optional: bool = False  # None is allowed (SB3 keywords such as target_kl)
+
+    def allowed(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(map(str, self.choices))
+        parts = []
+        if self.low is not None:
+            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
+        if self.high is not None:
+            parts.append(f"{'<' if self.high_open else '<='} {self.high:g}")
+        return " and ".join(parts) or "any finite value"
+
+    def accepts(self, value) -> bool:
+        if value is None:
+            return self.optional
+        if self.choices:
+            return value in self.choices
+        values = value if isinstance(value, tuple) else (value,)
+        if self.nonempty and not values:
+            return False
+        for v in values:
+            if isinstance(v, str | bool):
+                continue
+            if not math.isfinite(v):
+                return False
+            if self.low is not None and (v <= self.low if self.low_open else v < self.low):
+                return False
+            if self.high is not None and (v >= self.high if self.high_open else v > self.high):
+                return False
+        return True
+
+
+def at_least(low: float) -> Check:
+    return Check(low=low)
+
+
+def positive() -> Check:
+    return Check(low=0, low_open=True)
+
+
+def fraction(low_open: bool = False, high_open: bool = False) -> Check:
+    """A value in [0, 1], with either end optionally excluded."""
+    return Check(low=0, high=1, low_open=low_open, high_open=high_open)
+
+
+def one_of(*choices) -> Check:
+    return Check(choices=choices)
+
+
+_COUNTS = (
+    "num_envs",
+    "rollout_len",
+    "minibatches",
+    "epochs",
+    "updates_per_chunk",
+    "iterations_per_chunk",
+    "collect_steps",
+    "grad_steps",
+    "buffer_size",
+    "batch_size",
+    "n_critics",
+    "policy_delay",
+    "seeds",
+    "total_steps",
+    "eval_episodes",
+    "checkpoint_every",
+    "log_every",
+    "n_steps",
+    "n_epochs",
+    "gradient_steps",
+    "train_freq",
+    "n_critic_updates",
+    "cg_max_steps",
+    "line_search_max_iter",
+    "target_update_interval",
+    "sub_sampling_factor",
+)
+_RATES = (
+    "learning_rate",
+    "actor_lr",
+    "critic_lr",
+    "alpha_lr",
+    "clip_eps",
+    "clip_range",
+    "max_grad_norm",
+    "init_alpha",
+    "reward_scale",
+    "cg_damping",
+    "rms_prop_eps",
+)
+_NON_NEGATIVE = (
+    "seed",
+    "learning_starts",
+    "her_k",
+    "vf_coef",
+    "ent_coef",
+    "exploration_noise",
+    "target_noise",
+    "noise_clip",
+    "action_noise_std",
+    "n_sampled_goal",
+    "total_updates",
+    "action_l2",
+)
+CHECKS: dict[str, Check] = {
+    **{name: at_least(1) for name in _COUNTS},
+    **{name: positive() for name in _RATES},
+    **{name: at_least(0) for name in _NON_NEGATIVE},
+    "gamma": fraction(low_open=True),
+    "gae_lambda": fraction(),
+    "tau": fraction(low_open=True),
+    "noise_correlation": fraction(high_open=True),
+    "line_search_shrinking_factor": fraction(low_open=True, high_open=True),
+    "hidden": Check(low=1, nonempty=True),
+    "activation": one_of(*ACTIVATIONS),
+    "lr_schedule": one_of("linear", "constant"),
+    "her_strategy": one_of(*her.STRATEGIES),
+    "goal_selection_strategy": one_of(*her.STRATEGIES),
+    "backend": one_of("mujoco", "pybullet"),
+    "platform": one_of(*platform.PLATFORMS),
+    "obs": one_of(*OBS_LAYOUTS),
+    "target_kl": Check(low=0, low_open=True, optional=True),
+}
+"""Constraints by option name, for every config that has a field of that name; a field's own
+``metadata["check"]`` and a config class's ``CHECKS`` dict take precedence."""
+
+
+def check_of(cls, f: dataclasses.Field) -> Check | None:
+    if "check" in f.metadata:
+        return f.metadata["check"]
+    own = getattr(cls, "CHECKS", None)
+    if isinstance(own, dict) and f.name in own:
+        return own[f.name]
+    return CHECKS.get(f.name)
+
+
+def validate(obj, origin: dict | None = None, what: str = "config"):
+    """Check every field of dataclass ``obj`` against its constraint; returns ``obj``.
+
+    Float fields must be finite even without a constraint. ``origin`` maps a key to where its
+    value came from (a file, ``--set``), named in the error.
+    """
+    origin = origin or {}
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        check = check_of(type(obj), f)
+        where = f" (from {origin[f.name]})" if f.name in origin else ""
+        if check is None:
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ConfigError(
+                    f"{f.name}={value!r} in the {what} must be a finite number{where}", key=f.name
+                )
+            continue
+        if not check.accepts(value):
+            shown = list(value) if isinstance(value, tuple) else value
+            hint = did_you_mean(value, check.choices) if check.choices else ""
+            rule = check.allowed()
+            if isinstance(value, tuple):
+                rule = f"a {'non-empty ' if check.nonempty else ''}list of values {rule}"
+            raise ConfigError(
+                f"{f.name}={shown!r} in the {what} is not allowed: {f.name} must be "
+                f"{rule}{hint}{where}",
+                key=f.name,
+            )
+    _check_together(obj, origin, what)
+    return obj
+
+
+def _check_together(obj, origin: dict, what: str) -> None:
+    """Constraints between fields that several algorithms share."""
+    names = {f.name for f in dataclasses.fields(obj)}
+
+    def fail(keys, message):
+        where = sorted({origin[k] for k in keys if k in origin})
+        src = f" (from {', '.join(where)})" if where else ""
+        raise ConfigError(f"{message} in the {what}{src}", key=keys[0])
+
+    if {"num_envs", "rollout_len", "minibatches"} <= names:
+        batch = obj.num_envs * obj.rollout_len
+        if batch % obj.minibatches:
+            fail(
+                ("minibatches", "num_envs", "rollout_len"),
+                f"minibatches={obj.minibatches} must divide num_envs*rollout_len={batch} "
+                f"({obj.num_envs}*{obj.rollout_len})",
+            )
+    if {"grad_steps", "policy_delay"} <= names and obj.grad_steps % obj.policy_delay:
+        fail(
+            ("policy_delay", "grad_steps"),
+            f"policy_delay={obj.policy_delay} must divide grad_steps={obj.grad_steps}",
+        )
+    if {"buffer_size", "num_envs"} <= names and obj.buffer_size < obj.num_envs:
+        fail(
+            ("buffer_size", "num_envs"),
+            f"buffer_size={obj.buffer_size} must be at least num_envs={obj.num_envs}",
+        )
+    if {"n_steps", "num_envs", "batch_size"} <= names and obj.n_steps * obj.num_envs < 2:
+        fail(("n_steps", "num_envs"), "n_steps*num_envs must be at least 2 (SB3 PPO/TRPO)")
+
+
+def _coerce(name: str, value, annotation, where: str):
     """Convert a YAML/CLI value to a dataclass field's type, or fail naming the field."""
     origin = typing.get_origin(annotation)
     try:
+        if value is None:
+            return value
         if annotation in (int, "int"):
-            if isinstance(value, float) and not value.is_integer():
+            if isinstance(value, bool):
                 raise ValueError
-            return int(float(value)) if isinstance(value, str) else int(value)
+            number = float(value) if isinstance(value, str) else value
+            if isinstance(number, float) and not number.is_integer():
+                raise ValueError
+            return int(number)
         if annotation in (float, "float"):
+            if isinstance(value, bool):
+                raise ValueError
             return float(value)
         if annotation in (bool, "bool"):
             if isinstance(value, str):
                 if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
                     raise ValueError
                 return value.lower() in ("true", "1", "yes")
+            if value not in (0, 1):
+                raise ValueError
             return bool(value)
         if annotation in (str, "str"):
+            if not isinstance(value, str | int | float) or isinstance(value, bool):
+                raise ValueError
             return str(value)
         if origin is tuple or str(annotation).startswith("tuple"):
             if isinstance(value, str):
-                value = [int(v) for v in value.strip("()[] ").split(",") if v.strip()]
-            return tuple(int(v) for v in value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name}={value!r} is not a valid {annotation}") from None
+                value = [v for v in value.strip("()[] ").split(",") if v.strip()]
+            if isinstance(value, int | float):
+                value = [value]
+            return tuple(_coerce(name, v, int, where) for v in value)
+        if annotation in (dict, "dict") and not isinstance(value, dict):
+            raise ValueError
+    except (TypeError, ValueError, OverflowError):
+        kind = getattr(annotation, "__name__", str(annotation))
+        kind = "list of whole numbers" if origin is tuple else kind
+        kind = {"int": "whole number", "float": "number", "bool": "true/false"}.get(kind, kind)
+        raise ConfigError(f"{name}={value!r} is not a {kind} (from {where})", key=name) from None
     return value
 
 
-def apply(obj, values: dict, where: str):
-    """A copy of dataclass ``obj`` with ``values`` set; unknown keys fail listing valid ones."""
+def apply(obj, values: dict, where: str, origin: dict | None = None):
+    """A copy of dataclass ``obj`` with ``values`` (read from ``where``) set.
+
+    Unknown keys fail with the likely intended key; ``origin`` records where each key came from.
+    """
     hints = typing.get_type_hints(type(obj))
     names = {f.name for f in dataclasses.fields(obj)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ConfigError(
-            f"unknown key(s) {unknown} in {where}; valid keys: {', '.join(sorted(names))}"
-        )
-    return dataclasses.replace(obj, **{k: _coerce(k, v, hints[k]) for k, v in values.items()})
+    for key in values:
+        if key not in names:
+            raise unknown_key(key, names, where)
+    if origin is not None:
+        origin.update(dict.fromkeys(values, where))
+    coerced = {k: _coerce(k, v, hints[k], where) for k, v in values.items()}
+    return dataclasses.replace(obj, **coerced)
 
 
 def load_yaml(path: Path) -> dict:
     try:
         data = yaml.safe_load(Path(path).read_text()) or {}
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path} is not valid YAML: {exc}") from exc
+        first = str(exc).strip().splitlines()
+        raise ConfigError(f"{path} is not valid YAML: {' '.join(first[:3])}") from None
     except FileNotFoundError:
         raise ConfigError(f"no hyperparameter file at {path}") from None
+    except (IsADirectoryError, UnicodeDecodeError, PermissionError) as exc:
+        raise ConfigError(f"cannot read hyperparameter file {path}: {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path} must hold a mapping of keys to values")
     return data
 
 
-def sections(data: dict, env: str, obs: str) -> dict:
+def sections(data: dict, env: str, obs: str, where: str = "the hyperparameter file") -> dict:
     """Merge the ``default``, ``<env>`` and ``<env>/<obs>`` sections of an RL-Zoo-style file.
 
-    A file with none of these sections is taken as one flat section.
+    A file with none of these sections is taken as one flat section. A ``cpu`` section (same
+    layout) holds the CPU profile (``train.platform``) and is not merged here.
     """
     keyed = {"default", env, f"{env}/{obs}"} | set(ENVS) | {k for k in data if "/" in str(k)}
     if not any(k in keyed for k in data):
         return dict(data)
+    names = ["default", platform.CPU_SECTION, *ENVS]
+    names += [f"{e}/{o}" for e in ENVS for o in OBS_LAYOUTS]
+    for key in data:
+        if key not in names:
+            raise unknown_key(key, names, where, what="section")
     merged: dict = {}
     for key in ("default", env, f"{env}/{obs}"):
         section = data.get(key) or {}
         if not isinstance(section, dict):
-            raise ConfigError(f"section {key!r} must be a mapping")
+            raise ConfigError(f"section {key!r} in {where} must be a mapping of keys to values")
         merged.update(section)
     return merged
 
 
-def split(values: dict, algo_config) -> tuple[dict, dict, dict]:
+def split(values: dict, algo_config, where: str = "the overrides") -> tuple[dict, dict, dict]:
     """Split flat keys into run-config, env-option and algorithm-config values."""
     run_keys = {f.name for f in dataclasses.fields(RunConfig)}
     algo_keys = {f.name for f in dataclasses.fields(algo_config)}
@@ -126,23 +377,62 @@ def split(values: dict, algo_config) -> tuple[dict, dict, dict]:
         elif key in algo_keys:
             algo[key] = value
         else:
-            valid = sorted(run_keys | set(ENV_OPTION_KEYS) | algo_keys)
-            raise ConfigError(f"unknown key {key!r}; valid keys: {', '.join(valid)}")
+            raise unknown_key(key, run_keys | set(ENV_OPTION_KEYS) | algo_keys, where)
     return run, env, algo
 
 
-def resolve(algo_config_cls, run: RunConfig, overrides: list[dict], env_name: str, obs: str):
-    """Resolve the run and algorithm configs from the bundled YAML and ``overrides``."""
-    algo_cfg = algo_config_cls()
+Layer = tuple[str, dict]
+"""One override layer: where its values came from (a file, ``--set``) and the values."""
+
+
+def resolve(
+    algo_config_cls, run: RunConfig, overrides: list[dict | Layer], env_name: str, obs: str
+):
+    """Resolve and validate the run and algorithm configs from the bundled YAML and
+    ``overrides`` (dicts, or ``(where, dict)`` layers whose source errors then name).
+
+    On the CPU platform (``run.platform``, or a layer's ``platform`` key; ``auto`` detects it)
+    the bundled file's ``cpu`` section applies after its other sections.
+    """
+    layers = [o if isinstance(o, tuple) else (f"override layer {i + 1}", o)
+              for i, o in enumerate(overrides)]  # fmt: skip
+    for where, values in layers:
+        if not isinstance(values, dict):
+            raise ConfigError(f"{where} must hold a mapping of keys to values")
+    chosen = run.platform
+    for where, values in layers:
+        if "platform" in values:
+            chosen = _coerce("platform", values["platform"], str, where)
+            validate(dataclasses.replace(run, platform=chosen), {"platform": where}, "run config")
+    resolved_platform = platform.resolve(chosen)
     bundled = HPARAMS_DIR / f"{run.algo}.yaml"
-    layers = [sections(load_yaml(bundled), env_name, obs)] if bundled.exists() else []
-    for values in layers + overrides:
-        run_vals, env_vals, algo_vals = split(values, algo_cfg)
-        run = apply(run, run_vals, "the run config")
+    label = f"train/hparams/{bundled.name}"
+    data = load_yaml(bundled) if bundled.exists() else {}
+    first = [(label, sections(data, env_name, obs, label))] if data else []
+    if resolved_platform == "cpu" and data.get(platform.CPU_SECTION):
+        cpu_label = f"{label} ({platform.CPU_SECTION} section)"
+        cpu = data[platform.CPU_SECTION]
+        if not isinstance(cpu, dict):
+            raise ConfigError(f"section 'cpu' in {label} must be a mapping of keys to values")
+        first.append((cpu_label, sections(cpu, env_name, obs, cpu_label)))
+    algo_cfg = algo_config_cls()
+    origin: dict = {}
+    for where, values in first + layers:
+        run_vals, env_vals, algo_vals = split(values, algo_cfg, where)
+        run = apply(run, run_vals, where, origin)
         if env_vals:
+            origin.update(dict.fromkeys(env_vals, where))
             run = dataclasses.replace(run, env_options={**run.env_options, **env_vals})
-        algo_cfg = apply(algo_cfg, algo_vals, f"the {run.algo} config")
-    env_config(run.env, **run.env_kwargs())  # fail early on a bad env name or option
+        algo_cfg = apply(algo_cfg, algo_vals, where, origin)
+    run = dataclasses.replace(run, platform=resolved_platform)
+    validate(run, origin, "run config")
+    validate(algo_cfg, origin, f"{run.algo} config")
+    try:  # fail early on a bad env name or option
+        env_config(run.env, **run.env_kwargs())
+    except ConfigError as exc:
+        if exc.key in origin:
+            raise ConfigError(f"{exc} (from {origin[exc.key]})", key=exc.key) from None
+        raise
     return run, algo_cfg
 
 
