@@ -33,6 +33,7 @@ def unknown_key(key: str, choices: Iterable[str], where: str, what: str = "key")
     """A ConfigError for an unknown ``key`` read from ``where``, with the likely intended one."""
     choices = sorted(str(c) for c in choices)
     hint = did_you_mean(key, choices)
-    if not hint:
-        hint = f"; valid {what}s: {', '.join(choices)}"
-    return ConfigError(f"unknown {what} {key!r} in {where}{hint}", key=str(key))
+    return ConfigError(
+        f"unknown {what} {key!r} in {where}{hint}; valid {what}s: {', '.join(choices)}",
+        key=str(key),
+    )

@@ -31,6 +31,7 @@ from gymnasium import spaces
 from hardware import widowx
 from hardware.kinematics import end_effector
 from mjx_reach import task
+from mjx_reach.errors import ConfigError, did_you_mean
 from mjx_reach.model import URDF_PATH, load_model
 from mjx_reach.registry import env_config
 from mjx_reach.task import ReachConfig
@@ -218,7 +219,8 @@ class WidowxReachEnv(gymnasium.Env):
 
     def __init__(self, config: ReachConfig, backend: str = "mujoco"):
         if backend not in SIMULATORS:
-            raise ValueError(f"unknown backend {backend!r}; choose one of {BACKENDS}")
+            hint = did_you_mean(backend, BACKENDS)
+            raise ConfigError(f"unknown backend {backend!r}{hint}; choose one of {BACKENDS}")
         defaults = ReachConfig()
         unsupported = [
             name
@@ -226,7 +228,7 @@ class WidowxReachEnv(gymnasium.Env):
             if name not in SUPPORTED_OPTIONS and getattr(config, name) != getattr(defaults, name)
         ]
         if unsupported:
-            raise ValueError(
+            raise ConfigError(
                 f"options {unsupported} exist only in the JAX env (mjx_reach.make); the "
                 f"Gymnasium backends support {sorted(SUPPORTED_OPTIONS)}"
             )
@@ -305,7 +307,7 @@ class WidowxReachGoalEnv(WidowxReachEnv):
 
     def __init__(self, config: ReachConfig, backend: str = "mujoco"):
         if config.reward not in task.GOAL_ONLY_REWARDS:
-            raise ValueError(
+            raise ConfigError(
                 f"the dict layout needs a reward of the goals alone, one of "
                 f"{task.GOAL_ONLY_REWARDS}, not {config.reward!r}"
             )

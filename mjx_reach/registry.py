@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from mjx_reach.errors import ConfigError, did_you_mean, unknown_key
 from mjx_reach.task import ReachConfig
 
 ENVS: dict[str, ReachConfig] = {
@@ -14,16 +15,20 @@ ENVS: dict[str, ReachConfig] = {
 
 
 def env_config(name: str, **options) -> ReachConfig:
-    """The named env's default config with ``options`` (ReachConfig fields) applied."""
+    """The named env's default config with ``options`` (ReachConfig fields) applied.
+
+    A bad name, an unknown option or a bad value raises ``ConfigError`` naming it.
+    """
+    if not isinstance(name, str):
+        raise ConfigError(f"env name must be a string such as {next(iter(ENVS))!r}, not {name!r}")
     name = name.removeprefix("mjx_reach/")
     if name not in ENVS:
-        raise ValueError(f"unknown env {name!r}; registered envs: {', '.join(ENVS)}")
+        hint = did_you_mean(name, ENVS)
+        raise ConfigError(f"unknown env {name!r}{hint}; registered envs: {', '.join(ENVS)}")
     valid = ReachConfig.option_names()
-    unknown = sorted(set(options) - set(valid))
-    if unknown:
-        raise ValueError(
-            f"unknown option(s) {unknown} for {name}; valid options: {', '.join(valid)}"
-        )
+    for option in options:
+        if option not in valid:
+            raise unknown_key(option, valid, f"the options of {name}", what="env option")
     return replace(ENVS[name], **options)
 
 

@@ -7,12 +7,14 @@ Gymnasium backends and the robot PC apply exactly the same arithmetic.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from numbers import Integral, Real
 
 import numpy as np
 
 from hardware import widowx
 from hardware.config import RobotConfig
 from hardware.observation import assemble
+from mjx_reach.errors import ConfigError, did_you_mean
 
 ACTION_BOUNDS = np.asarray(widowx.ACTION_BOUNDS, dtype=np.float32)
 TARGET_LOW = np.asarray(widowx.TARGET_LOW, dtype=np.float32)
@@ -39,6 +41,58 @@ RANDOMIZATION = PHYSICS_RANDOMIZATION + SENSOR_RANDOMIZATION
 """Domain-randomisation options of ``ReachConfig``; every one is off by default."""
 TASK_VARIANTS = ("orientation", "goal_speed", "obstacle")
 """Task-variant options the JAX env implements (the Gymnasium backends refuse them)."""
+
+
+CHOICES = {"goal": GOALS, "obs": OBS_LAYOUTS, "reward": REWARDS, "dynamics": DYNAMICS}
+FLAG_OPTIONS = ("termination", "quantize", "orientation", "obstacle")
+VECTOR_OPTIONS = ("fixed_goal", "target_axis", "obstacle_pos")
+RANGES: dict[str, tuple[tuple[float, bool] | None, tuple[float, bool] | None, bool]] = {
+    # name: ((low, inclusive) or None, (high, inclusive) or None, whole number)
+    "episode_length": ((1, True), None, True),
+    "latency": ((0, True), None, True),
+    "sparse_threshold": ((0, False), None, False),
+    "action_penalty": ((0, True), None, False),
+    "action_scale": ((0, False), (1, True), False),
+    "ctrl_dt": ((0, False), None, False),
+    "sim_dt": ((0, False), None, False),
+    "rand_kp": ((0, True), (1, False), False),
+    "rand_kv": ((0, True), (1, False), False),
+    "rand_friction": ((0, True), None, False),
+    "rand_armature": ((0, True), (1, False), False),
+    "rand_mass": ((0, True), (1, False), False),
+    "obs_noise": ((0, True), None, False),
+    "joint_offset": ((0, True), None, False),
+    "backlash": ((0, True), None, False),
+    "orientation_weight": ((0, True), None, False),
+    "goal_speed": ((0, True), None, False),
+    "obstacle_radius": ((0, False), None, False),
+    "collision_penalty": ((0, True), None, False),
+}
+"""What each numeric option of ``ReachConfig`` accepts; every value must also be finite."""
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, Real) and not isinstance(value, bool)
+
+
+def _within(value, low, high) -> bool:
+    if low is not None and not (value >= low[0] if low[1] else value > low[0]):
+        return False
+    return high is None or (value <= high[0] if high[1] else value < high[0])
+
+
+def _range_text(low, high) -> str:
+    parts = [f"{'>=' if low[1] else '>'} {low[0]:g}"] if low else []
+    parts += [f"{'<=' if high[1] else '<'} {high[0]:g}"] if high else []
+    return " and ".join(parts) if parts else "finite"
+
+
+def _bad(name: str, value, allowed: str, choices=()) -> ConfigError:
+    """The error for env option ``name``: its value and what it accepts (one line)."""
+    shown = list(value) if isinstance(value, tuple) else value
+    hint = did_you_mean(value, choices) if choices and isinstance(value, str) else ""
+    message = f"env option {name}={shown!r} is not allowed: {name} must be {allowed}{hint}"
+    return ConfigError(message, key=name)
 
 
 def _tick_grid() -> tuple[np.ndarray, np.ndarray]:
@@ -107,39 +161,42 @@ class ReachConfig:
     collision_penalty: float = 1.0  # subtracted from the reward on every step in contact
 
     def __post_init__(self):
-        for name in ("fixed_goal", "target_axis", "obstacle_pos"):  # lists from YAML/JSON
-            object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
-        choices = {"goal": GOALS, "obs": OBS_LAYOUTS, "reward": REWARDS, "dynamics": DYNAMICS}
-        for name, allowed in choices.items():
+        for name in VECTOR_OPTIONS:  # lists from YAML/JSON
             value = getattr(self, name)
-            if value not in allowed:
-                raise ValueError(f"unknown {name}={value!r}; choose one of {allowed}")
-        if not isinstance(self.termination, bool):
-            raise ValueError(f"termination must be True or False, not {self.termination!r}")
-        if self.episode_length < 1:
-            raise ValueError("episode_length must be a positive number of steps")
-        if not 0.0 < self.action_scale <= 1.0:
-            raise ValueError(f"action_scale must lie in (0, 1], not {self.action_scale}")
-        if self.dynamics == "position" and round(self.ctrl_dt / self.sim_dt) < 1:
-            raise ValueError("ctrl_dt must be at least sim_dt in position mode")
-        for name in RANDOMIZATION + ("goal_speed", "obstacle_radius", "collision_penalty"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"{name} must be >= 0, not {getattr(self, name)}")
-        if not isinstance(self.latency, int) or isinstance(self.latency, bool):
-            raise ValueError(
-                f"latency must be a whole number of control steps, not {self.latency!r}"
+            ok = isinstance(value, list | tuple | np.ndarray) and len(value) == 3
+            if not ok or not all(_is_real(v) and np.isfinite(v) for v in value):
+                raise _bad(name, value, "a list of 3 finite numbers (x, y, z in m)")
+            object.__setattr__(self, name, tuple(float(v) for v in value))
+        for name, allowed in CHOICES.items():
+            value = getattr(self, name)
+            if not isinstance(value, str) or value not in allowed:
+                raise _bad(name, value, f"one of {', '.join(allowed)}", allowed)
+        for name in FLAG_OPTIONS:
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise _bad(name, getattr(self, name), "True or False")
+        for name, (low, high, integer) in RANGES.items():
+            value = getattr(self, name)
+            if integer and not (isinstance(value, Integral) and not isinstance(value, bool)):
+                raise _bad(name, value, "a whole number " + _range_text(low, high))
+            if not (_is_real(value) and np.isfinite(value) and _within(value, low, high)):
+                raise _bad(name, value, _range_text(low, high))
+        if self.dynamics == "position" and self.ctrl_dt < self.sim_dt:
+            raise ConfigError(
+                f"ctrl_dt={self.ctrl_dt} must be at least sim_dt={self.sim_dt} in position mode",
+                key="ctrl_dt",
             )
-        for name in ("rand_kp", "rand_kv", "rand_armature", "rand_mass"):
-            if getattr(self, name) >= 1.0:
-                raise ValueError(f"{name} is a relative range and must be < 1")
         if self.dynamics == "kinematic" and any(getattr(self, n) for n in PHYSICS_RANDOMIZATION):
-            raise ValueError(
-                f"{PHYSICS_RANDOMIZATION} randomise the physics: use dynamics='position'"
+            on = [n for n in PHYSICS_RANDOMIZATION if getattr(self, n)]
+            raise ConfigError(
+                f"{', '.join(on)} randomise the physics: use dynamics='position'", key=on[0]
             )
         if self.orientation and self.obs == "dict":
-            raise ValueError("orientation needs obs='paper' or 'goal': HER relabels positions only")
+            raise ConfigError(
+                "orientation needs obs='paper' or 'goal': HER relabels positions only",
+                key="orientation",
+            )
         if self.orientation and not np.linalg.norm(self.target_axis) > 0:
-            raise ValueError("target_axis must be a non-zero vector")
+            raise ConfigError("target_axis must be a non-zero vector", key="target_axis")
 
     @classmethod
     def option_names(cls) -> tuple[str, ...]:
