@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -445,3 +446,76 @@ def parse_set(items: list[str]) -> dict:
         key, value = item.split("=", 1)
         out[key.strip()] = yaml.safe_load(value)
     return out
+
+
+STORAGE_EXAMPLE = "sqlite:///runs/tune/study.db or postgresql://user:password@host/dbname"
+
+
+def check_storage(url: str) -> str:
+    """``url`` if it is a usable Optuna RDB storage URL, else a ConfigError saying why.
+
+    Checks the syntax, the database kind and its Python driver, and for SQLite that the path is a
+    file (not a directory, not in-memory: ``--workers`` share the study through it).
+    """
+    from sqlalchemy.engine import make_url
+    from sqlalchemy.exc import ArgumentError
+
+    try:
+        parsed = make_url(url)
+    except (ArgumentError, ValueError, TypeError):
+        raise ConfigError(
+            f"--storage {url!r} is not a database URL; use e.g. {STORAGE_EXAMPLE}", key="storage"
+        ) from None
+    kinds = ("sqlite", "postgresql", "mysql")
+    backend = parsed.get_backend_name()
+    if backend not in kinds:
+        raise ConfigError(
+            f"--storage {url!r}: unsupported database {backend!r}{did_you_mean(backend, kinds)}; "
+            f"choose one of {', '.join(kinds)} (e.g. {STORAGE_EXAMPLE})",
+            key="storage",
+        )
+    try:
+        dialect = parsed.get_dialect()
+        getattr(dialect, "import_dbapi", getattr(dialect, "dbapi", None))()
+    except (ArgumentError, ImportError) as exc:
+        raise ConfigError(
+            f"--storage {url!r}: the Python driver of {parsed.drivername} is not installed "
+            f"({exc}); install it (postgresql://: pip install psycopg) or use sqlite:///FILE",
+            key="storage",
+        ) from None
+    if backend == "sqlite":
+        database = parsed.database or ""
+        if database in ("", ":memory:"):
+            raise ConfigError(
+                f"--storage {url!r} is an in-memory SQLite database, lost when the command ends "
+                "and not shared by --workers; give a file: sqlite:///runs/tune/study.db",
+                key="storage",
+            )
+        if Path(database).is_dir():
+            raise ConfigError(
+                f"--storage {url!r} names a directory; give a file in it: "
+                f"sqlite:///{Path(database) / 'study.db'}",
+                key="storage",
+            )
+        folder = Path(database).resolve().parent
+        while not folder.exists():
+            folder = folder.parent
+        if not os.access(folder, os.W_OK):
+            raise ConfigError(
+                f"--storage {url!r}: cannot create the database under {folder} (not writable)",
+                key="storage",
+            )
+    elif not parsed.host:
+        raise ConfigError(
+            f"--storage {url!r} names no host; use e.g. {STORAGE_EXAMPLE}", key="storage"
+        )
+    return url
+
+
+def check_flags(args, checks: dict[str, Check]) -> None:
+    """Check parsed command-line flags (``args.<name>``) that bypass the configs."""
+    for name, check in checks.items():
+        value = getattr(args, name, None)
+        if value is not None and not check.accepts(value):
+            flag = "--" + name.replace("_", "-")
+            raise ConfigError(f"{flag} {value} is not allowed: {flag} must be {check.allowed()}")

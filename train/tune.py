@@ -28,7 +28,17 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
+from train.config import (
+    ConfigError,
+    RunConfig,
+    at_least,
+    check_flags,
+    check_storage,
+    load_yaml,
+    parse_set,
+    resolve,
+    sections,
+)
 
 SEARCH_DIR = Path(__file__).resolve().parent / "search"
 TIE_BREAK = 1e-4
@@ -276,20 +286,32 @@ def cmd_tune(args: argparse.Namespace) -> int:
     obs = args.obs or sections(user, args.env, "paper").get("obs") or _bundled_obs(args)
     short = args.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
     name = args.study or f"{args.algo}_{short}_{obs}"
-    storage = args.storage or f"sqlite:///{Path('runs') / 'tune' / name}.db"
+    counts = ("trials", "workers", "batch", "steps", "eval_episodes")
+    offsets = ("startup_trials", "warmup_chunks", "seed")
+    check_flags(args, {**dict.fromkeys(counts, at_least(1)), **dict.fromkeys(offsets, at_least(0))})
+    default_storage = f"sqlite:///{Path('runs') / 'tune' / name}.db"
+    storage = default_storage if args.storage is None else check_storage(args.storage)
     if storage.startswith("sqlite:///"):
         Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-    fixed = [sections(user, args.env, obs), parse_set(args.set)]
-    if args.steps:
-        fixed.append({"total_steps": args.steps})
+    where = str(args.hparams)
+    fixed = [(where, sections(user, args.env, obs, where)), ("--set", parse_set(args.set))]
+    if args.steps is not None:
+        fixed.append(("--steps", {"total_steps": args.steps}))
     space = load_space(args.search or SEARCH_DIR / f"{args.algo}.yaml", args.env, obs)
     tuning = Tuning(args.algo, args.env, obs, name, storage, args.trials, args.batch,
                     args.objective == "multi", space, fixed, args.startup_trials,
                     args.warmup_chunks, args.seed)  # fmt: skip
     tuning.resolve({})  # fail early on bad keys
     directions = ["maximize", "maximize"] if tuning.multi else ["maximize"]
-    study = optuna.create_study(study_name=name, storage=storage, directions=directions,
-                                load_if_exists=True)  # fmt: skip
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        study = optuna.create_study(study_name=name, storage=storage, directions=directions,
+                                    load_if_exists=True)  # fmt: skip
+    except SQLAlchemyError as exc:
+        reason = str(exc).strip().splitlines()[0]
+        message = f"--storage {storage!r}: cannot open the study database: {reason}"
+        raise ConfigError(message) from None
     running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
     if running and args.fail_stale:
         for t in running:
