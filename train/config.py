@@ -474,6 +474,10 @@ def check_storage(url: str) -> str:
             f"choose one of {', '.join(kinds)} (e.g. {STORAGE_EXAMPLE})",
             key="storage",
         )
+    if backend != "sqlite" and not parsed.host:
+        raise ConfigError(
+            f"--storage {url!r} names no host; use e.g. {STORAGE_EXAMPLE}", key="storage"
+        )
     try:
         dialect = parsed.get_dialect()
         getattr(dialect, "import_dbapi", getattr(dialect, "dbapi", None))()
@@ -505,10 +509,6 @@ def check_storage(url: str) -> str:
                 f"--storage {url!r}: cannot create the database under {folder} (not writable)",
                 key="storage",
             )
-    elif not parsed.host:
-        raise ConfigError(
-            f"--storage {url!r} names no host; use e.g. {STORAGE_EXAMPLE}", key="storage"
-        )
     return url
 
 
