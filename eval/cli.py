@@ -7,6 +7,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+EVAL_SEED_HELP = "seed of the episodes' goals (default: eval.rollout.EVAL_SEED, as training's)"
+
+
+def _eval_seed(args) -> int:
+    from eval.rollout import EVAL_SEED
+
+    return EVAL_SEED if args.eval_seed is None else args.eval_seed
+
 
 def add_eval_parser(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a run's policy files (deterministic episodes)")
@@ -17,7 +25,7 @@ def add_eval_parser(sub) -> None:
     p.add_argument("--backend", default="mjx", help="mjx | mujoco | pybullet")
     p.add_argument("--episodes", type=int, default=100, help="episodes per seed")
     p.add_argument("--env", default=None, help="refuse policies trained for another env")
-    p.add_argument("--eval-seed", type=int, default=0, help="seed of the episodes' goals")
+    p.add_argument("--eval-seed", type=int, default=None, help=EVAL_SEED_HELP)
 
 
 def add_report_parser(sub) -> None:
@@ -27,7 +35,7 @@ def add_report_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("runs/report"), help="output directory")
     p.add_argument("--episodes", type=int, default=100, help="episodes per seed")
     p.add_argument("--no-transfer", action="store_true", help="skip the PyBullet transfer table")
-    p.add_argument("--eval-seed", type=int, default=0, help="seed of the episodes' goals")
+    p.add_argument("--eval-seed", type=int, default=None, help=EVAL_SEED_HELP)
 
 
 def add_robustness_parser(sub) -> None:
@@ -38,7 +46,7 @@ def add_robustness_parser(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="simulator episodes per seed")
     p.add_argument("--emulator-episodes", type=int, default=5, help="emulator episodes per seed")
     p.add_argument("--latency", type=int, default=1, help="emulator action delay (steps)")
-    p.add_argument("--eval-seed", type=int, default=0, help="seed of the episodes' goals")
+    p.add_argument("--eval-seed", type=int, default=None, help=EVAL_SEED_HELP)
 
 
 def cmd_eval(args) -> int:
@@ -51,7 +59,7 @@ def cmd_eval(args) -> int:
     else:
         run = policy_run(args.policy, env=args.env)
         out = args.policy.parent / "eval"
-    result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=args.eval_seed)
+    result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=_eval_seed(args))
     csv_path, md_path = write_eval(result, out)
     print(md_path.read_text(), end="")
     print(f"wrote {csv_path} and {md_path}")
@@ -64,8 +72,13 @@ def cmd_report(args) -> int:
     names = args.runs.split()
     if not names:
         raise ValueError('--runs needs at least one run name, e.g. --runs "ppo_fixed ppo_random"')
-    paths = make_report([args.runs_dir / n for n in names], args.out, episodes=args.episodes,
-                        transfer=not args.no_transfer, eval_seed=args.eval_seed)  # fmt: skip
+    paths = make_report(
+        [args.runs_dir / n for n in names],
+        args.out,
+        episodes=args.episodes,
+        transfer=not args.no_transfer,
+        eval_seed=_eval_seed(args),
+    )
     print(f"wrote {len(paths)} files to {args.out}: {', '.join(p.name for p in paths)}")
     return 0
 
@@ -73,4 +86,5 @@ def cmd_report(args) -> int:
 def cmd_robustness(args) -> int:
     from eval.robustness import cmd
 
+    args.eval_seed = _eval_seed(args)
     return cmd(args)

@@ -5,8 +5,8 @@ backend plays the same deterministic episodes — their goals are those the MJX 
 ``eval_seed`` — so a policy's rows on two backends differ only by the simulator.
 
 * ``mjx``: every seed of a run and every episode in one compiled call (``vmap`` over the seeds'
-  stacked weights); the NumPy weights go through ``jax_policy``, a jnp forward pass that mirrors
-  ``hardware.policy.Policy.act``.
+  stacked weights); the NumPy weights go through ``mjx_reach.episodes.jax_policy``, a jnp forward
+  pass that mirrors ``hardware.policy.Policy.act``.
 * ``mujoco`` / ``pybullet``: the Gymnasium envs (``mjx_reach/<env>``), episode by episode,
   with the NumPy ``Policy.act``.
 
@@ -26,28 +26,21 @@ import numpy as np
 import yaml
 
 import mjx_reach
-from eval.rollout import episode_goals, rollout_fn
-from hardware.metrics import episode_metrics, over_seeds
+from eval.rollout import (
+    EVAL_SEED,
+    EvalError,
+    episode_goals,
+    gym_episodes,
+    random_keys,
+    scoring_options,
+    stacked_rollouts,
+)
 from hardware.observation import flatten
 from hardware.policy import Policy, PolicyFileError, load_policy
-from mjx_reach.registry import ENVS, env_config
-from mjx_reach.task import STUDY_REWARD, ReachConfig
+from mjx_reach.episodes import jax_policy
+from mjx_reach.registry import env_config
 
 BACKENDS = ("mjx", "mujoco", "pybullet")
-
-JNP_ACTIVATIONS = {
-    "tanh": jnp.tanh,
-    "relu": jax.nn.relu,
-    "elu": jax.nn.elu,
-    "silu": jax.nn.silu,
-    "swish": jax.nn.silu,
-    "identity": lambda x: x,
-}
-JNP_SQUASHES = {"tanh": jnp.tanh, "clip": lambda x: jnp.clip(x, -1.0, 1.0)}
-
-
-class EvalError(ValueError):
-    """Input that cannot be evaluated; the message names the problem and the fix."""
 
 
 @dataclass
@@ -81,7 +74,8 @@ class Run:
 
 @dataclass
 class EvalResult:
-    """Per-seed SPEC §4 metrics of a run's policies and of the random reference policy."""
+    """Per-seed metrics (docs/reference.md#metrics) of a run's policies and of the random
+    reference policy."""
 
     run: Run
     backend: str
@@ -147,51 +141,6 @@ def policy_run(path, env: str | None = None) -> Run:
     return Run(path.stem, path.parent, [load_policy(path, env=env)])
 
 
-def env_spec(meta_env: dict) -> tuple[str, dict]:
-    """Env name and ``ReachConfig`` options for scoring a policy file's ``meta['env']``.
-
-    The reward is the study's (−d², ``STUDY_REWARD``) whatever the policy trained with, so
-    every return in a table compares with the paper's and with every other row.
-    """
-    name = meta_env.get("name")
-    if name not in ENVS:
-        raise EvalError(
-            f"the policy was trained on env {name!r}, which this version does not register "
-            f"(known: {', '.join(ENVS)}): evaluate it with the mjx-reach version that made it"
-        )
-    keys = ReachConfig.option_names()
-    options = {k: tuple(v) if isinstance(v, list) else v for k, v in meta_env.items() if k in keys}
-    env_config(name, **options)  # validates the values
-    return name, {**options, "reward": STUDY_REWARD}
-
-
-def jax_policy(policy: Policy):
-    """``(params, act)``: the policy's weights as jnp arrays and a jnp forward pass that
-    computes exactly ``Policy.act`` (normalise, hidden layers, squash) on batched raw obs."""
-    meta = policy.meta
-    hidden = JNP_ACTIVATIONS[meta["activation"]]
-    squash = JNP_SQUASHES[meta["squash"]]
-    norm = meta["obs_norm"]
-    params = {
-        "layers": [(jnp.asarray(k, jnp.float32), jnp.asarray(b, jnp.float32))
-                   for k, b in policy.layers],
-        "obs_mean": jnp.asarray(policy.obs_mean, jnp.float32),
-        "obs_var": jnp.asarray(policy.obs_var, jnp.float32),
-    }  # fmt: skip
-
-    def act(params, obs):
-        x = jnp.concatenate([obs[k] for k in sorted(obs)], -1) if isinstance(obs, dict) else obs
-        if norm["enabled"]:
-            x = (x - params["obs_mean"]) / jnp.sqrt(params["obs_var"] + norm["eps"])
-            x = jnp.clip(x, -norm["clip"], norm["clip"])
-        for kernel, bias in params["layers"][:-1]:
-            x = hidden(x @ kernel + bias)
-        kernel, bias = params["layers"][-1]
-        return squash(x @ kernel + bias)
-
-    return params, act
-
-
 def _signature(policy: Policy) -> tuple:
     """What must agree for seeds to share one compiled forward pass."""
     meta = policy.meta
@@ -200,53 +149,39 @@ def _signature(policy: Policy) -> tuple:
     return meta["activation"], meta["squash"], json.dumps(meta["obs_norm"]), shapes, str(env)
 
 
-def _stack(run: Run):
-    first = _signature(run.policies[0])
-    for policy in run.policies[1:]:
+def stacked_policies(name: str, policies: list[Policy]):
+    """``(params, act)`` of policy files that share one compiled forward pass: ``params``
+    stacks their weights on a leading axis (``stacked_rollouts``); ``name`` is for the error."""
+    first = _signature(policies[0])
+    for policy in policies[1:]:
         if _signature(policy) != first:
             raise EvalError(
-                f"the policy files of {run.name} differ in architecture or env settings "
-                f"(seed {policy.meta['seed']} vs seed {run.seeds[0]}): a run's seeds must come "
-                f"from one training config; evaluate the odd file alone with --policy"
+                f"the policy files of {name} differ in architecture or env settings "
+                f"(seed {policy.meta['seed']} vs seed {policies[0].meta['seed']}): a run's seeds "
+                f"must come from one training config; evaluate the odd file alone with --policy"
             )
-    pairs = [jax_policy(p) for p in run.policies]
+    pairs = [jax_policy(p) for p in policies]
     params = jax.tree.map(lambda *xs: jnp.stack(xs), *[p for p, _ in pairs])
     return params, pairs[0][1]
 
 
-def _timed(fn, *args):
-    """Compile, then run once; outputs as NumPy and the two durations."""
-    t0 = time.perf_counter()
-    compiled = jax.jit(fn).lower(*args).compile()
-    t1 = time.perf_counter()
-    out = jax.block_until_ready(compiled(*args))
-    t2 = time.perf_counter()
-    return [np.asarray(x) for x in out], {"compile_s": t1 - t0, "run_s": t2 - t1}
-
-
 def _mjx(run: Run, episodes: int, eval_seed: int, random: bool):
-    name, options = env_spec(run.env)
+    name, options = scoring_options(run.env)
     env = mjx_reach.make(name, **options)
-    key = jax.random.PRNGKey(eval_seed)
-    params, act = _stack(run)
-    batched = jax.vmap(rollout_fn(env, act, episodes), in_axes=(0, None))
-    traces, timing = _timed(batched, params, key)
-    out = [_unstack(traces)]
+    params, act = stacked_policies(run.name, run.policies)
+    rollouts = stacked_rollouts(env, act, params, episodes, eval_seed)
+    out = [rollouts.metrics()]
     if random:
-        keys = jnp.stack([jax.random.PRNGKey(s) for s in run.seeds])
-        rand = jax.vmap(rollout_fn(env, None, episodes), in_axes=(0, None))
-        out.append(_unstack(_timed(rand, keys, key)[0]))
-    return out, timing
-
-
-def _unstack(traces) -> list[tuple]:
-    dist, lengths, returns = traces
-    return [(dist[i], lengths[i], returns[i]) for i in range(len(dist))]
+        out.append(
+            stacked_rollouts(env, None, random_keys(run.seeds), episodes, eval_seed).metrics()
+        )
+    return out, rollouts.timing
 
 
 def gym_env(meta_env: dict, backend: str):
-    """The Gymnasium env a policy was trained for on ``backend`` (``mujoco`` | ``pybullet``)."""
-    name, options = env_spec(meta_env)
+    """The Gymnasium env a policy was trained for on ``backend`` (``mujoco`` | ``pybullet``),
+    with the study's reward."""
+    name, options = scoring_options(meta_env)
     try:
         import gymnasium
 
@@ -264,58 +199,57 @@ def gym_env(meta_env: dict, backend: str):
     return gymnasium.make(env_id, backend=backend, max_episode_steps=length, **options)
 
 
-def gym_traces(env, act, goals: np.ndarray, eval_seed: int):
-    """Play one episode per goal with ``act(obs) -> action``; traces padded as on MJX."""
-    steps = env.unwrapped.config.episode_length
-    dist = np.zeros((len(goals), steps))
-    lengths = np.zeros(len(goals), dtype=int)
-    returns = np.zeros(len(goals))
-    for i, goal in enumerate(goals):
-        obs, _ = env.reset(seed=eval_seed + i, options={"goal": goal})
-        for t in range(steps):
-            obs, reward, terminated, truncated, info = env.step(act(obs))
-            dist[i, t:] = info["distance"]
-            returns[i] += reward
-            lengths[i] = t + 1
-            if terminated or truncated:
-                break
-    return dist, lengths, returns
+def gym_goals(meta_env: dict, episodes: int, eval_seed: int = EVAL_SEED) -> np.ndarray:
+    """The goals the MJX evaluation of a policy's env plays, for the Gymnasium backends."""
+    name, options = scoring_options(meta_env)
+    return episode_goals(mjx_reach.make(name, **options), episodes, eval_seed)
+
+
+def gym_metrics(meta_env: dict, act, backend: str, episodes: int, eval_seed: int = EVAL_SEED):
+    """Metrics of ``act(obs) -> action`` on a Gymnasium backend over the episodes ``eval``
+    plays for ``meta_env`` (a policy file's env settings, or ``{"name": env, **options}``):
+    SB3 training's summary uses it, so it and ``mjx-reach eval --backend <it>`` agree."""
+    return _gym_play(meta_env, [act], backend, episodes, eval_seed)[0]
+
+
+def _gym_play(meta_env: dict, acts: list, backend: str, episodes: int, eval_seed: int):
+    """Each ``act``'s metrics over the same episodes on one Gymnasium env."""
+    goals = gym_goals(meta_env, episodes, eval_seed)
+    env = gym_env(meta_env, backend)
+    try:
+        return [gym_episodes(env, act, goals, eval_seed).metrics() for act in acts]
+    finally:
+        env.close()
 
 
 def _gym(run: Run, backend: str, episodes: int, eval_seed: int, random: bool):
-    name, options = env_spec(run.env)
-    goals = episode_goals(mjx_reach.make(name, **options), jax.random.PRNGKey(eval_seed), episodes)
-    env = gym_env(run.env, backend)
+    """Every seed's (and the random policy's) metrics on ``backend``."""
     t0 = time.perf_counter()
-    try:
-        out = [[gym_traces(env, lambda o, p=p: p.act(flatten(o)), goals, eval_seed)
-                for p in run.policies]]  # fmt: skip
-        if random:
-            rngs = [np.random.default_rng(s) for s in run.seeds]
-            out.append([gym_traces(env, lambda o, r=r: r.uniform(-1.0, 1.0, 6), goals, eval_seed)
-                        for r in rngs])  # fmt: skip
-    finally:
-        env.close()
-    return out, {"run_s": time.perf_counter() - t0}
+    acts = [lambda o, p=p: p.act(flatten(o)) for p in run.policies]
+    if random:
+        rngs = [np.random.default_rng(s) for s in run.seeds]
+        acts += [lambda o, r=r: r.uniform(-1.0, 1.0, 6) for r in rngs]
+    metrics = _gym_play(run.env, acts, backend, episodes, eval_seed)
+    n = len(run.policies)
+    return [metrics[:n]] + ([metrics[n:]] if random else []), {"run_s": time.perf_counter() - t0}
 
 
-def evaluate_run(run: Run, backend: str = "mjx", episodes: int = 100, eval_seed: int = 0,
-                 random: bool = True) -> EvalResult:  # fmt: skip
-    """SPEC §4 metrics of every policy of ``run`` (and of the random policy, one stream per
+def evaluate_run(
+    run: Run,
+    backend: str = "mjx",
+    episodes: int = 100,
+    eval_seed: int = EVAL_SEED,
+    random: bool = True,
+) -> EvalResult:
+    """The study's metrics of every policy of ``run`` (and of the random policy, one stream per
     seed) over ``episodes`` deterministic episodes on ``backend``."""
     if backend not in BACKENDS:
         raise EvalError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if episodes < 1:
         raise EvalError(f"episodes must be a positive number, not {episodes}")
     if backend == "mjx":
-        traces, timing = _mjx(run, episodes, eval_seed, random)
+        metrics, timing = _mjx(run, episodes, eval_seed, random)
     else:
-        traces, timing = _gym(run, backend, episodes, eval_seed, random)
-    metrics = [{s: episode_metrics(*t) for s, t in zip(run.seeds, group, strict=True)}
-               for group in traces]  # fmt: skip
-    return EvalResult(run, backend, episodes, metrics[0], metrics[1] if random else {}, timing)
-
-
-def aggregate(per_seed: dict[int, dict]) -> tuple[dict, dict]:
-    """Mean and standard deviation over seeds of each metric (NaN-aware: reach times)."""
-    return over_seeds(per_seed)
+        metrics, timing = _gym(run, backend, episodes, eval_seed, random)
+    per_seed = [dict(zip(run.seeds, group, strict=True)) for group in metrics]
+    return EvalResult(run, backend, episodes, per_seed[0], per_seed[1] if random else {}, timing)

@@ -5,7 +5,7 @@ the transfer table), then writes to ``out``:
 
 * ``results.md`` / ``results.csv`` / ``results.tex`` — Table 1 (Env1) and Table 2 (Env2): rows
   algorithm (the random policy last), columns return, train wall time, success ratio and reach
-  time at every SPEC §4 radius, as mean ± std over seeds; beside them the study's numbers;
+  time at every success radius, as mean ± std over seeds; beside them the study's numbers;
 * ``curves_env<k>.png`` — every algorithm's learning curves on one env, and
   ``curves_<algorithm>.png`` — Env1 against Env2 for one algorithm (mean ± std over seeds of a
   rolling mean over 50 curve rows);
@@ -24,10 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.evaluate import EvalError, EvalResult, aggregate, evaluate_run, load_run
+from eval.evaluate import EvalError, EvalResult, evaluate_run, load_run
+from eval.rollout import EVAL_SEED
 from eval.study import COLUMNS as STUDY_COLUMNS
 from eval.study import ENV_LABELS, STUDY, study_name
-from hardware.metrics import THRESHOLDS, threshold_key
+from hardware.metrics import THRESHOLDS, over_seeds, threshold_key
 
 ROLLING = 50
 CURVE_METRICS = (("return", "episode return"), ("success_20mm", "success ratio @ 20 mm"))
@@ -97,7 +98,7 @@ def _train_wall(result: EvalResult) -> list[float]:
 
 
 def policy_row(result: EvalResult, label: str | None = None) -> Row:
-    mean, std = aggregate(result.per_seed)
+    mean, std = over_seeds(result.per_seed)
     walls = _train_wall(result)
     mean["train_wall_s"] = float(np.mean(walls)) if walls else float("nan")
     std["train_wall_s"] = float(np.std(walls)) if walls else float("nan")
@@ -106,7 +107,7 @@ def policy_row(result: EvalResult, label: str | None = None) -> Row:
 
 
 def random_row(result: EvalResult) -> Row:
-    mean, std = aggregate(result.random)
+    mean, std = over_seeds(result.random)
     run = result.run
     return Row(run.env["name"], "random", "random", run.name, run.seeds, mean, std)
 
@@ -302,7 +303,7 @@ def transfer_rows(pairs: list[tuple[EvalResult, EvalResult]]) -> list[dict]:
     """Per run: each metric's seed mean on MJX, on PyBullet and their difference."""
     rows = []
     for mjx, bullet in pairs:
-        a, b = aggregate(mjx.per_seed)[0], aggregate(bullet.per_seed)[0]
+        a, b = over_seeds(mjx.per_seed)[0], over_seeds(bullet.per_seed)[0]
         row = {"run": mjx.run.name, "label": mjx.run.label, "env": mjx.run.env["name"]}
         for k in TRANSFER_METRICS:
             row.update({f"{k}_mjx": a[k], f"{k}_pybullet": b[k], f"{k}_diff": b[k] - a[k]})
@@ -374,8 +375,15 @@ def _link(target: Path, md_path: Path) -> str:
     return os.path.relpath(target, md_path.parent).replace(os.sep, "/")
 
 
-def make_report(run_dirs, out, episodes: int = 100, transfer: bool = True, eval_seed: int = 0,
-                markdown: Path | None = None, notes: list[str] = ()) -> list[Path]:  # fmt: skip
+def make_report(
+    run_dirs,
+    out,
+    episodes: int = 100,
+    transfer: bool = True,
+    eval_seed: int = EVAL_SEED,
+    markdown: Path | None = None,
+    notes: list[str] = (),
+) -> list[Path]:
     """Evaluate ``run_dirs`` and write the tables, curves and transfer table to ``out``.
 
     ``markdown`` puts ``results.md`` elsewhere (image links made relative to it); ``notes``

@@ -23,16 +23,14 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 import mjx_reach
-from eval.evaluate import Run, aggregate, env_spec, gym_env, gym_traces, jax_policy, load_run
-from eval.rollout import episode_goals, rollout_fn
+from eval.evaluate import Run, gym_env, load_run, stacked_policies
+from eval.rollout import EVAL_SEED, episode_goals, gym_episodes, scoring_options, stacked_rollouts
 from hardware.config import RobotConfig
 from hardware.emulator import Emulator
-from hardware.metrics import episode_metrics
+from hardware.metrics import over_seeds
 from hardware.observation import flatten
 from hardware.runner import Runner
 
@@ -77,7 +75,7 @@ class _GoalRunner(Runner):
 
 def _options(run: Run, randomized: bool) -> tuple[str, dict]:
     """Env name and options of a setting: the run's own, randomisation off, preset on top."""
-    name, options = env_spec(run.env)
+    name, options = scoring_options(run.env)
     config = mjx_reach.env_config(name, **options).nominal()
     if randomized:
         preset = {**PRESET, **(PHYSICS_PRESET if config.dynamics == "position" else {})}
@@ -88,14 +86,9 @@ def _options(run: Run, randomized: bool) -> tuple[str, dict]:
 def mjx_metrics(run: Run, randomized: bool, episodes: int, eval_seed: int) -> dict[int, dict]:
     """Per-seed metrics on the MJX env, every seed and episode in one compiled call."""
     name, options = _options(run, randomized)
-    env = mjx_reach.make(name, **options)
-    pairs = [jax_policy(p) for p in run.policies]
-    params = jax.tree.map(lambda *xs: jnp.stack(xs), *[p for p, _ in pairs])
-    rollout = jax.vmap(rollout_fn(env, pairs[0][1], episodes), in_axes=(0, None))
-    dist, lengths, returns = map(
-        np.asarray, jax.jit(rollout)(params, jax.random.PRNGKey(eval_seed))
-    )
-    return {s: episode_metrics(dist[i], lengths[i], returns[i]) for i, s in enumerate(run.seeds)}
+    params, act = stacked_policies(run.name, run.policies)
+    rollouts = stacked_rollouts(mjx_reach.make(name, **options), act, params, episodes, eval_seed)
+    return dict(zip(run.seeds, rollouts.metrics(), strict=True))
 
 
 def pybullet_metrics(run: Run, episodes: int, eval_seed: int) -> dict[int, dict]:
@@ -103,21 +96,22 @@ def pybullet_metrics(run: Run, episodes: int, eval_seed: int) -> dict[int, dict]
     from mjx_reach.gym_env import SUPPORTED_OPTIONS
 
     name, options = _options(run, False)
-    goals = episode_goals(mjx_reach.make(name, **options), jax.random.PRNGKey(eval_seed), episodes)
+    goals = episode_goals(mjx_reach.make(name, **options), episodes, eval_seed)
     supported = {k: v for k, v in options.items() if k in SUPPORTED_OPTIONS}
     env = gym_env({"name": name, **supported}, "pybullet")
     try:
-        traces = [gym_traces(env, lambda o, p=p: p.act(flatten(o)), goals, eval_seed)
-                  for p in run.policies]  # fmt: skip
+        return {
+            s: gym_episodes(env, lambda o, p=p: p.act(flatten(o)), goals, eval_seed).metrics()
+            for s, p in zip(run.seeds, run.policies, strict=True)
+        }
     finally:
         env.close()
-    return {s: episode_metrics(*t) for s, t in zip(run.seeds, traces, strict=True)}
 
 
 def emulator_metrics(run: Run, episodes: int, latency: int, eval_seed: int) -> dict[int, dict]:
     """Per-seed metrics of the robot-PC runner on the emulated servo bus."""
     name, options = _options(run, False)
-    goals = episode_goals(mjx_reach.make(name, **options), jax.random.PRNGKey(eval_seed), episodes)
+    goals = episode_goals(mjx_reach.make(name, **options), episodes, eval_seed)
     goal_mode = options["goal"]
     config = replace(EMULATOR, fixed_goal=tuple(options["fixed_goal"]))
     out = {}
@@ -132,7 +126,7 @@ def emulator_metrics(run: Run, episodes: int, latency: int, eval_seed: int) -> d
 
 
 def robustness(run_dirs, episodes: int = 100, emulator_episodes: int = 5, latency: int = 1,
-               eval_seed: int = 0) -> list[dict]:  # fmt: skip
+               eval_seed: int = EVAL_SEED) -> list[dict]:  # fmt: skip
     """One row per run: mean over seeds of every ``METRICS`` entry in every ``SETTINGS`` one."""
     rows = []
     for run_dir in run_dirs:
@@ -144,12 +138,12 @@ def robustness(run_dirs, episodes: int = 100, emulator_episodes: int = 5, latenc
             "pybullet": pybullet_metrics(run, episodes, eval_seed),
             "emulator": emulator_metrics(run, emulator_episodes, latency, eval_seed),
         }
-        name, options = env_spec(run.env)
+        name, options = scoring_options(run.env)
         randomized = mjx_reach.env_config(name, **options).randomized
         row = {"run": run.name, "algorithm": run.algorithm, "randomized": randomized,
                "seeds": len(run.seeds), "eval_s": 0.0}  # fmt: skip
         for setting, per_seed in per_setting.items():
-            mean, _ = aggregate(per_seed)
+            mean, _ = over_seeds(per_seed)
             for key, _ in METRICS:
                 row[f"{setting}/{key}"] = mean[key]
         row["drop_sr10"] = row["mjx/success_10mm"] - row["emulator/success_10mm"]

@@ -1,4 +1,4 @@
-"""The study's published results (SPEC §4 table; 200 000 steps, 10 seeds), as data.
+"""The study's published results (docs/reference.md#study-results), as data.
 
 ``STUDY[env][algorithm]`` holds ``return``, ``success_<X>mm`` at 50/20/10/5 mm and
 ``train_wall_s`` (``None`` for the random policy, which is not trained).

@@ -1,4 +1,4 @@
-"""Evaluation: SPEC §4 metrics on hand-made traces, the jnp policy forward pass, MJX/PyBullet
+"""Evaluation: the study's metrics on hand-made traces, the jnp policy forward pass, MJX/PyBullet
 evaluation of tiny trained runs, the report files, the study benchmark and bad-input errors."""
 
 from __future__ import annotations
@@ -7,26 +7,20 @@ import csv
 import importlib.util
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eval.evaluate import (
-    JNP_ACTIVATIONS,
-    JNP_SQUASHES,
-    EvalError,
-    evaluate_run,
-    jax_policy,
-    load_run,
-    policy_run,
-)
+from eval.evaluate import EvalError, evaluate_run, load_run, policy_run
 from eval.report import make_report, rolling_mean, write_eval
 from eval.study import STUDY, study_name
 from hardware.metrics import episode_metrics
 from hardware.observation import flatten
 from hardware.policy import ACTIVATIONS, SQUASHES, PolicyFileError, load_policy, save_policy
+from mjx_reach.episodes import JNP_ACTIVATIONS, JNP_SQUASHES, jax_policy
 from train import cli
 from train.export import env_settings
 
@@ -39,6 +33,7 @@ def _bench():
         "benchmark_study", ROOT / "bench" / "benchmark_study.py"
     )
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 
@@ -177,19 +172,33 @@ def test_jax_forward_matches_numpy_policy(tmp_path, layout):
 # --- evaluation of trained runs ----------------------------------------------------------------
 
 
-def test_mjx_eval_matches_the_trainer(study):
-    """Env1's goal is fixed, so every episode is the same: the policy-file evaluation must give
-    the trainer's own deterministic evaluation (summary.json)."""
+@pytest.mark.parametrize("name", ["ppo_env1_paper", "ppo_env2_paper"])
+def test_make_eval_repeats_the_training_summary(study, name):
+    """``mjx-reach eval`` (what ``make eval`` runs) on a run's policy files gives the numbers its
+    training summary printed: the same episodes (``EVAL_SEED``'s goals, random ones on Env2),
+    the same reward, a forward pass equal to the trainer's."""
+    runs, _ = study
+    summary = json.loads((runs / name / "summary.json").read_text())
+    episodes = int(summary["eval"]["0"]["episodes"])
+    argv = ["eval", "--run", name, "--runs-dir", str(runs), "--episodes", str(episodes)]
+    assert cli.main(argv) == 0
+    with open(runs / name / "eval" / "mjx.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["policy"] == "ppo"]
+    assert [r["seed"] for r in rows] == ["0", "1"]
+    for row in rows:
+        trainer = summary["eval"][row["seed"]]
+        for key in ("return", "final_distance", "success_50mm", "success_20mm"):
+            assert float(row[key]) == pytest.approx(trainer[key], abs=1e-5), (row["seed"], key)
+    if name == "ppo_env2_paper":  # random goals: the two seeds' episodes are told apart
+        assert summary["eval"]["0"]["final_distance"] != summary["eval"]["1"]["final_distance"]
+
+
+def test_random_reference_policy(study):
+    """The random policy is one uniform action stream per seed, near the study's Env1 return."""
     runs, _ = study
     run = load_run(runs / "ppo_env1_paper")
     assert run.seeds == [0, 1] and run.missing == [] and run.label == "ppo"
     result = evaluate_run(run, "mjx", episodes=10)
-    summary = json.loads((runs / "ppo_env1_paper" / "summary.json").read_text())
-    for seed in (0, 1):
-        ours, trainer = result.per_seed[seed], summary["eval"][str(seed)]
-        assert ours["episodes"] == 10
-        for key in ("return", "final_distance", "success_50mm", "success_20mm"):
-            assert ours[key] == pytest.approx(trainer[key], abs=1e-5), key
     assert set(result.random) == {0, 1}
     for m in result.random.values():
         assert -4.0 < m["return"] < -2.0  # the study's random Env1 return is -2.98
@@ -305,8 +314,12 @@ def test_scores_use_the_study_reward_whatever_the_training_reward(study, tmp_pat
         policy.obs_var,
         {k: v for k, v in meta.items() if k not in ("format", "format_version")},
     )
-    base = evaluate_run(policy_run(runs / "ppo_env1_paper" / "seed_0" / "policy.npz"), "mjx",
-                        episodes=5, random=False).per_seed[0]  # fmt: skip
+    base = evaluate_run(
+        policy_run(runs / "ppo_env1_paper" / "seed_0" / "policy.npz"),
+        "mjx",
+        episodes=5,
+        random=False,
+    ).per_seed[0]
     for backend in ("mjx", "mujoco"):
         ours = evaluate_run(policy_run(path), backend, episodes=5, random=False).per_seed[0]
         assert ours["return"] == pytest.approx(base["return"], rel=1e-3), backend

@@ -7,8 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from eval.rollout import evaluate
-from hardware.metrics import episode_metrics
+from eval.rollout import stacked_rollouts
 from hardware.policy import load_policy
 from train.algos import trainer_class
 from train.common import flatten_obs, make_env
@@ -236,8 +235,8 @@ def test_short_cpu_run_learns_to_reach(algo):
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0), hyper)
 
     def success(state):
-        traces = evaluate(env.env, trainer.act, state, jax.random.PRNGKey(7), 64)
-        return episode_metrics(traces["distances"], traces["lengths"], traces["returns"])[metric]
+        one = jax.tree.map(lambda x: x[None], state)  # a stack of one policy
+        return stacked_rollouts(env.env, trainer.act, one, 64, seed=7).metrics()[0][metric]
 
     before = success(state)
     state, metrics = jax.jit(trainer.chunk)(state, hyper)

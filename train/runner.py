@@ -23,9 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from eval.rollout import rollout_fn
-from hardware.metrics import episode_metrics, over_seeds
-from mjx_reach.task import STUDY_REWARD
+from eval.rollout import stacked_rollouts, study_env
+from hardware.metrics import over_seeds
 from train import parallel
 from train.algos import trainer_class
 from train.checkpoint import Checkpointer
@@ -197,16 +196,13 @@ def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False
 
 
 def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, compile_s) -> dict:
-    """Evaluate each seed (deterministic, ``run.eval_episodes``, the study's reward), export,
-    write the summary."""
-    eval_env = make_env(run.env, {**run.env_kwargs(), "reward": STUDY_REWARD}).env
-    rollout = jax.jit(jax.vmap(rollout_fn(eval_env, trainer.act, run.eval_episodes)))
-    keys = jnp.stack([jax.random.PRNGKey(10_000 + seed) for seed in seeds])
-    distances, lengths, returns = jax.device_get(rollout(state, keys))  # all seeds at once
+    """Evaluate each seed (``eval.rollout``: the study's reward and ``EVAL_SEED``'s episodes,
+    as ``mjx-reach eval``), export, write the summary."""
+    eval_env = study_env(run.env, run.env_kwargs())
+    rollouts = stacked_rollouts(eval_env, trainer.act, state, run.eval_episodes)  # all seeds
     per_seed = {}
-    for i, seed in enumerate(seeds):
+    for i, (seed, metrics) in enumerate(zip(seeds, rollouts.metrics(), strict=True)):
         seed_state = jax.tree.map(operator.itemgetter(i), state)
-        metrics = episode_metrics(distances[i], lengths[i], returns[i])
         per_seed[seed] = metrics
         export_policy(
             run_dir / f"seed_{seed}" / "policy.npz",
