@@ -1,0 +1,76 @@
+"""Synchronous advantage actor-critic (A2C): the on-policy core plus one gradient step per rollout.
+
+The loss is the policy gradient ``-log π(a|s) · A`` plus ``vf_coef`` × the value MSE minus an
+entropy bonus, on the whole rollout at once; RMSprop as in Stable-Baselines (decay 0.99,
+ε 1e-5) or Adam. With ``gae_lambda = 1`` the advantages are the n-step returns of the original.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from mjx_reach.errors import ConfigError
+from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_entropy, gaussian_log_prob
+
+OPTIMISERS = ("rmsprop", "adam")
+
+
+@dataclass
+class A2CConfig(OnPolicyConfig):
+    """A2C settings (Stable-Baselines' defaults where the study's tuning left them)."""
+
+    rollout_len: int = 5
+    normalize_advantages: bool = False
+    optimizer: str = "rmsprop"  # "rmsprop" | "adam"
+    learning_rate: float = 7e-4
+    gae_lambda: float = 1.0
+    vf_coef: float = 0.5
+    ent_coef: float = 0.0
+    max_grad_norm: float = 0.5
+
+    DYNAMIC = OnPolicyConfig.DYNAMIC + ("vf_coef", "ent_coef", "max_grad_norm")
+
+
+class A2C(OnPolicy):
+    name = "a2c"
+    Config = A2CConfig
+
+    def __init__(self, env, config: A2CConfig):
+        if config.optimizer not in OPTIMISERS:
+            raise ConfigError(
+                f"optimizer={config.optimizer!r} is not known; use one of: {', '.join(OPTIMISERS)}",
+                key="optimizer",
+            )
+        super().__init__(env, config)
+
+    def _optimiser(self, hyper):
+        lr = self.schedule(hyper["learning_rate"])
+        step = (
+            optax.rmsprop(lr, decay=0.99, eps=1e-5)
+            if self.cfg.optimizer == "rmsprop"
+            else optax.adam(lr, eps=1e-5)
+        )
+        return optax.chain(optax.clip_by_global_norm(hyper["max_grad_norm"]), step)
+
+    def init_opt(self, params, hyper):
+        return self._optimiser(hyper).init(params)
+
+    def loss(self, params, batch, hyper):
+        policy, value, log_std = params
+        mean = self.policy_net.apply(policy, batch["obs"])
+        log_prob = gaussian_log_prob(batch["action"], mean, log_std)
+        policy_loss = -jnp.mean(log_prob * self.advantages(batch["advantage"]))
+        v = self.value_net.apply(value, batch["obs"])[..., 0]
+        value_loss = jnp.mean((batch["target"] - v) ** 2)
+        entropy = gaussian_entropy(log_std)
+        total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
+        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
+
+    def learn(self, params, opt_state, batch, hyper, key, updates):
+        grads, metrics = jax.grad(self.loss, has_aux=True)(params, batch, hyper)
+        steps, opt_state = self._optimiser(hyper).update(grads, opt_state, params)
+        return optax.apply_updates(params, steps), opt_state, metrics

@@ -1,0 +1,149 @@
+"""ACKTR (Wu et al. 2017): the on-policy core plus a K-FAC natural-gradient actor-critic step.
+
+The actor-critic loss (policy gradient + ``vf_coef`` × value MSE − entropy bonus) is
+preconditioned layer by layer with ``train.kfac``: the actor's Fisher from actions sampled from
+the policy, the critic's from a unit-variance Gaussian around its prediction, both as running
+Kronecker factors (decay ``stats_decay``) whose damped inverses are refreshed every
+``inverse_every`` updates. The log-std, not a dense layer, uses its exact Fisher (2 per
+dimension). The step size is the learning rate, shrunk so the step's predicted KL is at most
+``max_kl`` (the trust region), and applied through momentum as in the reference code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+
+from train import kfac
+from train.networks import mlp_layers
+from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_entropy, gaussian_log_prob
+
+
+@dataclass
+class ACKTRConfig(OnPolicyConfig):
+    """ACKTR settings (the reference implementation's defaults where they apply)."""
+
+    rollout_len: int = 20
+    learning_rate: float = 0.25
+    max_kl: float = 0.001
+    damping: float = 0.01
+    stats_decay: float = 0.95
+    momentum: float = 0.9
+    vf_coef: float = 0.5
+    ent_coef: float = 0.0
+    inverse_every: int = 10
+    inverse_iters: int = 30
+
+    DYNAMIC = OnPolicyConfig.DYNAMIC + (
+        "max_kl",
+        "damping",
+        "stats_decay",
+        "momentum",
+        "vf_coef",
+        "ent_coef",
+    )
+
+
+def layer_names(params: dict) -> list[str]:
+    """An ``MLP``'s dense layer names in forward order (as ``train.networks.mlp_layers``)."""
+    n_hidden = sum(1 for k in params["params"] if k.startswith("hidden_"))
+    return [f"hidden_{i}" for i in range(n_hidden)] + ["output"]
+
+
+class ACKTR(OnPolicy):
+    name = "acktr"
+    Config = ACKTRConfig
+
+    def init_opt(self, params, hyper):
+        policy, value, _ = params
+        factors = {
+            "policy": [(jnp.zeros((w.shape[0] + 1,) * 2), jnp.zeros((w.shape[1],) * 2))
+                       for w, _ in mlp_layers(policy)],
+            "value": [(jnp.zeros((w.shape[0] + 1,) * 2), jnp.zeros((w.shape[1],) * 2))
+                      for w, _ in mlp_layers(value)],
+        }  # fmt: skip
+        return {
+            "factors": factors,
+            "inverses": factors,
+            "velocity": jax.tree.map(jnp.zeros_like, params),
+        }
+
+    def loss(self, params, batch, hyper):
+        policy, value, log_std = params
+        mean = self.policy_net.apply(policy, batch["obs"])
+        log_prob = gaussian_log_prob(batch["action"], mean, log_std)
+        policy_loss = -jnp.mean(log_prob * self.advantages(batch["advantage"]))
+        v = self.value_net.apply(value, batch["obs"])[..., 0]
+        value_loss = jnp.mean((batch["target"] - v) ** 2)
+        entropy = gaussian_entropy(log_std)
+        total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
+        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
+
+    def batch_factors(self, params, obs, key):
+        """K-FAC factors of this batch for the actor's and the critic's layers."""
+        policy, value, log_std = params
+        k_pi, k_v = jax.random.split(key)
+        noise_pi = jax.random.normal(k_pi, (obs.shape[0], self.act_dim))
+        noise_v = jax.random.normal(k_v, (obs.shape[0], 1))
+
+        def policy_log_lik(mean):
+            sample = jax.lax.stop_gradient(mean + jnp.exp(log_std) * noise_pi)
+            return gaussian_log_prob(sample, mean, log_std)
+
+        def value_log_lik(v):
+            return -0.5 * jnp.sum((jax.lax.stop_gradient(v + noise_v) - v) ** 2, -1)
+
+        act = self.cfg.activation
+        return {
+            "policy": kfac.layer_factors(mlp_layers(policy), obs, act, policy_log_lik),
+            "value": kfac.layer_factors(mlp_layers(value), obs, act, value_log_lik),
+        }
+
+    def natural_gradient(self, grads, inverses, damping):
+        policy, value, log_std = grads
+
+        def net(g, inv):
+            p = g["params"]
+            out = {}
+            for name, (a_inv, g_inv) in zip(layer_names(g), inv, strict=True):
+                kernel, bias = kfac.precondition(p[name]["kernel"], p[name]["bias"], a_inv, g_inv)
+                out[name] = {"kernel": kernel, "bias": bias}
+            return {"params": out}
+
+        return (
+            net(policy, inverses["policy"]),
+            net(value, inverses["value"]),
+            log_std / (2.0 + damping),
+        )
+
+    def learn(self, params, opt_state, batch, hyper, key, updates):
+        cfg = self.cfg
+        grads, metrics = jax.grad(self.loss, has_aux=True)(params, batch, hyper)
+        fresh = self.batch_factors(params, batch["obs"], key)
+        decay = jnp.minimum(hyper["stats_decay"], updates / (updates + 1.0))
+        factors = jax.tree.map(
+            lambda old, new: decay * old + (1 - decay) * new, opt_state["factors"], fresh
+        )
+        inverses = jax.lax.cond(
+            updates % cfg.inverse_every == 0,
+            lambda: jax.tree.map(
+                lambda ag: kfac.damped_inverses(*ag, hyper["damping"], cfg.inverse_iters),
+                factors,
+                is_leaf=lambda x: isinstance(x, tuple),
+            ),
+            lambda: opt_state["inverses"],
+        )
+        natural = self.natural_gradient(grads, inverses, hyper["damping"])
+        dot = sum(jax.tree.leaves(jax.tree.map(jnp.vdot, natural, grads)))
+        schedule = self.schedule(hyper["learning_rate"])
+        lr = schedule(updates) if callable(schedule) else schedule
+        rate = kfac.kl_scaled_rate(dot, lr, hyper["max_kl"])
+        m = hyper["momentum"]
+        velocity = jax.tree.map(
+            lambda v, n: m * v + (1 - m) * rate * n, opt_state["velocity"], natural
+        )
+        params = jax.tree.map(lambda p, v: p - v, params, velocity)
+        metrics.update(step_size=rate, predicted_kl=0.5 * rate**2 * dot)
+        return params, {"factors": factors, "inverses": inverses, "velocity": velocity}, metrics

@@ -1,0 +1,268 @@
+"""The on-policy family's shared core: PPO, A2C, TRPO and ACKTR differ only in their update rule.
+
+``OnPolicy`` implements ``train.common.Trainer`` for one seed. One update rolls out
+``rollout_len`` steps of ``num_envs`` vmapped envs with a Gaussian policy (state-independent
+log-std, actions clipped to [-1, 1] by the env; the deterministic action is the clipped mean),
+computes GAE bootstrapping through time-limit truncation from the terminal observation, and
+hands the flattened batch to the subclass's ``learn``. A chunk is ``updates_per_chunk`` updates
+in a ``lax.scan``. Observations are normalised by running statistics that the export carries.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+from flax import struct
+
+from train.common import (
+    AlgoConfig,
+    PolicyExport,
+    episode_stats,
+    flatten_obs,
+    obs_size,
+    summarise_chunk,
+)
+from train.networks import MLP, mlp_layers
+from train.normalization import RunningStats
+
+
+@dataclass
+class OnPolicyConfig(AlgoConfig):
+    """Settings every on-policy algorithm has; subclasses add their update rule's."""
+
+    num_envs: int = 128
+    rollout_len: int = 32
+    updates_per_chunk: int = 10
+    hidden: tuple[int, ...] = (64, 64)
+    activation: str = "tanh"
+    normalize_obs: bool = True
+    normalize_advantages: bool = True
+    lr_schedule: str = "linear"  # "linear" | "constant"
+    total_updates: int = 0  # filled in by the runner from total_steps (for the schedule)
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    init_log_std: float = -0.5
+    reward_scale: float = 1.0
+
+    DYNAMIC = ("learning_rate", "gamma", "gae_lambda", "init_log_std", "reward_scale")
+
+    @property
+    def steps_per_update(self) -> int:
+        return self.num_envs * self.rollout_len
+
+    def with_budget(self, total_steps: int):
+        """This config with the learning-rate schedule spanning ``total_steps`` env steps."""
+        return dataclasses.replace(self, total_updates=-(-total_steps // self.steps_per_update))
+
+
+@struct.dataclass
+class OnPolicyState:
+    policy: dict
+    value: dict
+    log_std: jax.Array
+    opt_state: Any  # the update rule's own state (optimisers, K-FAC factors, ...)
+    obs_stats: RunningStats
+    env_state: object
+    key: jax.Array
+    updates: jax.Array
+    env_steps: jax.Array
+
+
+def gaussian_log_prob(x, mean, log_std):
+    return jnp.sum(
+        -0.5 * ((x - mean) / jnp.exp(log_std)) ** 2 - log_std - 0.5 * jnp.log(2 * jnp.pi), -1
+    )
+
+
+def gaussian_entropy(log_std):
+    return jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e))
+
+
+def gaussian_kl(mean_old, log_std_old, mean, log_std):
+    """KL(old || new) of diagonal Gaussians, per sample (summed over action dimensions)."""
+    var_old, var = jnp.exp(2 * log_std_old), jnp.exp(2 * log_std)
+    return jnp.sum(log_std - log_std_old + (var_old + (mean_old - mean) ** 2) / (2 * var) - 0.5, -1)
+
+
+def gae(rewards, values, next_values, terminations, dones, gamma, lam):
+    """Generalised advantage estimates over a (T, N) rollout, reset at episode ends.
+
+    ``next_values`` are the values of each step's successor (the terminal observation's where
+    an episode ended), so a time-limit truncation bootstraps and a termination does not.
+    """
+
+    def backward(carry, x):
+        r, v, nv, term, done = x
+        delta = r + gamma * nv * (1.0 - term) - v
+        carry = delta + gamma * lam * (1.0 - done) * carry
+        return carry, carry
+
+    _, adv = jax.lax.scan(
+        backward,
+        jnp.zeros_like(rewards[0]),
+        (rewards, values, next_values, terminations, dones),
+        reverse=True,
+    )
+    return adv, adv + values
+
+
+def normalise(x):
+    return (x - x.mean()) / (x.std() + 1e-8)
+
+
+class OnPolicy:
+    """Rollouts, advantages, networks and export; subclasses define ``init_opt`` and ``learn``.
+
+    ``learn(params, opt_state, batch, hyper, key, updates)`` gets ``params = (policy, value,
+    log_std)`` and the flattened batch (``obs`` normalised, ``action``, ``log_prob``, ``mean``,
+    ``value``, ``advantage``, ``target``) and returns new params, opt state and scalar metrics.
+    """
+
+    name = ""
+    Config = OnPolicyConfig
+
+    def __init__(self, env, config):
+        self.env = env
+        self.cfg = config
+        self.obs_dim = obs_size(env)
+        self.act_dim = env.action_size
+        self.policy_net = MLP(config.hidden, self.act_dim, config.activation, output_scale=0.01)
+        self.value_net = MLP(config.hidden, 1, config.activation, output_scale=1.0)
+        self.steps_per_chunk = config.steps_per_update * config.updates_per_chunk
+
+    def init_opt(self, params, hyper):
+        raise NotImplementedError
+
+    def learn(self, params, opt_state, batch, hyper, key, updates):
+        raise NotImplementedError
+
+    def schedule(self, base, steps_per_update: int = 1):
+        """``base`` as a learning rate: decayed linearly to 0 over the run, or constant."""
+        cfg = self.cfg
+        if cfg.lr_schedule == "linear" and cfg.total_updates > 0:
+            return optax.linear_schedule(base, 0.0, cfg.total_updates * steps_per_update)
+        return base
+
+    def advantages(self, adv):
+        return normalise(adv) if self.cfg.normalize_advantages else adv
+
+    def init(self, key, hyper) -> OnPolicyState:
+        k_pi, k_v, k_env, key = jax.random.split(key, 4)
+        dummy = jnp.zeros((self.obs_dim,))
+        policy = self.policy_net.init(k_pi, dummy)
+        value = self.value_net.init(k_v, dummy)
+        log_std = jnp.full((self.act_dim,), hyper["init_log_std"], dtype=jnp.float32)
+        opt_state = self.init_opt((policy, value, log_std), hyper)
+        env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
+        return OnPolicyState(
+            policy,
+            value,
+            log_std,
+            opt_state,
+            RunningStats.create(self.obs_dim),
+            env_state,
+            key,
+            jnp.int32(0),
+            jnp.float32(0),
+        )
+
+    def _normalise(self, stats: RunningStats, obs):
+        return stats.normalise(obs) if self.cfg.normalize_obs else obs
+
+    def act(self, state: OnPolicyState, obs) -> jax.Array:
+        """Deterministic action(s) for raw observations."""
+        x = self._normalise(state.obs_stats, flatten_obs(obs))
+        return jnp.clip(self.policy_net.apply(state.policy, x), -1.0, 1.0)
+
+    def _rollout(self, state: OnPolicyState, hyper):
+        def step(carry, _):
+            env_state, key = carry
+            key, k_act = jax.random.split(key)
+            obs = flatten_obs(env_state.obs)
+            x = self._normalise(state.obs_stats, obs)
+            mean = self.policy_net.apply(state.policy, x)
+            action = mean + jnp.exp(state.log_std) * jax.random.normal(k_act, mean.shape)
+            next_state = jax.vmap(self.env.step)(env_state, action)
+            info = next_state.info
+            final_x = self._normalise(state.obs_stats, flatten_obs(info["final_obs"]))
+            out = {
+                "raw_obs": obs,
+                "obs": x,
+                "action": action,
+                "mean": mean,
+                "log_prob": gaussian_log_prob(action, mean, state.log_std),
+                "value": self.value_net.apply(state.value, x)[..., 0],
+                "next_value": self.value_net.apply(state.value, final_x)[..., 0],
+                "reward": next_state.reward * hyper["reward_scale"],
+                "done": next_state.done,
+                "termination": next_state.done * (1 - info["truncation"]),
+                "final": info["final"],
+            }
+            return (next_state, key), out
+
+        (env_state, key), traj = jax.lax.scan(
+            step, (state.env_state, state.key), None, length=self.cfg.rollout_len
+        )
+        return env_state, key, traj
+
+    def _update(self, state: OnPolicyState, hyper):
+        env_state, key, traj = self._rollout(state, hyper)
+        adv, target = gae(
+            traj["reward"],
+            traj["value"],
+            traj["next_value"],
+            traj["termination"],
+            traj["done"],
+            hyper["gamma"],
+            hyper["gae_lambda"],
+        )
+        batch = {k: traj[k] for k in ("obs", "action", "mean", "log_prob", "value")}
+        batch["advantage"], batch["target"] = adv, target
+        batch = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+        key, k_learn = jax.random.split(key)
+        params = (state.policy, state.value, state.log_std)
+        (policy, value, log_std), opt_state, metrics = self.learn(
+            params, state.opt_state, batch, hyper, k_learn, state.updates
+        )
+        obs_stats = (
+            state.obs_stats.update(traj["raw_obs"]) if self.cfg.normalize_obs else state.obs_stats
+        )
+        new_state = state.replace(
+            policy=policy,
+            value=value,
+            log_std=log_std,
+            opt_state=opt_state,
+            obs_stats=obs_stats,
+            env_state=env_state,
+            key=key,
+            updates=state.updates + 1,
+            env_steps=state.env_steps + self.cfg.steps_per_update,
+        )
+        metrics = dict(metrics, log_std=log_std.mean())
+        metrics.update(episode_stats(traj["done"], traj["final"]))
+        return new_state, metrics
+
+    def chunk(self, state: OnPolicyState, hyper):
+        """``updates_per_chunk`` updates; metrics averaged over them (episodes weighted)."""
+        state, metrics = jax.lax.scan(
+            lambda s, _: self._update(s, hyper), state, None, length=self.cfg.updates_per_chunk
+        )
+        return state, summarise_chunk(metrics)
+
+    def export(self, state: OnPolicyState) -> PolicyExport:
+        layers = [(np.asarray(w), np.asarray(b)) for w, b in mlp_layers(state.policy)]
+        return PolicyExport(
+            layers,
+            np.asarray(state.obs_stats.mean),
+            np.asarray(state.obs_stats.var),
+            self.cfg.normalize_obs,
+            self.cfg.activation,
+            "clip",
+        )
