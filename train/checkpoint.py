@@ -1,34 +1,150 @@
-"""Orbax checkpoints of the whole (seed-batched) training state, for ``--resume``."""
+"""Orbax checkpoints of the whole (seed-batched) training state, for ``--resume``, verified.
+
+Each saved step gets a digest file listing the size and SHA-256 of every file Orbax wrote for
+it. When a run's checkpoints are opened, every step is checked against its digest; one that
+fails (a truncated, deleted, rewritten or bit-flipped file, an emptied directory, a missing
+digest) is moved to ``checkpoints/corrupt/<step>`` with a one-line warning, so ``latest()`` and
+``restore()`` use the newest intact step and a later save of that step number starts clean.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import json
+import shutil
+import sys
 from pathlib import Path
 
 import jax
 import orbax.checkpoint as ocp
 
+DIGEST = "mjx_reach_digest.json"
+CORRUPT = "corrupt"
+
+
+class CheckpointError(ValueError):
+    """No usable checkpoint: the message says which steps were bad and why, in one line."""
+
+
+def file_digest(step_dir: Path) -> dict:
+    """``{relative path: [size, sha256]}`` of every file under ``step_dir`` but the digest."""
+    out = {}
+    for path in sorted(step_dir.rglob("*")):
+        if path.is_file() and path.name != DIGEST:
+            sha = hashlib.sha256()
+            with path.open("rb") as f:
+                for block in iter(lambda f=f: f.read(1 << 22), b""):
+                    sha.update(block)
+            out[str(path.relative_to(step_dir))] = [path.stat().st_size, sha.hexdigest()]
+    return out
+
+
+def problem(step_dir: Path) -> str | None:
+    """Why the checkpoint in ``step_dir`` cannot be trusted, or None if it matches its digest."""
+    try:
+        saved = json.loads((step_dir / DIGEST).read_text())["files"]
+        if not isinstance(saved, dict) or not saved:
+            raise ValueError
+    except FileNotFoundError:
+        return "it has no digest (the run may have stopped while saving it)"
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+        return f"its digest {DIGEST} is unreadable"
+    now = file_digest(step_dir)
+    for name, (size, sha) in saved.items():
+        if name not in now:
+            return f"{name} is missing"
+        if now[name][0] != size:
+            return f"{name} has {now[name][0]} bytes, {size} when saved (truncated or rewritten)"
+        if now[name][1] != sha:
+            return f"{name} changed since it was saved (flipped or overwritten bytes)"
+    return None
+
+
+def _steps(directory: Path) -> list[int]:
+    """Step numbers of the checkpoint directories in ``directory``, newest first."""
+    if not directory.is_dir():
+        return []
+    steps = [int(p.name) for p in directory.iterdir() if p.is_dir() and p.name.isdigit()]
+    return sorted(steps, reverse=True)
+
 
 class Checkpointer:
-    """Synchronous saves (a killed run keeps its last complete checkpoint), two kept."""
+    """Synchronous saves (a killed run keeps its last complete checkpoint), two kept, each
+    verified against its digest when the directory is opened."""
 
     def __init__(self, directory: Path):
+        self.directory = Path(directory).resolve()
+        self.skipped = self._set_aside_corrupt()
         options = ocp.CheckpointManagerOptions(max_to_keep=2, enable_async_checkpointing=False)
-        self.manager = ocp.CheckpointManager(Path(directory).resolve(), options=options)
+        self.manager = ocp.CheckpointManager(self.directory, options=options)
+
+    def _set_aside_corrupt(self) -> dict[int, str]:
+        """Move every step that fails its digest to ``corrupt/``; returns {step: reason}."""
+        steps = _steps(self.directory)
+        if steps and not any((self.directory / str(s) / DIGEST).exists() for s in steps):
+            print(
+                f"warning: the checkpoints in {self.directory} have no digests (saved before "
+                "they were verified): restoring them unchecked",
+                file=sys.stderr,
+            )
+            return {}
+        bad = {}
+        for step in steps:
+            reason = problem(self.directory / str(step))
+            if reason is None:
+                continue
+            bad[step] = reason
+            target = self.directory / CORRUPT / str(step)
+            if target.exists():
+                shutil.rmtree(target)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            (self.directory / str(step)).rename(target)
+        good = [s for s in steps if s not in bad]
+        for step, reason in bad.items():
+            then = f"using checkpoint {good[0]}" if good else "no intact checkpoint is left"
+            print(
+                f"warning: checkpoint {step} in {self.directory} is corrupt ({reason}); moved "
+                f"to {self.directory / CORRUPT / str(step)}; {then}",
+                file=sys.stderr,
+            )
+        return bad
 
     def save(self, step: int, state) -> None:
+        if step in self.manager.all_steps():  # a step of a run resumed from before it
+            self.manager.delete(step)
         self.manager.save(step, args=ocp.args.StandardSave(state), force=True)
         self.manager.wait_until_finished()
+        step_dir = self.directory / str(step)
+        digest = {"step": step, "files": file_digest(step_dir)}
+        tmp = step_dir / f"{DIGEST}.tmp"
+        tmp.write_text(json.dumps(digest, indent=1))
+        tmp.rename(step_dir / DIGEST)
 
     def latest(self) -> int | None:
+        """The newest intact step (corrupt ones were set aside when the directory opened)."""
         return self.manager.latest_step()
 
     def restore(self, like):
-        """The latest checkpoint, shaped like ``like`` (a state or its ``jax.eval_shape``)."""
+        """The newest intact checkpoint, shaped like ``like`` (a state or its
+        ``jax.eval_shape``): ``(step, state)``."""
         step = self.latest()
         if step is None:
+            if self.skipped:
+                reasons = "; ".join(f"step {s}: {r}" for s, r in self.skipped.items())
+                raise CheckpointError(
+                    f"no intact checkpoint in {self.directory} ({reasons}): start the run "
+                    "again without --resume (or under a new --run name)"
+                )
             raise FileNotFoundError("no checkpoint to resume from")
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, like)
-        return step, self.manager.restore(step, args=ocp.args.StandardRestore(abstract))
+        try:
+            return step, self.manager.restore(step, args=ocp.args.StandardRestore(abstract))
+        except (ValueError, TypeError, KeyError) as exc:  # intact files, another state layout
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise CheckpointError(
+                f"checkpoint {step} in {self.directory} does not fit this run's training state "
+                f"({reason}): was the run's config changed?"
+            ) from None
 
     def close(self) -> None:
         self.manager.close()
