@@ -1,11 +1,11 @@
-"""``mjx-reach-robot``: run a policy file on the WidowX MKII, or start the servo emulator.
+"""``mjx-reach-robot``: run a policy file on the WidowX MKII, stop the arm, or emulate the bus.
 
     mjx-reach-robot run POLICY [--config ROBOT.toml] [--port PORT] --goal fixed|random
                     [--episodes 20] [--log DIR] [--seed 0]
+    mjx-reach-robot stop [--config ROBOT.toml] [--port PORT]
     mjx-reach-robot emulate [--config ROBOT.toml] [--at reset|center]
 
-Exit status: 0 done, 1 stopped on a fault (torque off), 2 refused (config or policy file),
-130 interrupted (torque off).
+Each cause of exit has its own status (``hardware.exits.CODES``, printed by ``--help``).
 """
 
 from __future__ import annotations
@@ -16,14 +16,26 @@ import sys
 import threading
 import time
 
+from hardware import exits
 from hardware.config import ConfigError, load_config
+from hardware.driver import Driver, DriverError
 from hardware.emulator import Emulator
 from hardware.policy import PolicyFileError, load_policy
-from hardware.runner import GOALS, RunFailed, Runner, Stopped
+from hardware.runner import GOALS, RunFailed, Runner, SafetyStop
+
+KILL_9 = """\
+kill -9 (or a hard crash) cannot be caught: the servos keep their last goal position with
+torque on. Run `mjx-reach-robot stop --port PORT` from another shell (it broadcasts torque
+off and reads every servo back), or switch off the arm's 12 V supply."""
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mjx-reach-robot", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="mjx-reach-robot",
+        description=__doc__.split("\n")[0],
+        epilog=f"exit status of run:\n{exits.describe()}\n\n{KILL_9}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="evaluate a policy file on the arm (Env3/Env4)")
     run.add_argument("policy", help="exported policy file (.npz)")
@@ -33,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--episodes", type=int, default=20)
     run.add_argument("--log", help="directory for per-episode CSV logs and metrics.json")
     run.add_argument("--seed", type=int, default=0, help="seed of the random goals")
+    stop = sub.add_parser("stop", help="turn torque off on every servo (from another shell)")
+    stop.add_argument("--config", help="robot TOML giving the servo IDs")
+    stop.add_argument("--port", help="serial port, overrides bus.port")
     emu = sub.add_parser("emulate", help="serve an emulated servo bus on a pseudo terminal")
     emu.add_argument("--config", help="robot TOML giving the servo IDs and models")
     emu.add_argument(
@@ -44,6 +59,14 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _say(text: str) -> None:
+    """One line on stderr; a closed terminal (SIGHUP, a broken pipe) must not raise here."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
@@ -52,22 +75,52 @@ def main(argv=None) -> int:
             return _emulate(config, args.at)
         if args.port:
             config = config.with_overrides(port=args.port)
+        if args.command == "stop":
+            return _stop(config)
         if args.episodes < 1:
             raise ConfigError("--episodes must be at least 1")
         policy = load_policy(args.policy)
-        runner = Runner(config, policy, args.goal, log_dir=args.log, seed=args.seed)
+        runner = Runner(config, policy, args.goal, log_dir=args.log, seed=args.seed, final=True)
     except (ConfigError, PolicyFileError) as exc:
-        print(f"refused (nothing was sent to the arm): {exc}", file=sys.stderr)
-        return 2
+        _say(f"error: refused (nothing was sent to the arm): {exc}")
+        return exits.REFUSED
     try:
         runner.run(args.episodes)
+    except SafetyStop as exc:
+        _say(f"error: {exc}")
+        return exits.SAFETY_STOP
     except RunFailed as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    except (KeyboardInterrupt, Stopped):
-        print("interrupted: torque is off", file=sys.stderr)
-        return 130
-    return 0
+        _say(f"error: {exc}")
+        return exits.FAULT
+    except exits.Stopped as exc:
+        _say(f"interrupted: {exc}, torque is off")
+        return exc.exit_code
+    except KeyboardInterrupt:  # SIGINT outside the runner's guard (not the main thread)
+        _say("interrupted: torque is off")
+        return exits.SIGNAL_BASE + signal.SIGINT
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, torque already off
+        _say(f"error: internal error, torque is off: {type(exc).__name__}: {exc}")
+        return exits.INTERNAL
+    return exits.OK
+
+
+def _stop(config) -> int:
+    """Broadcast torque off and say which servos confirmed it."""
+    try:
+        state = Driver(config).stop_all()
+    except DriverError as exc:
+        _say(f"error: {exc}")
+        return exits.FAULT
+    on = [i for i, v in state.items() if v == 1]
+    silent = [i for i, v in state.items() if v is None]
+    if on or silent:
+        _say(
+            f"error: torque off was sent on {config.port}; still on: {on or 'none'}, "
+            f"no answer: {silent or 'none'}: switch off the arm's 12 V supply"
+        )
+        return exits.FAULT
+    _say(f"torque is off on servos {sorted(state)} ({config.port})")
+    return exits.OK
 
 
 def _emulate(config, at: str) -> int:

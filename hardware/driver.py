@@ -4,7 +4,12 @@
 torque limit and a moving-speed cap, enables torque, sync-writes goal positions in one packet
 and reads present positions (and temperature/load/voltage when asked). Every packet is retried
 a bounded number of times; what still fails raises ``CommError``, a servo's alarm bits raise
-``ServoAlarm``. ``torque_off`` never raises: it is the one call every failure path ends with.
+``ServoAlarm``. No dynamixel-sdk exception leaves the driver: the SDK indexes status packets
+without checking their length (a short, stale or garbled reply raises ``IndexError`` inside
+its ``ping``/``readTxRx``), so every SDK call counts an exception as a corrupt reply and
+retries; a reply whose data is shorter than asked counts the same. ``torque_off`` never
+raises: it is the one call every failure path ends with, and while the port is open it is
+also registered with ``atexit``.
 
 dynamixel-sdk 4.1's ``GroupBulkRead`` cannot run on protocol 1.0 (it passes an argument the
 protocol 1 handler does not take) and ``GroupSyncRead`` is protocol 2 only, so positions are
@@ -13,6 +18,7 @@ read one servo at a time.
 
 from __future__ import annotations
 
+import atexit
 import select
 
 import dynamixel_sdk as sdk
@@ -137,6 +143,10 @@ class Driver:
 
     def open(self) -> None:
         """Open the serial port and check every servo answers with its configured model."""
+        self._open_port()
+        self.ping_all()
+
+    def _open_port(self) -> None:
         try:
             self.port.setBaudRate(self.config.baud)
         except Exception as exc:  # pyserial raises SerialException / OSError
@@ -145,13 +155,39 @@ class Driver:
                 f"plugged in, the path (--port or bus.port) and that you may use it "
                 f"(member of the 'dialout' group)"
             ) from exc
-        self.ping_all()
+        atexit.register(self.torque_off)  # interpreter exit with the port still open
 
     def close(self) -> None:
         """Torque off, then release the port."""
         if self.port.is_open:
             self.torque_off()
             self.port.closePort()
+        atexit.unregister(self.torque_off)
+
+    def stop_all(self) -> dict[int, int | None]:
+        """Open the port, broadcast torque off and read back every servo's torque enable.
+
+        ``mjx-reach-robot stop`` calls this from another shell when a runner is stuck or was
+        killed with -9: the broadcast needs no answering servo. Returns {id: 0 | 1 | None}
+        (None: the servo did not answer the read-back).
+        """
+        self._open_port()
+        try:
+            self.torque_off()
+            state = {}
+            address = ADDR["torque_enable"]
+            for s in self.ticks.servos:
+
+                def call(s=s):
+                    return self.ph.read1ByteTxRx(self.port, s.id, address)
+
+                try:
+                    state[s.id] = self._retry(call, s, "read torque_enable", required=False)
+                except ServoAlarm:  # it answered with an alarm bit: report its state as unknown
+                    state[s.id] = None
+            return state
+        finally:
+            self.close()
 
     def ping_all(self) -> None:
         """Ping every configured ID; raise naming the IDs that are missing or of another model."""
@@ -213,7 +249,11 @@ class Driver:
         for dxl_id, t in zip(self.ticks.ids, ticks, strict=True):
             self.sync.changeParam(dxl_id, [sdk.DXL_LOBYTE(int(t)), sdk.DXL_HIBYTE(int(t))])
         for _ in range(self.config.retries + 1):
-            result = self.sync.txPacket()
+            try:
+                result = self.sync.txPacket()
+            except Exception:  # noqa: BLE001 - an SDK or port error counts as a failed try
+                self.port.is_using = False
+                result = sdk.COMM_TX_FAIL
             if result == sdk.COMM_SUCCESS:
                 self.last_goal = ticks
                 return ticks
@@ -251,9 +291,14 @@ class Driver:
 
     def _read(self, s, name: str, length: int) -> list[int]:
         address = ADDR[name]
-        return self._retry(
-            lambda: self.ph.readTxRx(self.port, s.id, address, length), s, f"read {name}"
-        )
+
+        def call():
+            data, result, error = self.ph.readTxRx(self.port, s.id, address, length)
+            if result == sdk.COMM_SUCCESS and len(data) != length:  # a stale or short reply
+                return data, sdk.COMM_RX_CORRUPT, 0
+            return data, result, error
+
+        return self._retry(call, s, f"read {name}")
 
     def _write1(self, s, name: str, value: int) -> None:
         def call():
@@ -274,8 +319,17 @@ class Driver:
         failed (or returns None when ``required`` is false).
         """
         result = sdk.COMM_SUCCESS
+        try:
+            self.port.ser.reset_input_buffer()  # a late reply to an earlier packet must not answer
+        except Exception:  # noqa: BLE001 - the port is gone: the call below fails and says so
+            pass
         for _ in range(self.config.retries + 1):
-            data, result, error = call()
+            try:  # (a retry keeps the buffer: a late reply to the same packet is an answer)
+                data, result, error = call()
+            except Exception:  # noqa: BLE001 - the SDK indexed a short or garbled reply
+                self.port.is_using = False
+                result = sdk.COMM_RX_CORRUPT
+                continue
             if result != sdk.COMM_SUCCESS:
                 continue
             alarms = [text for bit, text in ALARM_BITS.items() if error & bit]

@@ -1,20 +1,21 @@
-"""Env3/Env4 on the real arm: the robot-PC control loop of SPEC §6 and its metrics (SPEC §4).
+"""Env3/Env4 on the real arm: the robot-PC control loop (docs/reference.md#robot-pc) and its
+metrics (docs/reference.md#metrics).
 
 Every step: read present positions -> observation (``hardware.observation``) -> ``policy.act``
 -> scale by the action bounds -> ``Safety`` -> one sync write of goal positions -> sleep until
 the next period of a monotonic clock (deadlines are absolute, so the rate holds without drift).
 
 The policy file is checked against the robot config and the goal mode before the port is
-opened. Torque goes off on every way out: normal exit, Ctrl-C, SIGTERM, a comm error after
-the driver's retries, an alarm bit or over-temperature; the fault path sends it at once.
+opened. Torque goes off on every way out: normal exit, every catchable terminating signal
+(``hardware.exits.SIGNALS``, via ``SignalGuard``), a comm error after the driver's retries,
+an alarm bit or over-temperature, any other exception, and interpreter exit (the driver
+registers its torque-off with ``atexit`` while the port is open).
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import signal
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +25,7 @@ import numpy as np
 from hardware import observation, widowx
 from hardware.config import RobotConfig
 from hardware.driver import Driver, DriverError
+from hardware.exits import SignalGuard, Stopped
 from hardware.kinematics import end_effector
 from hardware.metrics import episode_metrics
 from hardware.policy import Policy, PolicyFileError
@@ -32,12 +34,12 @@ from hardware.safety import Safety, SafetyError
 GOALS = ("fixed", "random")
 
 
-class Stopped(Exception):  # noqa: N818 - reads as "the run was stopped"
-    """SIGTERM arrived; raised in the main thread so the loop unwinds to torque off."""
-
-
 class RunFailed(RuntimeError):
     """The run ended on a fault; torque is already off when this is raised."""
+
+
+class SafetyStop(RunFailed):
+    """The run's own checks stopped it (positions, tracking, actions); torque is off."""
 
 
 def check_policy(policy: Policy, config: RobotConfig, goal: str) -> dict:
@@ -100,7 +102,7 @@ class Episode:
 
 
 def metrics(episodes: list[Episode], control_dt: float) -> dict:
-    """SPEC §4 metrics (``hardware.metrics``, shared with the simulator) plus loop timing.
+    """The study's metrics (``hardware.metrics``, shared with the simulator) plus loop timing.
 
     Episodes may differ in length (early stop at 0.5 mm); a radius no episode reached has a
     reach time of None.
@@ -145,7 +147,9 @@ class Runner:
         seed: int = 0,
         clock=time.monotonic,
         out=print,
+        final: bool = False,
     ):
+        """``final``: the run is the process's last act; see ``SignalGuard``."""
         if goal not in GOALS:
             raise ValueError(f"goal must be one of {GOALS}, not {goal!r}")
         self.env = check_policy(policy, config, goal)
@@ -158,28 +162,34 @@ class Runner:
         self.safety = Safety(config, self.driver.ticks)
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self.rng = np.random.default_rng(seed)
-        self.clock, self.out = clock, out
+        self.clock, self.out, self.final = clock, out, final
 
     def run(self, episodes: int) -> dict:
         """Open the bus, run ``episodes`` episodes and return (and log) the metrics."""
-        main_thread = threading.current_thread() is threading.main_thread()
-        previous = signal.signal(signal.SIGTERM, _raise_stopped) if main_thread else None
-        try:
-            self.driver.open()
-            self.driver.configure()
-            self.reset_pose = self.safety.check_pose(self.config.reset_pose)
-            self.driver.enable_torque()
-            results = [self.episode(i) for i in range(episodes)]
-        except (DriverError, SafetyError) as exc:
-            self.driver.torque_off()
-            raise RunFailed(f"stopped on a fault, torque is off: {exc}") from exc
-        finally:
-            self.driver.close()
-            if main_thread:
-                signal.signal(signal.SIGTERM, previous)
+        with SignalGuard(self.final) as guard:
+            try:
+                self.driver.open()
+                self.driver.configure()
+                self.reset_pose = self.safety.check_pose(self.config.reset_pose)
+                self.driver.enable_torque()
+                results = [self.episode(i) for i in range(episodes)]
+            except (DriverError, SafetyError) as exc:
+                self._shutdown(guard)
+                raise RunFailed(f"stopped on a fault, torque is off: {exc}") from exc
+            finally:  # every other way out, exceptions and signals included
+                self._shutdown(guard)
         summary = metrics(results, self.config.control_dt)
         self.report(summary)
         return summary
+
+    def _shutdown(self, guard: SignalGuard) -> None:
+        """Torque off and release the port; a signal cannot cut this short."""
+        try:
+            guard.defer()
+            self.driver.close()
+        except Stopped:  # it came before defer(): only the first signal raises, so redo it
+            self.driver.close()
+            raise
 
     def goal(self) -> np.ndarray:
         if self.goal_mode == "fixed":
@@ -292,7 +302,3 @@ def _sleep_until(clock, deadline: float) -> None:
         if left <= 0:
             return
         time.sleep(left - 0.001 if left > 0.002 else 0)
-
-
-def _raise_stopped(signum, frame):
-    raise Stopped(f"stopped by signal {signum}")

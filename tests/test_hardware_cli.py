@@ -15,9 +15,10 @@ from hardware.cli import main
 from hardware.config import RobotConfig
 from hardware.driver import Driver
 from hardware.emulator import Emulator
+from hardware.exits import SIGNALS
 from hardware.policy import save_policy
 
-FAST_TOML = "[bus]\nlatency_timer_ms = 1.0\n[control]\nrate_hz = 100.0\nmoving_speed = 5.0\n"
+FAST_TOML = "[bus]\nlatency_timer_ms = 60.0\n[control]\nrate_hz = 2.0\nmoving_speed = 5.0\n"
 
 
 def write_policy(path, goal="fixed"):
@@ -32,6 +33,16 @@ def write_policy(path, goal="fixed"):
         "algorithm": "td3",
     }
     return save_policy(path, layers, np.zeros(15), np.ones(15), meta)
+
+
+@pytest.fixture(autouse=True)
+def _keep_signal_handlers():
+    """``main`` ignores the stop signals once a run is over (the process is about to exit);
+    put this test process's handlers back."""
+    saved = {s: signal.getsignal(s) for s in SIGNALS}
+    yield
+    for s, handler in saved.items():
+        signal.signal(s, handler)
 
 
 @pytest.fixture
@@ -100,7 +111,7 @@ def test_emulate_prints_a_pty_the_driver_can_use():
         assert select.select([proc.stdout], [], [], 10)[0], "emulate printed nothing"
         path = proc.stdout.readline().strip()
         assert os.path.exists(path)
-        config = RobotConfig(latency_timer_ms=1.0, rate_hz=100.0)
+        config = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0)
         with Driver(config, path) as drv:
             assert np.allclose(drv.read_positions(), config.reset_pose, atol=0.003)
         proc.send_signal(signal.SIGTERM)
@@ -121,3 +132,19 @@ def test_robot_side_imports_only_numpy_sdk_and_stdlib():
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "[]"
+
+
+def test_stop_turns_torque_off_left_on_by_a_killed_runner(fast_toml, capsys):
+    """What `kill -9` leaves (torque on, port closed without torque off), undone by `stop`."""
+    with Emulator.for_config(RobotConfig()) as emu:
+        drv = Driver(RobotConfig(latency_timer_ms=60.0, rate_hz=2.0), emu.path)
+        drv.open()
+        drv.enable_torque()
+        drv.port.closePort()  # gone without a torque-off packet, as after SIGKILL
+        assert emu.torque() == dict.fromkeys(range(1, 7), 1)
+        assert main(["stop", "--config", str(fast_toml), "--port", emu.path]) == 0
+        assert emu.torque() == dict.fromkeys(range(1, 7), 0)
+        assert "torque is off on servos [1, 2, 3, 4, 5, 6]" in capsys.readouterr().err
+        emu.inject(4, "missing")
+        assert main(["stop", "--config", str(fast_toml), "--port", emu.path]) == 1
+        assert "no answer: [4]" in capsys.readouterr().err

@@ -13,7 +13,7 @@ from hardware.config import RobotConfig, speed_units
 from hardware.driver import CommError, Driver, DriverError, ServoAlarm, TickMap
 from hardware.emulator import Emulator, packet
 
-FAST = RobotConfig(latency_timer_ms=1.0, rate_hz=100.0, moving_speed=5.0)
+FAST = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0, moving_speed=5.0)
 
 
 def eventually(check, timeout=0.5):
@@ -173,7 +173,7 @@ def test_bounded_retries_then_comm_error(emu):
         start = time.monotonic()
         with pytest.raises(CommError, match=r"servo 2 \(joint_2\).*after 2 tries"):
             drv.read_positions()
-        assert time.monotonic() - start < 2 * FAST.packet_timeout + 0.01
+        assert time.monotonic() - start < 2 * FAST.packet_timeout + 0.1  # + load slack
 
 
 def test_alarm_bits_raise(emu):

@@ -1,0 +1,46 @@
+"""Random catchable signals at random times against the emulator: torque off every time.
+
+``bench/robot_kills.py`` holds the harness (``--runs 100`` for the issue's target); here 20
+runs with a fixed seed cover every signal of ``hardware.exits.SIGNALS`` and the double
+Ctrl-C. Torque is checked on the emulator's own record of the bus after the runner process
+has ended, and the exit status must be 128 + the signal's number.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import signal
+from pathlib import Path
+
+from hardware import exits
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _harness():
+    spec = importlib.util.spec_from_file_location("robot_kills", ROOT / "bench" / "robot_kills.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_20_random_kills_leave_torque_off():
+    harness = _harness()
+    results = harness.kill_runs(20, seed=0)
+    assert [r for r in results if not r["torque_off"]] == []
+    assert [r for r in results if r["exit"] != r["expected_exit"]] == []
+    assert sum(r["torque_was_on"] for r in results) >= 15  # most runs killed mid-motion
+    hit = {r["signal"] for r in results}
+    assert len(hit) >= 6, hit  # the seed spreads the runs over the signals
+
+
+def test_double_ctrl_c_still_exits_130_with_torque_off(tmp_path):
+    harness = _harness()
+    policy = harness.write_policy(tmp_path / "p.npz")
+    toml = tmp_path / "robot.toml"
+    toml.write_text(harness.TOML)
+    with harness.Emulator.for_config(harness.CONFIG) as emu:
+        for delay in (0.05, 0.2, 0.35):
+            r = harness.kill_run(emu, policy, toml, harness.DOUBLE_CTRL_C, delay)
+            assert r["exit"] == exits.SIGNAL_BASE + signal.SIGINT, r
+            assert r["torque_off"] and r["torque_was_on"], r
