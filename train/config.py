@@ -143,6 +143,12 @@ _COUNTS = (
     "line_search_max_iter",
     "target_update_interval",
     "sub_sampling_factor",
+    "cg_iters",
+    "line_search_steps",
+    "vf_epochs",
+    "vf_minibatches",
+    "inverse_every",
+    "inverse_iters",
 )
 _RATES = (
     "learning_rate",
@@ -156,6 +162,8 @@ _RATES = (
     "reward_scale",
     "cg_damping",
     "rms_prop_eps",
+    "max_kl",
+    "damping",
 )
 _NON_NEGATIVE = (
     "seed",
@@ -180,6 +188,10 @@ CHECKS: dict[str, Check] = {
     "tau": fraction(low_open=True),
     "noise_correlation": fraction(high_open=True),
     "line_search_shrinking_factor": fraction(low_open=True, high_open=True),
+    "line_search_shrink": fraction(low_open=True, high_open=True),
+    "stats_decay": fraction(high_open=True),
+    "momentum": fraction(high_open=True),
+    "optimizer": one_of("rmsprop", "adam"),
     "hidden": Check(low=1, nonempty=True),
     "activation": one_of(*ACTIVATIONS),
     "lr_schedule": one_of("linear", "constant"),
