@@ -26,7 +26,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from train.offpolicy import CPU_SCALE
 
@@ -82,58 +81,61 @@ def make_trainer(algo: str, scale: dict):
     return cls(make_env(ENV, run.env_kwargs()), cfg), run
 
 
-def compiled(trainer):
-    hyper = trainer.cfg.hyper()
-    init = jax.jit(trainer.init)
-    state = init(jax.random.PRNGKey(0), hyper)
-    t0 = time.perf_counter()
-    chunk = jax.jit(trainer.chunk, donate_argnums=0).lower(state, hyper).compile()
-    return state, hyper, chunk, time.perf_counter() - t0
+def run_loop(trainer, progress_fn, stop, chunks: int = 1 << 40):
+    """One seed through the training loop every trainer uses (``train.loop``)."""
+    from train import loop
+
+    hyper = jax.tree.map(lambda x: x[None], trainer.cfg.hyper())
+    keys = jax.random.PRNGKey(0)[None]
+    return loop.train(trainer, hyper, keys, chunks, progress_fn=progress_fn, should_stop=stop)
 
 
 def throughput(algo: str, args) -> dict:
-    """Steady-state env-steps/s and gradient-steps/s (warm-up chunks excluded)."""
+    """Steady-state env-steps/s and gradient-steps/s (compilation and the random warm-up
+    before ``learning_starts`` excluded)."""
     trainer, _ = make_trainer(algo, args.scale)
     cfg = trainer.cfg
-    state, hyper, chunk, compile_s = compiled(trainer)
-    while int(state.env_steps) < cfg.learning_starts:  # time updates, not the random warm-up
-        state, _ = chunk(state, hyper)
-    jax.block_until_ready(state)
-    g0, t0 = int(state.grad_steps), time.perf_counter()
-    for _ in range(args.chunks):
-        state, _ = chunk(state, hyper)
-    jax.block_until_ready(state)
-    wall = time.perf_counter() - t0
+    timed: list = []  # (seconds, grad steps) of the chunks after the warm-up
+
+    def progress(update) -> None:
+        if int(update.state.env_steps[0]) - trainer.steps_per_chunk >= cfg.learning_starts:
+            timed.append((update.seconds, int(update.state.grad_steps[0])))
+
+    result = run_loop(trainer, progress, lambda _: len(timed) > args.chunks)
+    wall = sum(seconds for seconds, _ in timed[1:])
+    grads = timed[-1][1] - timed[0][1]
     return {"algo": algo, "num_envs": cfg.num_envs, "batch_size": cfg.batch_size,
-            "utd": cfg.grad_steps / cfg.collect_steps, "compile_s": compile_s,
+            "utd": cfg.grad_steps / cfg.collect_steps, "compile_s": result.compile_s,
             "env_steps_per_s": args.chunks * trainer.steps_per_chunk / wall,
-            "grad_steps_per_s": (int(state.grad_steps) - g0) / wall}  # fmt: skip
+            "grad_steps_per_s": grads / wall}  # fmt: skip
 
 
 def time_to_success(algo: str, args) -> dict:
-    """Training wall time until both ``TARGETS`` hold in deterministic evaluation."""
-    from eval.rollout import rollout_fn
-    from hardware.metrics import episode_metrics
+    """Training wall time until both ``TARGETS`` hold in the deterministic evaluation (100
+    episodes after every chunk, ``train.loop.evaluator``; its time excluded)."""
+    from train import loop
 
-    trainer, _ = make_trainer(algo, args.scale)
-    state, hyper, chunk, compile_s = compiled(trainer)
-    rollout = jax.jit(rollout_fn(trainer.env.env, trainer.act, 100))
-    train_wall, reached, curve = 0.0, {}, []
-    while train_wall < args.time_limit and len(reached) < len(TARGETS):
-        t0 = time.perf_counter()
-        state, _ = chunk(state, hyper)
-        jax.block_until_ready(state)
-        train_wall += time.perf_counter() - t0
-        dist, lengths, returns = rollout(state, jax.random.PRNGKey(len(curve)))
-        m = episode_metrics(np.asarray(dist), np.asarray(lengths), np.asarray(returns))
-        row = {"wall_s": train_wall, "env_steps": int(state.env_steps),
+    trainer, run = make_trainer(algo, args.scale)
+    evaluate = loop.evaluator(trainer, ENV, run.env_kwargs(), 100)
+    train_wall, reached, curve = [0.0], {}, []
+
+    def progress(update) -> None:
+        train_wall[0] += update.seconds
+        m = evaluate(update.state).metrics()[0]
+        row = {"wall_s": train_wall[0], "env_steps": update.env_steps,
                **{k: float(m[k]) for k in CURVE_KEYS}}  # fmt: skip
         curve.append(row)
         for key, target in TARGETS.items():
             if key not in reached and row[key] >= target:
-                reached[key] = {"wall_s": train_wall, "env_steps": row["env_steps"]}
+                reached[key] = {"wall_s": row["wall_s"], "env_steps": row["env_steps"]}
+
+    def done(_) -> bool:
+        return train_wall[0] >= args.time_limit or len(reached) == len(TARGETS)
+
+    result = run_loop(trainer, progress, done)
     both = len(reached) == len(TARGETS)
-    return {"algo": algo, "env": ENV, "obs": "dict", "compile_s": compile_s, "reached": reached,
+    return {"algo": algo, "env": ENV, "obs": "dict", "compile_s": result.compile_s,
+            "reached": reached,
             "wall_s_to_targets": max(r["wall_s"] for r in reached.values()) if both else None,
             "curve": curve}  # fmt: skip
 

@@ -26,11 +26,9 @@ import time
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from eval.rollout import rollout_fn
-from hardware.metrics import episode_metrics
-from train.common import init_batch, make_env
+from train import loop
+from train.common import make_env
 from train.ppo import PPO, PPOConfig
 
 GPU = dict(
@@ -68,37 +66,31 @@ def peak_memory() -> float | None:
     return peak / 2**20 if peak else None
 
 
-def batched(trainer, hyper, seeds: int):
+def batched(hyper, seeds: int):
+    """Dynamic hyperparameters and PRNG keys of ``seeds`` rows (scalars broadcast)."""
     hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (seeds,)) if jnp.ndim(x) == 0 else x, hyper)
-    keys = jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
-    init = functools.partial(init_batch, trainer)
-    chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
-    return init, chunk, keys, hyper
+    return hyper, jnp.stack([jax.random.PRNGKey(s) for s in range(seeds)])
 
 
 def throughput(env_name, obs, settings, seeds=1, chunks=4) -> dict:
-    """Env-steps/s of our PPO after compile, for ``seeds`` seeds in one program."""
+    """Env-steps/s of our PPO after compile, for ``seeds`` seeds in one program (the chunk
+    after compilation is a warm-up, untimed)."""
     env = make_env(env_name, {"obs": obs})
     cfg = PPOConfig(**settings).with_budget(10**9)
     trainer = PPO(env, cfg)
-    init, chunk, keys, hyper = batched(trainer, cfg.hyper(), seeds)
+    hyper, keys = batched(cfg.hyper(), seeds)
     t0 = time.perf_counter()
-    state = init(keys, hyper)
-    state, m = chunk(state, hyper)
-    jax.block_until_ready(m)
-    compile_s = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    for _ in range(chunks):
-        state, m = chunk(state, hyper)
-    jax.block_until_ready(m)
-    wall = time.perf_counter() - t1
+    times = []
+    result = loop.train(trainer, hyper, keys, chunks + 1, progress_fn=lambda u: times.append(u))
+    wall = sum(u.seconds for u in times[1:])
     steps = chunks * trainer.steps_per_chunk * seeds
     return {
         "seeds": seeds,
-        "compile_s": compile_s,
+        "compile_s": times[0].seconds + result.compile_s,  # compile and the first chunk
         "steady_s": wall,
         "env_steps_per_s": steps / wall,
         "peak_mib": peak_memory(),
+        "total_s": time.perf_counter() - t0,
     }
 
 
@@ -162,32 +154,30 @@ def brax_throughput(env_name, obs, settings, chunks=4) -> dict:
 def time_to_success(
     env_name, obs, settings, target=0.95, radius="5mm", limit_s=120.0, seeds=1, hyper_batch=None
 ) -> dict:
-    """Wall time (compile included) until the deterministic SR@radius reaches ``target``."""
+    """Wall time (compile and evaluation included) until the deterministic SR@radius (100
+    episodes after every chunk, ``train.loop.evaluator``) reaches ``target``."""
     env = make_env(env_name, {"obs": obs})
     cfg = PPOConfig(**settings).with_budget(int(limit_s * 3e7))
     trainer = PPO(env, cfg)
-    hyper = hyper_batch or cfg.hyper()
     n = seeds if hyper_batch is None else len(next(iter(hyper_batch.values())))
-    init, chunk, keys, hyper = batched(trainer, hyper, n)
-    rollout = jax.jit(jax.vmap(rollout_fn(env.env, trainer.act, 100), in_axes=(0, None)))
-    key = jax.random.PRNGKey(123)
+    hyper, keys = batched(hyper_batch or cfg.hyper(), n)
+    evaluate = loop.evaluator(trainer, env_name, {"obs": obs}, 100)
     t0 = time.perf_counter()
-    state = init(keys, hyper)
     history, reached = [], [None] * n
-    while not history or time.perf_counter() - t0 < limit_s:
-        state, m = chunk(state, hyper)
-        dist, lengths, returns = jax.device_get(rollout(state, key))
+
+    def progress(update) -> None:
+        sr = [m[f"success_{radius}"] for m in evaluate(update.state).metrics()]
         elapsed = time.perf_counter() - t0
-        sr = [
-            episode_metrics(dist[i], lengths[i], returns[i])[f"success_{radius}"] for i in range(n)
-        ]
-        steps = int(np.asarray(state.env_steps)[0])
-        history.append({"wall_s": elapsed, "env_steps": steps, "sr": sr})
+        history.append({"wall_s": elapsed, "env_steps": update.env_steps, "sr": sr})
         for i in range(n):
             if reached[i] is None and sr[i] >= target:
-                reached[i] = {"wall_s": elapsed, "env_steps": steps}
-        if all(r is not None for r in reached):
-            break
+                reached[i] = {"wall_s": elapsed, "env_steps": update.env_steps}
+
+    def done(_) -> bool:
+        return time.perf_counter() - t0 >= limit_s or all(r is not None for r in reached)
+
+    chunks = loop.num_chunks(trainer, cfg.total_updates * cfg.steps_per_update)
+    loop.train(trainer, hyper, keys, chunks, progress_fn=progress, should_stop=done)
     return {
         "env": env_name,
         "obs": obs,

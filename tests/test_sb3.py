@@ -11,7 +11,7 @@ import pytest
 
 from hardware.observation import flatten
 from hardware.policy import load_policy
-from train import sb3
+from train import algos, runner, sb3
 from train.cli import main
 from train.config import RunConfig
 
@@ -23,12 +23,12 @@ def _run(tmp_path, algo, backend, steps=200):
     run = RunConfig(algo=algo, obs=obs, total_steps=steps, run=f"{algo}_{backend}",
                     runs_dir=str(tmp_path), eval_episodes=2)  # fmt: skip
     small = {"backend": backend, "log_every": 100, "hidden": (32, 32)}
-    if algo not in sb3.ON_POLICY:
+    if not sb3.on_policy(algo):
         small.update(learning_starts=100, buffer_size=1000, batch_size=32)
     if algo in ("sb3_ppo", "trpo"):
         small.update(n_steps=16, batch_size=32)
     cfg = sb3.config_class(algo)(**small)
-    return run, cfg, sb3.train(run, cfg, quiet=True)
+    return run, cfg, runner.train(run, cfg, quiet=True)
 
 
 def _observations(run, backend, n=40):
@@ -45,7 +45,7 @@ def _observations(run, backend, n=40):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@pytest.mark.parametrize("algo", sorted(sb3.SB3_ALGOS))
+@pytest.mark.parametrize("algo", sorted(n for n, a in algos.ALGOS.items() if not a.is_jax))
 def test_trains_and_exports_parity(tmp_path, algo, backend):
     run, cfg, summary = _run(tmp_path, algo, backend)
     seed_dir = tmp_path / run.run / "seed_0"

@@ -15,8 +15,9 @@ from hardware.policy import FORMAT_VERSION, PolicyFileError, load_policy
 from train import cli
 from train.common import flatten_obs, init_batch, make_env
 from train.config import ConfigError, RunConfig, resolve
+from train.loop import NonFiniteError, check_finite
 from train.ppo import PPO, PPOConfig, gae
-from train.runner import NonFiniteError, load_config, train
+from train.runner import EXIT_NON_FINITE, RunStopped, load_config, train
 
 TINY = dict(
     num_envs=16, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2, hidden=(16, 16)
@@ -167,11 +168,16 @@ def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
     config["run"]["total_steps"] = 4 * STEPS_PER_CHUNK
     (tmp_path / "nan" / "config.yaml").write_text(yaml.safe_dump(config))
     run, algo = load_config(tmp_path / "nan")
-    with pytest.raises(NonFiniteError, match=r"seed 0: .* is not finite at env step 768"):
+    policy = tmp_path / "nan" / "seed_0" / "policy.npz"
+    policy.unlink()
+    with pytest.raises(RunStopped, match=r"seed 0: .* is not finite at env step 768") as stop:
         train(run, algo, resume=True, quiet=True)
+    assert stop.value.code == EXIT_NON_FINITE
+    assert "checkpoint at env step 512 kept" in str(stop.value) and "--resume" in str(stop.value)
     from train.checkpoint import Checkpointer
 
     assert Checkpointer(tmp_path / "nan" / "checkpoints").latest() == 2
+    load_policy(policy)  # the last good checkpoint's policy, exported
 
 
 def test_config_precedence_and_errors(tmp_path):
@@ -249,8 +255,6 @@ def test_ppo_learns_fixed_goal(tmp_path):
 def test_non_finite_parameter_names_its_seed_and_leaf():
     from flax import struct
 
-    from train.runner import check_finite
-
     @struct.dataclass
     class State:
         policy: dict
@@ -258,7 +262,6 @@ def test_non_finite_parameter_names_its_seed_and_leaf():
 
     state = State({"w": jnp.array([[1.0, 2.0], [jnp.nan, 1.0]])}, jnp.array([1, 2]))
     with pytest.raises(NonFiniteError, match=r"seed 4: parameter \.policy\['w'\] .* step 10"):
-        check_finite({"policy_loss": np.zeros(2)}, state, [3, 4], 10)
-    check_finite(
-        {"policy_loss": np.zeros(2)}, State({"w": jnp.ones((2, 2))}, state.steps), [3, 4], 10
-    )
+        check_finite({"policy_loss": np.zeros(2)}, state, ["seed 3", "seed 4"], 10)
+    ok = State({"w": jnp.ones((2, 2))}, state.steps)
+    check_finite({"policy_loss": np.zeros(2)}, ok, ["seed 3", "seed 4"], 10)

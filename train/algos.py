@@ -1,23 +1,111 @@
-"""Names of the training algorithms and where their trainers live (imported on demand)."""
+"""The one registry of training algorithms, JAX and Stable-Baselines3 alike.
+
+An entry names the algorithm's family and the class behind it (imported on demand, so listing
+the algorithms imports neither torch nor a trainer). Everything else — the config class, the
+bundled hyperparameters and the Optuna search space — follows from the entry. Adding an
+algorithm is one ``Algo(...)`` line in ``ALGOS``.
+"""
 
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass
+from pathlib import Path
 
-ALGOS = {
-    "ppo": "train.ppo:PPO",
-    "sac": "train.offpolicy:SAC",
-    "td3": "train.offpolicy:TD3",
-    "ddpg": "train.offpolicy:DDPG",
-    "sac_her": "train.offpolicy:SACHER",
-    "td3_her": "train.offpolicy:TD3HER",
+from mjx_reach.errors import ConfigError, did_you_mean
+
+JAX_ONPOLICY = "jax_onpolicy"
+JAX_OFFPOLICY = "jax_offpolicy"
+SB3 = "sb3"
+FAMILIES = (JAX_ONPOLICY, JAX_OFFPOLICY, SB3)
+HPARAMS_DIR = Path(__file__).resolve().parent / "hparams"
+SEARCH_DIR = Path(__file__).resolve().parent / "search"
+
+
+@dataclass(frozen=True)
+class Algo:
+    """One algorithm: ``target`` is ``module:attr`` of its JAX trainer or its SB3 class."""
+
+    name: str
+    family: str
+    target: str
+
+    @property
+    def is_jax(self) -> bool:
+        return self.family != SB3
+
+    @property
+    def hparams(self) -> Path:
+        """The bundled RL-Zoo-style hyperparameter file (may be absent: defaults only)."""
+        return HPARAMS_DIR / f"{self.name}.yaml"
+
+    @property
+    def search_space(self) -> Path:
+        """The bundled Optuna search space of ``mjx-reach tune``."""
+        return SEARCH_DIR / f"{self.name}.yaml"
+
+    def default_obs(self, env: str) -> str:
+        """The observation layout the bundled hyperparameters pick for ``env`` (else paper)."""
+        from train.config import load_yaml, sections
+
+        data = load_yaml(self.hparams) if self.hparams.exists() else {}
+        return sections(data, env, "paper", str(self.hparams)).get("obs", "paper")
+
+    def load(self):
+        """The class ``target`` names: a JAX trainer class or an SB3 algorithm class."""
+        module, attr = self.target.split(":")
+        return getattr(importlib.import_module(module), attr)
+
+    def config_class(self) -> type:
+        """The typed config dataclass that ``train.config.resolve`` fills for this algorithm."""
+        if self.is_jax:
+            return self.load().Config
+        from train.sb3 import config_class
+
+        return config_class(self.name)
+
+
+ALGOS: dict[str, Algo] = {
+    a.name: a
+    for a in (
+        Algo("ppo", JAX_ONPOLICY, "train.ppo:PPO"),
+        Algo("sac", JAX_OFFPOLICY, "train.offpolicy:SAC"),
+        Algo("td3", JAX_OFFPOLICY, "train.offpolicy:TD3"),
+        Algo("ddpg", JAX_OFFPOLICY, "train.offpolicy:DDPG"),
+        Algo("sac_her", JAX_OFFPOLICY, "train.offpolicy:SACHER"),
+        Algo("td3_her", JAX_OFFPOLICY, "train.offpolicy:TD3HER"),
+        Algo("a2c", SB3, "stable_baselines3:A2C"),
+        Algo("sb3_ppo", SB3, "stable_baselines3:PPO"),
+        Algo("trpo", SB3, "sb3_contrib:TRPO"),
+        Algo("sb3_ddpg", SB3, "stable_baselines3:DDPG"),
+        Algo("sb3_sac", SB3, "stable_baselines3:SAC"),
+        Algo("sb3_td3", SB3, "stable_baselines3:TD3"),
+        Algo("sb3_sac_her", SB3, "stable_baselines3:SAC"),
+        Algo("sb3_td3_her", SB3, "stable_baselines3:TD3"),
+    )
 }
-"""JAX trainers on the MJX env. Other modules add SB3 baselines through ``train.sb3``."""
+"""Every algorithm ``mjx-reach train`` and ``tune`` know. SB3 ``*_her`` entries add SB3's
+``HerReplayBuffer`` on the dict observations."""
+
+
+def get(name: str) -> Algo:
+    """The registry entry of ``name``, or a ConfigError listing every name (and the close one)."""
+    if name not in ALGOS:
+        raise ConfigError(
+            f"unknown algorithm {name!r}{did_you_mean(name, ALGOS)}; "
+            f"choose one of: {', '.join(sorted(ALGOS))}"
+        )
+    return ALGOS[name]
+
+
+def jax_names() -> list[str]:
+    """The JAX algorithms (both families), in registry order."""
+    return [a.name for a in ALGOS.values() if a.is_jax]
 
 
 def trainer_class(name: str):
-    """The trainer class of an algorithm, or an error listing the known ones."""
-    if name not in ALGOS:
-        raise ValueError(f"unknown algorithm {name!r}; choose one of: {', '.join(sorted(ALGOS))}")
-    module, attr = ALGOS[name].split(":")
-    return getattr(importlib.import_module(module), attr)
+    """The JAX trainer class of ``name`` (a ConfigError for unknown or SB3 names)."""
+    algo = get(name)
+    if not algo.is_jax:
+        raise ConfigError(f"{name!r} is an SB3 baseline, not a JAX trainer")
+    return algo.load()

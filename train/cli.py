@@ -1,4 +1,4 @@
-"""``mjx-reach`` command line: train (and, as they land, eval, report, tune, render, view)."""
+"""``mjx-reach`` command line: train, tune, eval, report, robustness, render and view."""
 
 from __future__ import annotations
 
@@ -10,15 +10,33 @@ from train import platform
 from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
 from train.tune import add_tune_parser, cmd_tune
 
+TRAIN_EPILOG = """\
+a run name that exists is refused unless --resume continues it or --overwrite starts it again.
+Ctrl-C stops after the running chunk (twice: at once), keeps the last checkpoint, exports its
+policies and prints the command that resumes the run.
+
+exit codes:
+{codes}"""
+
 
 def add_train_parser(sub) -> None:
-    p = sub.add_parser("train", help="train an agent (many seeds in one run)")
-    p.add_argument("--algo", default="ppo", help="algorithm (ppo, sac, td3, ...)")
-    p.add_argument("--env", default="WidowxReach-Fixed-v0", help="registered env name")
+    from train.runner import EXIT_CODES
+
+    codes = "\n".join(f"  {code:<4} {what}" for code, what in EXIT_CODES.items())
+    p = sub.add_parser(
+        "train",
+        help="train an agent (many seeds in one run)",
+        epilog=TRAIN_EPILOG.format(codes=codes),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--algo", default=None, help="algorithm (default ppo; see train/algos.py)")
+    p.add_argument("--env", default=None, help="registered env name (default Env1, fixed goal)")
     p.add_argument("--obs", default=None, help="observation layout: paper | goal | dict")
     p.add_argument("--seeds", type=int, default=None, help="number of seeds trained together")
     p.add_argument("--seed", type=int, default=None, help="first seed")
-    p.add_argument("--steps", type=int, default=None, help="env steps per seed")
+    p.add_argument(
+        "--steps", type=int, default=None, help="env steps per seed (--resume: extend to this)"
+    )
     p.add_argument("--num-envs", type=int, default=None, help="parallel envs per seed")
     p.add_argument("--run", default=None, help="run name (directory under runs/)")
     p.add_argument("--runs-dir", default=None, help="where run directories go (default runs/)")
@@ -28,9 +46,10 @@ def add_train_parser(sub) -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override any config key (repeatable)",
+        help="override any config key (repeatable; with --resume: the resumable ones)",
     )
-    p.add_argument("--resume", action="store_true", help="continue the named run")
+    p.add_argument("--resume", action="store_true", help="continue the named run where it is")
+    p.add_argument("--overwrite", action="store_true", help="delete the named run, start again")
     p.add_argument("--platform", default=None,
                    help="bundled settings scale: auto (cpu if no GPU) | cpu | gpu")  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -38,9 +57,13 @@ def add_train_parser(sub) -> None:
                    help="join a multi-host run via jax.distributed.initialize()")  # fmt: skip
 
 
+RESUME_FLAGS = ("algo", "env", "obs", "seeds", "seed", "num_envs", "hparams", "platform")
+"""Flags that describe a new run: ``--resume`` takes the saved ones instead."""
+
+
 def cmd_train(args) -> int:
-    from train.algos import trainer_class
-    from train.runner import default_run_name, load_config, train
+    from train import algos
+    from train.runner import default_run_name, resume_config, train
 
     if args.distributed:
         from train.parallel import initialize_distributed
@@ -49,31 +72,27 @@ def cmd_train(args) -> int:
     if args.resume:
         if not args.run:
             raise ConfigError("--resume needs --run NAME of the run to continue")
-        run_dir = Path(args.runs_dir or "runs") / args.run
-        from train import sb3
-
-        saved = (run_dir / "config.yaml").is_file() and load_yaml(run_dir / "config.yaml")
-        if saved and saved.get("run", {}).get("algo") in sb3.SB3_ALGOS:
+        given = [f"--{k.replace('_', '-')}" for k in RESUME_FLAGS if getattr(args, k) is not None]
+        if given or args.overwrite:
+            flags = ", ".join(given + ["--overwrite"] * args.overwrite)
             raise ConfigError(
-                f"{run_dir} is an SB3 baseline run; --resume covers the JAX trainers only: "
-                "start the SB3 run again under a new --run name"
+                f"--resume continues the saved config: drop {flags} (--steps and --set "
+                "change a resumed run)"
             )
-        run, algo_cfg = load_config(run_dir)
-        if args.steps:
-            run = RunConfig(**{**run.to_dict(), "total_steps": args.steps})
-        summary = train(run, algo_cfg, resume=True, quiet=args.quiet)
+        run_dir = Path(args.runs_dir or "runs") / args.run
+        overrides = parse_set(args.set)
+        if args.steps is not None:
+            overrides["total_steps"] = args.steps
+        run, algo_cfg, changes = resume_config(run_dir, overrides)
+        summary = train(run, algo_cfg, resume=True, quiet=args.quiet, changes=changes)
         return _report(summary, run_dir)
 
-    from train import sb3
-
-    if args.algo in sb3.SB3_ALGOS:  # SB3 baselines on the Gymnasium env: their own runner
-        cls, train = sb3.trainer_class(args.algo), sb3.train
-    else:
-        cls = trainer_class(args.algo)
+    algo_name = args.algo or "ppo"
+    env = args.env or "WidowxReach-Fixed-v0"
+    algo = algos.get(algo_name)
     user = load_yaml(args.hparams) if args.hparams else {}
-    first = {k: v for k, v in {"algo": args.algo, "env": args.env}.items()}
     where = str(args.hparams)
-    obs = args.obs or sections(user, args.env, "paper", where).get("obs") or _bundled_obs(args)
+    obs = args.obs or sections(user, env, "paper", where).get("obs") or algo.default_obs(env)
     flags = {
         "seeds": args.seeds,
         "seed": args.seed,
@@ -86,24 +105,16 @@ def cmd_train(args) -> int:
     }
     flags = {k: v for k, v in flags.items() if v is not None}
     overrides = [
-        (where, sections(user, args.env, obs, where)),
+        (where, sections(user, env, obs, where)),
         ("the command line", flags),
         ("--set", parse_set(args.set)),
     ]
-    run, algo_cfg = resolve(cls.Config, RunConfig(**first), overrides, args.env, obs)
+    run, algo_cfg = resolve(algo.config_class(), RunConfig(algo_name, env), overrides, env, obs)
     if not run.run:
         run = RunConfig(**{**run.to_dict(), "run": default_run_name(run)})
     print(platform.banner(run.platform, args.platform or "auto"))
-    summary = train(run, algo_cfg, quiet=args.quiet)
+    summary = train(run, algo_cfg, overwrite=args.overwrite, quiet=args.quiet)
     return _report(summary, Path(run.runs_dir) / run.run)
-
-
-def _bundled_obs(args) -> str:
-    from train.config import HPARAMS_DIR
-
-    path = HPARAMS_DIR / f"{args.algo}.yaml"
-    data = load_yaml(path) if path.exists() else {}
-    return sections(data, args.env, "paper").get("obs", "paper")
 
 
 def _report(summary: dict, run_dir: Path) -> int:
@@ -111,7 +122,7 @@ def _report(summary: dict, run_dir: Path) -> int:
     print(f"run directory: {run_dir}")
     print(
         f"train wall time: {summary['train_wall_s']:.1f} s for {len(summary['seeds'])} seed(s)"
-        f" (compile {summary['compile_s']:.1f} s)"
+        + (f" (compile {summary['compile_s']:.1f} s)" if summary.get("compile_s") else "")
     )
     print(
         "deterministic eval ({:.0f} episodes/seed): return {:.3f}  SR@50 {:.2f}  SR@20 {:.2f}  "
@@ -209,12 +220,17 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
+    from train.runner import EXIT_BAD_INPUT, RunStopped
+
     args = build_parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)
+    except RunStopped as exc:
+        print(f"mjx-reach {args.command}: {exc}", file=sys.stderr)
+        return exc.code
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"mjx-reach {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

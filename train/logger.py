@@ -6,7 +6,9 @@ import csv
 import math
 from pathlib import Path
 
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 CURVE = "curve.csv"
 
@@ -57,12 +59,36 @@ class CurveLogger:
             writer.close()
 
 
-def progress_bar() -> Progress:
+def status_text(metrics: dict, rate: float | None = None) -> str:
+    """The progress figures, return and success first (they must survive 80 columns):
+    means over the rows of a chunk's metrics (NaN-aware: rows with no finished episode)."""
+
+    def mean(key: str) -> float:
+        values = np.asarray(metrics[key], dtype=float)
+        return float(np.nanmean(values)) if np.isfinite(values).any() else math.nan
+
+    text = (
+        f"ret {mean('return'):.3f} SR@50 {mean('success_50mm'):.2f} SR@5 {mean('success_5mm'):.2f}"
+    )
+    return text if rate is None else f"{text} {_si(rate)}/s"
+
+
+def _si(value: float) -> str:
+    for unit, scale in (("M", 1e6), ("k", 1e3)):
+        if value >= scale:
+            return f"{value / scale:.1f}{unit}"
+    return f"{value:.0f}"
+
+
+def progress_bar(quiet: bool = False, console: Console | None = None) -> Progress:
+    """One line per task: label, figures, a short bar, steps and elapsed time. The figures
+    come before the bar, so a narrow terminal cuts the bar, not them. Quiet: shows nothing."""
     return Progress(
-        TextColumn("[bold]{task.description}"),
-        BarColumn(),
-        TextColumn("{task.completed:,.0f}/{task.total:,.0f} steps"),
+        TextColumn("{task.description}"),
         TextColumn("{task.fields[status]}"),
+        BarColumn(bar_width=10),
+        TextColumn("{task.completed:,.0f}/{task.total:,.0f}"),
         TimeElapsedColumn(),
-        TimeRemainingColumn(),
+        console=console,
+        disable=quiet,
     )

@@ -1,19 +1,27 @@
-"""The training loop every JAX algorithm shares: seeds vmapped, chunks jitted, nothing lost.
+"""A training run's life: its directory, config, training, evaluation, export and summary.
 
-``train(run, algo_cfg)`` trains ``run.seeds`` seeds in one compiled program. Between chunks
-it logs curves, shows progress, stops on non-finite values (keeping the last good checkpoint)
-and writes an Orbax checkpoint; at the end it evaluates each seed deterministically, exports a
-policy file per seed and writes ``summary.json``.
+``train(run, algo_cfg)`` serves every algorithm of ``train.algos``. JAX trainers run
+``train.loop.train`` (all seeds in one compiled program; curves, progress, checkpoints and the
+NaN guard between chunks); SB3 baselines train one process per seed (``train.sb3``). Both end
+in the same evaluation (the study's −d², ``EVAL_SEED``'s goals), policy files and
+``summary.json``.
+
+A run directory holds one run only: an existing one is refused unless resumed (``resume``) or
+started again (``overwrite``), and a start that fails before anything is worth keeping removes
+what it created. Ctrl-C and non-finite values end the run with ``RunStopped``: the last good
+checkpoint is kept, its policies are exported and the message says how to resume.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import operator
 import platform
+import shutil
+import signal
 import sys
+import threading
 import time
 from importlib import metadata
 from pathlib import Path
@@ -23,15 +31,26 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from eval.rollout import stacked_rollouts, study_env
 from hardware.metrics import over_seeds
-from train import parallel
-from train.algos import trainer_class
+from mjx_reach.errors import ConfigError
+from train import algos, loop
 from train.checkpoint import Checkpointer
 from train.common import init_batch, make_env
-from train.config import RunConfig
+from train.config import RunConfig, apply, split
 from train.export import export_policy
-from train.logger import CurveLogger, progress_bar
+from train.logger import CurveLogger, progress_bar, status_text
+from train.loop import NonFiniteError
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2  # a ConfigError: bad flag, key, value or file
+EXIT_NON_FINITE = 3  # the NaN guard stopped training (last good checkpoint kept)
+EXIT_INTERRUPTED = 130  # Ctrl-C (last checkpoint kept)
+EXIT_CODES = {
+    EXIT_OK: "success (or a finished run: nothing to do)",
+    EXIT_BAD_INPUT: "bad input: the one-line message names it and the fix",
+    EXIT_NON_FINITE: "training produced NaN/inf: last good checkpoint kept, policies exported",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C): last checkpoint kept, policies exported",
+}
 
 PACKAGES = (
     "jax",
@@ -47,13 +66,30 @@ PACKAGES = (
 )
 
 
-class NonFiniteError(RuntimeError):
-    """Training produced NaN/inf; the message names the seed, step and quantity."""
+class RunStopped(Exception):
+    """Training ended early; ``str()`` is one line (what happened, what was kept, how to
+    resume) and ``code`` the process exit code."""
+
+    def __init__(self, message: str, code: int):
+        super().__init__(message)
+        self.code = code
 
 
 def default_run_name(run: RunConfig) -> str:
     env = run.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
     return f"{run.algo}_{env}_{run.obs}_{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def run_dir_of(run: RunConfig) -> Path:
+    """Where ``run`` lives (multi-host: each extra process keeps its own copy below it)."""
+    run_dir = Path(run.runs_dir) / run.run
+    if jax.process_index() > 0:
+        run_dir = run_dir / f"process_{jax.process_index()}"
+    return run_dir
+
+
+def resume_command(run: RunConfig) -> str:
+    return f"mjx-reach train --resume --run {run.run} --runs-dir {run.runs_dir}"
 
 
 def versions() -> dict:
@@ -67,163 +103,316 @@ def versions() -> dict:
     return out
 
 
-def save_config(run_dir: Path, run: RunConfig, algo_cfg) -> None:
+def save_config(run_dir: Path, run: RunConfig, algo_cfg, changes: list | None = None) -> None:
     data = {"run": run.to_dict(), "algo": _plain(algo_cfg.to_dict())}
+    if changes:
+        data["changes"] = changes
     (run_dir / "config.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
 
 
 def load_config(run_dir: Path):
-    """The resolved configs saved with a run (for ``--resume``)."""
+    """``(run, algo_cfg)`` saved with a run, placed where the directory is now."""
+    run, algo_cfg, _ = resume_config(run_dir)
+    return run, algo_cfg
+
+
+def resume_config(run_dir: Path, overrides: dict | None = None):
+    """The configs saved with a run, placed where the directory is now (for ``--resume``).
+
+    ``overrides`` (``--set`` values) may change the run's length, evaluation and checkpointing
+    and the algorithm's dynamic hyperparameters — what a resumed state can take; other keys
+    are refused. Returns ``(run, algo_cfg, changes)``, ``changes`` the history to record.
+    """
+    run_dir = Path(run_dir)
     path = run_dir / "config.yaml"
-    if not path.exists():
-        raise FileNotFoundError(f"{run_dir} has no config.yaml: not a run directory to resume")
-    data = yaml.safe_load(path.read_text())
-    run = RunConfig(**data["run"])
-    cls = trainer_class(run.algo).Config
-    hidden = data["algo"].get("hidden")
-    algo = cls(**{**data["algo"], **({"hidden": tuple(hidden)} if hidden else {})})
-    return run, algo
+    if not path.is_file():
+        raise ConfigError(f"{run_dir} has no config.yaml: not a run directory to resume")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path} is not valid YAML ({exc}); start the run again") from None
+    if not isinstance(data, dict) or not isinstance(data.get("run"), dict):
+        raise ConfigError(
+            f"{path} is empty or not a run config: start the run again with --overwrite"
+        )
+    fields = {f.name for f in dataclasses.fields(RunConfig)}
+    run = RunConfig(**{k: v for k, v in data["run"].items() if k in fields})
+    run = dataclasses.replace(run, runs_dir=str(run_dir.parent), run=run_dir.name)
+    cls = algos.get(run.algo).config_class()
+    algo_cfg = apply(cls(), data.get("algo") or {}, f"{path} (algo)")
+    changes = list(data.get("changes") or [])
+    if overrides:
+        run_vals, env_vals, algo_vals = split(overrides, algo_cfg)
+        fixed = (set(run_vals) - RESUMABLE_RUN_KEYS) | set(env_vals)
+        fixed |= set(algo_vals) - set(getattr(algo_cfg, "DYNAMIC", ()))
+        if fixed:
+            allowed = sorted(RESUMABLE_RUN_KEYS | set(getattr(algo_cfg, "DYNAMIC", ())))
+            raise ConfigError(
+                f"--set {', '.join(sorted(fixed))} cannot change when resuming {run_dir.name} "
+                f"(the saved state depends on it); resumable keys: {', '.join(allowed)}"
+            )
+        run = apply(run, run_vals, "--set")
+        algo_cfg = apply(algo_cfg, algo_vals, "--set")
+        changes.append({"resumed": time.strftime("%Y-%m-%d %H:%M:%S"), "set": overrides})
+    return run, algo_cfg, changes
+
+
+RESUMABLE_RUN_KEYS = {"total_steps", "eval_episodes", "checkpoint_every"}
 
 
 def _plain(d: dict) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
-def check_finite(metrics: dict, state, seeds: list[int], step: int) -> None:
-    """Raise ``NonFiniteError`` naming the first seed and quantity that is not finite."""
-    episode_keys = {"return", "distance"} | {k for k in metrics if k.startswith("success_")}
-    for key, values in metrics.items():
-        if key in episode_keys:
-            continue  # NaN there only means no episode finished in this chunk
-        bad = ~np.isfinite(np.asarray(values))
-        if bad.any():
-            seed = seeds[int(np.argmax(bad))]
-            raise NonFiniteError(f"seed {seed}: {key} is not finite at env step {step}")
-    flags = jax.device_get(_finite_per_seed(state))  # small bools, not the whole state
-    for name, finite in flags.items():
-        if not finite.all():
-            seed = seeds[int(np.argmin(finite))]
-            raise NonFiniteError(f"seed {seed}: parameter {name} is not finite at env step {step}")
+def train(
+    run: RunConfig,
+    algo_cfg,
+    *,
+    resume: bool = False,
+    overwrite: bool = False,
+    quiet: bool = False,
+    changes: list | None = None,
+) -> dict:
+    """Train ``run.seeds`` seeds of ``run.algo``; the summary dict (see the module docstring).
 
-
-@jax.jit
-def _finite_per_seed(state):
-    """Per floating leaf, whether each seed's slice (leading axis) is all finite, on device."""
-    floats = {
-        jax.tree_util.keystr(path): leaf
-        for path, leaf in jax.tree_util.tree_leaves_with_path(state)
-        if jnp.issubdtype(leaf.dtype, jnp.floating)
-    }
-    return {k: jnp.isfinite(v).reshape(v.shape[0], -1).all(axis=1) for k, v in floats.items()}
-
-
-def train(run: RunConfig, algo_cfg, *, resume: bool = False, quiet: bool = False) -> dict:
-    """Train ``run.seeds`` seeds of ``run.algo`` together; returns the summary dict."""
-    run_dir = Path(run.runs_dir) / run.run
-    if jax.process_index() > 0:  # multi-host: each extra process keeps its own copy
-        run_dir = run_dir / f"process_{jax.process_index()}"
+    Raises ``ConfigError`` for a run directory that exists (without ``resume`` or
+    ``overwrite``) or is missing (with ``resume``), ``RunStopped`` when stopped early.
+    """
+    algo = algos.get(run.algo)
+    run_dir = run_dir_of(run)
+    created = not resume
+    if resume and not run_dir.is_dir():
+        raise ConfigError(f"no run directory {run_dir} to resume: check --run and --runs-dir")
+    if not resume and run_dir.exists() and any(run_dir.iterdir()):
+        if not overwrite:
+            raise ConfigError(
+                f"run directory {run_dir} already exists: --resume continues it, --overwrite "
+                "starts it again, or pick another --run name"
+            )
+        shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        if algo.is_jax:
+            return _train_jax(run, algo_cfg, run_dir, resume, quiet, changes)
+        if resume:
+            raise ConfigError(
+                f"{run_dir} is an SB3 baseline run; --resume covers the JAX trainers only: "
+                "start it again with --overwrite"
+            )
+        return _train_sb3(run, algo_cfg, run_dir, quiet)
+    except RunStopped:
+        raise
+    except BaseException:
+        if created and not _has_checkpoint(run_dir):
+            shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing behind
+        raise
+
+
+def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes) -> dict:
     seeds = [run.seed + i for i in range(run.seeds)]
-    env = make_env(run.env, run.env_kwargs())
-    cls = trainer_class(run.algo)
-    algo_cfg = (
-        algo_cfg.with_budget(run.total_steps) if hasattr(algo_cfg, "with_budget") else algo_cfg
-    )
-    trainer = cls(env, algo_cfg)
-    n_chunks = max(1, math.ceil(run.total_steps / trainer.steps_per_chunk))
+    cls = algos.get(run.algo).load()
+    if hasattr(algo_cfg, "with_budget"):
+        algo_cfg = algo_cfg.with_budget(run.total_steps)
+    trainer = cls(make_env(run.env, run.env_kwargs()), algo_cfg)
+    chunks = loop.num_chunks(trainer, run.total_steps)
+    steps = chunks * trainer.steps_per_chunk
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    done = (ckpt.latest() or 0) if resume else 0
+    if resume and done >= chunks and (run_dir / "summary.json").is_file():
+        ckpt.close()
+        summary = json.loads((run_dir / "summary.json").read_text())
+        print(
+            f"{run_dir} finished at {summary['total_steps_per_seed']:,} env steps per seed: "
+            "nothing to do (--steps N with a larger N extends it)"
+        )
+        return summary
+    if steps != run.total_steps:
+        print(
+            f"note: {run.algo} trains in chunks of {trainer.steps_per_chunk:,} env steps, so "
+            f"{run.total_steps:,} steps per seed become {steps:,} (recorded in summary.json)"
+        )
+    if not resume or changes:
+        save_config(run_dir, run, algo_cfg, changes)
     if not resume:
-        save_config(run_dir, run, algo_cfg)
         (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
 
     hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (len(seeds),)), algo_cfg.hyper())
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-    chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
-
-    t0 = time.perf_counter()
-    state = jax.block_until_ready(init_batch(trainer, keys, hyper))
-    ckpt = Checkpointer(run_dir / "checkpoints")
-    done_chunks = 0
-    if resume and ckpt.latest() is not None:
-        done_chunks, state = ckpt.restore(state)
-    mesh = parallel.device_mesh()
-    if mesh is not None:  # spread the env batch (and replay buffer) over every device
-        shardings = parallel.state_shardings(state, algo_cfg.num_envs, mesh)
-        state = jax.device_put(state, shardings)
-        out = (shardings, parallel.replicated(mesh))
-        chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, out_shardings=out)
-    logger = CurveLogger(
-        run_dir, seeds, resume_step=done_chunks * trainer.steps_per_chunk if resume else None
-    )
+    logger = CurveLogger(run_dir, seeds, resume_step=done * trainer.steps_per_chunk or None)
     prior_wall = _prior_wall(run_dir) if resume else 0.0
+    t0 = time.perf_counter()
+    saved = [done]
 
-    compile_s = None
-    with progress_bar() as bar:
-        task = bar.add_task(
-            f"{run.algo} {run.env} x{len(seeds)}",
-            total=n_chunks * trainer.steps_per_chunk,
-            completed=done_chunks * trainer.steps_per_chunk,
-            status="compiling…",
-            visible=not quiet,
-        )
-        for c in range(done_chunks, n_chunks):
-            tc = time.perf_counter()
-            state, metrics = chunk(state, hyper)
-            metrics = jax.device_get(metrics)
-            now = time.perf_counter()
-            if compile_s is None:
-                compile_s = now - tc
-            steps = (c + 1) * trainer.steps_per_chunk
-            check_finite(metrics, state, seeds, steps)
-            wall = prior_wall + now - t0
-            for i, seed in enumerate(seeds):
-                row = {"env_steps": steps, "wall_time": round(wall, 3)}
-                row.update({k: float(np.asarray(v)[i]) for k, v in metrics.items()})
-                logger.log(seed, row)
-            sps = trainer.steps_per_chunk * len(seeds) / max(now - tc, 1e-9)
-            status = (
-                f"{sps:,.0f} steps/s  return {np.nanmean(metrics['return']):.3f}  "
-                f"SR@50 {np.nanmean(metrics['success_50mm']):.2f}  "
-                f"SR@5 {np.nanmean(metrics['success_5mm']):.2f}"
+    def restore(state):
+        return ckpt.restore(state) if done else (0, state)
+
+    def progress(update: loop.Chunk) -> None:
+        wall = prior_wall + time.perf_counter() - t0
+        for i, seed in enumerate(seeds):
+            row = {"env_steps": update.env_steps, "wall_time": round(wall, 3)}
+            row.update({k: float(np.asarray(v)[i]) for k, v in update.metrics.items()})
+            logger.log(seed, row)
+        rate = trainer.steps_per_chunk * len(seeds) / max(update.seconds, 1e-9)
+        bar.update(task, completed=update.env_steps, status=status_text(update.metrics, rate))
+
+    def checkpoint(index: int, state) -> None:
+        if index % run.checkpoint_every == 0 or index == chunks:
+            ckpt.save(index, state)
+            saved[0] = index
+            _write_wall(run_dir, prior_wall + time.perf_counter() - t0)
+
+    stop = _StopOnSignal(quiet)
+    try:
+        with progress_bar(quiet) as bar, stop:
+            task = bar.add_task(
+                _label(run),
+                total=steps,
+                completed=done * trainer.steps_per_chunk,
+                status="compiling…",
             )
-            bar.update(task, completed=steps, status=status)
-            if (c + 1) % run.checkpoint_every == 0 or c + 1 == n_chunks:
-                ckpt.save(c + 1, state)
-                _write_wall(run_dir, wall)
-    ckpt.close()
+            result = loop.train(
+                trainer,
+                hyper,
+                keys,
+                chunks,
+                restore=restore,
+                progress_fn=progress,
+                checkpoint_fn=checkpoint,
+                should_stop=lambda _: stop.requested,
+                row_names=[f"seed {s}" for s in seeds],
+            )
+    except (KeyboardInterrupt, NonFiniteError) as exc:
+        logger.close()
+        interrupted = isinstance(exc, KeyboardInterrupt)
+        what = "interrupted" if interrupted else f"stopped: {exc}"
+        code = EXIT_INTERRUPTED if interrupted else EXIT_NON_FINITE
+        _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what, code, saved[0])
     logger.close()
-    train_wall = prior_wall + time.perf_counter() - t0
-    return finish(run, algo_cfg, trainer, state, seeds, run_dir, train_wall, compile_s)
+    if result.chunks < chunks:  # a Ctrl-C asked to stop after the chunk that was running
+        if saved[0] != result.chunks:
+            ckpt.save(result.chunks, result.state)
+            saved[0] = result.chunks
+        _export(run, trainer, result.state, seeds, run_dir, {})
+        ckpt.close()
+        _write_wall(run_dir, prior_wall + result.wall_s)
+        raise RunStopped(
+            f"interrupted at env step {result.chunks * trainer.steps_per_chunk:,} of {steps:,}: "
+            f"checkpoint kept, policies exported; resume: {resume_command(run)}",
+            EXIT_INTERRUPTED,
+        )
+    ckpt.close()
+    train_wall = prior_wall + result.wall_s
+    metrics = loop.evaluate(trainer, result.state, run.env, run.env_kwargs(), run.eval_episodes)
+    per_seed = dict(zip(seeds, metrics, strict=True))
+    _export(run, trainer, result.state, seeds, run_dir, per_seed, train_wall)
+    extra = {"compile_s": result.compile_s, "amortised_wall_s_per_seed": train_wall / len(seeds)}
+    return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, steps, extra)
 
 
-def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, compile_s) -> dict:
-    """Evaluate each seed (``eval.rollout``: the study's reward and ``EVAL_SEED``'s episodes,
-    as ``mjx-reach eval``), export, write the summary."""
-    eval_env = study_env(run.env, run.env_kwargs())
-    rollouts = stacked_rollouts(eval_env, trainer.act, state, run.eval_episodes)  # all seeds
-    per_seed = {}
-    for i, (seed, metrics) in enumerate(zip(seeds, rollouts.metrics(), strict=True)):
-        seed_state = jax.tree.map(operator.itemgetter(i), state)
-        per_seed[seed] = metrics
+def _label(run: RunConfig) -> str:
+    env = run.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
+    return f"{run.algo} {env} x{run.seeds}"
+
+
+class _StopOnSignal:
+    """While active, the first Ctrl-C asks the loop to stop after its chunk; a second one
+    interrupts at once (``KeyboardInterrupt``)."""
+
+    def __init__(self, quiet: bool):
+        self.quiet = quiet
+        self.requested = False
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print("\nstopping after this chunk (Ctrl-C again to stop now)", file=sys.stderr)
+
+    def __enter__(self):
+        self.previous = None
+        if threading.current_thread() is threading.main_thread():  # signals reach it only
+            self.previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc):
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+
+
+def _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what: str, code: int, saved: int):
+    """End a JAX run that stopped mid-chunk: export the last checkpoint's policies, or remove
+    the run if nothing was saved yet; raise ``RunStopped``."""
+    if not saved:
+        ckpt.close()
+        shutil.rmtree(run_dir, ignore_errors=True)
+        raise RunStopped(f"{what} before the first checkpoint: nothing kept", code)
+    like = jax.eval_shape(lambda: init_batch(trainer, keys, hyper))
+    step, state = ckpt.restore(like)
+    ckpt.close()
+    _export(run, trainer, state, seeds, run_dir, {})
+    raise RunStopped(
+        f"{what}; checkpoint at env step {step * trainer.steps_per_chunk:,} kept, its "
+        f"policies exported; resume: {resume_command(run)}",
+        code,
+    )
+
+
+def _export(run, trainer, state, seeds, run_dir, per_seed: dict, train_wall=None) -> None:
+    for i, seed in enumerate(seeds):
+        metrics = dict(per_seed.get(seed, {}))
+        if train_wall is not None:
+            metrics["train_wall_s"] = train_wall
         export_policy(
             run_dir / f"seed_{seed}" / "policy.npz",
-            trainer.export(seed_state),
+            trainer.export(jax.tree.map(operator.itemgetter(i), state)),
             algorithm=run.algo,
             seed=seed,
             env_name=run.env,
             env_kwargs=run.env_kwargs(),
-            metrics={**metrics, "train_wall_s": train_wall},
+            metrics=metrics,
         )
+
+
+def _train_sb3(run, algo_cfg, run_dir: Path, quiet: bool) -> dict:
+    from train import sb3
+
+    save_config(run_dir, run, algo_cfg)
+    (run_dir / "versions.json").write_text(json.dumps(sb3.versions(), indent=2))
+    try:
+        results, run_wall, workers = sb3.train_seeds(run, algo_cfg, quiet)
+    except KeyboardInterrupt:
+        shutil.rmtree(run_dir, ignore_errors=True)
+        raise RunStopped(
+            "interrupted; SB3 runs do not resume and nothing was kept: start it again",
+            EXIT_INTERRUPTED,
+        ) from None
+    train_wall = max(r["train_wall_s"] for r in results)
+    per_seed = {r["seed"]: r["metrics"] for r in results}
+    extra = {
+        "backend": algo_cfg.backend,
+        "train_wall_s_per_seed": {r["seed"]: r["train_wall_s"] for r in results},
+        "amortised_wall_s_per_seed": train_wall / len(results),
+        "run_wall_s": run_wall,  # processes, set-up, training, evaluation, export
+        "parallel_processes": workers,
+        "compile_s": 0.0,
+    }
+    return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, run.total_steps, extra)
+
+
+def write_summary(run, algo_cfg, run_dir: Path, per_seed: dict, train_wall, steps, extra) -> dict:
+    """``summary.json`` of a finished run, both families: the per-seed and over-seed metrics
+    of the study's evaluation, the env steps actually trained and the wall times."""
     mean, std = over_seeds(per_seed)
     summary = {
         "algo": run.algo,
         "env": run.env,
         "obs": run.obs,
         "env_options": run.env_options,
-        "seeds": seeds,
-        "total_steps_per_seed": run.total_steps,
+        "seeds": sorted(per_seed),
+        "total_steps_per_seed": steps,  # what was trained (whole chunks)
+        "steps_requested": run.total_steps,
         "train_wall_s": train_wall,  # every seed trained for the whole batched run
-        "amortised_wall_s_per_seed": train_wall / len(seeds),
-        "compile_s": compile_s,
+        **extra,
         "eval": per_seed,
         "eval_mean": mean,
         "eval_std": std,
@@ -231,6 +420,10 @@ def finish(run, algo_cfg, trainer, state, seeds, run_dir: Path, train_wall, comp
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
+
+
+def _has_checkpoint(run_dir: Path) -> bool:
+    return any(p.name.isdigit() for p in (run_dir / "checkpoints").glob("*"))
 
 
 def _write_wall(run_dir: Path, wall: float) -> None:

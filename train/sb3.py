@@ -1,10 +1,12 @@
 """Stable-Baselines3 baselines (the study's other algorithms) on the Gymnasium reacher.
 
-``mjx-reach train --algo a2c`` (or any name in ``SB3_ALGOS``) lands here. A run keeps the JAX
-runner's layout — ``config.yaml``, ``versions.json``, ``summary.json`` and per seed
-``curve.csv``, ``tb/`` and ``policy.npz`` — and its metrics: curves carry the episode statistics
-of each chunk of ``log_every`` env steps, the summary the SPEC §4 metrics of ``eval_episodes``
-deterministic episodes per seed. Seeds train as parallel processes, up to the core count.
+``mjx-reach train --algo a2c`` (or any ``sb3`` entry of ``train.algos``) lands here through
+``train.runner``, which owns the run directory and summary. A run keeps the JAX runner's
+layout — ``config.yaml``, ``versions.json``, ``summary.json`` and per seed ``curve.csv``,
+``tb/`` and ``policy.npz`` — and its metrics: curves carry the episode statistics
+of each chunk of ``log_every`` env steps, the summary the study's metrics of ``eval_episodes``
+deterministic episodes per seed (those of ``mjx-reach eval``). Seeds train as parallel
+processes, up to the core count.
 
 Each algorithm's config is a dataclass made from its SB3 constructor's scalar keywords (so the
 YAML keys are SB3's own names) plus the fields of ``SB3Config``. Observations go through
@@ -15,9 +17,7 @@ records), and every agent exports its deterministic actor to the robot-PC policy
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import inspect
-import json
 import math
 import os
 import time
@@ -28,23 +28,11 @@ from pathlib import Path
 
 import numpy as np
 
-from hardware.metrics import episode_metrics, over_seeds
+from mjx_reach.errors import ConfigError
+from train import algos
 from train.config import RunConfig
 from train.normalization import CLIP, EPS
 
-SB3_ALGOS = {
-    "a2c": "stable_baselines3:A2C",
-    "sb3_ppo": "stable_baselines3:PPO",
-    "trpo": "sb3_contrib:TRPO",
-    "sb3_ddpg": "stable_baselines3:DDPG",
-    "sb3_sac": "stable_baselines3:SAC",
-    "sb3_td3": "stable_baselines3:TD3",
-    "sb3_sac_her": "stable_baselines3:SAC",
-    "sb3_td3_her": "stable_baselines3:TD3",
-}
-"""Algorithm name -> SB3 class. The ``_her`` ones add ``HerReplayBuffer`` (dict observations)."""
-
-ON_POLICY = ("a2c", "sb3_ppo", "trpo")
 SKIPPED = ("policy", "env", "verbose", "seed", "device", "tensorboard_log", "policy_kwargs",
            "_init_setup_model", "stats_window_size", "optimize_memory_usage")  # fmt: skip
 PACKAGES = ("stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", "pybullet")
@@ -79,10 +67,18 @@ class SB3Config:
 
 
 def sb3_class(algo: str):
-    if algo not in SB3_ALGOS:
-        raise ValueError(f"unknown SB3 algorithm {algo!r}; choose one of {sorted(SB3_ALGOS)}")
-    module, attr = SB3_ALGOS[algo].split(":")
-    return getattr(importlib.import_module(module), attr)
+    """The SB3 class behind ``algo`` (its ``train.algos`` entry)."""
+    entry = algos.get(algo)
+    if entry.family != algos.SB3:
+        raise ConfigError(f"{algo!r} is a JAX trainer, not an SB3 baseline")
+    return entry.load()
+
+
+def on_policy(algo: str) -> bool:
+    """Whether ``algo``'s SB3 class collects rollouts (A2C, PPO, TRPO) rather than a buffer."""
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    return issubclass(sb3_class(algo), OnPolicyAlgorithm)
 
 
 def config_class(algo: str) -> type[SB3Config]:
@@ -94,22 +90,10 @@ def config_class(algo: str) -> type[SB3Config]:
             continue
         if isinstance(p.default, bool | int | float | str):
             extra.append((name, type(p.default), dataclasses.field(default=p.default)))
-    on_policy = algo in ON_POLICY
-    defaults = {"num_envs": 8, "hidden": (64, 64), "activation": "tanh"} if on_policy else {
+    defaults = {"num_envs": 8, "hidden": (64, 64), "activation": "tanh"} if on_policy(algo) else {
         "num_envs": 1, "hidden": (256, 256), "activation": "relu"}  # fmt: skip
     own = [(k, type(v), dataclasses.field(default=v)) for k, v in defaults.items()]
     return dataclasses.make_dataclass(f"{algo.upper()}Config", own + extra, bases=(SB3Config,))
-
-
-class Trainer:
-    """What ``train.cli`` asks of an algorithm's trainer before training: its ``Config``."""
-
-    def __init__(self, algo: str):
-        self.Config = config_class(algo)
-
-
-def trainer_class(algo: str) -> Trainer:
-    return Trainer(algo)
 
 
 def make_gym_env(run: RunConfig, backend: str):
@@ -138,7 +122,7 @@ def build_model(algo: str, cfg: SB3Config, venv, seed: int):
     activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[cfg.activation]
     hidden = list(cfg.hidden)
     kwargs = cfg.algo_kwargs()
-    if algo in ON_POLICY:
+    if on_policy(algo):
         policy_kwargs = {"net_arch": {"pi": hidden, "vf": hidden}, "activation_fn": activation,
                          "log_std_init": cfg.log_std_init}  # fmt: skip
     else:
@@ -219,32 +203,15 @@ def normalize(venv, obs):
     return venv.normalize_obs(obs) if isinstance(venv, VecNormalize) else obs
 
 
-def evaluate(model, venv, run: RunConfig, backend: str, seed: int, episodes: int,
-             batch: int = 10) -> dict:  # fmt: skip
-    """SPEC §4 metrics of ``episodes`` deterministic episodes (``model.predict``), stepped in
-    lockstep batches; an episode that terminates early keeps its last distance."""
-    envs = [make_gym_env(run, backend) for _ in range(min(batch, episodes))]
-    steps = envs[0].config.episode_length
-    dist = np.zeros((episodes, steps))
-    lengths = np.full(episodes, steps)
-    returns = np.zeros(episodes)
-    for start in range(0, episodes, len(envs)):
-        ids = list(range(start, min(start + len(envs), episodes)))
-        obs = [envs[j].reset(seed=10_000 + 1000 * seed + i)[0] for j, i in enumerate(ids)]
-        alive = np.ones(len(ids), bool)
-        for t in range(steps):
-            action, _ = model.predict(normalize(venv, _stack(obs)), deterministic=True)
-            for j, i in enumerate(ids):
-                if not alive[j]:
-                    dist[i, t] = dist[i, t - 1]
-                    continue
-                obs[j], reward, terminated, _, info = envs[j].step(action[j])
-                dist[i, t], returns[i] = info["distance"], returns[i] + reward
-                if terminated:
-                    alive[j], lengths[i] = False, t + 1
-    for env in envs:
-        env.close()
-    return episode_metrics(dist, lengths, returns)
+def evaluate(model, venv, run: RunConfig, backend: str, episodes: int) -> dict:
+    """The study's metrics of the deterministic policy (``model.predict``) on the episodes
+    ``mjx-reach eval --backend <backend>`` plays (``eval.evaluate.gym_metrics``)."""
+    from eval.evaluate import gym_metrics
+
+    def act(obs):
+        return model.predict(normalize(venv, obs), deterministic=True)[0]
+
+    return gym_metrics({"name": run.env, **run.env_kwargs()}, act, backend, episodes)
 
 
 def _stack(obs: list):
@@ -260,7 +227,7 @@ def policy_export(algo: str, model, venv, cfg: SB3Config):
     from train.common import PolicyExport
 
     policy = model.policy
-    if algo in ON_POLICY:
+    if on_policy(algo):
         modules, squash = [*policy.mlp_extractor.policy_net, policy.action_net], "clip"
     elif algo in ("sb3_sac", "sb3_sac_her"):
         modules, squash = [*policy.actor.latent_pi, policy.actor.mu], "tanh"
@@ -279,15 +246,16 @@ def policy_export(algo: str, model, venv, cfg: SB3Config):
     return PolicyExport(layers, mean, var, isinstance(venv, VecNormalize), cfg.activation, squash)
 
 
-def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None) -> dict:
+def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool = True) -> dict:
     """Train, log, evaluate and export one seed; returns its metrics and wall time.
 
-    ``sink(row)`` also sees every curve row (tuning reports them; False stops training).
+    ``sink(row)`` also sees every curve row (tuning reports them; False stops training);
+    unless ``quiet`` each row prints a progress line.
     """
     import torch
 
     from train.export import export_policy
-    from train.logger import CurveLogger
+    from train.logger import CurveLogger, status_text
 
     torch.set_num_threads(1)
     cfg = config_class(run.algo)(**algo_cfg)
@@ -296,6 +264,9 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None) -> dict:
 
     def log(row):
         logger.log(seed, row)
+        if not quiet:
+            done = f"{row['env_steps']:,}/{run.total_steps:,}"
+            print(f"{run.algo} seed {seed} {done} {status_text(row)}", flush=True)
         return sink(row) if sink else True
 
     venv = make_vec_env(run, cfg)
@@ -308,7 +279,7 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None) -> dict:
     if callback.stopped:  # pruned by a tuner: nothing to evaluate or keep
         venv.close()
         return {"seed": seed, "metrics": None, "train_wall_s": wall, "stopped": True}
-    metrics = evaluate(model, venv, run, cfg.backend, seed, run.eval_episodes)
+    metrics = evaluate(model, venv, run, cfg.backend, run.eval_episodes)
     export_policy(seed_dir / "policy.npz", policy_export(run.algo, model, venv, cfg),
                   algorithm=run.algo, seed=seed, env_name=run.env, env_kwargs=run.env_kwargs(),
                   metrics={**metrics, "train_wall_s": wall})  # fmt: skip
@@ -337,16 +308,12 @@ def versions() -> dict:
     return out
 
 
-def train(run: RunConfig, algo_cfg: SB3Config, *, quiet: bool = False) -> dict:
-    """Train ``run.seeds`` seeds (parallel processes up to the core count); the summary dict."""
-    from train.runner import save_config
-
-    run_dir = Path(run.runs_dir) / run.run
-    run_dir.mkdir(parents=True, exist_ok=True)
-    save_config(run_dir, run, algo_cfg)
-    (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
+def train_seeds(run: RunConfig, algo_cfg: SB3Config, quiet: bool = False):
+    """Train ``run.seeds`` seeds (parallel processes up to the core count), each evaluated and
+    exported; ``(per-seed results, wall time of it all, processes)``. ``train.runner`` owns
+    the run directory and writes the summary."""
     seeds = [run.seed + i for i in range(run.seeds)]
-    jobs = [(run, algo_cfg.to_dict(), s) for s in seeds]
+    jobs = [(run, algo_cfg.to_dict(), s, None, quiet) for s in seeds]
     workers = min(len(seeds), os.cpu_count() or 1)
     t0 = time.perf_counter()
     if workers == 1:
@@ -354,35 +321,4 @@ def train(run: RunConfig, algo_cfg: SB3Config, *, quiet: bool = False) -> dict:
     else:
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
             results = list(pool.map(_worker, jobs))
-    wall = time.perf_counter() - t0
-    train_wall = max(r["train_wall_s"] for r in results)
-    per_seed = {r["seed"]: r["metrics"] for r in results}
-    if not quiet:
-        for r in results:
-            m = r["metrics"]
-            print(f"seed {r['seed']}: {r['train_wall_s']:.1f} s, return {m['return']:.3f}, "
-                  f"SR@20 {m['success_20mm']:.2f}")  # fmt: skip
-    mean, std = over_seeds(per_seed)
-    summary = {
-        "algo": run.algo,
-        "env": run.env,
-        "obs": run.obs,
-        "env_options": run.env_options,
-        "backend": algo_cfg.backend,
-        "seeds": seeds,
-        "total_steps_per_seed": run.total_steps,
-        "train_wall_s": train_wall,  # seeds train at once: the slowest seed's learn() time
-        "train_wall_s_per_seed": {r["seed"]: r["train_wall_s"] for r in results},
-        "amortised_wall_s_per_seed": train_wall / len(seeds),
-        "run_wall_s": wall,  # everything: processes, set-up, training, evaluation, export
-        "parallel_processes": workers,
-        "compile_s": 0.0,
-        "eval": per_seed,
-        "eval_mean": mean,
-        "eval_std": std,
-        "algo_config": {
-            k: list(v) if isinstance(v, tuple) else v for k, v in algo_cfg.to_dict().items()
-        },  # fmt: skip
-    }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
-    return summary
+    return results, time.perf_counter() - t0, workers

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from train import algos
 from train.config import (
     ConfigError,
     RunConfig,
@@ -40,7 +41,6 @@ from train.config import (
     sections,
 )
 
-SEARCH_DIR = Path(__file__).resolve().parent / "search"
 TIE_BREAK = 1e-4
 """Weight of SR@20 in the single objective: decides between (nearly) equal returns only."""
 
@@ -118,18 +118,10 @@ class Tuning:
     seed: int
 
     def is_sb3(self) -> bool:
-        from train.sb3 import SB3_ALGOS
-
-        return self.algo in SB3_ALGOS
+        return not algos.get(self.algo).is_jax
 
     def config_class(self):
-        if self.is_sb3():
-            from train.sb3 import config_class
-
-            return config_class(self.algo)
-        from train.algos import trainer_class
-
-        return trainer_class(self.algo).Config
+        return algos.get(self.algo).config_class()
 
     def resolve(self, values: dict, run_name: str = ""):
         run = RunConfig(algo=self.algo, env=self.env, runs_dir=str(Path("runs") / "tune"))
@@ -140,7 +132,7 @@ class Tuning:
     def open(self):
         import optuna
 
-        sampler = optuna.samplers.TPESampler()
+        sampler = optuna.samplers.TPESampler(seed=self.seed)  # a rerun suggests the same trials
         pruner = optuna.pruners.MedianPruner(n_startup_trials=self.startup_trials,
                                              n_warmup_steps=self.warmup_chunks)  # fmt: skip
         return optuna.load_study(study_name=self.study, storage=self.storage, sampler=sampler,
@@ -171,16 +163,28 @@ def _report(tuning: Tuning, trial, chunk: int, value: float) -> bool:
 def _finish(study, tuning: Tuning, trial, metrics: dict | None, pruned: bool) -> None:
     from optuna.trial import TrialState
 
+    params = " ".join(f"{k}={_short(v)}" for k, v in trial.params.items())
     if pruned:
         study.tell(trial, state=TrialState.PRUNED)
+        print(f"trial {trial.number}: pruned  {params}", flush=True)
         return
     values = _values(tuning, metrics)
     if not np.all(np.isfinite(values)):
         study.tell(trial, state=TrialState.FAIL)
+        print(f"trial {trial.number}: failed (non-finite return)  {params}", flush=True)
         return
     for key, value in metrics.items():
         trial.set_user_attr(key, value)
     study.tell(trial, values)
+    print(
+        f"trial {trial.number}: return {metrics['return']:.3f} SR@20 "
+        f"{metrics['success_20mm']:.2f} SR@5 {metrics['success_5mm']:.2f}  {params}",
+        flush=True,
+    )
+
+
+def _short(value) -> str:
+    return f"{value:.3g}" if isinstance(value, float) else str(value)
 
 
 def sb3_trial(study, tuning: Tuning, trial, eval_episodes: int) -> None:
@@ -199,14 +203,13 @@ def sb3_trial(study, tuning: Tuning, trial, eval_episodes: int) -> None:
 
 
 def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
-    """A batch of JAX trials trained together: dynamic fields vmapped over a leading axis."""
+    """A batch of JAX trials trained together (``train.loop``, dynamic fields vmapped over a
+    leading axis), pruned chunk by chunk and evaluated together."""
     import jax
     import jax.numpy as jnp
 
-    from eval.rollout import rollout_fn
-    from hardware.metrics import episode_metrics
-    from train.algos import trainer_class
-    from train.common import init_batch, make_env, stack_trees
+    from train import loop
+    from train.common import make_env, stack_trees
 
     configs = [tuning.resolve(suggest(t, tuning.space)) for t in trials]
     run, cfg = configs[0]
@@ -215,32 +218,39 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
         differ = {k for k, v in other.to_dict().items() if v != getattr(cfg, k)} - dynamic
         differ |= {"run or env settings"} if other_run != run else set()
         if differ:
-            raise ConfigError(f"batched trials may differ in dynamic fields only "
-                              f"({', '.join(sorted(dynamic))}), not {sorted(differ)}")  # fmt: skip
+            raise ConfigError(
+                f"batched trials may differ in dynamic fields only "
+                f"({', '.join(sorted(dynamic))}), not {sorted(differ)}"
+            )
     hyper = stack_trees([c.hyper() for _, c in configs])
     cfg = cfg.with_budget(run.total_steps) if hasattr(cfg, "with_budget") else cfg
-    trainer = trainer_class(run.algo)(make_env(run.env, run.env_kwargs()), cfg)
+    trainer = algos.get(run.algo).load()(make_env(run.env, run.env_kwargs()), cfg)
     keys = jnp.stack([jax.random.PRNGKey(run.seed)] * len(trials))
-    state = init_batch(trainer, keys, hyper)
-    chunk = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
     alive = list(range(len(trials)))
-    for c in range(max(1, math.ceil(run.total_steps / trainer.steps_per_chunk))):
-        state, metrics = chunk(state, hyper)
-        returns = np.asarray(metrics["return"])
+
+    def prune(update) -> None:
+        returns = np.asarray(update.metrics["return"])
         for i in list(alive):
-            if _report(tuning, trials[i], c + 1, float(returns[i])):
+            if _report(tuning, trials[i], update.index, float(returns[i])):
                 _finish(study, tuning, trials[i], None, pruned=True)
                 alive.remove(i)
-        if not alive:
-            return
+
+    chunks = loop.num_chunks(trainer, run.total_steps)
+    result = loop.train(
+        trainer,
+        hyper,
+        keys,
+        chunks,
+        progress_fn=prune,
+        should_stop=lambda _: not alive,
+        check=False,
+    )
+    if not alive:
+        return
     # every surviving trial's evaluation episodes in one program too
-    rollout = rollout_fn(make_env(run.env, run.env_kwargs()).env, trainer.act, eval_episodes)
-    survivors = jax.tree.map(lambda x: x[np.asarray(alive)], state)
-    key = jax.random.PRNGKey(10_000 + run.seed)
-    dist, lengths, returns = jax.device_get(
-        jax.jit(jax.vmap(rollout, in_axes=(0, None)))(survivors, key))  # fmt: skip
-    for j, i in enumerate(alive):
-        metrics = episode_metrics(dist[j], lengths[j], returns[j])
+    survivors = jax.tree.map(lambda x: x[np.asarray(alive)], result.state)
+    scores = loop.evaluate(trainer, survivors, run.env, run.env_kwargs(), eval_episodes)
+    for i, metrics in zip(alive, scores, strict=True):
         _finish(study, tuning, trials[i], metrics, pruned=False)
 
 
@@ -265,13 +275,43 @@ def _parse_enqueue(item: str) -> dict:
     return parse_set([kv for kv in item.split(",") if kv])
 
 
+def provenance(study, tuning: Tuning, best) -> dict:
+    """Where a best-parameters file came from: study, trials, best value, date and device."""
+    states = [t.state.name for t in study.get_trials(deepcopy=False)]
+    return {
+        "study": tuning.study,
+        "storage": tuning.storage,
+        "algo": tuning.algo,
+        "env": tuning.env,
+        "obs": tuning.obs,
+        "trials": len(states),
+        "complete": states.count("COMPLETE"),
+        "pruned": states.count("PRUNED"),
+        "best_trial": best.number,
+        "best_value": best.values if tuning.multi else best.value,
+        "objective": "return, SR@20" if tuning.multi else f"return + {TIE_BREAK:g} x SR@20",
+        "date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
+        "device": _device(tuning),
+    }
+
+
+def _device(tuning: Tuning) -> str:
+    if tuning.is_sb3():
+        return "cpu (SB3, torch)"
+    import jax
+
+    return ", ".join(sorted({d.device_kind for d in jax.devices()}))
+
+
 def write_best(study, tuning: Tuning, path: Path) -> Path:
-    """The best trial's values (with the tuned env's obs layout) as an RL-Zoo-style YAML."""
+    """The best trial's values (with the tuned env's obs layout) as an RL-Zoo-style YAML whose
+    header comments record the provenance (``provenance``)."""
     best = max(study.best_trials, key=lambda t: t.values[0]) if tuning.multi else study.best_trial
     params = {k: list(v) if isinstance(v, tuple) else v for k, v in best.params.items()}
-    header = (f"# Tuned by `mjx-reach tune` (study {tuning.study!r}, trial {best.number}, "
-              f"value(s) {best.values}).\n# Use: mjx-reach train --algo {tuning.algo} "
-              f"--env {tuning.env} --hparams {path}\n")  # fmt: skip
+    lines = ["Tuned by `mjx-reach tune`."]
+    lines += [f"{k}: {v}" for k, v in provenance(study, tuning, best).items()]
+    lines.append(f"Use: mjx-reach train --algo {tuning.algo} --env {tuning.env} --hparams {path}")
+    header = "".join(f"# {line}\n" for line in lines)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(header + yaml.safe_dump({tuning.env: {"obs": tuning.obs, **params}}))
     return path
@@ -280,10 +320,9 @@ def write_best(study, tuning: Tuning, path: Path) -> Path:
 def cmd_tune(args: argparse.Namespace) -> int:
     import optuna
 
-    from train.cli import _bundled_obs
-
+    algo = algos.get(args.algo)
     user = load_yaml(args.hparams) if args.hparams else {}
-    obs = args.obs or sections(user, args.env, "paper").get("obs") or _bundled_obs(args)
+    obs = args.obs or sections(user, args.env, "paper").get("obs") or algo.default_obs(args.env)
     short = args.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
     name = args.study or f"{args.algo}_{short}_{obs}"
     counts = ("trials", "workers", "batch", "steps", "eval_episodes")
@@ -297,7 +336,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     fixed = [(where, sections(user, args.env, obs, where)), ("--set", parse_set(args.set))]
     if args.steps is not None:
         fixed.append(("--steps", {"total_steps": args.steps}))
-    space = load_space(args.search or SEARCH_DIR / f"{args.algo}.yaml", args.env, obs)
+    space = load_space(args.search or algo.search_space, args.env, obs)
     tuning = Tuning(args.algo, args.env, obs, name, storage, args.trials, args.batch,
                     args.objective == "multi", space, fixed, args.startup_trials,
                     args.warmup_chunks, args.seed)  # fmt: skip
