@@ -6,8 +6,9 @@ and reads present positions (and temperature/load/voltage when asked). Every pac
 a bounded number of times; what still fails raises ``CommError``, a servo's alarm bits raise
 ``ServoAlarm``. No dynamixel-sdk exception leaves the driver: the SDK indexes status packets
 without checking their length (a short, stale or garbled reply raises ``IndexError`` inside
-its ``ping``/``readTxRx``), so every SDK call counts an exception as a corrupt reply and
-retries; a reply whose data is shorter than asked counts the same. ``torque_off`` never
+its ``ping``/``readTxRx``, or passes the checksum off as data), so pings and reads go through
+``Driver._transact``, which checks each status packet's LENGTH, and every SDK call counts an
+exception as a corrupt reply and retries. ``torque_off`` never
 raises: it is the one call every failure path ends with, and while the port is open it is
 also registered with ``atexit``.
 
@@ -175,16 +176,14 @@ class Driver:
         try:
             self.torque_off()
             state = {}
-            address = ADDR["torque_enable"]
             for s in self.ticks.servos:
-
-                def call(s=s):
-                    return self.ph.read1ByteTxRx(self.port, s.id, address)
-
                 try:
-                    state[s.id] = self._retry(call, s, "read torque_enable", required=False)
+                    data = self._retry(lambda s=s: self._transact(
+                        s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1
+                    ), s, "read torque_enable", required=False)  # fmt: skip
                 except ServoAlarm:  # it answered with an alarm bit: report its state as unknown
-                    state[s.id] = None
+                    data = None
+                state[s.id] = None if data is None else data[0]
             return state
         finally:
             self.close()
@@ -194,7 +193,7 @@ class Driver:
         missing, wrong = [], []
         for s in self.ticks.servos:
             model = widowx.SERVO_MODELS[s.model]
-            number = self._retry(lambda s=s: self.ph.ping(self.port, s.id), s, "ping", False)
+            number = self._retry(lambda s=s: self._ping(s), s, "ping", False)
             if number is None:
                 missing.append(f"{s.id} ({s.dof})")
             elif number != model.model_number:
@@ -291,14 +290,31 @@ class Driver:
 
     def _read(self, s, name: str, length: int) -> list[int]:
         address = ADDR[name]
+        return self._retry(lambda: self._transact(s.id, sdk.INST_READ, [address, length], length),
+                           s, f"read {name}")  # fmt: skip
 
-        def call():
-            data, result, error = self.ph.readTxRx(self.port, s.id, address, length)
-            if result == sdk.COMM_SUCCESS and len(data) != length:  # a stale or short reply
-                return data, sdk.COMM_RX_CORRUPT, 0
-            return data, result, error
+    def _ping(self, s) -> tuple[int | None, int, int]:
+        """PING, then read the model number: (model number, result, error)."""
+        _, result, error = self._transact(s.id, sdk.INST_PING, [], 0)
+        if result != sdk.COMM_SUCCESS:
+            return None, result, error
+        data, result, error = self._transact(s.id, sdk.INST_READ, [ADDR["model_number"], 2], 2)
+        return (data[0] | data[1] << 8 if result == sdk.COMM_SUCCESS else None), result, error
 
-        return self._retry(call, s, f"read {name}")
+    def _transact(self, dxl_id: int, instruction: int, params: list[int], answer: int):
+        """One instruction and its status packet: (data, result, error), checked for length.
+
+        The SDK's ``readTxRx`` slices ``answer`` bytes off the packet without checking its
+        LENGTH field, so a short or stale status packet hands back the checksum (or nothing)
+        as data; here such a packet is a corrupt reply.
+        """
+        tx = [0xFF, 0xFF, dxl_id, len(params) + 2, instruction, *params, 0]
+        rx, result, error = self.ph.txRxPacket(self.port, tx)
+        if result != sdk.COMM_SUCCESS:
+            return [], result, 0
+        if len(rx) != answer + 6 or rx[3] != answer + 2:
+            return [], sdk.COMM_RX_CORRUPT, 0
+        return list(rx[5 : 5 + answer]), result, error
 
     def _write1(self, s, name: str, value: int) -> None:
         def call():
@@ -312,19 +328,25 @@ class Driver:
 
         self._retry(call, s, f"write {name}")
 
+    def _flush_input(self) -> None:
+        try:
+            self.port.ser.reset_input_buffer()
+        except Exception:  # noqa: BLE001 - the port is gone: the call that follows says so
+            pass
+
     def _retry(self, call, s, what: str, required: bool = True):
         """Run ``call() -> (data, result, error)`` up to retries+1 times.
 
         Returns the data; raises ServoAlarm on an alarm bit and CommError when every try
         failed (or returns None when ``required`` is false).
         """
-        result = sdk.COMM_SUCCESS
-        try:
-            self.port.ser.reset_input_buffer()  # a late reply to an earlier packet must not answer
-        except Exception:  # noqa: BLE001 - the port is gone: the call below fails and says so
-            pass
+        result = sdk.COMM_RX_CORRUPT
         for _ in range(self.config.retries + 1):
-            try:  # (a retry keeps the buffer: a late reply to the same packet is an answer)
+            # Drop what is waiting (a late reply to an earlier packet, a garbled one), except
+            # after a timeout: then a late reply to this same packet is a valid answer.
+            if result != sdk.COMM_RX_TIMEOUT:
+                self._flush_input()
+            try:
                 data, result, error = call()
             except Exception:  # noqa: BLE001 - the SDK indexed a short or garbled reply
                 self.port.is_using = False

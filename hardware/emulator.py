@@ -5,7 +5,9 @@ real dynamixel-sdk sends to its slave path: PING, READ, WRITE (also broadcast) a
 Each servo keeps a protocol 1.0 control table; with torque on its present position moves
 toward the goal at its moving speed. Every instruction it receives is recorded (bounded), so
 tests can inspect exactly what reached the bus. ``inject`` adds faults: lost replies,
-corrupt checksums, over-temperature, overload alarms and missing IDs.
+corrupt checksums, short replies (half the data, valid checksum), stale replies (an empty
+status packet, as a write's acknowledgement looks), garbled replies (random bytes),
+over-temperature, overload alarms and missing IDs.
 
 The thread wakes at least every 50 ms, so ``stop()`` returns within a bounded time.
 """
@@ -13,6 +15,7 @@ The thread wakes at least every 50 ms, so ``stop()`` returns within a bounded ti
 from __future__ import annotations
 
 import os
+import random
 import select
 import threading
 import time
@@ -25,7 +28,7 @@ import dynamixel_sdk as sdk
 from hardware import widowx
 
 TABLE_SIZE = 74
-FAULTS = ("timeout", "checksum", "overheat", "overload", "missing")
+FAULTS = ("timeout", "checksum", "short", "stale", "garbled", "overheat", "overload", "missing")
 TEMPERATURE_LIMIT = 80  # °C where a real MX/AX raises its overheating bit
 
 
@@ -172,7 +175,8 @@ class Emulator:
     def inject(self, dxl_id: int, kind: str, after: int = 0, count: int | None = None) -> Fault:
         """Make servo ``dxl_id`` misbehave once it has seen ``after`` more packets.
 
-        ``timeout``: no reply; ``checksum``: reply with a wrong checksum; ``overheat``:
+        ``timeout``: no reply; ``checksum``: reply with a wrong checksum; ``short``, ``stale``,
+        ``garbled``: half the data, no data, random bytes (see the module doc); ``overheat``:
         temperature 85 °C and the overheating bit; ``overload``: the overload bit;
         ``missing``: the ID is gone from the bus (like ``timeout`` for ever).
         """
@@ -299,6 +303,12 @@ class Emulator:
             reply = bytearray(packet(dxl_id, error, data))
             if servo.active("checksum", now):
                 reply[-1] ^= 0xFF
+            elif servo.active("short", now):
+                reply = packet(dxl_id, error, data[: len(data) // 2])
+            elif servo.active("stale", now):
+                reply = packet(dxl_id, error)
+            elif servo.active("garbled", now):
+                reply = random.Random(dxl_id * 7919 + servo.packets).randbytes(len(reply))
         try:
             os.write(self.master, reply)
         except OSError:

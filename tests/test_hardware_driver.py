@@ -202,3 +202,26 @@ def test_servo_models_match_spec():
         "MX-28": 29,
         "MX-64": 310,
     }
+
+
+@pytest.mark.parametrize("kind", ["short", "stale", "garbled", "checksum", "timeout"])
+def test_bad_replies_are_retried_and_never_leak_an_sdk_exception(emu, kind):
+    """A short or stale reply makes the SDK index past its end (IndexError inside ``ping`` and
+    ``readTxRx``); the driver counts it as a failed try: one is absorbed, for ever is a
+    CommError that names the servo, at the ping as during reads."""
+    with Driver(FAST, emu.path) as drv:
+        for _ in range(3):
+            emu.inject(2, kind, count=1)
+            assert np.allclose(drv.read_positions(), drv.ticks.quantize(FAST.reset_pose))
+            emu.inject(5, kind, count=1)
+            drv.read_health()
+        emu.inject(3, kind)
+        with pytest.raises(CommError, match=r"servo 3 \(joint_3\) failed to read present_pos"):
+            drv.read_positions()
+    for fault in ("short", "stale", "garbled"):  # the model-number read inside the SDK's ping
+        with Emulator.for_config(FAST) as fresh:
+            fresh.inject(1, fault, count=1)
+            Driver(FAST, fresh.path).open()  # absorbed by the retry
+            fresh.inject(1, fault)
+            with pytest.raises(CommError, match=r"servo ID\(s\) 1 \(joint_1\) do not answer"):
+                Driver(FAST, fresh.path).open()

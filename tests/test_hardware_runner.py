@@ -175,6 +175,9 @@ def test_wrong_shapes_are_refused(tmp_path):
 FAULTS = [
     ("timeout", 3, r"servo 3 \(joint_3\) failed to read present_position after 2 tries"),
     ("checksum", 2, r"servo 2 \(joint_2\) failed to read present_position after 2 tries"),
+    ("short", 1, r"servo 1 \(joint_1\) failed to read present_position after 2 tries"),
+    ("stale", 5, r"servo 5 \(joint_5\) failed to read present_position after 2 tries"),
+    ("garbled", 6, r"servo 6 \(gripper\) failed to read present_position after 2 tries"),
     ("overheat", 4, r"servo 4 \(joint_4\) reports overheating"),
     ("overload", 1, r"servo 1 \(joint_1\) reports overload"),
     ("missing", 6, r"servo 6 \(gripper\) failed"),
