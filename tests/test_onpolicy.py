@@ -1,0 +1,81 @@
+"""The on-policy family (PPO, A2C, TRPO, ACKTR) on one core: tiny vmapped runs, export, learning."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hardware.policy import load_policy
+from train.a2c import A2C
+from train.acktr import ACKTR
+from train.common import EPISODE_KEYS, make_env
+from train.config import RunConfig
+from train.export import export_policy
+from train.ppo import PPO
+from train.runner import train
+from train.trpo import TRPO
+
+TRAINERS = {"ppo": PPO, "a2c": A2C, "trpo": TRPO, "acktr": ACKTR}
+TINY = dict(num_envs=8, rollout_len=8, updates_per_chunk=2, hidden=(16, 16))
+TINY_EXTRA = {"ppo": dict(minibatches=2, epochs=2), "trpo": dict(vf_minibatches=2, vf_epochs=2)}
+
+
+def tiny(algo):
+    env = make_env("WidowxReach-Fixed-v0", {"obs": "paper"})
+    cls = TRAINERS[algo]
+    cfg = cls.Config(**TINY, **TINY_EXTRA.get(algo, {})).with_budget(4 * 128)
+    return env, cfg, cls(env, cfg)
+
+
+def two_seeds(trainer, cfg, chunks=2):
+    hyper = jax.tree.map(lambda x: jnp.stack([x, x]), cfg.hyper())
+    state = jax.vmap(trainer.init)(jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)]), hyper)
+    chunk = jax.jit(jax.vmap(trainer.chunk))
+    for _ in range(chunks):
+        state, metrics = chunk(state, hyper)
+    return state, jax.device_get(metrics)
+
+
+@pytest.mark.parametrize("algo", ["a2c", "trpo", "acktr"])
+def test_seeds_train_apart_and_export_the_deterministic_actor(tmp_path, algo):
+    env, cfg, trainer = tiny(algo)
+    state, metrics = two_seeds(trainer, cfg)
+    assert int(state.env_steps[0]) == 2 * trainer.steps_per_chunk
+    assert all(np.all(np.isfinite(v)) for k, v in metrics.items() if k not in EPISODE_KEYS)
+    assert not np.allclose(state.policy["params"]["output"]["kernel"][0],
+                           state.policy["params"]["output"]["kernel"][1])  # fmt: skip
+    seed_state = jax.tree.map(lambda x: x[1], state)
+    env_args = dict(env_name="WidowxReach-Fixed-v0", env_kwargs={"obs": "paper"})
+    exported = trainer.export(seed_state)
+    path = export_policy(tmp_path / "p.npz", exported, algorithm=algo, seed=1, **env_args)
+    policy = load_policy(path, env="WidowxReach-Fixed-v0", obs_layout="paper")
+    obs = np.random.default_rng(0).uniform(-1.0, 1.0, size=(500, 9))
+    expected = np.asarray(trainer.act(seed_state, jnp.asarray(obs, jnp.float32)))
+    np.testing.assert_allclose(policy.act(obs), expected, atol=1e-5)
+    assert policy.meta["algorithm"] == algo
+
+
+def test_acktr_steps_stay_inside_the_trust_region():
+    """Each update's step is scaled so its predicted KL is at most ``max_kl``; the factors are
+    the running averages of symmetric PSD batch factors."""
+    env, cfg, trainer = tiny("acktr")
+    state, metrics = two_seeds(trainer, cfg, chunks=3)
+    assert np.all(metrics["predicted_kl"] <= cfg.max_kl * (1 + 1e-4))
+    assert np.all(metrics["step_size"] <= cfg.learning_rate)
+    for a, g in state.opt_state["factors"]["policy"]:
+        a, g = np.asarray(a[0]), np.asarray(g[0])
+        np.testing.assert_allclose(a, a.T, atol=1e-6)
+        assert np.linalg.eigvalsh(a).min() > -1e-5 and np.linalg.eigvalsh(g).min() > -1e-9
+        assert a[-1, -1] == pytest.approx(1.0)  # the bias input is always 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["a2c", "trpo", "acktr"])
+def test_learns_fixed_goal(tmp_path, algo):
+    """Env1 at CPU scale (32 envs, the study's 200k steps): deterministic SR@50 >= 0.9."""
+    run = RunConfig(algo=algo, env="WidowxReach-Fixed-v0", obs="paper", total_steps=200_000,
+                    run="learn", runs_dir=str(tmp_path), eval_episodes=20)  # fmt: skip
+    summary = train(run, TRAINERS[algo].Config(num_envs=32), quiet=True)
+    assert summary["eval_mean"]["success_50mm"] >= 0.9
