@@ -1,0 +1,206 @@
+"""A run directory holds one run: reuse, overwrite, failed starts, copies, resume with --set,
+finished runs, STEPS rounding and Ctrl-C never leave a mixed or half-made directory."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rich.console import Console
+
+from hardware.policy import load_policy
+from train import loop, runner
+from train.cli import main
+from train.logger import progress_bar, status_text
+
+ROOT = Path(__file__).resolve().parents[1]
+CHUNK = 16 * 8 * 2  # env steps per chunk of TINY
+TINY = [
+    "num_envs=16",
+    "rollout_len=8",
+    "minibatches=2",
+    "epochs=2",
+    "updates_per_chunk=2",
+    "hidden=16,16",
+    "eval_episodes=4",
+    "lr_schedule=constant",
+]
+
+
+def _train(runs_dir, name, steps=2 * CHUNK, *extra) -> int:
+    argv = ["train", "--run", name, "--runs-dir", str(runs_dir), "--steps", str(steps), "--quiet"]
+    for item in TINY:
+        argv += ["--set", item]
+    return main(argv + list(extra))
+
+
+def _resume(runs_dir, name, *extra) -> int:
+    return main(
+        ["train", "--resume", "--run", name, "--runs-dir", str(runs_dir), "--quiet", *extra]
+    )
+
+
+def _steps(run_dir) -> list[int]:
+    with open(Path(run_dir) / "seed_0" / "curve.csv", newline="") as f:
+        return [int(float(r["env_steps"])) for r in csv.DictReader(f)]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """One finished two-chunk run; tests copy it rather than train again."""
+    runs = tmp_path_factory.mktemp("runs")
+    assert _train(runs, "base") == 0
+    return runs / "base"
+
+
+def _copy(finished, tmp_path, name="run") -> Path:
+    target = tmp_path / name
+    shutil.copytree(finished, target)
+    return target
+
+
+def test_existing_name_is_refused_and_overwrite_starts_clean(finished, tmp_path, capsys):
+    run_dir = _copy(finished, tmp_path)
+    (run_dir / "eval").mkdir()  # an output of the old run
+    before = (run_dir / "summary.json").read_text()
+    assert _train(tmp_path, "run") == 2
+    err = capsys.readouterr().err
+    assert "already exists" in err and "--resume" in err and "--overwrite" in err
+    assert (run_dir / "summary.json").read_text() == before and _steps(run_dir) == [256, 512]
+
+    assert _train(tmp_path, "run", 3 * CHUNK, "--overwrite") == 0
+    assert _steps(run_dir) == [256, 512, 768]  # the new run's rows only
+    assert not (run_dir / "eval").exists()
+
+
+def test_failed_start_removes_what_it_created(tmp_path, monkeypatch, capsys):
+    def broken(*args, **kwargs):
+        raise ValueError("the trainer could not start")
+
+    monkeypatch.setattr(loop, "train", broken)
+    assert _train(tmp_path, "broken") == 2
+    assert "could not start" in capsys.readouterr().err
+    assert not (tmp_path / "broken").exists()
+
+
+def test_resume_of_a_copy_writes_to_the_copy(finished, tmp_path):
+    copy = _copy(finished, tmp_path, "copy")
+    original = _steps(finished)
+    assert _resume(tmp_path, "copy", "--steps", str(4 * CHUNK)) == 0
+    assert _steps(copy) == [256, 512, 768, 1024]
+    assert _steps(finished) == original  # the run named in the copy's config.yaml is untouched
+    saved = yaml.safe_load((copy / "config.yaml").read_text())
+    assert saved["run"]["runs_dir"] == str(tmp_path) and saved["run"]["total_steps"] == 1024
+    summary = yaml.safe_load((copy / "summary.json").read_text())
+    assert summary["total_steps_per_seed"] == 1024
+
+
+def test_resume_set_applies_resumable_keys_and_refuses_others(finished, tmp_path, capsys):
+    _copy(finished, tmp_path)
+    assert _resume(tmp_path, "run", "--set", "num_envs=8") == 2
+    assert "num_envs cannot change when resuming" in capsys.readouterr().err
+    assert _resume(tmp_path, "run", "--set", "learning_rat=0.01") == 2
+    assert "did you mean 'learning_rate'" in capsys.readouterr().err
+    assert _resume(tmp_path, "run", "--set", "learning_rate=0.002", "--steps", "768") == 0
+    saved = yaml.safe_load((tmp_path / "run" / "config.yaml").read_text())
+    assert saved["algo"]["learning_rate"] == pytest.approx(0.002)
+    assert saved["changes"][-1]["set"] == {"learning_rate": 0.002, "total_steps": 768}
+
+
+def test_finished_run_says_so_and_resume_flags_for_a_new_run_are_refused(
+    finished, tmp_path, capsys
+):
+    run_dir = _copy(finished, tmp_path)
+    before = (run_dir / "summary.json").read_text()
+    assert _resume(tmp_path, "run") == 0
+    assert "finished at 512 env steps" in capsys.readouterr().out
+    assert (run_dir / "summary.json").read_text() == before
+    assert _resume(tmp_path, "run", "--num-envs", "8") == 2
+    assert "drop --num-envs" in capsys.readouterr().err
+
+
+def test_empty_or_missing_config_is_a_clear_error(finished, tmp_path, capsys):
+    run_dir = _copy(finished, tmp_path)
+    (run_dir / "config.yaml").write_text("")
+    assert _resume(tmp_path, "run") == 2
+    assert "is empty or not a run config" in capsys.readouterr().err
+    assert _resume(tmp_path, "nowhere") == 2
+    assert "no config.yaml" in capsys.readouterr().err
+
+
+def test_steps_rounding_is_printed_and_recorded(tmp_path, capsys):
+    assert _train(tmp_path, "odd", 300) == 0
+    out = capsys.readouterr().out
+    assert "300 steps per seed become 512" in out
+    summary = yaml.safe_load((tmp_path / "odd" / "summary.json").read_text())
+    assert summary["total_steps_per_seed"] == 512 and summary["steps_requested"] == 300
+
+
+def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
+    """SIGINT to a training process: exit 130, one line naming the resume command, the last
+    checkpoint and its policy kept; resuming from it finishes the run."""
+    run_dir = tmp_path / "long"
+    cmd = [
+        sys.executable,
+        "-m",
+        "train.cli",
+        "train",
+        "--run",
+        "long",
+        "--runs-dir",
+        str(tmp_path),
+        "--steps",
+        str(10_000 * CHUNK),
+        "--quiet",
+    ]
+    for item in TINY:
+        cmd += ["--set", item]
+    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(ROOT / ".jax_cache")}
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    deadline = time.monotonic() + 600
+    while not runner._has_checkpoint(run_dir) and proc.poll() is None:
+        assert time.monotonic() < deadline, "no checkpoint within 10 minutes"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == runner.EXIT_INTERRUPTED, err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert "interrupted at env step" in last and "mjx-reach train --resume --run long" in last
+    load_policy(run_dir / "seed_0" / "policy.npz")
+    done = max(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit())
+    assert _steps(run_dir)[-1] == done * CHUNK  # the curve ends where the checkpoint is
+    assert _resume(tmp_path, "long", "--steps", str((done + 1) * CHUNK)) == 0
+    assert _steps(run_dir)[-1] == (done + 1) * CHUNK
+    assert (run_dir / "summary.json").is_file()
+
+
+def test_progress_line_keeps_return_and_success_at_80_columns():
+    buf = io.StringIO()
+    metrics = {
+        "return": np.array([-12.345]),
+        "success_50mm": np.array([0.95]),
+        "success_5mm": np.array([0.12]),
+    }
+    with progress_bar(console=Console(file=buf, width=80)) as bar:
+        bar.add_task(
+            "sac_her random x10",
+            total=2_000_000,
+            completed=1_024_000,
+            status=status_text(metrics, 123_456.0),
+        )
+    line = buf.getvalue().splitlines()[-1]
+    assert len(line.rstrip()) <= 80
+    assert "ret -12.345" in line and "SR@50 0.95" in line and "SR@5 0.12" in line
