@@ -65,17 +65,21 @@ benchmark-study: $(STAMP)
 # Videos under runs/$(RUN)/render/ (mjx_reach.render); OSMesa renders MuJoCo on CPU, pass
 # MUJOCO_GL=egl on a GPU. BACKEND here: mujoco | pybullet | mjx (rollouts on the JAX env).
 render: BACKEND = mujoco
-# MuJoCo's CPU offscreen renderer (OSMesa) for render and its tests.
+# MuJoCo's CPU offscreen renderer (OSMesa) for render and its tests: the one target that
+# installs a system package (libosmesa6, with apt-get and sudo when not root). Nothing else
+# runs it: without OSMesa, render says so and the rendering tests skip with the reason.
 osmesa:
-	@ldconfig -p | grep -q libOSMesa.so || { S=$$([ "$$(id -u)" = 0 ] || echo sudo); \
-	  $$S apt-get install -y -q libosmesa6 || { $$S apt-get update -q && $$S apt-get install -y -q libosmesa6; }; } \
-	  || echo "libosmesa6 could not be installed: rendering tests will be skipped"
+	@ldconfig -p | grep -q libOSMesa.so && echo "libOSMesa is installed" || { \
+	  S=$$([ "$$(id -u)" = 0 ] || echo sudo); echo "installing libosmesa6 with $${S:+sudo }apt-get"; \
+	  $$S apt-get install -y -q libosmesa6 || { $$S apt-get update -q && $$S apt-get install -y -q libosmesa6; }; }
 
-render: $(STAMP) osmesa
+render: $(STAMP)
+	@[ "$${MUJOCO_GL:-osmesa}" != osmesa ] || ldconfig -p | grep -q libOSMesa.so || { \
+	  echo "render: MuJoCo's CPU renderer needs libOSMesa: run 'make osmesa' (apt-get install libosmesa6) or set MUJOCO_GL=egl on a GPU" >&2; exit 1; }
 	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(VENV)/bin/mjx-reach render --run $(RUN) --seed $(SEED) \
 	  --episodes $(EPISODES) --backend $(BACKEND) --grid $(GRID) $(ARGS)
 
-test: $(STAMP) osmesa
+test: $(STAMP)
 	$(PY) -m pytest -q
 
 test-fast: $(STAMP)
