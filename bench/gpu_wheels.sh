@@ -4,8 +4,11 @@
 # The GPU image already holds jax, jaxlib, flax, optax, numpy, scipy, absl-py, etils, orbax-checkpoint,
 # tensorstore, pillow, jinja2, pyyaml, protobuf and packaging; absl-py and etils are carried anyway,
 # pinned to the versions the CPU venv tests with, because mujoco-mjx 3.17 needs recent ones.
-# Left out on purpose: pybullet (not a JAX path), mujoco-studio and pyopengl (rendering only; mujoco
-# imports without them), flask/flask-cors (brax.io.html only).
+# optuna and its needs tune the study (bench/benchmark_study.py); gymnasium and SB3 give its SB3
+# rows (the image's torch runs them). Left out on purpose: pybullet (a 100 MiB wheel: the study's
+# PyBullet transfer rows are evaluated on the CPU machine from the policy files that come back),
+# mujoco-studio and pyopengl (rendering only; mujoco imports without them), flask/flask-cors
+# (brax.io.html only).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,6 +16,8 @@ WHEELS=(
   mujoco==4.0.1 mujoco-core==4.0.1 mujoco-mjx==3.17.0 brax==0.14.2
   trimesh==5.2.5 glfw==2.11.1 jaxopt==0.8.5 ml-collections==1.1.0 tensorboardX==2.6.5
   etils==1.15.0 absl-py==2.5.1
+  optuna==5.1.0 alembic==1.20.1 colorlog==6.12.0 SQLAlchemy==2.1.10 Mako==1.4.3
+  gymnasium==1.4.0 Farama-Notifications==0.0.6 stable_baselines3==2.9.2 sb3_contrib==2.9.2
 )
 
 grep -qxF /.whl/ .git/info/exclude 2>/dev/null || echo /.whl/ >>.git/info/exclude

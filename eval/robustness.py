@@ -43,7 +43,7 @@ PRESET = {"quantize": True, "latency": 2, "obs_noise": 0.003, "joint_offset": 0.
 PHYSICS_PRESET = {"rand_kp": 0.2, "rand_kv": 0.2, "rand_friction": 0.02, "rand_armature": 0.2,
                   "rand_mass": 0.2}  # fmt: skip
 """Added to ``PRESET`` for policies trained in position mode."""
-EMULATOR = RobotConfig(rate_hz=50.0, moving_speed=5.0, health_every=10)
+EMULATOR = RobotConfig(rate_hz=50.0, moving_speed=5.0)
 """Emulator settings: 50 Hz so a few episodes take seconds, servos fast enough to track a step,
 the default packet timeout so a busy CPU does not read as a lost servo."""
 

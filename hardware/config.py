@@ -22,6 +22,10 @@ BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000,
               1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)  # fmt: skip
 """Baud rates dynamixel-sdk's PortHandler accepts."""
 
+STEP_REFERENCES = ("command", "measured")
+"""What an action is added to: the previous command (ours, the simulators') or the measured
+joints (the study's physical env); docs/robot.md#step-reference measures both."""
+
 RPM_PER_SPEED_UNIT = {"AX-12A": 0.111, "MX-28": 0.114, "MX-64": 0.114}
 """Protocol 1.0 moving-speed unit of each model (e-Manual), used to cap joint speed."""
 
@@ -39,15 +43,19 @@ class RobotConfig:
     latency_timer_ms: float = 16.0  # USB adapter latency; sets the SDK's packet timeout
     retries: int = 1  # extra tries of a failed packet before it counts as a comm fault
     rate_hz: float = 1.0 / widowx.CONTROL_DT
-    health_every: int = 10  # steps between temperature/load/voltage reads
-    max_temperature: int = 70  # °C; above it torque goes off
+    max_temperature: int = 70  # °C, read every step with the positions; at or above it: stop
     torque_limit: int = widowx.TORQUE_LIMIT
     moving_speed: float = 1.0  # rad/s cap on every joint
     reset_timeout: float = 10.0  # s allowed to reach the reset pose
-    reset_tolerance: float = 0.05  # rad (m for the gripper) that counts as at the reset pose
+    reset_tolerance: float = 0.05  # rad: an arm joint this close counts as at the reset pose
+    gripper_reset_tolerance: float = 0.001  # m of gripper opening, likewise
+    step_reference: str = "command"  # what an action is added to: "command" | "measured"
     clip_actions: bool = True
     clip_joints: bool = True
     check_workspace: bool = True
+    position_margin: tuple[float, ...] = (0.05, 0.05, 0.05, 0.05, 0.05, 0.002)
+    tracking_error: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2, 0.005)
+    tracking_steps: int = 5
     action_bounds: tuple[float, ...] = widowx.ACTION_BOUNDS
     target_low: tuple[float, ...] = widowx.TARGET_LOW
     target_high: tuple[float, ...] = widowx.TARGET_HIGH
@@ -82,15 +90,19 @@ _KEYS = {
     ("bus", "latency_timer_ms"): "latency_timer_ms",
     ("bus", "retries"): "retries",
     ("control", "rate_hz"): "rate_hz",
-    ("control", "health_every"): "health_every",
     ("control", "max_temperature"): "max_temperature",
     ("control", "torque_limit"): "torque_limit",
     ("control", "moving_speed"): "moving_speed",
     ("control", "reset_timeout"): "reset_timeout",
     ("control", "reset_tolerance"): "reset_tolerance",
+    ("control", "gripper_reset_tolerance"): "gripper_reset_tolerance",
+    ("control", "step_reference"): "step_reference",
     ("safety", "clip_actions"): "clip_actions",
     ("safety", "clip_joints"): "clip_joints",
     ("safety", "check_workspace"): "check_workspace",
+    ("safety", "position_margin"): "position_margin",
+    ("safety", "tracking_error"): "tracking_error",
+    ("safety", "tracking_steps"): "tracking_steps",
     ("safety", "action_bounds"): "action_bounds",
     ("safety", "target_low"): "target_low",
     ("safety", "target_high"): "target_high",
@@ -105,6 +117,7 @@ _KEYS = {
 }
 _VECTOR_SIZES = {
     "action_bounds": 6, "target_low": 6, "target_high": 6, "reset_pose": 6,
+    "position_margin": 6, "tracking_error": 6,
     "workspace_low": 3, "workspace_high": 3, "fixed_goal": 3, "goal_low": 3, "goal_high": 3,
     "gripper_opening": 2, "gripper_ticks": 2,
 }  # fmt: skip
@@ -208,8 +221,24 @@ def validate(c: RobotConfig) -> RobotConfig:
         raise ConfigError(f"bus.baud = {c.baud} is not a rate dynamixel-sdk supports: {BAUD_RATES}")
     if c.retries < 0 or c.latency_timer_ms <= 0:
         raise ConfigError("bus.retries must be >= 0 and bus.latency_timer_ms > 0")
-    if c.rate_hz <= 0 or c.health_every < 1:
-        raise ConfigError("control.rate_hz must be > 0 and control.health_every >= 1")
+    if c.rate_hz <= 0:
+        raise ConfigError("control.rate_hz must be > 0")
+    if c.step_reference not in STEP_REFERENCES:
+        raise ConfigError(
+            f"control.step_reference = {c.step_reference!r}; choose one of {STEP_REFERENCES}"
+        )
+    if not 0 < c.reset_tolerance <= 0.2:
+        raise ConfigError(f"control.reset_tolerance = {c.reset_tolerance} rad must lie in (0, 0.2]")
+    span = c.gripper_opening[1] - c.gripper_opening[0]
+    if not 0 < c.gripper_reset_tolerance <= 0.1 * span:
+        raise ConfigError(
+            f"control.gripper_reset_tolerance = {c.gripper_reset_tolerance} m must lie in "
+            f"(0, {0.1 * span:.4f}] (a tenth of the gripper's {span:.3f} m range)"
+        )
+    if any(m < 0 for m in c.position_margin) or any(e <= 0 for e in c.tracking_error):
+        raise ConfigError("safety.position_margin must be >= 0 and safety.tracking_error > 0")
+    if c.tracking_steps < 1:
+        raise ConfigError(f"safety.tracking_steps = {c.tracking_steps} must be at least 1")
     worst = (c.retries + 1) * c.packet_timeout
     if worst >= c.control_dt:
         raise ConfigError(

@@ -29,6 +29,8 @@ from hardware import widowx
 from hardware.config import RobotConfig, speed_units
 
 ADDR = {name: address for name, (address, _) in widowx.CONTROL_TABLE.items()}
+STATE_BYTES = 8
+"""present_position .. present_temperature: one read gives a servo's position and health."""
 ALARM_BITS = {
     sdk.ERRBIT_VOLTAGE: "input voltage",
     sdk.ERRBIT_ANGLE: "angle limit",
@@ -134,6 +136,7 @@ class Driver:
             self.sync.addParam(dxl_id, [0, 0])
         self.torque_enabled = False
         self.last_goal: np.ndarray | None = None
+        self.health: dict = {}
 
     def __enter__(self) -> Driver:
         self.open()
@@ -262,11 +265,27 @@ class Driver:
         )
 
     def read_ticks(self) -> np.ndarray:
-        """Present positions of the six DoFs in ticks."""
+        """Present positions of the six DoFs in ticks, with their health (``self.health``).
+
+        One read per servo covers position, speed, load, voltage and temperature (addresses
+        36..43), so temperature is checked every step at no extra packet; alarm bits come
+        with every status packet. A servo at or above ``control.max_temperature`` raises.
+        """
         out = np.empty(len(self.ticks.servos), dtype=int)
+        health = {}
         for j, s in enumerate(self.ticks.servos):
-            data = self._read(s, "present_position", 2)
+            data = self._read(s, "present_position", STATE_BYTES)
             out[j] = data[0] | (data[1] << 8)
+            raw_load = data[4] | (data[5] << 8)
+            load = -(raw_load & 0x3FF) if raw_load & 0x400 else raw_load & 0x3FF
+            health[s.dof] = {"temperature": data[7], "load": load, "voltage": data[6] / 10.0}
+            if data[7] >= self.config.max_temperature:
+                raise ServoAlarm(
+                    f"servo {s.id} ({s.dof}) is at {data[7]} °C, at or above "
+                    f"control.max_temperature = {self.config.max_temperature} °C: let it "
+                    "cool, check for a jam"
+                )
+        self.health = health
         return out
 
     def read_positions(self) -> np.ndarray:
@@ -275,18 +294,8 @@ class Driver:
 
     def read_health(self) -> dict:
         """Temperature (°C), load (signed, of 1023) and voltage (V) per DoF; raise if too hot."""
-        health = {}
-        for s in self.ticks.servos:
-            data = self._read(s, "present_load", 4)  # load (2 B), voltage, temperature
-            raw_load = data[0] | (data[1] << 8)
-            load = -(raw_load & 0x3FF) if raw_load & 0x400 else raw_load & 0x3FF
-            health[s.dof] = {"temperature": data[3], "load": load, "voltage": data[2] / 10.0}
-            if data[3] > self.config.max_temperature:
-                raise ServoAlarm(
-                    f"servo {s.id} ({s.dof}) is at {data[3]} °C, above control.max_temperature "
-                    f"= {self.config.max_temperature} °C: let it cool, check for a jam"
-                )
-        return health
+        self.read_ticks()
+        return self.health
 
     def _read(self, s, name: str, length: int) -> list[int]:
         address = ADDR[name]

@@ -7,7 +7,7 @@ toward the goal at its moving speed. Every instruction it receives is recorded (
 tests can inspect exactly what reached the bus. ``inject`` adds faults: lost replies,
 corrupt checksums, short replies (half the data, valid checksum), stale replies (an empty
 status packet, as a write's acknowledgement looks), garbled replies (random bytes),
-over-temperature, overload alarms and missing IDs.
+over-temperature, overload alarms, missing IDs and stuck servos.
 
 The thread wakes at least every 50 ms, so ``stop()`` returns within a bounded time.
 """
@@ -28,7 +28,8 @@ import dynamixel_sdk as sdk
 from hardware import widowx
 
 TABLE_SIZE = 74
-FAULTS = ("timeout", "checksum", "short", "stale", "garbled", "overheat", "overload", "missing")
+FAULTS = ("timeout", "checksum", "short", "stale", "garbled", "overheat", "overload", "missing",
+          "stuck")  # fmt: skip
 TEMPERATURE_LIMIT = 80  # °C where a real MX/AX raises its overheating bit
 
 
@@ -98,7 +99,8 @@ class Servo:
         dt, self.updated = now - self.updated, now
         goal = self.get(30, 2)
         moving = False
-        if self.table[24] and abs(goal - self.position) > 1e-9:
+        stuck = any(f.kind == "stuck" and self.packets > f.after for f in self.faults)
+        if self.table[24] and not stuck and abs(goal - self.position) > 1e-9:
             step = self.max_speed() * dt
             delta = max(-step, min(step, goal - self.position))
             self.position += delta
@@ -178,7 +180,8 @@ class Emulator:
         ``timeout``: no reply; ``checksum``: reply with a wrong checksum; ``short``, ``stale``,
         ``garbled``: half the data, no data, random bytes (see the module doc); ``overheat``:
         temperature 85 °C and the overheating bit; ``overload``: the overload bit;
-        ``missing``: the ID is gone from the bus (like ``timeout`` for ever).
+        ``missing``: the ID is gone from the bus (like ``timeout`` for ever); ``stuck``: it
+        answers but no longer moves (a jam, a blocked joint).
         """
         if kind not in FAULTS:
             raise ValueError(f"unknown fault {kind!r}; choose one of {FAULTS}")

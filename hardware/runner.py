@@ -29,7 +29,7 @@ from hardware.exits import SignalGuard, Stopped
 from hardware.kinematics import end_effector
 from hardware.metrics import episode_metrics
 from hardware.policy import Policy, PolicyFileError
-from hardware.safety import Safety, SafetyError
+from hardware.safety import Monitor, Safety, SafetyError, StopCondition
 
 GOALS = ("fixed", "random")
 
@@ -160,6 +160,7 @@ class Runner:
         self.early_stop = bool(self.env.get("termination", True))
         self.driver = Driver(config, port)
         self.safety = Safety(config, self.driver.ticks)
+        self.monitor = Monitor(config)
         self.log_dir = Path(log_dir) if log_dir is not None else None
         self.rng = np.random.default_rng(seed)
         self.clock, self.out, self.final = clock, out, final
@@ -173,6 +174,9 @@ class Runner:
                 self.reset_pose = self.safety.check_pose(self.config.reset_pose)
                 self.driver.enable_torque()
                 results = [self.episode(i) for i in range(episodes)]
+            except StopCondition as exc:
+                self._shutdown(guard)
+                raise SafetyStop(f"safety stop, torque is off: {exc}") from exc
             except (DriverError, SafetyError) as exc:
                 self._shutdown(guard)
                 raise RunFailed(f"stopped on a fault, torque is off: {exc}") from exc
@@ -199,11 +203,15 @@ class Runner:
     def move_to_reset(self) -> None:
         """Send the reset pose and wait (at the capped speed) until the arm is there."""
         c = self.config
+        tolerance = np.array([c.reset_tolerance] * len(widowx.ARM_JOINTS)
+                             + [c.gripper_reset_tolerance])  # fmt: skip
         self.driver.write_goal(self.reset_pose)
         deadline = self.clock() + c.reset_timeout
         while True:
-            error = np.abs(self.driver.read_positions() - self.reset_pose)
-            if np.all(error <= c.reset_tolerance):
+            q = self.driver.read_positions()
+            self.monitor.plausible(q)
+            error = np.abs(q - self.reset_pose)
+            if np.all(error <= tolerance):
                 return
             if self.clock() > deadline:
                 raise DriverError(
@@ -220,15 +228,16 @@ class Runner:
         ep = Episode(goal)
         target = self.reset_pose
         dt = self.config.control_dt
-        health_every = self.config.health_every
+        measured = self.config.step_reference == "measured"
+        self.monitor.reset()
         rows = []
         start = self.clock()
         for k in range(self.steps + 1):
             _sleep_until(self.clock, start + k * dt)
             now = self.clock()
-            q = self.driver.read_positions()
-            if k % health_every == 0:
-                self.driver.read_health()
+            q = self.driver.read_positions()  # temperature and alarms come with it
+            self.monitor.plausible(q)
+            self.monitor.track(q, target)
             ee = end_effector(q)
             d = float(np.linalg.norm(ee - goal))
             ep.step_times.append(now)
@@ -254,7 +263,13 @@ class Runner:
             if not done:
                 obs = observation.flatten(observation.build(self.layout, q, goal, ee))
                 action = self.policy.act(obs)
-                cmd = self.safety.command(target, action, self.scale)
+                if not np.all(np.isfinite(action)):
+                    raise StopCondition(
+                        f"the policy output a non-finite action {action.tolist()} at step {k} "
+                        f"of episode {index}: the policy file is broken, re-export it"
+                    )
+                base = self.driver.ticks.quantize(q) if measured else target
+                cmd = self.safety.command(base, action, self.scale)
                 self.driver.write_goal(cmd.target)
                 target = cmd.target
                 ep.rejected += cmd.rejected

@@ -1,6 +1,6 @@
 """The safety layer every goal command passes through before it reaches the servo bus.
 
-Rules (SPEC §3), all on by default and switchable only in the robot config:
+Rules (docs/reference.md#task), all on by default and switchable only in the robot config:
 
 1. actions are finite and in [-1, 1] (NaN counts as 0), scaled by the per-step bounds;
 2. new targets are clipped to the joint-target limits;
@@ -16,12 +16,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hardware import widowx
 from hardware.config import RobotConfig
 from hardware.kinematics import end_effector
 
 
 class SafetyError(RuntimeError):
     """A pose (the reset pose) that the safety rules refuse outright."""
+
+
+class StopCondition(SafetyError):
+    """What the arm reports (or the policy outputs) is not safe to go on with."""
 
 
 @dataclass(frozen=True)
@@ -88,3 +93,48 @@ class Safety:
                 "outside the workspace box"
             )
         return pose
+
+
+class Monitor:
+    """Plausibility and tracking checks on the present positions the servos report.
+
+    ``plausible``: every joint inside its target limits widened by ``safety.position_margin``
+    (a reading outside is a miscalibrated servo or a corrupt packet, not a pose). ``track``:
+    a joint further than ``safety.tracking_error`` from its last command for
+    ``safety.tracking_steps`` steps in a row is blocked, jammed or has lost torque.
+    """
+
+    def __init__(self, config: RobotConfig):
+        margin = np.asarray(config.position_margin, dtype=np.float64)
+        self.low = np.asarray(config.target_low, dtype=np.float64) - margin
+        self.high = np.asarray(config.target_high, dtype=np.float64) + margin
+        self.bound = np.asarray(config.tracking_error, dtype=np.float64)
+        self.steps = config.tracking_steps
+        self.count = 0
+
+    def plausible(self, q: np.ndarray) -> None:
+        q = np.asarray(q, dtype=np.float64)
+        bad = ~np.isfinite(q) | (q < self.low) | (q > self.high)
+        if bad.any():
+            j = int(np.flatnonzero(bad)[0])
+            raise StopCondition(
+                f"{widowx.ACTUATED[j]} reads {q[j]:.4f}, outside {self.low[j]:.4f}.."
+                f"{self.high[j]:.4f} (target limits +- safety.position_margin): check that "
+                f"servo's calibration (servos[].offset, inverted, gripper.ticks) and its cable"
+            )
+
+    def track(self, q: np.ndarray, command: np.ndarray) -> None:
+        """Count the steps in a row with a joint too far from ``command`` (the last sent)."""
+        error = np.abs(np.asarray(q, dtype=np.float64) - command)
+        far = error > self.bound
+        self.count = self.count + 1 if far.any() else 0
+        if self.count >= self.steps:
+            names = [widowx.ACTUATED[j] for j in np.flatnonzero(far)]
+            raise StopCondition(
+                f"{', '.join(names)} stayed further than safety.tracking_error from the "
+                f"command for {self.count} steps (errors {error[far].round(4).tolist()}): "
+                f"check for a collision or a jam, the supply, or raise control.moving_speed"
+            )
+
+    def reset(self) -> None:
+        self.count = 0

@@ -78,3 +78,25 @@ def test_unreadable_files(tmp_path):
     bad.write_text("[bus\nport = 1\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_config(bad)
+
+
+@pytest.mark.parametrize(
+    "section, key, value, words",
+    [
+        ("control", "gripper_reset_tolerance", 0.05, "(0, 0.0029]"),  # the old joint value
+        ("control", "reset_tolerance", 0.5, "(0, 0.2]"),
+        ("control", "step_reference", "joints", "'command', 'measured'"),
+        ("safety", "tracking_steps", 0, "at least 1"),
+        ("safety", "tracking_error", [0.2] * 5 + [0.0], "tracking_error > 0"),
+        ("safety", "position_margin", [0.1] * 5, "list of 6 numbers"),
+    ],
+)
+def test_limits_of_the_checks_are_validated(section, key, value, words):
+    with pytest.raises(ConfigError) as info:
+        parse({section: {key: value}})
+    assert words in str(info.value) and key in str(info.value)
+
+
+def test_shipped_toml_holds_every_default():
+    """widowx_mk2.toml lists every key at its default: loading it equals RobotConfig()."""
+    assert load_config(DEFAULT_PATH) == RobotConfig()

@@ -12,12 +12,13 @@ import pytest
 
 from hardware import widowx
 from hardware.config import RobotConfig
+from hardware.driver import TickMap
 from hardware.emulator import Emulator
 from hardware.exits import SIGNALS
 from hardware.policy import PolicyFileError, load_policy, save_policy
-from hardware.runner import Episode, RunFailed, Runner, Stopped, metrics
+from hardware.runner import Episode, RunFailed, Runner, SafetyStop, Stopped, metrics
 
-FAST = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0, moving_speed=10.0, health_every=5)
+FAST = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0, moving_speed=10.0)
 """A 122 ms packet timeout (two tries: 244 ms inside the 0.5 s period), with the control loop
 run on ``fast_clock``, 10x real time. Late replies are what made these tests fail under load:
 on a 2-core machine at load 12 the emulator saw a request 130 ms after it was written (the
@@ -197,13 +198,89 @@ def test_faults_end_with_torque_off_within_one_period(emu, tmp_path, kind, dxl_i
     assert off and off[0] - fault.started <= FAST.control_dt
 
 
-def test_over_temperature_at_the_health_read(emu, tmp_path):
+def test_temperature_at_the_limit_stops_at_the_next_step(emu, tmp_path):
+    """Temperature comes with every position read, and the limit itself counts as too hot."""
     policy = make_policy(tmp_path / "p.npz", steps=30)
     runner = Runner(FAST, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
-    emu.set_register(5, "present_temperature", FAST.max_temperature + 1)
-    with pytest.raises(RunFailed, match=r"servo 5 \(joint_5\) is at 71 °C"):
+    readings = itertools.count()
+
+    def clock():  # heat servo 5 to exactly the limit on the 12th clock reading (mid-episode)
+        if next(readings) == 12:
+            emu.set_register(5, "present_temperature", FAST.max_temperature)
+        return fast_clock()
+
+    runner.clock = clock
+    with pytest.raises(RunFailed, match=r"servo 5 \(joint_5\) is at 70 °C, at or above"):
         runner.run(1)
     wait_torque_off(emu)
+    assert len(emu.goal_writes()) < 10  # stopped within a step of the heating, not 10 later
+
+
+def test_implausible_position_is_a_safety_stop(emu, tmp_path):
+    policy = make_policy(tmp_path / "p.npz", steps=30)
+    runner = Runner(FAST, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
+    readings = itertools.count()
+
+    def clock():  # a corrupt-but-valid reading of joint_2: tick 200 is -2.8 rad
+        if next(readings) == 12:
+            emu.set_register(2, "present_position", 200)
+        return fast_clock()
+
+    runner.clock = clock
+    with pytest.raises(SafetyStop, match=r"joint_2 reads -2\.8\d+, outside -1\.6210\.\.1\.6210"):
+        runner.run(1)
+    wait_torque_off(emu)
+
+
+def test_a_stuck_joint_is_a_tracking_stop(emu, tmp_path):
+    config = FAST.with_overrides(tracking_error=(0.03,) * 5 + (0.005,), tracking_steps=3)
+    always = make_policy(tmp_path / "p.npz", steps=40, hidden=())  # a linear policy
+    layers = ((np.zeros((15, 6)), np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),)  # joint_3 up
+    policy = load_policy(save_policy(tmp_path / "q.npz", layers, always.obs_mean,
+                                     always.obs_var, always.meta))  # fmt: skip
+    runner = Runner(config, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
+    emu.inject(3, "stuck", after=30)  # after the reset, while joint_3 is commanded to move
+    with pytest.raises(SafetyStop, match=r"joint_3 stayed further than safety.tracking_error "
+                       r"from the command for 3 steps"):  # fmt: skip
+        runner.run(1)
+    wait_torque_off(emu)
+
+
+def test_the_gripper_must_reach_its_reset_opening_within_a_millimetre(tmp_path):
+    """0.05 (the joint tolerance, in rad) used to be applied to the gripper in metres: a gripper
+    3 mm off (of its 0.029 m range) counted as at the reset pose. Now it is 1 mm."""
+    config = FAST.with_overrides(reset_timeout=3.0)  # 0.3 s on the 10x clock
+    tm = TickMap(config)
+    pose = np.asarray(config.reset_pose) - [0, 0, 0, 0, 0, 0.003]
+    start = dict(zip(tm.ids, map(int, tm.to_ticks(pose)), strict=True))
+    with Emulator(config.servos, start) as emu:
+        emu.inject(6, "stuck")
+        runner = Runner(config, make_policy(tmp_path / "p.npz"), "fixed", emu.path,
+                        clock=fast_clock, out=lambda s: 0)  # fmt: skip
+        with pytest.raises(RunFailed, match="did not reach the reset pose"):
+            runner.run(1)
+        wait_torque_off(emu)
+
+
+def test_non_finite_action_at_run_time_is_a_safety_stop(emu, tmp_path):
+    policy = make_policy(tmp_path / "p.npz", steps=30)
+    runner = Runner(FAST, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
+    calls = itertools.count()
+
+    class Broken:  # the loaded policy, whose 4th action has a NaN
+        meta = policy.meta
+
+        @staticmethod
+        def act(obs):
+            action = policy.act(obs)
+            return np.where(np.arange(6) == 2, np.nan, action) if next(calls) == 3 else action
+
+    runner.policy = Broken
+    sent = len(emu.goal_writes())
+    with pytest.raises(SafetyStop, match="non-finite action .* at step 3 of episode 0"):
+        runner.run(1)
+    wait_torque_off(emu)
+    assert len(emu.goal_writes()) - sent == 1 + 3  # the reset, then steps 0..2: not the NaN one
 
 
 def test_missing_servo_at_start_never_enables_torque(emu, tmp_path):
