@@ -4,9 +4,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-ALGO ?= ppo
-ENV ?= WidowxReach-Fixed-v0
-SEEDS ?= 1
+ALGO ?=
+ENV ?=
+SEEDS ?=
 STEPS ?=
 NUM_ENVS ?=
 OBS ?=
@@ -38,14 +38,14 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 train: $(STAMP)
-	$(VENV)/bin/mjx-reach train --algo $(ALGO) --env $(ENV) --seeds $(SEEDS) \
+	$(VENV)/bin/mjx-reach train $(if $(ALGO),--algo $(ALGO)) $(if $(ENV),--env $(ENV)) $(if $(SEEDS),--seeds $(SEEDS)) \
 	  $(if $(STEPS),--steps $(STEPS)) $(if $(NUM_ENVS),--num-envs $(NUM_ENVS)) \
 	  $(if $(OBS),--obs $(OBS)) $(if $(RUN),--run $(RUN)) $(if $(HPARAMS),--hparams $(HPARAMS)) $(ARGS)
 
 # Optuna study runs/tune/<algo>_<env>_<obs>.db (resumes; --storage URL in ARGS to share one);
 # prints the path of the best-parameters YAML for `make train HPARAMS=...`.
 tune: $(STAMP)
-	$(VENV)/bin/mjx-reach tune --algo $(ALGO) --env $(ENV) --trials $(TRIALS) --workers $(WORKERS) \
+	$(VENV)/bin/mjx-reach tune $(if $(ALGO),--algo $(ALGO)) $(if $(ENV),--env $(ENV)) --trials $(TRIALS) --workers $(WORKERS) \
 	  --batch $(BATCH) $(if $(STEPS),--steps $(STEPS)) $(if $(OBS),--obs $(OBS)) $(ARGS)
 
 eval: $(STAMP)

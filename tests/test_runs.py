@@ -126,7 +126,8 @@ def test_finished_run_says_so_and_resume_flags_for_a_new_run_are_refused(
     assert "finished at 512 env steps" in capsys.readouterr().out
     assert (run_dir / "summary.json").read_text() == before
     assert _resume(tmp_path, "run", "--num-envs", "8") == 2
-    assert "drop --num-envs" in capsys.readouterr().err
+    assert "drop --num-envs 8 (saved: 16)" in capsys.readouterr().err
+    assert _resume(tmp_path, "run", "--algo", "ppo", "--num-envs", "16") == 0  # the saved values
 
 
 def test_empty_or_missing_config_is_a_clear_error(finished, tmp_path, capsys):

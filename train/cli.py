@@ -58,7 +58,7 @@ def add_train_parser(sub) -> None:
 
 
 RESUME_FLAGS = ("algo", "env", "obs", "seeds", "seed", "num_envs", "hparams", "platform")
-"""Flags that describe a new run: ``--resume`` takes the saved ones instead."""
+"""Flags that describe a new run: with ``--resume`` they may only repeat the saved values."""
 
 
 def cmd_train(args) -> int:
@@ -72,18 +72,14 @@ def cmd_train(args) -> int:
     if args.resume:
         if not args.run:
             raise ConfigError("--resume needs --run NAME of the run to continue")
-        given = [f"--{k.replace('_', '-')}" for k in RESUME_FLAGS if getattr(args, k) is not None]
-        if given or args.overwrite:
-            flags = ", ".join(given + ["--overwrite"] * args.overwrite)
-            raise ConfigError(
-                f"--resume continues the saved config: drop {flags} (--steps and --set "
-                "change a resumed run)"
-            )
+        if args.overwrite:
+            raise ConfigError("--resume and --overwrite exclude each other: pick one")
         run_dir = Path(args.runs_dir or "runs") / args.run
         overrides = parse_set(args.set)
         if args.steps is not None:
             overrides["total_steps"] = args.steps
         run, algo_cfg, changes = resume_config(run_dir, overrides)
+        _check_resume_flags(args, run, algo_cfg)
         summary = train(run, algo_cfg, resume=True, quiet=args.quiet, changes=changes)
         return _report(summary, run_dir)
 
@@ -115,6 +111,23 @@ def cmd_train(args) -> int:
     print(platform.banner(run.platform, args.platform or "auto"))
     summary = train(run, algo_cfg, overwrite=args.overwrite, quiet=args.quiet)
     return _report(summary, Path(run.runs_dir) / run.run)
+
+
+def _check_resume_flags(args, run: RunConfig, algo_cfg) -> None:
+    """Refuse run-describing flags that differ from the resumed run's saved config."""
+    saved = {**run.to_dict(), "num_envs": getattr(algo_cfg, "num_envs", None), "hparams": None}
+    differ = []
+    for key in RESUME_FLAGS:
+        value = getattr(args, key)
+        if value is None or (key == "platform" and value == "auto"):
+            continue
+        if value != saved[key]:
+            differ.append(f"--{key.replace('_', '-')} {value} (saved: {saved[key]})")
+    if differ:
+        raise ConfigError(
+            f"--resume continues {run.run}'s saved config: drop {', '.join(differ)}; "
+            "--steps and --set change a resumed run"
+        )
 
 
 def _report(summary: dict, run_dir: Path) -> int:
