@@ -260,13 +260,13 @@ def test_report_from_two_runs(study, tmp_path):
 
 
 def test_benchmark_study_writes_docs(study):
+    """Its run directories and report (the study's own tests: tests/test_study.py)."""
     runs, out = study
-    assert sorted(p.name for p in runs.iterdir()) == ["ppo_env1_paper", "ppo_env2_paper"]
+    assert {"ppo_env1_paper", "ppo_env2_paper"} <= {p.name for p in runs.iterdir()}
     md = out.read_text()
-    assert "| ppo | 2 |" in md and "MJX evaluation time" in md and "SAC+HER" in md
-    assert (
-        "](results/curves_env1.png)" in md and (out.parent / "results" / "curves_ppo.png").is_file()
-    )
+    assert "| **ppo** [paper] | 2 |" in md and "| study PPO | 10 | -0.140 |" in md
+    assert "](results/curves_study_env1.png)" in md
+    assert (out.parent / "results" / "curves_study_env2.png").is_file()
 
 
 @pytest.mark.skipif(not _gym_ready(), reason="needs gymnasium, pybullet and mjx_reach.gym_env")
