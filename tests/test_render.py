@@ -15,8 +15,9 @@ import imageio.v2 as imageio
 import numpy as np
 import pytest
 
+import mjx_reach
 from hardware import widowx
-from hardware.policy import save_policy
+from hardware.policy import load_policy, save_policy
 from hardware.runner import Runner
 from mjx_reach.registry import env_config
 
@@ -32,14 +33,15 @@ PROBE = "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/
 RENDER = f"""
 import json, sys
 import mujoco, numpy as np
+from hardware import widowx
 from hardware.policy import load_policy
 from mjx_reach import render
 policy_path, out, log = sys.argv[1:4]
 render.render_policy(policy_path, out, episodes=1, seed={GOAL_SEED}, max_steps={FRAMES - 1})
 render.render_replay(log, out, policy_path)
-goal = render.draw_goals(load_policy(policy_path), 1, {GOAL_SEED})[0]
+goal = render.policy_goals(load_policy(policy_path), 1, {GOAL_SEED})[0]
 r = render.MujocoRenderer(320, 240)
-r.frame(render.task.RESET_POSE, goal, goal[None])
+r.frame(np.asarray(widowx.RESET_POSE), goal, goal[None])
 cams = r._renderer.scene.camera
 eye, forward, up = (np.mean([getattr(c, k) for c in cams], axis=0)
                     for k in ("pos", "forward", "up"))
@@ -168,7 +170,7 @@ def test_pybullet_render_shows_goal_marker(policy_file, tmp_path):
     frames = np.asarray(imageio.mimread(tmp_path / "seed_0_episode_0.mp4"))
     assert frames.shape == (FRAMES, 240, 320, 3)
     assert np.abs(np.diff(frames[:, BAND:].astype(int), axis=0)).max() > 40
-    goal = render.draw_goals(render.load_policy(policy_file), 1, GOAL_SEED)[0]
+    goal = render.policy_goals(load_policy(policy_file), 1, GOAL_SEED)[0]
     pixel = render.Camera().project(goal, 320, 240)
     assert all(_green(_patch(f, pixel)) for f in frames), f"no goal marker at {pixel}"
 
@@ -180,3 +182,35 @@ def test_read_log_takes_the_runner_columns(tmp_path):
     assert trace.joints.shape == (3, 6) and trace.ee.shape == (3, 3) and trace.steps == 2
     np.testing.assert_allclose(trace.goal, [0.1, 0.0, 0.3])
     np.testing.assert_allclose(trace.joints[0], widowx.RESET_POSE)
+
+
+def test_import_sets_no_environment_variable():
+    """``MUJOCO_GL`` is chosen when a MuJoCo renderer is made, not when the package is imported."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    code = (
+        "import os; before = dict(os.environ); import mjx_reach.render; "
+        "print(sorted(set(os.environ.items()) ^ set(before.items())))"
+    )
+    env["PYTHONPATH"] = str(ROOT)
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "[]"
+
+
+def test_mjx_and_mujoco_captures_play_the_same_episode(policy_file):
+    """In kinematic mode both capture paths (MJX scan, MuJoCo C loop) give one trajectory, on the
+    evaluation's goals."""
+    from mjx_reach import render
+    from mjx_reach.episodes import episode_goals
+
+    policy = load_policy(policy_file)
+    goals = render.policy_goals(policy, 2, GOAL_SEED)
+    env = mjx_reach.make("WidowxReach-Random-v0", obs="goal")
+    np.testing.assert_array_equal(goals, episode_goals(env, 2, GOAL_SEED))
+    mjx = render.mjx_traces(policy, 2, GOAL_SEED, max_steps=FRAMES - 1)
+    cpu = render.gym_traces(policy, goals, "mujoco", max_steps=FRAMES - 1)
+    for a, b in zip(mjx, cpu, strict=True):
+        assert a.ee.shape == b.ee.shape == (FRAMES, 3) and a.steps == b.steps == 100
+        np.testing.assert_allclose(a.goal, b.goal, atol=1e-6)
+        np.testing.assert_allclose(a.ee, b.ee, atol=1e-3)
+        assert np.linalg.norm(a.ee[-1] - a.ee[0]) > 0.005  # the arm moved
