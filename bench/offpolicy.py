@@ -35,8 +35,14 @@ TARGETS = {"success_20mm": 0.95, "success_5mm": 0.8}
 CURVE_KEYS = ("success_50mm", "success_20mm", "success_5mm")
 CPU = {**CPU_SCALE, "iterations_per_chunk": 125}
 """The CPU scale of the learning tests, 2,000 env steps a chunk: ``--cpu``."""
-TINY = dict(num_envs=8, batch_size=32, buffer_size=4000, learning_starts=64, hidden=(16, 16),
-            iterations_per_chunk=4)  # fmt: skip
+TINY = dict(
+    num_envs=8,
+    batch_size=32,
+    buffer_size=4000,
+    learning_starts=64,
+    hidden=(16, 16),
+    iterations_per_chunk=4,
+)
 
 
 def parse_args() -> argparse.Namespace:
@@ -50,8 +56,13 @@ def parse_args() -> argparse.Namespace:
     p.add_argument("--brax-steps", type=int, default=2_000_000, help="env steps of Brax SAC")
     p.add_argument("--skip-brax", action="store_true")
     p.add_argument("--sb3", type=Path, help="bench/sb3_baseline.py JSON: speed-up at its success")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a bundled setting for every algorithm (repeatable)")  # fmt: skip
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a bundled setting for every algorithm (repeatable)",
+    )
     p.add_argument(
         "--compare-only",
         action="store_true",
@@ -104,10 +115,15 @@ def throughput(algo: str, args) -> dict:
     result = run_loop(trainer, progress, lambda _: len(timed) > args.chunks)
     wall = sum(seconds for seconds, _ in timed[1:])
     grads = timed[-1][1] - timed[0][1]
-    return {"algo": algo, "num_envs": cfg.num_envs, "batch_size": cfg.batch_size,
-            "utd": cfg.grad_steps / cfg.collect_steps, "compile_s": result.compile_s,
-            "env_steps_per_s": args.chunks * trainer.steps_per_chunk / wall,
-            "grad_steps_per_s": grads / wall}  # fmt: skip
+    return {
+        "algo": algo,
+        "num_envs": cfg.num_envs,
+        "batch_size": cfg.batch_size,
+        "utd": cfg.grad_steps / cfg.collect_steps,
+        "compile_s": result.compile_s,
+        "env_steps_per_s": args.chunks * trainer.steps_per_chunk / wall,
+        "grad_steps_per_s": grads / wall,
+    }
 
 
 def time_to_success(algo: str, args) -> dict:
@@ -122,8 +138,11 @@ def time_to_success(algo: str, args) -> dict:
     def progress(update) -> None:
         train_wall[0] += update.seconds
         m = evaluate(update.state).metrics()[0]
-        row = {"wall_s": train_wall[0], "env_steps": update.env_steps,
-               **{k: float(m[k]) for k in CURVE_KEYS}}  # fmt: skip
+        row = {
+            "wall_s": train_wall[0],
+            "env_steps": update.env_steps,
+            **{k: float(m[k]) for k in CURVE_KEYS},
+        }
         curve.append(row)
         for key, target in TARGETS.items():
             if key not in reached and row[key] >= target:
@@ -134,10 +153,15 @@ def time_to_success(algo: str, args) -> dict:
 
     result = run_loop(trainer, progress, done)
     both = len(reached) == len(TARGETS)
-    return {"algo": algo, "env": ENV, "obs": "dict", "compile_s": result.compile_s,
-            "reached": reached,
-            "wall_s_to_targets": max(r["wall_s"] for r in reached.values()) if both else None,
-            "curve": curve}  # fmt: skip
+    return {
+        "algo": algo,
+        "env": ENV,
+        "obs": "dict",
+        "compile_s": result.compile_s,
+        "reached": reached,
+        "wall_s_to_targets": max(r["wall_s"] for r in reached.values()) if both else None,
+        "curve": curve,
+    }
 
 
 def patch_device_put_replicated() -> None:
@@ -167,19 +191,33 @@ def brax_sac(args) -> dict:
     network = functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=cfg.hidden)
     t_start = time.perf_counter()
     sac_train.train(
-        environment=env, num_timesteps=args.brax_steps, episode_length=trainer.env.episode_length,
-        num_envs=cfg.num_envs, num_eval_envs=16 if args.tiny else 128, batch_size=cfg.batch_size,
-        grad_updates_per_step=cfg.grad_steps // cfg.collect_steps, learning_rate=cfg.actor_lr,
-        discounting=cfg.gamma, reward_scaling=cfg.reward_scale, tau=cfg.tau,
-        normalize_observations=cfg.normalize_obs, min_replay_size=cfg.learning_starts,
-        max_replay_size=cfg.buffer_size, num_evals=6, network_factory=network,
+        environment=env,
+        num_timesteps=args.brax_steps,
+        episode_length=trainer.env.episode_length,
+        num_envs=cfg.num_envs,
+        num_eval_envs=16 if args.tiny else 128,
+        batch_size=cfg.batch_size,
+        grad_updates_per_step=cfg.grad_steps // cfg.collect_steps,
+        learning_rate=cfg.actor_lr,
+        discounting=cfg.gamma,
+        reward_scaling=cfg.reward_scale,
+        tau=cfg.tau,
+        normalize_observations=cfg.normalize_obs,
+        min_replay_size=cfg.learning_starts,
+        max_replay_size=cfg.buffer_size,
+        num_evals=6,
+        network_factory=network,
         progress_fn=lambda step, metrics: marks.append((step, time.perf_counter())),
-    )  # fmt: skip
+    )
     (s0, t0), (s1, t1) = marks[1], marks[-1]  # marks[0] is before training, [1] after compile
-    return {"num_envs": cfg.num_envs, "batch_size": cfg.batch_size,
-            "utd": cfg.grad_steps / cfg.collect_steps,
-            "total_wall_s": time.perf_counter() - t_start,
-            "env_steps_per_s": (s1 - s0) / max(t1 - t0, 1e-9), "marks": marks}  # fmt: skip
+    return {
+        "num_envs": cfg.num_envs,
+        "batch_size": cfg.batch_size,
+        "utd": cfg.grad_steps / cfg.collect_steps,
+        "total_wall_s": time.perf_counter() - t_start,
+        "env_steps_per_s": (s1 - s0) / max(t1 - t0, 1e-9),
+        "marks": marks,
+    }
 
 
 def versus_sb3(results: dict, sb3: dict) -> list[dict]:
@@ -193,19 +231,30 @@ def versus_sb3(results: dict, sb3: dict) -> list[dict]:
                 continue
             t_sb3 = next(r["wall_s"] for r in sb3["curve"] if r[key] >= level)
             t_ours = next((r["wall_s"] for r in ours["curve"] if r[key] >= level), None)
-            rows.append({"algo": ours["algo"], "metric": key, "level": level, "sb3_wall_s": t_sb3,
-                         "ours_wall_s": t_ours,
-                         "speedup": t_sb3 / t_ours if t_ours else None})  # fmt: skip
+            rows.append(
+                {
+                    "algo": ours["algo"],
+                    "metric": key,
+                    "level": level,
+                    "sb3_wall_s": t_sb3,
+                    "ours_wall_s": t_ours,
+                    "speedup": t_sb3 / t_ours if t_ours else None,
+                }
+            )
     return rows
 
 
 def markdown(results: dict) -> str:
-    lines = ["| algo | envs | UTD | env-steps/s | grad-steps/s | compile s |",
-             "|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        "| algo | envs | UTD | env-steps/s | grad-steps/s | compile s |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in results["throughput"]:
-        lines.append(f"| {r['algo']} | {r['num_envs']} | {r['utd']:g} "
-                     f"| {r['env_steps_per_s']:,.0f} | {r['grad_steps_per_s']:,.0f} "
-                     f"| {r['compile_s']:.1f} |")  # fmt: skip
+        lines.append(
+            f"| {r['algo']} | {r['num_envs']} | {r['utd']:g} "
+            f"| {r['env_steps_per_s']:,.0f} | {r['grad_steps_per_s']:,.0f} "
+            f"| {r['compile_s']:.1f} |"
+        )
     if "brax_sac" in results:
         b = results["brax_sac"]
         rate = f"{b['env_steps_per_s']:,.0f}"
@@ -216,21 +265,30 @@ def markdown(results: dict) -> str:
         both = "—" if r["wall_s_to_targets"] is None else f"{r['wall_s_to_targets']:.1f}"
         lines.append(f"| {r['algo']} | {' | '.join(cells)} | {both} |")
     if results.get("vs_sb3"):
-        lines += ["", "| ours | metric | SB3 SAC+HER best | SB3 s (CPU) | ours s | speed-up |",
-                  "|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "",
+            "| ours | metric | SB3 SAC+HER best | SB3 s (CPU) | ours s | speed-up |",
+            "|---|---|---|---|---|---|",
+        ]
         for r in results["vs_sb3"]:
             ours = "—" if r["ours_wall_s"] is None else f"{r['ours_wall_s']:.1f}"
             speed = "—" if r["speedup"] is None else f"{r['speedup']:,.1f}×"
-            lines.append(f"| {r['algo']} | {r['metric']} | {r['level']:.2f} "
-                         f"| {r['sb3_wall_s']:.0f} | {ours} | {speed} |")  # fmt: skip
+            lines.append(
+                f"| {r['algo']} | {r['metric']} | {r['level']:.2f} "
+                f"| {r['sb3_wall_s']:.0f} | {ours} | {speed} |"
+            )
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
     args = parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    results = {"devices": [str(d) for d in jax.devices()], "scale": args.scale, "throughput": [],
-               "time_to_success": []}  # fmt: skip
+    results = {
+        "devices": [str(d) for d in jax.devices()],
+        "scale": args.scale,
+        "throughput": [],
+        "time_to_success": [],
+    }
 
     def save() -> None:  # after every case, so a run cut short keeps what it measured
         (args.out / "results.json").write_text(json.dumps(results, indent=2, default=float))

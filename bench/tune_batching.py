@@ -22,16 +22,35 @@ def session(trials: int, batch: int, steps: int, episodes: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         space = Path(tmp) / "space.yaml"
         space.write_text("learning_rate: {low: 1.0e-4, high: 1.0e-2, log: true}\n")
-        cmd = [sys.executable, "-m", "train.cli", "tune", "--algo", "ppo", "--trials", str(trials),
-               "--batch", str(batch), "--steps", str(steps), "--search", str(space),
-               "--eval-episodes", str(episodes), "--storage", f"sqlite:///{tmp}/s.db",
-               "--out", f"{tmp}/best.yaml"]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "train.cli",
+            "tune",
+            "--algo",
+            "ppo",
+            "--trials",
+            str(trials),
+            "--batch",
+            str(batch),
+            "--steps",
+            str(steps),
+            "--search",
+            str(space),
+            "--eval-episodes",
+            str(episodes),
+            "--storage",
+            f"sqlite:///{tmp}/s.db",
+            "--out",
+            f"{tmp}/best.yaml",
+        ]
         for item in SMALL:
             cmd += ["--set", item]
         env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
         t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, env=env, cwd=tmp, stdout=subprocess.DEVNULL,
-                       stderr=subprocess.DEVNULL)  # fmt: skip
+        subprocess.run(
+            cmd, check=True, env=env, cwd=tmp, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
         return time.perf_counter() - t0
 
 

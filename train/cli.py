@@ -50,11 +50,15 @@ def add_train_parser(sub) -> None:
     )
     p.add_argument("--resume", action="store_true", help="continue the named run where it is")
     p.add_argument("--overwrite", action="store_true", help="delete the named run, start again")
-    p.add_argument("--platform", default=None,
-                   help="bundled settings scale: auto (cpu if no GPU) | cpu | gpu")  # fmt: skip
+    p.add_argument(
+        "--platform", default=None, help="bundled settings scale: auto (cpu if no GPU) | cpu | gpu"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--distributed", action="store_true",
-                   help="join a multi-host run via jax.distributed.initialize()")  # fmt: skip
+    p.add_argument(
+        "--distributed",
+        action="store_true",
+        help="join a multi-host run via jax.distributed.initialize()",
+    )
 
 
 RESUME_FLAGS = ("algo", "env", "obs", "seeds", "seed", "num_envs", "hparams", "platform")

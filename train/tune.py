@@ -3,9 +3,11 @@
 A trial resolves its config exactly as ``mjx-reach train`` does, with the trial's values from
 the search space (``train/search/<algo>.yaml``) on top, trains one seed and reports the training
 return of every chunk, so the median pruner stops trials that trail the median of finished ones
-at the same chunk. The objective is the deterministic evaluation return with the success ratio
-at 20 mm as tie-break (``TIE_BREAK`` × SR@20 added), or both as two objectives
-(``--objective multi``; Optuna cannot prune multi-objective trials).
+at the same chunk. The objective is the return of the deterministic evaluation that training
+and ``mjx-reach eval`` print (``train.loop.evaluate``: the study's −d² whatever the training
+reward, the goals of ``EVAL_SEED``) with the success ratio at 20 mm as tie-break
+(``TIE_BREAK`` × SR@20 added), or both as two objectives (``--objective multi``; Optuna cannot
+prune multi-objective trials). Every trial prints one line.
 
 Studies live in an RDB storage — SQLite under ``runs/tune/`` by default, any SQLAlchemy URL via
 ``--storage`` — so several worker processes (``--workers`` or separate commands) share one study,
@@ -53,25 +55,43 @@ def add_tune_parser(sub) -> None:
     p.add_argument("--trials", type=int, default=100, help="trials in the study, in all")
     p.add_argument("--steps", type=int, default=None, help="env steps per trial")
     p.add_argument("--study", default=None, help="study name (default <algo>_<env>_<obs>)")
-    p.add_argument("--storage", default=None,
-                   help="RDB URL (default sqlite:///runs/tune/<study>.db)")  # fmt: skip
+    p.add_argument(
+        "--storage", default=None, help="RDB URL (default sqlite:///runs/tune/<study>.db)"
+    )
     p.add_argument("--workers", type=int, default=1, help="worker processes sharing the study")
     p.add_argument("--batch", type=int, default=1, help="JAX: trials per compiled program")
-    p.add_argument("--objective", choices=("return", "multi"), default="return",
-                   help="return (SR@20 tie-break) or multi: (return, SR@20)")  # fmt: skip
+    p.add_argument(
+        "--objective",
+        choices=("return", "multi"),
+        default="return",
+        help="return (SR@20 tie-break) or multi: (return, SR@20)",
+    )
     p.add_argument("--search", type=Path, default=None, help="search-space YAML")
     p.add_argument("--hparams", type=Path, default=None, help="fixed hyperparameter YAML")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="fix any config key (repeatable)")  # fmt: skip
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="fix any config key (repeatable)",
+    )
     p.add_argument("--startup-trials", type=int, default=5, help="median pruner: trials before")
     p.add_argument("--warmup-chunks", type=int, default=1, help="median pruner: chunks before")
     p.add_argument("--eval-episodes", type=int, default=100, help="deterministic episodes")
     p.add_argument("--seed", type=int, default=0, help="training seed of every trial")
     p.add_argument("--out", type=Path, default=None, help="best-parameters YAML path")
-    p.add_argument("--fail-stale", action="store_true",
-                   help="mark trials left running by a killed session as failed")  # fmt: skip
-    p.add_argument("--enqueue", action="append", default=[], metavar="KEY=VALUE,...",
-                   help="evaluate these values first (repeatable, one trial each)")  # fmt: skip
+    p.add_argument(
+        "--fail-stale",
+        action="store_true",
+        help="mark trials left running by a killed session as failed",
+    )
+    p.add_argument(
+        "--enqueue",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE,...",
+        help="evaluate these values first (repeatable, one trial each)",
+    )
 
 
 def load_space(path: Path, env: str, obs: str) -> dict:
@@ -91,11 +111,17 @@ def suggest(trial, space: dict) -> dict:
         if "choices" in spec:
             out[name] = trial.suggest_categorical(name, spec["choices"])
         elif isinstance(spec["low"], int) and isinstance(spec["high"], int):
-            out[name] = trial.suggest_int(name, spec["low"], spec["high"], step=spec.get("step", 1),
-                                          log=spec.get("log", False))  # fmt: skip
+            out[name] = trial.suggest_int(
+                name,
+                spec["low"],
+                spec["high"],
+                step=spec.get("step", 1),
+                log=spec.get("log", False),
+            )
         else:
-            out[name] = trial.suggest_float(name, float(spec["low"]), float(spec["high"]),
-                                            log=spec.get("log", False))  # fmt: skip
+            out[name] = trial.suggest_float(
+                name, float(spec["low"]), float(spec["high"]), log=spec.get("log", False)
+            )
     return out
 
 
@@ -125,18 +151,24 @@ class Tuning:
 
     def resolve(self, values: dict, run_name: str = ""):
         run = RunConfig(algo=self.algo, env=self.env, runs_dir=str(Path("runs") / "tune"))
-        flags = {"run": f"{self.study}/{run_name}" if run_name else "", "obs": self.obs,
-                 "seed": self.seed, "seeds": 1}  # fmt: skip
+        flags = {
+            "run": f"{self.study}/{run_name}" if run_name else "",
+            "obs": self.obs,
+            "seed": self.seed,
+            "seeds": 1,
+        }
         return resolve(self.config_class(), run, [*self.fixed, flags, values], self.env, self.obs)
 
     def open(self):
         import optuna
 
         sampler = optuna.samplers.TPESampler(seed=self.seed)  # a rerun suggests the same trials
-        pruner = optuna.pruners.MedianPruner(n_startup_trials=self.startup_trials,
-                                             n_warmup_steps=self.warmup_chunks)  # fmt: skip
-        return optuna.load_study(study_name=self.study, storage=self.storage, sampler=sampler,
-                                 pruner=pruner)  # fmt: skip
+        pruner = optuna.pruners.MedianPruner(
+            n_startup_trials=self.startup_trials, n_warmup_steps=self.warmup_chunks
+        )
+        return optuna.load_study(
+            study_name=self.study, storage=self.storage, sampler=sampler, pruner=pruner
+        )
 
 
 def _started(study) -> int:
@@ -337,16 +369,29 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if args.steps is not None:
         fixed.append(("--steps", {"total_steps": args.steps}))
     space = load_space(args.search or algo.search_space, args.env, obs)
-    tuning = Tuning(args.algo, args.env, obs, name, storage, args.trials, args.batch,
-                    args.objective == "multi", space, fixed, args.startup_trials,
-                    args.warmup_chunks, args.seed)  # fmt: skip
+    tuning = Tuning(
+        args.algo,
+        args.env,
+        obs,
+        name,
+        storage,
+        args.trials,
+        args.batch,
+        args.objective == "multi",
+        space,
+        fixed,
+        args.startup_trials,
+        args.warmup_chunks,
+        args.seed,
+    )
     tuning.resolve({})  # fail early on bad keys
     directions = ["maximize", "maximize"] if tuning.multi else ["maximize"]
     from sqlalchemy.exc import SQLAlchemyError
 
     try:
-        study = optuna.create_study(study_name=name, storage=storage, directions=directions,
-                                    load_if_exists=True)  # fmt: skip
+        study = optuna.create_study(
+            study_name=name, storage=storage, directions=directions, load_if_exists=True
+        )
     except SQLAlchemyError as exc:
         reason = str(exc).strip().splitlines()[0]
         message = f"--storage {storage!r}: cannot open the study database: {reason}"
@@ -356,8 +401,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         for t in running:
             study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
     elif running:
-        print(f"note: {len(running)} trial(s) of {name} are running (other workers, or a killed "
-              "session: --fail-stale frees their places)")  # fmt: skip
+        print(
+            f"note: {len(running)} trial(s) of {name} are running (other workers, or a killed "
+            "session: --fail-stale frees their places)"
+        )
     for item in args.enqueue:
         study.enqueue_trial(_parse_enqueue(item))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -367,8 +414,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
     else:
         ctx = get_context("spawn")
         ask_lock = ctx.Lock()
-        procs = [ctx.Process(target=worker, args=(tuning, args.eval_episodes, ask_lock))
-                 for _ in range(args.workers)]  # fmt: skip
+        procs = [
+            ctx.Process(target=worker, args=(tuning, args.eval_episodes, ask_lock))
+            for _ in range(args.workers)
+        ]
         for p in procs:
             p.start()
         for p in procs:
@@ -378,8 +427,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
     study = tuning.open()
     states = [t.state.name for t in study.get_trials(deepcopy=False)]
     wall = time.perf_counter() - t0
-    print(f"study {name} ({storage}): {len(states)} trials, {states.count('COMPLETE')} complete, "
-          f"{states.count('PRUNED')} pruned; {wall:.1f} s this session")  # fmt: skip
+    print(
+        f"study {name} ({storage}): {len(states)} trials, {states.count('COMPLETE')} complete, "
+        f"{states.count('PRUNED')} pruned; {wall:.1f} s this session"
+    )
     if not states.count("COMPLETE"):
         raise ValueError(f"study {name} has no complete trial yet: nothing to write")
     path = write_best(study, tuning, args.out or Path("runs") / "tune" / name / "best.yaml")
