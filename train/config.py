@@ -84,13 +84,13 @@ class Check:
             return self.optional
         if self.choices:
             return value in self.choices
-        values = value if isinstance(value, tuple) else (value,)
+        values = tuple(value) if isinstance(value, tuple | list) else (value,)
         if self.nonempty and not values:
             return False
         for v in values:
             if isinstance(v, str | bool):
                 continue
-            if not math.isfinite(v):
+            if not isinstance(v, int | float) or not math.isfinite(v):
                 return False
             if self.low is not None and (v <= self.low if self.low_open else v < self.low):
                 return False
@@ -307,7 +307,7 @@ def _coerce(name: str, value, annotation, where: str):
             if not isinstance(value, str | int | float) or isinstance(value, bool):
                 raise ValueError
             return str(value)
-        if origin is tuple or str(annotation).startswith("tuple"):
+        if annotation is tuple or origin is tuple or str(annotation).startswith("tuple"):
             if isinstance(value, str):
                 value = [v for v in value.strip("()[] ").split(",") if v.strip()]
             if isinstance(value, int | float):
@@ -317,7 +317,7 @@ def _coerce(name: str, value, annotation, where: str):
             raise ValueError
     except (TypeError, ValueError, OverflowError):
         kind = getattr(annotation, "__name__", str(annotation))
-        kind = "list of whole numbers" if origin is tuple else kind
+        kind = "list of whole numbers" if tuple in (origin, annotation) else kind
         kind = {"int": "whole number", "float": "number", "bool": "true/false"}.get(kind, kind)
         raise ConfigError(f"{name}={value!r} is not a {kind} (from {where})", key=name) from None
     return value
