@@ -30,7 +30,7 @@ import numpy as np
 
 from mjx_reach.errors import ConfigError
 from train import algos
-from train.config import RunConfig
+from train.config import RunConfig, one_of
 from train.normalization import CLIP, EPS
 
 SKIPPED = ("policy", "env", "verbose", "seed", "device", "tensorboard_log", "policy_kwargs",
@@ -57,6 +57,7 @@ class SB3Config:
     OWN = ("num_envs", "backend", "normalize", "norm_reward", "hidden", "activation",
            "log_std_init", "action_noise_std", "n_sampled_goal", "goal_selection_strategy",
            "log_every")  # fmt: skip
+    CHECKS = {"activation": one_of("tanh", "relu")}  # the torch activations build_model maps
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
