@@ -1,0 +1,168 @@
+"""Tuning on a real database: two ``mjx-reach tune`` commands (as on two machines) share one
+study on a throwaway PostgreSQL server; no trial is lost or run twice, pruning works and each
+command writes its best-parameters YAML once.
+
+The server comes from the system's PostgreSQL binaries (``initdb``/``postgres`` on PATH, or
+Debian's ``/usr/lib/postgresql/<version>/bin``; ``.ci/run`` installs them where missing). It
+runs from a temporary directory on a free port with trust authentication for local TCP only.
+PostgreSQL refuses to run as root, so as root the server runs as the ``postgres`` system user
+(created by the Debian package); the test skips, saying why, only where no server can start.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import os
+import pwd
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+
+# A sparse-reward trial returns about -100 per episode against about -3 for a dense one, so the
+# median pruner stops it at its first chunk with episodes once one dense trial has finished.
+SPACE = """
+learning_rate: {low: 1.0e-4, high: 1.0e-3, log: true}
+reward: {choices: [dense, sparse]}
+"""
+STUDY = "shared"
+ENQUEUED = ["dense", "dense", "sparse", "sparse"]  # trials 0..3: 2 commands x 2 trials
+TIMEOUT_S = 600  # generous: 2 loaded cores, several Python processes importing torch and JAX
+
+
+def _binaries() -> Path | None:
+    """The folder of ``initdb`` and ``postgres``: PATH first, then Debian's newest version."""
+    found = shutil.which("initdb")
+    if found and shutil.which("postgres"):
+        return Path(found).resolve().parent
+    versions = sorted(glob.glob("/usr/lib/postgresql/*/bin/initdb"),
+                      key=lambda p: int(Path(p).parts[-3]))  # fmt: skip
+    return Path(versions[-1]).parent if versions else None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _server_user() -> dict:
+    """``subprocess`` arguments that run the server unprivileged (as ``postgres`` under root)."""
+    if os.geteuid() != 0:
+        return {}
+    try:
+        entry = pwd.getpwnam("postgres")
+    except KeyError:
+        pytest.skip("running as root and no 'postgres' user to run PostgreSQL as "
+                    "(apt-get install postgresql creates it)")  # fmt: skip
+    return {"user": entry.pw_uid, "group": entry.pw_gid}
+
+
+@pytest.fixture(scope="module")
+def postgres_url():
+    """``postgresql://`` URL of an empty database on a fresh server, removed afterwards."""
+    pytest.importorskip("psycopg", reason="psycopg is the PostgreSQL driver (pip install .[dev])")
+    import psycopg
+
+    bin_dir = _binaries()
+    if bin_dir is None:
+        pytest.skip("no PostgreSQL server binaries (initdb, postgres): apt-get install postgresql")
+    as_user = _server_user()
+    root = Path(tempfile.mkdtemp(prefix="mjx-reach-pg-"))
+    if as_user:
+        os.chown(root, as_user["user"], as_user["group"])
+    data, log = root / "data", root / "server.log"
+    init = subprocess.run([bin_dir / "initdb", "-D", data, "-U", "mjx", "--auth=trust",
+                           "--no-sync", "-E", "UTF8"], capture_output=True, text=True,
+                          timeout=TIMEOUT_S, **as_user)  # fmt: skip
+    if init.returncode:
+        shutil.rmtree(root, ignore_errors=True)
+        pytest.skip(f"initdb failed: {init.stderr.strip().splitlines()[-1:]}")
+    port = _free_port()
+    with open(log, "w") as out:
+        if as_user:
+            os.chown(log, as_user["user"], as_user["group"])
+        server = subprocess.Popen([bin_dir / "postgres", "-D", data, "-p", str(port),
+                                   "-h", "127.0.0.1", "-k", root, "-c", "fsync=off"],
+                                  stdout=out, stderr=subprocess.STDOUT, **as_user)  # fmt: skip
+    try:
+        admin = f"postgresql://mjx@127.0.0.1:{port}/postgres"
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                with psycopg.connect(admin, autocommit=True, connect_timeout=5) as conn:
+                    conn.execute("CREATE DATABASE optuna")
+                break
+            except psycopg.OperationalError:
+                if server.poll() is not None or time.monotonic() > deadline:
+                    pytest.skip(f"PostgreSQL did not start: {log.read_text()[-500:]}")
+                time.sleep(0.5)
+        yield f"postgresql://mjx@127.0.0.1:{port}/optuna"
+    finally:
+        server.send_signal(signal.SIGINT)  # fast shutdown
+        try:
+            server.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            server.kill()
+            server.wait()
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def _command(url: str, space: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "train.cli", "tune", "--algo", "sb3_a2c", "--trials", "4",
+            "--steps", "400", "--search", str(space), "--set", "log_every=100",
+            "--set", "num_envs=2", "--storage", url, "--study", STUDY, "--eval-episodes", "2",
+            "--startup-trials", "1", "--warmup-chunks", "0", "--out", str(out)]  # fmt: skip
+
+
+@pytest.mark.slow
+def test_two_commands_share_a_postgres_study(postgres_url, tmp_path):
+    (tmp_path / "space.yaml").write_text(SPACE)
+    study = optuna.create_study(study_name=STUDY, storage=postgres_url, direction="maximize")
+    for reward in ENQUEUED:  # fixed values make pruning certain, in any worker order
+        study.enqueue_trial({"reward": reward})
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
+    workers = []
+    try:
+        for k in range(2):  # each "machine" has its own working directory and output path
+            cwd = tmp_path / f"machine_{k}"
+            cwd.mkdir()
+            cmd = _command(postgres_url, tmp_path / "space.yaml", cwd / "best.yaml")
+            workers.append(subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE,
+                                            stderr=subprocess.STDOUT, text=True))  # fmt: skip
+        outputs = [w.communicate(timeout=TIMEOUT_S)[0] for w in workers]
+    finally:
+        for w in workers:
+            with contextlib.suppress(ProcessLookupError):
+                w.kill()
+    for w, out in zip(workers, outputs, strict=True):  # a trial told twice would fail one
+        assert w.returncode == 0, out[-3000:]
+
+    trials = optuna.load_study(study_name=STUDY, storage=postgres_url).get_trials()
+    assert [t.number for t in trials] == [0, 1, 2, 3]  # none lost, none past --trials
+    assert [t.params["reward"] for t in trials] == ENQUEUED
+    states = [t.state for t in trials]
+    assert states == [optuna.trial.TrialState.COMPLETE] * 2 + [optuna.trial.TrialState.PRUNED] * 2
+    assert all(len(t.intermediate_values) == 1 for t in trials[2:])  # stopped at its first chunk
+    # each trial ran in exactly one command: the trial lines the two commands printed
+    ran = [sorted(int(n) for n in re.findall(r"^trial (\d+):", out, re.M)) for out in outputs]
+    assert sorted(ran[0] + ran[1]) == [0, 1, 2, 3], ran
+    assert all(f"study {STUDY} ({postgres_url}): 4 trials" in out for out in outputs)
+
+    dense_rates = [t.params["learning_rate"] for t in trials[:2]]
+    for k, out in enumerate(outputs):  # the best so far when that command finished
+        assert out.count("best hyperparameters:") == 1
+        tuned = yaml.safe_load((tmp_path / f"machine_{k}" / "best.yaml").read_text())
+        tuned = tuned["WidowxReach-Fixed-v0"]
+        assert tuned["reward"] == "dense"
+        assert min(abs(tuned["learning_rate"] - r) for r in dense_rates) < 1e-12
