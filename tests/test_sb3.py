@@ -25,7 +25,7 @@ def _run(tmp_path, algo, backend, steps=200):
     small = {"backend": backend, "log_every": 100, "hidden": (32, 32)}
     if not sb3.on_policy(algo):
         small.update(learning_starts=100, buffer_size=1000, batch_size=32)
-    if algo in ("sb3_ppo", "trpo"):
+    if algo in ("sb3_ppo", "sb3_trpo"):
         small.update(n_steps=16, batch_size=32)
     cfg = sb3.config_class(algo)(**small)
     return run, cfg, runner.train(run, cfg, quiet=True)
@@ -67,8 +67,8 @@ def test_trains_and_exports_parity(tmp_path, algo, backend):
 
 @pytest.mark.slow
 def test_cli_run_layout_two_seeds(tmp_path):
-    """``mjx-reach train --algo a2c`` writes the JAX runner's layout, seeds in two processes."""
-    code = main(["train", "--algo", "a2c", "--seeds", "2", "--steps", "400", "--run", "r",
+    """``mjx-reach train --algo sb3_a2c`` writes the JAX runner's layout, seeds in two processes."""
+    code = main(["train", "--algo", "sb3_a2c", "--seeds", "2", "--steps", "400", "--run", "r",
                  "--runs-dir", str(tmp_path), "--quiet", "--set", "eval_episodes=3",
                  "--set", "log_every=200"])  # fmt: skip
     assert code == 0
@@ -90,6 +90,6 @@ def test_cli_run_layout_two_seeds(tmp_path):
 
 
 def test_unknown_key_names_valid_ones(tmp_path, capsys):
-    code = main(["train", "--algo", "trpo", "--runs-dir", str(tmp_path), "--set", "n_stepz=4"])
+    code = main(["train", "--algo", "sb3_trpo", "--runs-dir", str(tmp_path), "--set", "n_stepz=4"])
     assert code == 2
     assert "cg_damping" in capsys.readouterr().err

@@ -19,7 +19,7 @@ reward: {choices: [dense, sparse]}
 
 
 def _tune(tmp_path, trials, *extra):
-    args = ["tune", "--algo", "a2c", "--trials", str(trials), "--steps", "400",
+    args = ["tune", "--algo", "sb3_a2c", "--trials", str(trials), "--steps", "400",
             "--search", str(tmp_path / "space.yaml"), "--set", "log_every=100",
             "--set", "num_envs=2", "--storage", f"sqlite:///{tmp_path / 'study.db'}",
             "--study", "tiny", "--eval-episodes", "2", "--startup-trials", "1",
@@ -49,7 +49,7 @@ def test_tiny_study_two_workers_prunes_resumes_writes_yaml(tmp_path, monkeypatch
     assert f"best hyperparameters: {best.relative_to(tmp_path)}" in out
     tuned = yaml.safe_load(best.read_text())["WidowxReach-Fixed-v0"]
     assert tuned["reward"] == "dense" and tuned["obs"] == "paper"
-    assert main(["train", "--algo", "a2c", "--hparams", str(best), "--steps", "80", "--run", "t",
+    assert main(["train", "--algo", "sb3_a2c", "--hparams", str(best), "--steps", "80", "--run", "t",
                  "--quiet", "--set", "eval_episodes=1"]) == 0  # fmt: skip
     saved = yaml.safe_load((tmp_path / "runs" / "t" / "config.yaml").read_text())
     assert saved["algo"]["learning_rate"] == pytest.approx(tuned["learning_rate"])

@@ -14,6 +14,7 @@ import jax.numpy as jnp
 import optax
 
 from mjx_reach.errors import ConfigError
+from train.config import one_of
 from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_entropy, gaussian_log_prob
 
 OPTIMISERS = ("rmsprop", "adam")
@@ -33,6 +34,7 @@ class A2CConfig(OnPolicyConfig):
     max_grad_norm: float = 0.5
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("vf_coef", "ent_coef", "max_grad_norm")
+    CHECKS = {"optimizer": one_of(*OPTIMISERS)}
 
 
 class A2C(OnPolicy):

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from train import kfac
+from train.config import at_least, fraction, positive
 from train.networks import mlp_layers
 from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_entropy, gaussian_log_prob
 
@@ -44,6 +45,14 @@ class ACKTRConfig(OnPolicyConfig):
         "vf_coef",
         "ent_coef",
     )
+    CHECKS = {
+        "max_kl": positive(),
+        "damping": positive(),
+        "stats_decay": fraction(high_open=True),
+        "momentum": fraction(high_open=True),
+        "inverse_every": at_least(1),
+        "inverse_iters": at_least(1),
+    }
 
 
 def layer_names(params: dict) -> list[str]:

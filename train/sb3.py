@@ -1,6 +1,6 @@
 """Stable-Baselines3 baselines (the study's other algorithms) on the Gymnasium reacher.
 
-``mjx-reach train --algo a2c`` (or any ``sb3`` entry of ``train.algos``) lands here through
+``mjx-reach train --algo sb3_a2c`` (or any ``sb3`` entry of ``train.algos``) lands here through
 ``train.runner``, which owns the run directory and summary. A run keeps the JAX runner's
 layout — ``config.yaml``, ``versions.json``, ``summary.json`` and per seed ``curve.csv``,
 ``tb/`` and ``policy.npz`` — and its metrics: curves carry the episode statistics

@@ -17,6 +17,8 @@ import jax.numpy as jnp
 import optax
 from jax.flatten_util import ravel_pytree
 
+from mjx_reach.errors import ConfigError
+from train.config import at_least, fraction, positive
 from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_kl, gaussian_log_prob
 
 
@@ -35,6 +37,12 @@ class TRPOConfig(OnPolicyConfig):
     vf_minibatches: int = 4
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("max_kl", "cg_damping", "line_search_shrink")
+    CHECKS = {
+        "max_kl": positive(),
+        "line_search_shrink": fraction(low_open=True, high_open=True),
+        **{name: at_least(1) for name in ("cg_iters", "line_search_steps", "vf_epochs")},
+        "vf_minibatches": at_least(1),
+    }
 
 
 def conjugate_gradient(matvec, b, iters: int, tol: float = 1e-10):
@@ -99,9 +107,10 @@ class TRPO(OnPolicy):
     def __init__(self, env, config: TRPOConfig):
         super().__init__(env, config)
         if config.steps_per_update % config.vf_minibatches:
-            raise ValueError(
-                f"num_envs*rollout_len={config.steps_per_update} must divide by "
-                f"vf_minibatches={config.vf_minibatches}"
+            raise ConfigError(
+                f"vf_minibatches={config.vf_minibatches} must divide "
+                f"num_envs*rollout_len={config.steps_per_update}",
+                key="vf_minibatches",
             )
 
     def _value_optimiser(self, hyper):
