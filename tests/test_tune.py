@@ -49,8 +49,8 @@ def test_tiny_study_two_workers_prunes_resumes_writes_yaml(tmp_path, monkeypatch
     assert f"best hyperparameters: {best.relative_to(tmp_path)}" in out
     tuned = yaml.safe_load(best.read_text())["WidowxReach-Fixed-v0"]
     assert tuned["reward"] == "dense" and tuned["obs"] == "paper"
-    assert main(["train", "--algo", "sb3_a2c", "--hparams", str(best), "--steps", "80", "--run", "t",
-                 "--quiet", "--set", "eval_episodes=1"]) == 0  # fmt: skip
+    assert main(["train", "--algo", "sb3_a2c", "--hparams", str(best), "--steps", "80",
+                 "--run", "t", "--quiet", "--set", "eval_episodes=1"]) == 0  # fmt: skip
     saved = yaml.safe_load((tmp_path / "runs" / "t" / "config.yaml").read_text())
     assert saved["algo"]["learning_rate"] == pytest.approx(tuned["learning_rate"])
 
