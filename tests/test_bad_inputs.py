@@ -174,6 +174,7 @@ TUNE = [
     (["--storage", "mysql://u@localhost/db"], ["driver", "not installed"]),
     (["--storage", "sqlite:///{tmp}"], ["names a directory"]),
     (["--storage", "sqlite:////proc/1/new/study.db"], ["not writable"]),
+    (["--storage", "sqlite:///{tmp}/garbage.db"], ["cannot open the study database"]),
     (["--trials", "0"], ["--trials 0", ">= 1"]),
     (["--workers", "0"], ["--workers 0"]),
     (["--batch", "0"], ["--batch 0"]),
@@ -188,6 +189,7 @@ TUNE = [
 @pytest.mark.parametrize(("args", "words"), TUNE, ids=[" ".join(a) for a, _ in TUNE])
 def test_tune_refuses_bad_input(run_cli, tmp_path, monkeypatch, args, words):
     monkeypatch.chdir(tmp_path)  # the default SQLite study would go under runs/tune/ here
+    (tmp_path / "garbage.db").write_bytes(b"not an SQLite database file " * 4)
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
     _check(run_cli(["tune", *args]), words)
 
