@@ -205,3 +205,81 @@ def test_progress_line_keeps_return_and_success_at_80_columns():
     line = buf.getvalue().splitlines()[-1]
     assert len(line.rstrip()) <= 80
     assert "ret -12.345" in line and "SR@50 0.95" in line and "SR@5 0.12" in line
+
+
+def test_tune_trial_scores_what_training_and_eval_print(tmp_path, monkeypatch):
+    """One config tuned (a one-value search space) and trained: the trial's value, the run's
+    summary and ``mjx-reach eval`` of its policy file (which always scores the study's −d²)
+    give one return, although the agent trains on −d."""
+    import json
+
+    import optuna
+
+    from eval.evaluate import evaluate_run, load_run
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "space.yaml").write_text("learning_rate: {choices: [0.0005]}\n")
+    fixed = [*TINY, "reward=distance"]
+    argv = [
+        "tune",
+        "--algo",
+        "ppo",
+        "--trials",
+        "1",
+        "--steps",
+        str(2 * CHUNK),
+        "--search",
+        "space.yaml",
+        "--eval-episodes",
+        "4",
+        "--storage",
+        "sqlite:///s.db",
+        "--study",
+        "s",
+    ]
+    assert main(argv + [a for item in fixed for a in ("--set", item)]) == 0
+    trial = optuna.load_study(study_name="s", storage="sqlite:///s.db").trials[0]
+    assert (
+        _train(
+            tmp_path, "run", 2 * CHUNK, "--set", "learning_rate=0.0005", "--set", "reward=distance"
+        )
+        == 0
+    )
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    evaluated = evaluate_run(load_run(tmp_path / "run"), "mjx", 4, random=False).per_seed[0]
+    assert trial.user_attrs["return"] == pytest.approx(summary["eval_mean"]["return"], rel=1e-5)
+    assert evaluated["return"] == pytest.approx(summary["eval_mean"]["return"], rel=1e-4)
+
+
+def test_sb3_summary_is_what_eval_prints_on_its_backend(tmp_path):
+    """SB3 shares the runner's evaluation: the summary's return is ``mjx-reach eval
+    --backend mujoco`` of the exported policy file."""
+    import json
+
+    from eval.evaluate import evaluate_run, load_run
+
+    argv = [
+        "train",
+        "--algo",
+        "sb3_ppo",
+        "--run",
+        "s",
+        "--runs-dir",
+        str(tmp_path),
+        "--steps",
+        "256",
+        "--quiet",
+        "--set",
+        "n_steps=16",
+        "--set",
+        "batch_size=32",
+        "--set",
+        "log_every=128",
+        "--set",
+        "eval_episodes=3",
+    ]
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    result = evaluate_run(load_run(tmp_path / "s"), "mujoco", 3, random=False)
+    assert result.per_seed[0]["return"] == pytest.approx(summary["eval_mean"]["return"], rel=1e-4)
+    assert summary["eval_mean"]["episodes"] == 3

@@ -303,6 +303,24 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
             jax_trials(study, tuning, trials, eval_episodes)
 
 
+def run_workers(tuning: Tuning, workers: int, eval_episodes: int) -> None:
+    """``worker`` in this process, or in ``workers`` spawned processes sharing an ask lock."""
+    if workers <= 1:
+        worker(tuning, eval_episodes)
+        return
+    ctx = get_context("spawn")
+    ask_lock = ctx.Lock()
+    procs = [
+        ctx.Process(target=worker, args=(tuning, eval_episodes, ask_lock)) for _ in range(workers)
+    ]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join()
+    if any(p.exitcode for p in procs):
+        raise RuntimeError(f"a tuning worker failed (exit codes {[p.exitcode for p in procs]})")
+
+
 def _parse_enqueue(item: str) -> dict:
     return parse_set([kv for kv in item.split(",") if kv])
 
@@ -409,21 +427,16 @@ def cmd_tune(args: argparse.Namespace) -> int:
         study.enqueue_trial(_parse_enqueue(item))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     t0 = time.perf_counter()
-    if args.workers <= 1:
-        worker(tuning, args.eval_episodes)
-    else:
-        ctx = get_context("spawn")
-        ask_lock = ctx.Lock()
-        procs = [
-            ctx.Process(target=worker, args=(tuning, args.eval_episodes, ask_lock))
-            for _ in range(args.workers)
-        ]
-        for p in procs:
-            p.start()
-        for p in procs:
-            p.join()
-        if any(p.exitcode for p in procs):
-            raise RuntimeError(f"a tuning worker failed (exit codes {[p.exitcode for p in procs]})")
+    try:
+        run_workers(tuning, args.workers, args.eval_episodes)
+    except KeyboardInterrupt:
+        from train.runner import EXIT_INTERRUPTED, RunStopped
+
+        raise RunStopped(
+            f"interrupted; finished trials are saved in {storage}: the same command continues "
+            "the study (add --fail-stale to free the places of the trials it stopped)",
+            EXIT_INTERRUPTED,
+        ) from None
     study = tuning.open()
     states = [t.state.name for t in study.get_trials(deepcopy=False)]
     wall = time.perf_counter() - t0
