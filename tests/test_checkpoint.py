@@ -34,6 +34,15 @@ def saved(tmp_path):
     return directory
 
 
+def _restore(directory, like):
+    """Open ``directory`` and restore its newest intact step, closing the manager either way."""
+    ckpt = Checkpointer(directory)
+    try:
+        return ckpt.restore(like)
+    finally:
+        ckpt.close()
+
+
 def _files(step_dir):
     return sorted(p for p in step_dir.rglob("*") if p.is_file() and p.name != DIGEST)
 
@@ -105,13 +114,12 @@ def test_a_corrupt_latest_checkpoint_falls_back_to_the_previous_one(saved, capsy
     ckpt.save(2, _state(20.0))  # the resumed run saves step 2 again, cleanly
     ckpt.close()
     assert capsys.readouterr().err == ""
-    step, state = Checkpointer(saved).restore(_state(0.0))
+    step, state = _restore(saved, _state(0.0))
     assert step == 2 and float(state["params"]["w"][0, 0]) == 20.0
 
 
 def test_intact_checkpoints_restore_without_a_warning(saved, capsys):
-    ckpt = Checkpointer(saved)
-    step, state = ckpt.restore(_state(0.0))
+    step, state = _restore(saved, _state(0.0))
     assert capsys.readouterr().err == ""
     assert step == 2 and int(state["step"]) == 2
     np.testing.assert_array_equal(state["key"], jax.random.PRNGKey(2))
@@ -122,10 +130,9 @@ def test_intact_checkpoints_restore_without_a_warning(saved, capsys):
 def test_every_checkpoint_corrupt_is_one_clear_error(saved, capsys):
     _flip_one_bit(saved / "1")
     _truncate(saved / "2")
-    ckpt = Checkpointer(saved)
-    assert "no intact checkpoint is left" in capsys.readouterr().err
     with pytest.raises(CheckpointError) as error:
-        ckpt.restore(_state(0.0))
+        _restore(saved, _state(0.0))
+    assert "no intact checkpoint is left" in capsys.readouterr().err
     message = str(error.value)
     assert "\n" not in message and "step 1:" in message and "step 2:" in message
     assert "without --resume" in message
@@ -134,14 +141,14 @@ def test_every_checkpoint_corrupt_is_one_clear_error(saved, capsys):
 def test_unfinished_saves_and_stray_entries_are_ignored(saved, capsys):
     (saved / "3.orbax-checkpoint-tmp-1234").mkdir()  # a save killed before Orbax committed it
     (saved / "notes.txt").write_text("mine")
-    step, _ = Checkpointer(saved).restore(_state(0.0))
+    step, _ = _restore(saved, _state(0.0))
     assert step == 2 and capsys.readouterr().err == ""
 
 
 def test_checkpoints_without_digests_restore_with_a_warning(saved, capsys):
     for step in (1, 2):
         (saved / str(step) / DIGEST).unlink()
-    step, state = Checkpointer(saved).restore(_state(0.0))
+    step, state = _restore(saved, _state(0.0))
     assert step == 2 and int(state["step"]) == 2
     assert "no digests" in capsys.readouterr().err
 
@@ -149,4 +156,4 @@ def test_checkpoints_without_digests_restore_with_a_warning(saved, capsys):
 def test_a_state_of_another_shape_is_refused_in_one_line(saved):
     other = {**_state(0.0), "params": {"w": jnp.zeros((8, 8), jnp.float32)}}
     with pytest.raises(CheckpointError, match="does not fit this run's training state"):
-        Checkpointer(saved).restore(other)
+        _restore(saved, other)
