@@ -1,4 +1,4 @@
-"""The exported policy file (SPEC §5) and its NumPy-only forward pass.
+"""The exported policy file (docs/reference.md#policy-file) and its NumPy-only forward pass.
 
 One ``.npz`` per agent, loadable without pickle:
 
@@ -16,10 +16,14 @@ format, version, env or observation layout with a message that names the mismatc
 from __future__ import annotations
 
 import json
+import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from hardware.observation import SIZES, flatten
 
 FORMAT = "mjx-reach-policy"
 FORMAT_VERSION = 1
@@ -68,8 +72,12 @@ class Policy:
         return np.clip(z, -norm["clip"], norm["clip"])
 
     def act(self, obs) -> np.ndarray:
-        """Deterministic action(s) for one observation (obs_size,) or a batch (n, obs_size)."""
-        x = np.asarray(obs, dtype=np.float64)
+        """Deterministic action(s) for one observation (obs_size,) or a batch (n, obs_size).
+
+        A Gymnasium dict observation (the ``dict`` layout) is flattened in sorted key order,
+        ``achieved_goal``, ``desired_goal``, ``observation``, as the policy was trained on it.
+        """
+        x = np.asarray(flatten(obs), dtype=np.float64)
         if x.shape[-1] != self.obs_size:
             raise ValueError(
                 f"observation has {x.shape[-1]} values but this policy takes {self.obs_size} "
@@ -116,25 +124,17 @@ def _json_default(value):
 
 
 def load_policy(path, *, env: str | None = None, obs_layout: str | None = None) -> Policy:
-    """Load a policy file; with ``env``/``obs_layout`` given, refuse a file trained for others."""
+    """Load and fully check a policy file; with ``env``/``obs_layout`` given, refuse a file
+    trained for others. Every refusal is one ``PolicyFileError`` line naming the problem."""
     path = Path(path)
     if not path.is_file():
         raise PolicyFileError(f"no policy file at {path}")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except Exception as exc:  # a truncated or foreign file
-        raise PolicyFileError(f"{path} is not a readable .npz policy file: {exc}") from exc
-    if "meta" not in arrays:
-        raise PolicyFileError(f"{path} has no 'meta' entry: not an mjx-reach policy file")
-    meta = json.loads(str(arrays["meta"]))
-    if meta.get("format") != FORMAT:
-        raise PolicyFileError(f"{path} is a {meta.get('format')!r} file, not {FORMAT!r}")
-    if meta.get("format_version") != FORMAT_VERSION:
-        raise PolicyFileError(
-            f"{path} has format version {meta.get('format_version')}, this reader reads "
-            f"version {FORMAT_VERSION}: re-export the policy with this version of mjx-reach"
-        )
+    except Exception as exc:  # noqa: BLE001 - a truncated, foreign or pickled file
+        raise PolicyFileError(f"{path} is not a readable .npz policy file: {exc}") from None
+    meta = _meta(path, arrays)
     if env is not None and meta["env"].get("name") != env:
         raise PolicyFileError(
             f"{path} was trained on {meta['env'].get('name')!r}, not {env!r}: pick a policy "
@@ -144,7 +144,158 @@ def load_policy(path, *, env: str | None = None, obs_layout: str | None = None) 
         raise PolicyFileError(
             f"{path} expects the {meta['obs_layout']!r} observation layout, not {obs_layout!r}"
         )
-    n_hidden = sum(1 for k in arrays if k.startswith("hidden_") and k.endswith("/kernel"))
+    layers, obs_mean, obs_var = _arrays(path, arrays, meta)
+    return Policy(layers, obs_mean, obs_var, meta)
+
+
+LAYER_KEY = re.compile(r"^(hidden_(0|[1-9][0-9]*)|output)/(kernel|bias)$")
+MAX_ABS = 1e6
+"""Largest magnitude accepted in any array: trained weights and statistics are far smaller;
+beyond it a forward pass is one step from overflow."""
+MAX_EPISODE = 10_000
+
+
+def _meta(path: Path, arrays: dict) -> dict:
+    """The checked ``meta`` entry: format, version, activation, squash, layout, norm, env."""
+    raw = arrays.get("meta")
+    if raw is None:
+        raise PolicyFileError(f"{path} has no 'meta' entry: not an mjx-reach policy file")
+    if raw.shape != () or raw.dtype.kind != "U":
+        raise PolicyFileError(
+            f"{path}: 'meta' must be one JSON string, not {raw.dtype} {raw.shape}"
+        )
+    try:
+        meta = json.loads(str(raw))
+    except ValueError as exc:
+        raise PolicyFileError(f"{path}: 'meta' is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise PolicyFileError(f"{path}: 'meta' must be a JSON object, not {type(meta).__name__}")
+    if meta.get("format") != FORMAT:
+        raise PolicyFileError(f"{path} is a {meta.get('format')!r} file, not {FORMAT!r}")
+    if meta.get("format_version") != FORMAT_VERSION or isinstance(meta["format_version"], bool):
+        raise PolicyFileError(
+            f"{path} has format version {meta.get('format_version')!r}, this reader reads "
+            f"version {FORMAT_VERSION}: re-export the policy with this version of mjx-reach"
+        )
+    for key, known in (
+        ("activation", ACTIVATIONS),
+        ("squash", SQUASHES),
+        ("obs_layout", SIZES),
+    ):
+        if meta.get(key) not in known:
+            raise PolicyFileError(f"{path}: meta {key} = {meta.get(key)!r}; known: {sorted(known)}")
+    if not isinstance(meta.get("algorithm"), str):
+        raise PolicyFileError(f"{path}: meta lacks the 'algorithm' name (a string)")
+    norm = meta.get("obs_norm")
+    if not isinstance(norm, dict) or not isinstance(norm.get("enabled"), bool):
+        raise PolicyFileError(f"{path}: meta obs_norm must be {{enabled: bool, eps, clip}}")
+    for key in ("eps", "clip"):
+        if not _positive(norm.get(key)):
+            raise PolicyFileError(
+                f"{path}: meta obs_norm.{key} = {norm.get(key)!r} must be a finite number > 0"
+            )
+    _env(path, meta.get("env"))
+    return meta
+
+
+def _positive(value) -> bool:
+    return (
+        isinstance(value, int | float)
+        and not isinstance(value, bool)
+        and (math.isfinite(value) and value > 0)
+    )
+
+
+def _env(path: Path, env) -> None:
+    """The env settings the runner relies on: name, goal mode, episode length, scale, stop."""
+    if not isinstance(env, dict):
+        raise PolicyFileError(f"{path}: meta has no 'env' settings (an object): re-export it")
+    if not isinstance(env.get("name"), str):
+        raise PolicyFileError(f"{path}: meta env.name = {env.get('name')!r} must be a string")
+    if env.get("goal") not in ("fixed", "random"):
+        raise PolicyFileError(f"{path}: meta env.goal = {env.get('goal')!r}, not fixed or random")
+    steps = env.get("episode_length", 100)
+    if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_EPISODE:
+        raise PolicyFileError(
+            f"{path}: meta env.episode_length = {steps!r} must be a whole number in "
+            f"1..{MAX_EPISODE}"
+        )
+    scale = env.get("action_scale", 1.0)
+    if not _positive(scale) or scale > 1.0:
+        raise PolicyFileError(f"{path}: meta env.action_scale = {scale!r} must lie in (0, 1]")
+    if not isinstance(env.get("termination", True), bool):
+        raise PolicyFileError(
+            f"{path}: meta env.termination = {env['termination']!r} must be true or false"
+        )
+    for key in ("action_bounds", "target_low", "target_high", "workspace_low",
+                "workspace_high", "goal_low", "goal_high", "fixed_goal", "reset_pose"):  # fmt: skip
+        value = env.get(key)
+        if value is None:
+            continue
+        if not isinstance(value, list | tuple) or not all(_finite(v) for v in value):
+            raise PolicyFileError(f"{path}: meta env.{key} = {value!r} must be a list of numbers")
+
+
+def _finite(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _arrays(path: Path, arrays: dict, meta: dict):
+    """Check every array's name, dtype, shape chain and values; the layers and statistics."""
+    unknown = sorted(k for k in arrays if k not in ("meta", "obs_mean", "obs_var")
+                     and not LAYER_KEY.match(k))  # fmt: skip
+    if unknown:
+        raise PolicyFileError(f"{path}: unknown entries {unknown}: not an mjx-reach policy file")
+    for key in ("obs_mean", "obs_var", "output/kernel", "output/bias"):
+        if key not in arrays:
+            raise PolicyFileError(f"{path} lacks '{key}': re-export the policy")
+    hidden = sorted(int(k.split("/")[0][7:]) for k in arrays if k.startswith("hidden_"))
+    n_hidden = len(set(hidden))
+    if sorted(set(hidden)) != list(range(n_hidden)) or hidden != sorted(list(range(n_hidden)) * 2):
+        raise PolicyFileError(
+            f"{path}: hidden layers must be hidden_0..hidden_N, each with kernel and bias; "
+            f"found {sorted(k for k in arrays if k.startswith('hidden_'))}"
+        )
+    for key, value in arrays.items():
+        if key == "meta":
+            continue
+        if value.dtype.kind != "f":
+            raise PolicyFileError(f"{path}: '{key}' has dtype {value.dtype}, not floating point")
+        if not np.all(np.isfinite(value)):
+            raise PolicyFileError(f"{path}: '{key}' holds NaN or infinite values")
+        if value.size and np.max(np.abs(value)) > MAX_ABS:
+            raise PolicyFileError(
+                f"{path}: '{key}' holds values up to {np.max(np.abs(value)):.3g}, beyond "
+                f"{MAX_ABS:g}: the file is corrupt or the training diverged"
+            )
     names = [f"hidden_{i}" for i in range(n_hidden)] + ["output"]
-    layers = tuple((arrays[f"{n}/kernel"], arrays[f"{n}/bias"]) for n in names)
-    return Policy(layers, arrays["obs_mean"], arrays["obs_var"], meta)
+    size = SIZES[meta["obs_layout"]]
+    layers = []
+    for name in names:
+        kernel = arrays[f"{name}/kernel"].astype(np.float64)
+        bias = arrays[f"{name}/bias"].astype(np.float64)
+        if kernel.ndim != 2 or bias.ndim != 1 or kernel.shape[1] != bias.shape[0]:
+            raise PolicyFileError(
+                f"{path}: {name} has kernel {kernel.shape} and bias {bias.shape}; "
+                f"a layer needs kernel (in, out) and bias (out,)"
+            )
+        if kernel.shape[1] == 0:
+            raise PolicyFileError(f"{path}: {name} has no units (kernel {kernel.shape})")
+        if kernel.shape[0] != size:
+            what = "observation values" if name == names[0] else "outputs of the layer before"
+            raise PolicyFileError(
+                f"{path}: {name}/kernel takes {kernel.shape[0]} inputs, but there are {size} "
+                f"{what} ({meta['obs_layout']!r} layout)"
+            )
+        layers.append((kernel, bias))
+        size = kernel.shape[1]
+    obs_mean = arrays["obs_mean"].astype(np.float64)
+    obs_var = arrays["obs_var"].astype(np.float64)
+    n = layers[0][0].shape[0]
+    if obs_mean.shape != (n,) or obs_var.shape != (n,):
+        raise PolicyFileError(
+            f"{path}: obs_mean {obs_mean.shape} and obs_var {obs_var.shape} must both be ({n},)"
+        )
+    if np.any(obs_var < 0):
+        raise PolicyFileError(f"{path}: obs_var has negative entries: a variance is >= 0")
+    return tuple(layers), obs_mean, obs_var

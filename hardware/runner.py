@@ -43,7 +43,8 @@ class SafetyStop(RunFailed):
 
 
 def check_policy(policy: Policy, config: RobotConfig, goal: str) -> dict:
-    """Refuse a policy that does not fit this arm or goal mode; returns its env settings."""
+    """Refuse a policy that does not fit this arm or goal mode, or whose forward pass at the
+    reset pose is not finite (before the port is opened); returns its env settings."""
     env = policy.meta.get("env")
     if not isinstance(env, dict):
         raise PolicyFileError("the policy file's meta has no 'env' settings: re-export it")
@@ -87,6 +88,15 @@ def check_policy(policy: Policy, config: RobotConfig, goal: str) -> dict:
     scale = env.get("action_scale", 1.0)
     if not 0.0 < scale <= 1.0:
         raise PolicyFileError(f"the policy's action_scale = {scale} must lie in (0, 1]")
+    goal_at = np.asarray(config.fixed_goal if goal == "fixed" else config.goal_low)
+    obs = observation.build(layout, np.asarray(config.reset_pose), goal_at)
+    with np.errstate(all="ignore"):
+        action = np.asarray(policy.act(observation.flatten(obs)))
+    if action.shape != (len(widowx.ACTUATED),) or not np.all(np.isfinite(action)):
+        raise PolicyFileError(
+            f"the policy's test action at the reset pose is {action.tolist()}, not 6 finite "
+            "values: the weights or statistics are broken, re-export the policy"
+        )
     return env
 
 

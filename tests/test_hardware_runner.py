@@ -160,11 +160,9 @@ def test_mismatched_policies_are_refused_before_any_packet(emu, tmp_path, kwargs
 def test_wrong_shapes_are_refused(tmp_path):
     policy = make_policy(tmp_path / "p.npz")
     meta = dict(policy.meta, obs_layout="paper")  # 15 inputs but the paper layout has 9
-    bad = load_policy(
-        save_policy(tmp_path / "q.npz", policy.layers, policy.obs_mean, policy.obs_var, meta)
-    )
-    with pytest.raises(PolicyFileError, match="15 inputs"):
-        Runner(FAST, bad, "fixed", "/dev/null")
+    path = save_policy(tmp_path / "q.npz", policy.layers, policy.obs_mean, policy.obs_var, meta)
+    with pytest.raises(PolicyFileError, match="takes 15 inputs, but there are 9"):
+        load_policy(path)
     layers = policy.layers[:-1] + ((np.zeros((16, 5)), np.zeros(5)),)
     bad = load_policy(
         save_policy(tmp_path / "r.npz", layers, policy.obs_mean, policy.obs_var, policy.meta)
