@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import atexit
 import select
+import time
 
 import dynamixel_sdk as sdk
 import numpy as np
@@ -102,7 +103,8 @@ class TickMap:
 
 
 class _Port(sdk.PortHandler):
-    """PortHandler with our latency in the packet timeout and a read that sleeps in select.
+    """PortHandler with our latency in the packet timeout, a monotonic clock and a read that
+    sleeps in select.
 
     The stock ``readPort`` polls a non-blocking port in a busy loop; waiting in ``select``
     frees the CPU (and the GIL, for an in-process emulator) while a status packet is on its way.
@@ -111,6 +113,11 @@ class _Port(sdk.PortHandler):
     def __init__(self, name: str, latency_ms: float):
         super().__init__(name)
         self.latency_ms = latency_ms
+
+    def getCurrentTime(self):  # noqa: N802 - SDK's name
+        """Milliseconds on the monotonic clock: the SDK's ``time.time()`` jumps when the wall
+        clock is stepped (NTP, a VM resuming), which times a packet out at once."""
+        return time.monotonic() * 1000.0
 
     def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK's name
         self.packet_start_time = self.getCurrentTime()
