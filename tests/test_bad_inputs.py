@@ -97,6 +97,11 @@ TRAIN = [
     (["--algo", "ppo2"], ["unknown algorithm 'ppo2'", "ppo"]),
     (["--env", "WidowxReach-Fixd-v0"], ["unknown env", "did you mean 'WidowxReach-Fixed-v0'"]),
     (["--set", "gamma"], ["--set expects key=value"]),
+    (["--set", "gamma="], ["--set expects key=value"]),
+    (_set("ppo", "algo=sac"), ["algo='sac'", "choose it with --algo"]),
+    (["--set", "=0.9"], ["--set expects key=value"]),
+    (["--set", "hidden=[64,"], ["--set 'hidden=[64,'", "not valid YAML"]),
+    (["--set", "env_options={a"], ["not valid YAML"]),
 ]
 
 

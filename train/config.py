@@ -412,6 +412,13 @@ def resolve(
     for where, values in layers:
         if not isinstance(values, dict):
             raise ConfigError(f"{where} must hold a mapping of keys to values")
+        for key in ("algo", "env"):
+            if key in values and values[key] != getattr(run, key):
+                raise ConfigError(
+                    f"{key}={values[key]!r} in {where} differs from the run's "
+                    f"{getattr(run, key)!r}: choose it with --{key} instead",
+                    key=key,
+                )
     chosen = run.platform
     for where, values in layers:
         if "platform" in values:
@@ -456,7 +463,17 @@ def parse_set(items: list[str]) -> dict:
         if "=" not in item:
             raise ConfigError(f"--set expects key=value, got {item!r}")
         key, value = item.split("=", 1)
-        out[key.strip()] = yaml.safe_load(value)
+        if not key.strip() or not value.strip():
+            raise ConfigError(f"--set expects key=value with both parts, got {item!r}")
+        try:
+            out[key.strip()] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            problem = getattr(exc, "problem", None) or "not a YAML value"
+            raise ConfigError(
+                f"--set {item!r}: the value is not valid YAML ({problem}); quote strings, "
+                "write lists as [64, 64]",
+                key=key.strip(),
+            ) from None
     return out
 
 
