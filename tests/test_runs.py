@@ -251,9 +251,10 @@ def test_tune_trial_scores_what_training_and_eval_print(tmp_path, monkeypatch):
     assert evaluated["return"] == pytest.approx(summary["eval_mean"]["return"], rel=1e-4)
 
 
-def test_sb3_summary_is_what_eval_prints_on_its_backend(tmp_path):
+def test_sb3_summary_is_what_eval_prints_on_its_backend(tmp_path, capsys):
     """SB3 shares the runner's evaluation: the summary's return is ``mjx-reach eval
-    --backend mujoco`` of the exported policy file."""
+    --backend mujoco`` of the exported policy file; SB3's whole-rollout rounding of STEPS is
+    printed first and the steps it ran recorded."""
     import json
 
     from eval.evaluate import evaluate_run, load_run
@@ -267,7 +268,7 @@ def test_sb3_summary_is_what_eval_prints_on_its_backend(tmp_path):
         "--runs-dir",
         str(tmp_path),
         "--steps",
-        "256",
+        "300",
         "--quiet",
         "--set",
         "n_steps=16",
@@ -279,7 +280,9 @@ def test_sb3_summary_is_what_eval_prints_on_its_backend(tmp_path):
         "eval_episodes=3",
     ]
     assert main(argv) == 0
+    assert "300 steps per seed become 384" in capsys.readouterr().out  # 8 envs x 16 steps
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert summary["total_steps_per_seed"] == 384 and summary["steps_requested"] == 300
     result = evaluate_run(load_run(tmp_path / "s"), "mujoco", 3, random=False)
     assert result.per_seed[0]["return"] == pytest.approx(summary["eval_mean"]["return"], rel=1e-4)
     assert summary["eval_mean"]["episodes"] == 3

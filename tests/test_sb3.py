@@ -20,8 +20,14 @@ BACKENDS = ("mujoco", "pybullet")
 
 def _run(tmp_path, algo, backend, steps=200):
     obs = "dict" if algo.endswith("_her") else "paper"
-    run = RunConfig(algo=algo, obs=obs, total_steps=steps, run=f"{algo}_{backend}",
-                    runs_dir=str(tmp_path), eval_episodes=2)  # fmt: skip
+    run = RunConfig(
+        algo=algo,
+        obs=obs,
+        total_steps=steps,
+        run=f"{algo}_{backend}",
+        runs_dir=str(tmp_path),
+        eval_episodes=2,
+    )
     small = {"backend": backend, "log_every": 100, "hidden": (32, 32)}
     if not sb3.on_policy(algo):
         small.update(learning_starts=100, buffer_size=1000, batch_size=32)
@@ -57,8 +63,11 @@ def test_trains_and_exports_parity(tmp_path, algo, backend):
     model = sb3.sb3_class(algo).load(seed_dir / "model.zip", env=env, device="cpu")
     with open(seed_dir / "vecnormalize.pkl", "rb") as f:
         vecnorm = pickle.load(f)
-    assert policy.meta["obs_norm"] == {"enabled": True, "eps": vecnorm.epsilon,
-                                       "clip": vecnorm.clip_obs}  # fmt: skip
+    assert policy.meta["obs_norm"] == {
+        "enabled": True,
+        "eps": vecnorm.epsilon,
+        "clip": vecnorm.clip_obs,
+    }
     assert np.any(policy.obs_mean != 0)
     obs = _observations(run, backend)
     expected, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
@@ -68,9 +77,26 @@ def test_trains_and_exports_parity(tmp_path, algo, backend):
 @pytest.mark.slow
 def test_cli_run_layout_two_seeds(tmp_path):
     """``mjx-reach train --algo sb3_a2c`` writes the JAX runner's layout, seeds in two processes."""
-    code = main(["train", "--algo", "sb3_a2c", "--seeds", "2", "--steps", "400", "--run", "r",
-                 "--runs-dir", str(tmp_path), "--quiet", "--set", "eval_episodes=3",
-                 "--set", "log_every=200"])  # fmt: skip
+    code = main(
+        [
+            "train",
+            "--algo",
+            "sb3_a2c",
+            "--seeds",
+            "2",
+            "--steps",
+            "400",
+            "--run",
+            "r",
+            "--runs-dir",
+            str(tmp_path),
+            "--quiet",
+            "--set",
+            "eval_episodes=3",
+            "--set",
+            "log_every=200",
+        ]
+    )
     assert code == 0
     run_dir = tmp_path / "r"
     assert {p.name for p in run_dir.iterdir()} >= {"config.yaml", "versions.json", "summary.json"}

@@ -19,11 +19,32 @@ reward: {choices: [dense, sparse]}
 
 
 def _tune(tmp_path, trials, *extra):
-    args = ["tune", "--algo", "sb3_a2c", "--trials", str(trials), "--steps", "400",
-            "--search", str(tmp_path / "space.yaml"), "--set", "log_every=100",
-            "--set", "num_envs=2", "--storage", f"sqlite:///{tmp_path / 'study.db'}",
-            "--study", "tiny", "--eval-episodes", "2", "--startup-trials", "1",
-            "--warmup-chunks", "0", *extra]  # fmt: skip
+    args = [
+        "tune",
+        "--algo",
+        "sb3_a2c",
+        "--trials",
+        str(trials),
+        "--steps",
+        "400",
+        "--search",
+        str(tmp_path / "space.yaml"),
+        "--set",
+        "log_every=100",
+        "--set",
+        "num_envs=2",
+        "--storage",
+        f"sqlite:///{tmp_path / 'study.db'}",
+        "--study",
+        "tiny",
+        "--eval-episodes",
+        "2",
+        "--startup-trials",
+        "1",
+        "--warmup-chunks",
+        "0",
+        *extra,
+    ]
     assert main(args) == 0
 
 
@@ -49,8 +70,25 @@ def test_tiny_study_two_workers_prunes_resumes_writes_yaml(tmp_path, monkeypatch
     assert f"best hyperparameters: {best.relative_to(tmp_path)}" in out
     tuned = yaml.safe_load(best.read_text())["WidowxReach-Fixed-v0"]
     assert tuned["reward"] == "dense" and tuned["obs"] == "paper"
-    assert main(["train", "--algo", "sb3_a2c", "--hparams", str(best), "--steps", "80",
-                 "--run", "t", "--quiet", "--set", "eval_episodes=1"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "train",
+                "--algo",
+                "sb3_a2c",
+                "--hparams",
+                str(best),
+                "--steps",
+                "80",
+                "--run",
+                "t",
+                "--quiet",
+                "--set",
+                "eval_episodes=1",
+            ]
+        )
+        == 0
+    )
     saved = yaml.safe_load((tmp_path / "runs" / "t" / "config.yaml").read_text())
     assert saved["algo"]["learning_rate"] == pytest.approx(tuned["learning_rate"])
 
@@ -60,13 +98,35 @@ def test_jax_trials_train_batched(tmp_path, monkeypatch):
     """Two JAX PPO trials train in one compiled program (vmapped dynamic fields)."""
     monkeypatch.chdir(tmp_path)
     (tmp_path / "space.yaml").write_text("learning_rate: {low: 1.0e-4, high: 1.0e-2, log: true}\n")
-    args = ["tune", "--algo", "ppo", "--trials", "2", "--batch", "2", "--steps", "512",
-            "--search", str(tmp_path / "space.yaml"), "--eval-episodes", "4",
-            "--set", "num_envs=8", "--set", "rollout_len=16", "--set", "updates_per_chunk=2",
-            "--set", "minibatches=2", "--set", "epochs=1"]  # fmt: skip
+    args = [
+        "tune",
+        "--algo",
+        "ppo",
+        "--trials",
+        "2",
+        "--batch",
+        "2",
+        "--steps",
+        "512",
+        "--search",
+        str(tmp_path / "space.yaml"),
+        "--eval-episodes",
+        "4",
+        "--set",
+        "num_envs=8",
+        "--set",
+        "rollout_len=16",
+        "--set",
+        "updates_per_chunk=2",
+        "--set",
+        "minibatches=2",
+        "--set",
+        "epochs=1",
+    ]
     assert main(args) == 0
-    study = optuna.load_study(study_name="ppo_fixed_paper",
-                              storage="sqlite:///runs/tune/ppo_fixed_paper.db")  # fmt: skip
+    study = optuna.load_study(
+        study_name="ppo_fixed_paper", storage="sqlite:///runs/tune/ppo_fixed_paper.db"
+    )
     trials = study.get_trials()
     assert len(trials) == 2
     assert trials[0].params["learning_rate"] != trials[1].params["learning_rate"]

@@ -33,8 +33,18 @@ from train import algos
 from train.config import RunConfig, one_of
 from train.normalization import CLIP, EPS
 
-SKIPPED = ("policy", "env", "verbose", "seed", "device", "tensorboard_log", "policy_kwargs",
-           "_init_setup_model", "stats_window_size", "optimize_memory_usage")  # fmt: skip
+SKIPPED = (
+    "policy",
+    "env",
+    "verbose",
+    "seed",
+    "device",
+    "tensorboard_log",
+    "policy_kwargs",
+    "_init_setup_model",
+    "stats_window_size",
+    "optimize_memory_usage",
+)
 PACKAGES = ("stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", "pybullet")
 
 
@@ -54,9 +64,19 @@ class SB3Config:
     goal_selection_strategy: str = "future"  # HER
     log_every: int = 10_000  # env steps per curve row (a "chunk", as the JAX runner's)
 
-    OWN = ("num_envs", "backend", "normalize", "norm_reward", "hidden", "activation",
-           "log_std_init", "action_noise_std", "n_sampled_goal", "goal_selection_strategy",
-           "log_every")  # fmt: skip
+    OWN = (
+        "num_envs",
+        "backend",
+        "normalize",
+        "norm_reward",
+        "hidden",
+        "activation",
+        "log_std_init",
+        "action_noise_std",
+        "n_sampled_goal",
+        "goal_selection_strategy",
+        "log_every",
+    )
     CHECKS = {"activation": one_of("tanh", "relu")}  # the torch activations build_model maps
 
     def to_dict(self) -> dict:
@@ -75,6 +95,13 @@ def sb3_class(algo: str):
     return entry.load()
 
 
+def planned_steps(algo: str, cfg: SB3Config, total: int) -> int:
+    """The env steps SB3's ``learn(total)`` runs: whole rollouts of ``n_steps`` x ``num_envs``
+    (on-policy) or whole steps of all ``num_envs`` envs (off-policy)."""
+    block = cfg.n_steps * cfg.num_envs if on_policy(algo) else cfg.num_envs
+    return -(-total // block) * block
+
+
 def on_policy(algo: str) -> bool:
     """Whether ``algo``'s SB3 class collects rollouts (A2C, PPO, TRPO) rather than a buffer."""
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -91,8 +118,11 @@ def config_class(algo: str) -> type[SB3Config]:
             continue
         if isinstance(p.default, bool | int | float | str):
             extra.append((name, type(p.default), dataclasses.field(default=p.default)))
-    defaults = {"num_envs": 8, "hidden": (64, 64), "activation": "tanh"} if on_policy(algo) else {
-        "num_envs": 1, "hidden": (256, 256), "activation": "relu"}  # fmt: skip
+    defaults = (
+        {"num_envs": 8, "hidden": (64, 64), "activation": "tanh"}
+        if on_policy(algo)
+        else {"num_envs": 1, "hidden": (256, 256), "activation": "relu"}
+    )
     own = [(k, type(v), dataclasses.field(default=v)) for k, v in defaults.items()]
     return dataclasses.make_dataclass(f"{algo.upper()}Config", own + extra, bases=(SB3Config,))
 
@@ -112,8 +142,9 @@ def make_vec_env(run: RunConfig, cfg: SB3Config):
     if not cfg.normalize:
         return venv
     gamma = getattr(cfg, "gamma", 0.99)
-    return VecNormalize(venv, norm_obs=True, norm_reward=cfg.norm_reward, clip_obs=CLIP,
-                        gamma=gamma, epsilon=EPS)  # fmt: skip
+    return VecNormalize(
+        venv, norm_obs=True, norm_reward=cfg.norm_reward, clip_obs=CLIP, gamma=gamma, epsilon=EPS
+    )
 
 
 def build_model(algo: str, cfg: SB3Config, venv, seed: int):
@@ -124,8 +155,11 @@ def build_model(algo: str, cfg: SB3Config, venv, seed: int):
     hidden = list(cfg.hidden)
     kwargs = cfg.algo_kwargs()
     if on_policy(algo):
-        policy_kwargs = {"net_arch": {"pi": hidden, "vf": hidden}, "activation_fn": activation,
-                         "log_std_init": cfg.log_std_init}  # fmt: skip
+        policy_kwargs = {
+            "net_arch": {"pi": hidden, "vf": hidden},
+            "activation_fn": activation,
+            "log_std_init": cfg.log_std_init,
+        }
     else:
         policy_kwargs = {"net_arch": hidden, "activation_fn": activation}
     if algo in ("sb3_ddpg", "sb3_td3", "sb3_td3_her") and cfg.action_noise_std > 0:
@@ -143,8 +177,9 @@ def build_model(algo: str, cfg: SB3Config, venv, seed: int):
             "n_sampled_goal": cfg.n_sampled_goal,
             "goal_selection_strategy": cfg.goal_selection_strategy,
         }
-    return sb3_class(algo)(policy, venv, policy_kwargs=policy_kwargs, seed=seed, device="cpu",
-                           **kwargs)  # fmt: skip
+    return sb3_class(algo)(
+        policy, venv, policy_kwargs=policy_kwargs, seed=seed, device="cpu", **kwargs
+    )
 
 
 def _callback_class():
@@ -184,9 +219,11 @@ def _callback_class():
                 self._emit()
 
         def _emit(self) -> bool:
-            row = {"env_steps": self.num_timesteps,
-                   "wall_time": round(time.perf_counter() - self.t0, 3),
-                   "episodes": float(len(self.episodes))}  # fmt: skip
+            row = {
+                "env_steps": self.num_timesteps,
+                "wall_time": round(time.perf_counter() - self.t0, 3),
+                "episodes": float(len(self.episodes)),
+            }
             for key in EPISODE_KEYS:
                 values = [e[key] for e in self.episodes]
                 row[key] = float(np.mean(values)) if values else math.nan
@@ -234,8 +271,11 @@ def policy_export(algo: str, model, venv, cfg: SB3Config):
         modules, squash = [*policy.actor.latent_pi, policy.actor.mu], "tanh"
     else:
         modules, squash = list(policy.actor.mu), "tanh"
-    layers = [(m.weight.detach().double().numpy().T, m.bias.detach().double().numpy())
-              for m in modules if hasattr(m, "weight")]  # fmt: skip
+    layers = [
+        (m.weight.detach().double().numpy().T, m.bias.detach().double().numpy())
+        for m in modules
+        if hasattr(m, "weight")
+    ]
     size = layers[0][0].shape[0]
     if isinstance(venv, VecNormalize):
         rms = venv.obs_rms
@@ -281,14 +321,27 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool
         venv.close()
         return {"seed": seed, "metrics": None, "train_wall_s": wall, "stopped": True}
     metrics = evaluate(model, venv, run, cfg.backend, run.eval_episodes)
-    export_policy(seed_dir / "policy.npz", policy_export(run.algo, model, venv, cfg),
-                  algorithm=run.algo, seed=seed, env_name=run.env, env_kwargs=run.env_kwargs(),
-                  metrics={**metrics, "train_wall_s": wall})  # fmt: skip
+    export_policy(
+        seed_dir / "policy.npz",
+        policy_export(run.algo, model, venv, cfg),
+        algorithm=run.algo,
+        seed=seed,
+        env_name=run.env,
+        env_kwargs=run.env_kwargs(),
+        metrics={**metrics, "train_wall_s": wall},
+    )
     model.save(seed_dir / "model.zip")
     if cfg.normalize:
         venv.save(str(seed_dir / "vecnormalize.pkl"))
     venv.close()
-    return {"seed": seed, "metrics": metrics, "train_wall_s": wall, "stopped": False}
+    steps = int(model.num_timesteps)
+    return {
+        "seed": seed,
+        "metrics": metrics,
+        "train_wall_s": wall,
+        "stopped": False,
+        "steps": steps,
+    }
 
 
 def _worker(args):
