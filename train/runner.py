@@ -378,6 +378,12 @@ def _train_sb3(run, algo_cfg, run_dir: Path, quiet: bool) -> dict:
 
     save_config(run_dir, run, algo_cfg)
     (run_dir / "versions.json").write_text(json.dumps(sb3.versions(), indent=2))
+    planned = sb3.planned_steps(run.algo, algo_cfg, run.total_steps)
+    if planned != run.total_steps:
+        print(
+            f"note: {run.algo} trains whole rollouts, so {run.total_steps:,} steps per seed "
+            f"become {planned:,} (recorded in summary.json)"
+        )
     try:
         results, run_wall, workers = sb3.train_seeds(run, algo_cfg, quiet)
     except KeyboardInterrupt:
@@ -396,7 +402,8 @@ def _train_sb3(run, algo_cfg, run_dir: Path, quiet: bool) -> dict:
         "parallel_processes": workers,
         "compile_s": 0.0,
     }
-    return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, run.total_steps, extra)
+    steps = max(r["steps"] for r in results)
+    return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, steps, extra)
 
 
 def write_summary(run, algo_cfg, run_dir: Path, per_seed: dict, train_wall, steps, extra) -> dict:
