@@ -95,3 +95,9 @@ format: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/env_throughput.py --cpu-only
+
+# The robot-PC install alone (robot/pyproject.toml: hardware/ with NumPy + dynamixel-sdk), built
+# from a clean clone of HEAD into a fresh venv: checks pip list and runs mjx-reach-robot there.
+.PHONY: robot-check
+robot-check:
+	bash robot/check.sh
