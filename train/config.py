@@ -216,35 +216,40 @@ def check_of(cls, f: dataclasses.Field) -> Check | None:
 
 
 def validate(obj, origin: dict | None = None, what: str = "config"):
-    """Check every field of dataclass ``obj`` against its constraint; returns ``obj``.
+    """Check every field of dataclass ``obj`` against its constraint, then the constraints
+    between fields; returns ``obj``.
 
     Float fields must be finite even without a constraint. ``origin`` maps a key to where its
     value came from (a file, ``--set``), named in the error.
     """
     origin = origin or {}
     for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        check = check_of(type(obj), f)
-        where = f" (from {origin[f.name]})" if f.name in origin else ""
-        if check is None:
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ConfigError(
-                    f"{f.name}={value!r} in the {what} must be a finite number{where}", key=f.name
-                )
-            continue
-        if not check.accepts(value):
-            shown = list(value) if isinstance(value, tuple) else value
-            hint = did_you_mean(value, check.choices) if check.choices else ""
-            rule = check.allowed()
-            if isinstance(value, tuple):
-                rule = f"a {'non-empty ' if check.nonempty else ''}list of values {rule}"
-            raise ConfigError(
-                f"{f.name}={shown!r} in the {what} is not allowed: {f.name} must be "
-                f"{rule}{hint}{where}",
-                key=f.name,
-            )
+        _check_field(obj, f, origin, what)
     _check_together(obj, origin, what)
     return obj
+
+
+def _check_field(obj, f: dataclasses.Field, origin: dict, what: str) -> None:
+    value = getattr(obj, f.name)
+    check = check_of(type(obj), f)
+    where = f" (from {origin[f.name]})" if f.name in origin else ""
+    if check is None:
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(
+                f"{f.name}={value!r} in the {what} must be a finite number{where}", key=f.name
+            )
+        return
+    if not check.accepts(value):
+        shown = list(value) if isinstance(value, tuple) else value
+        hint = did_you_mean(value, check.choices) if check.choices else ""
+        rule = check.allowed()
+        if isinstance(value, tuple):
+            rule = f"a {'non-empty ' if check.nonempty else ''}list of values {rule}"
+        raise ConfigError(
+            f"{f.name}={shown!r} in the {what} is not allowed: {f.name} must be "
+            f"{rule}{hint}{where}",
+            key=f.name,
+        )
 
 
 def _check_together(obj, origin: dict, what: str) -> None:
@@ -324,7 +329,7 @@ def _coerce(name: str, value, annotation, where: str):
 
 
 def apply(obj, values: dict, where: str, origin: dict | None = None):
-    """A copy of dataclass ``obj`` with ``values`` (read from ``where``) set.
+    """A copy of dataclass ``obj`` with ``values`` (read from ``where``) set and checked.
 
     Unknown keys fail with the likely intended key; ``origin`` records where each key came from.
     """
@@ -336,7 +341,13 @@ def apply(obj, values: dict, where: str, origin: dict | None = None):
     if origin is not None:
         origin.update(dict.fromkeys(values, where))
     coerced = {k: _coerce(k, v, hints[k], where) for k, v in values.items()}
-    return dataclasses.replace(obj, **coerced)
+    new = dataclasses.replace(obj, **coerced)
+    name = type(new).__name__.removesuffix("Config")
+    what = "run config" if isinstance(new, RunConfig) else f"{name} config"
+    for f in dataclasses.fields(new):
+        if f.name in values:  # each value as it is read; ``validate`` checks the whole
+            _check_field(new, f, {f.name: where}, what)
+    return new
 
 
 def load_yaml(path: Path) -> dict:
