@@ -130,6 +130,14 @@ def test_finished_run_says_so_and_resume_flags_for_a_new_run_are_refused(
     assert _resume(tmp_path, "run", "--algo", "ppo", "--num-envs", "16") == 0  # the saved values
 
 
+def test_resume_without_an_intact_checkpoint_is_refused(finished, tmp_path, capsys):
+    run_dir = _copy(finished, tmp_path)
+    shutil.rmtree(run_dir / "checkpoints")
+    assert _resume(tmp_path, "run", "--steps", str(4 * CHUNK)) == 2
+    assert "no intact checkpoint to resume from" in capsys.readouterr().err
+    assert _steps(run_dir) == [256, 512]  # nothing appended to the old curve
+
+
 def test_empty_or_missing_config_is_a_clear_error(finished, tmp_path, capsys):
     run_dir = _copy(finished, tmp_path)
     (run_dir / "config.yaml").write_text("")

@@ -218,6 +218,11 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
     steps = chunks * trainer.steps_per_chunk
     ckpt = Checkpointer(run_dir / "checkpoints")
     done = (ckpt.latest() or 0) if resume else 0
+    if resume and not done:
+        ckpt.close()
+        raise ConfigError(
+            f"{run_dir} has no intact checkpoint to resume from: start it again with --overwrite"
+        )
     if resume and done >= chunks and (run_dir / "summary.json").is_file():
         ckpt.close()
         summary = json.loads((run_dir / "summary.json").read_text())
