@@ -1,5 +1,8 @@
 # PPO hyperparameters per env (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
 # Keys are RunConfig fields, env options (reward, dynamics, ...) or PPOConfig fields.
+# Env1 trains on -d (evaluation still scores the study's -d²): -d²'s slope vanishes near the
+# goal and PPO stalled at centimetres (2-core CPU, 3 seeds x 2M steps: SR@5 0.00 on -d², 1.00
+# on -d; docs/benchmarks.md "PPO precision").
 default:
   num_envs: 128
   rollout_len: 32
@@ -12,6 +15,7 @@ default:
 
 WidowxReach-Fixed-v0:
   obs: paper
+  reward: distance
 
 WidowxReach-Random-v0:
   obs: goal
