@@ -54,10 +54,3 @@ def end_effector(joints: np.ndarray) -> np.ndarray:
         s, c = np.sin(q[..., i])[..., None, None], np.cos(q[..., i])[..., None, None]
         rot = rot @ (_FIXED[i] @ (np.eye(3) + s * _K[i] + (1.0 - c) * _K2[i]))
     return pos + rot @ _EE_OFFSET
-
-
-def in_workspace(ee: np.ndarray) -> np.ndarray:
-    """Whether end-effector positions lie inside the task's workspace box (SPEC §3)."""
-    ee = np.asarray(ee)
-    low, high = np.asarray(widowx.WORKSPACE_LOW), np.asarray(widowx.WORKSPACE_HIGH)
-    return np.all((ee >= low) & (ee <= high), axis=-1)

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hardware import widowx
+from hardware import rules, widowx
 from hardware.config import RobotConfig
 from hardware.kinematics import end_effector
 
@@ -51,7 +51,7 @@ class Safety:
         self.ws_high = np.asarray(config.workspace_high, dtype=np.float64)
 
     def inside(self, ee: np.ndarray) -> bool:
-        return bool(np.all((ee >= self.ws_low) & (ee <= self.ws_high)))
+        return bool(rules.in_box(ee, self.ws_low, self.ws_high))
 
     def command(self, target: np.ndarray, action: np.ndarray, scale: float = 1.0) -> Command:
         """Next targets from ``target`` (a previously sent, safe command) and ``action``.
@@ -63,7 +63,7 @@ class Safety:
         raw = np.asarray(action, dtype=np.float64)
         raw = np.nan_to_num(raw, nan=0.0, posinf=1e9, neginf=-1e9)
         a = np.clip(raw, -1.0, 1.0) if c.clip_actions else raw
-        proposal = target + a * self.bounds * scale
+        proposal = rules.step(target, a, self.bounds, scale)
         if c.clip_joints:
             proposal = np.clip(proposal, self.low, self.high)
         if self.ticks is not None:
@@ -73,7 +73,7 @@ class Safety:
                 over = np.abs(step) > self.bounds * scale + 1e-12
                 back = np.sign(step) * self.ticks.resolution
                 proposal = np.where(over, proposal - back, proposal)
-        wanted = target + raw * self.bounds * scale
+        wanted = rules.step(target, raw, self.bounds, scale)
         clipped = bool(np.any(np.abs(proposal - wanted) > 1e-9))
         if c.check_workspace and not self.inside(end_effector(proposal)):
             return Command(target, clipped, True)
