@@ -130,6 +130,20 @@ def test_finished_run_says_so_and_resume_flags_for_a_new_run_are_refused(
     assert _resume(tmp_path, "run", "--algo", "ppo", "--num-envs", "16") == 0  # the saved values
 
 
+def test_non_finite_training_ends_in_one_line_with_the_policy_exported(finished, tmp_path, capsys):
+    run_dir = _copy(finished, tmp_path)
+    assert _resume(tmp_path, "run", "--set", "reward_scale=.nan") == 2  # refused when read
+    assert "reward_scale" in capsys.readouterr().err
+    (run_dir / "seed_0" / "policy.npz").unlink()
+    # a learning rate that sends the weights to inf/NaN in the next chunk
+    assert _resume(tmp_path, "run", "--set", "learning_rate=1e30", "--steps", "1024") == 3
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not finite at env step 768" in err[0]
+    assert "checkpoint at env step 512 kept" in err[0] and "--resume --run run" in err[0]
+    load_policy(run_dir / "seed_0" / "policy.npz")
+    assert _steps(run_dir) == [256, 512]
+
+
 def test_resume_without_an_intact_checkpoint_is_refused(finished, tmp_path, capsys):
     run_dir = _copy(finished, tmp_path)
     shutil.rmtree(run_dir / "checkpoints")

@@ -164,7 +164,7 @@ def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
     run, cfg = tiny_run(tmp_path, "nan")
     train(run, cfg, quiet=True)
     config = yaml.safe_load((tmp_path / "nan" / "config.yaml").read_text())
-    config["algo"]["reward_scale"] = float("nan")
+    config["algo"]["learning_rate"] = 1e30  # valid, but the weights overflow in a chunk
     config["run"]["total_steps"] = 4 * STEPS_PER_CHUNK
     (tmp_path / "nan" / "config.yaml").write_text(yaml.safe_dump(config))
     run, algo = load_config(tmp_path / "nan")

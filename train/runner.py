@@ -36,7 +36,7 @@ from mjx_reach.errors import ConfigError
 from train import algos, loop
 from train.checkpoint import Checkpointer
 from train.common import init_batch, make_env
-from train.config import RunConfig, apply, split
+from train.config import RunConfig, apply, split, validate
 from train.export import export_policy
 from train.logger import CurveLogger, progress_bar, status_text
 from train.loop import NonFiniteError
@@ -151,8 +151,9 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
                 f"--set {', '.join(sorted(fixed))} cannot change when resuming {run_dir.name} "
                 f"(the saved state depends on it); resumable keys: {', '.join(allowed)}"
             )
-        run = apply(run, run_vals, "--set")
-        algo_cfg = apply(algo_cfg, algo_vals, "--set")
+        run = validate(apply(run, run_vals, "--set"), dict.fromkeys(run_vals, "--set"), "run")
+        origin = dict.fromkeys(algo_vals, "--set")
+        algo_cfg = validate(apply(algo_cfg, algo_vals, "--set"), origin, f"{run.algo} config")
         changes.append({"resumed": time.strftime("%Y-%m-%d %H:%M:%S"), "set": overrides})
     return run, algo_cfg, changes
 
