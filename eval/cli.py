@@ -1,4 +1,5 @@
-"""The ``eval`` and ``report`` subcommands of ``mjx-reach`` (wired in by ``train.cli``).
+"""The ``eval``, ``report`` and ``robustness`` subcommands of ``mjx-reach`` (wired in by
+``train.cli``).
 
 This module imports nothing heavy at load time, so building the parser stays fast.
 """

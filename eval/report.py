@@ -32,16 +32,24 @@ from hardware.metrics import THRESHOLDS, over_seeds, threshold_key
 
 ROLLING = 50
 CURVE_METRICS = (("return", "episode return"), ("success_20mm", "success ratio @ 20 mm"))
-TRANSFER_METRICS = ("return", "final_distance", "success_50mm", "success_20mm", "success_10mm",
-                    "success_5mm")  # fmt: skip
+TRANSFER_METRICS = (
+    "return",
+    "final_distance",
+    "success_50mm",
+    "success_20mm",
+    "success_10mm",
+    "success_5mm",
+)
 
 
 def _columns() -> list[tuple[str, str]]:
     """(metric key, header) of the Table 1/2 layout."""
     keys = [threshold_key(t) for t in THRESHOLDS]
-    return ([("return", "Return"), ("train_wall_s", "Train s")]
-            + [(f"success_{k}", f"SR@{k}") for k in keys]
-            + [(f"reach_time_{k}", f"RT@{k}") for k in keys])  # fmt: skip
+    return (
+        [("return", "Return"), ("train_wall_s", "Train s")]
+        + [(f"success_{k}", f"SR@{k}") for k in keys]
+        + [(f"reach_time_{k}", f"RT@{k}") for k in keys]
+    )
 
 
 COLUMNS = _columns()
@@ -159,8 +167,10 @@ def study_markdown(env: str, rows: list[Row]) -> str:
         name = study_name(r.algorithm)
         seen.add(name)
         paper = STUDY[env].get(name, {})
-        body.append([r.label] + [f"{cell(r.mean.get(k), None, k)} / {cell(paper.get(k), None, k)}"
-                                 for k in keys])  # fmt: skip
+        body.append(
+            [r.label]
+            + [f"{cell(r.mean.get(k), None, k)} / {cell(paper.get(k), None, k)}" for k in keys]
+        )
     for name, paper in STUDY[env].items():
         if name not in seen:
             body.append([f"{name} (study only)"] + [f"– / {cell(paper[k], None, k)}" for k in keys])
@@ -191,14 +201,25 @@ def write_latex(path: Path, rows: list[Row]) -> Path:
     for i, (env, env_rows) in enumerate(env_tables(rows).items(), start=1):
         spec = "l" + "r" * len(COLUMNS)
         head = " & ".join(["Algorithm"] + [_tex(h) for _, h in COLUMNS]) + r" \\"
-        lines = [r"\begin{table}[ht]", r"\centering", r"\resizebox{\textwidth}{!}{%",
-                 rf"\begin{{tabular}}{{{spec}}}", r"\toprule", head, r"\midrule"]  # fmt: skip
+        lines = [
+            r"\begin{table}[ht]",
+            r"\centering",
+            r"\resizebox{\textwidth}{!}{%",
+            rf"\begin{{tabular}}{{{spec}}}",
+            r"\toprule",
+            head,
+            r"\midrule",
+        ]
         for r in env_rows:
             cells = [c.replace(" ± ", r" $\pm$ ") for c in row_cells(r)]
             lines.append(" & ".join([_tex(r.label)] + cells) + r" \\")
-        lines += [r"\bottomrule", r"\end{tabular}}",
-                  rf"\caption{{Table {i}: {_tex(env_label(env))}, mean $\pm$ std over seeds.}}",
-                  r"\end{table}", ""]  # fmt: skip
+        lines += [
+            r"\bottomrule",
+            r"\end{tabular}}",
+            rf"\caption{{Table {i}: {_tex(env_label(env))}, mean $\pm$ std over seeds.}}",
+            r"\end{table}",
+            "",
+        ]
         parts.append("\n".join(lines))
     path.write_text("\n".join(parts))
     return path
@@ -284,8 +305,9 @@ def write_curves(results: list[EvalResult], out: Path) -> list[Path]:
     for r in results:
         if curves[r.run.name]:
             by_env.setdefault(r.run.env["name"], []).append((r.run.label, curves[r.run.name]))
-            by_label.setdefault(r.run.label, []).append((env_label(r.run.env["name"]),
-                                                         curves[r.run.name]))  # fmt: skip
+            by_label.setdefault(r.run.label, []).append(
+                (env_label(r.run.env["name"]), curves[r.run.name])
+            )
     paths = []
     for env, series in by_env.items():
         name = _slug(env_label(env).split(" (")[0])
@@ -314,9 +336,15 @@ def transfer_rows(pairs: list[tuple[EvalResult, EvalResult]]) -> list[dict]:
 def transfer_markdown(rows: list[dict]) -> str:
     names = {**dict(COLUMNS), "final_distance": "final distance (m)"}
     headers = ["Run", "Env"] + [f"{names[k]}: MJX / PyBullet / Δ" for k in TRANSFER_METRICS]
-    body = [[f"{r['label']} ({r['run']})", env_label(r["env"])]
-            + [f"{cell(r[k + '_mjx'], None, k)} / {cell(r[k + '_pybullet'], None, k)} / "
-               f"{r[k + '_diff']:+.2g}" for k in TRANSFER_METRICS] for r in rows]  # fmt: skip
+    body = [
+        [f"{r['label']} ({r['run']})", env_label(r["env"])]
+        + [
+            f"{cell(r[k + '_mjx'], None, k)} / {cell(r[k + '_pybullet'], None, k)} / "
+            f"{r[k + '_diff']:+.2g}"
+            for k in TRANSFER_METRICS
+        ]
+        for r in rows
+    ]
     return markdown_table(headers, body)
 
 
@@ -333,8 +361,12 @@ def write_transfer_csv(path: Path, rows: list[dict]) -> Path:
 
 def partial_notes(results: list[EvalResult]) -> list[str]:
     """Partial runs: which configured seeds had no policy file."""
-    return [f"run {r.run.name}: seed(s) {r.run.missing} have no policy file; reported over the "
-            f"{len(r.run.seeds)} seed(s) that do" for r in results if r.run.missing]  # fmt: skip
+    return [
+        f"run {r.run.name}: seed(s) {r.run.missing} have no policy file; reported over the "
+        f"{len(r.run.seeds)} seed(s) that do"
+        for r in results
+        if r.run.missing
+    ]
 
 
 def write_eval(result: EvalResult, out_dir) -> tuple[Path, Path]:
@@ -351,14 +383,18 @@ def write_eval(result: EvalResult, out_dir) -> tuple[Path, Path]:
                 writer.writerow([name, seed] + [m[k] for k in keys])
     rows = [policy_row(result)] + ([random_row(result)] if result.random else [])
     run = result.run
-    lines = [f"# {run.name} on {result.backend}\n",
-             f"{env_label(run.env['name'])}, obs {run.env.get('obs')}, dynamics "
-             f"{run.env.get('dynamics')}; {result.episodes} deterministic episodes per seed, "
-             f"seeds {run.seeds}.\n"]  # fmt: skip
+    lines = [
+        f"# {run.name} on {result.backend}\n",
+        f"{env_label(run.env['name'])}, obs {run.env.get('obs')}, dynamics "
+        f"{run.env.get('dynamics')}; {result.episodes} deterministic episodes per seed, "
+        f"seeds {run.seeds}.\n",
+    ]
     lines += [f"\n*{n}*\n" for n in partial_notes([result])]
     if "compile_s" in result.timing:
-        lines.append(f"\nMJX: compile {result.timing['compile_s']:.1f} s, all seeds × episodes in "
-                     f"{result.timing['run_s']:.2f} s.\n")  # fmt: skip
+        lines.append(
+            f"\nMJX: compile {result.timing['compile_s']:.1f} s, all seeds × episodes in "
+            f"{result.timing['run_s']:.2f} s.\n"
+        )
     lines.append("\n" + results_markdown(rows))
     md_path.write_text("".join(lines))
     return csv_path, md_path
@@ -366,8 +402,16 @@ def write_eval(result: EvalResult, out_dir) -> tuple[Path, Path]:
 
 def timing_markdown(results: list[EvalResult]) -> str:
     """Compile and run time of each run's batched MJX evaluation (all seeds, all episodes)."""
-    body = [[r.run.name, str(len(r.run.seeds)), str(r.episodes), f"{r.timing['compile_s']:.1f}",
-             f"{r.timing['run_s']:.2f}"] for r in results]  # fmt: skip
+    body = [
+        [
+            r.run.name,
+            str(len(r.run.seeds)),
+            str(r.episodes),
+            f"{r.timing['compile_s']:.1f}",
+            f"{r.timing['run_s']:.2f}",
+        ]
+        for r in results
+    ]
     return markdown_table(["Run", "Seeds", "Episodes/seed", "Compile s", "Run s"], body)
 
 
@@ -397,11 +441,13 @@ def make_report(
     md_path = Path(markdown) if markdown else out / "results.md"
     paths = [write_csv(out / "results.csv", rows, episodes), write_latex(out / "results.tex", rows)]
     curve_paths = write_curves(results, out)
-    lines = ["# Results\n\n",
-             f"Runs: {', '.join(r.name for r in runs)}. {episodes} deterministic episodes per seed "
-             f"on MJX (eval seed {eval_seed}); cells are mean ± std over seeds; train s is each "
-             f"seed's training wall time; RT is the reach step, averaged over successful "
-             f"episodes.\n\n"]  # fmt: skip
+    lines = [
+        "# Results\n\n",
+        f"Runs: {', '.join(r.name for r in runs)}. {episodes} deterministic episodes per seed "
+        f"on MJX (eval seed {eval_seed}); cells are mean ± std over seeds; train s is each "
+        f"seed's training wall time; RT is the reach step, averaged over successful "
+        f"episodes.\n\n",
+    ]
     lines += [f"*{n}*\n\n" for n in [*notes, *partial_notes(results)]]
     lines += ["## The study's tables\n\n", results_markdown(rows)]
     lines += ["## MJX evaluation time\n\n", timing_markdown(results), "\n"]
@@ -411,8 +457,10 @@ def make_report(
     if transfer:
         lines.append("## Transfer: MJX → PyBullet (same policies, same goals)\n\n")
         try:
-            pairs = [(r, evaluate_run(r.run, "pybullet", episodes, eval_seed, random=False))
-                     for r in results]  # fmt: skip
+            pairs = [
+                (r, evaluate_run(r.run, "pybullet", episodes, eval_seed, random=False))
+                for r in results
+            ]
         except EvalError as exc:
             lines.append(f"*Transfer table skipped: {exc}*\n")
         else:

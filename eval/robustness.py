@@ -35,13 +35,27 @@ from hardware.observation import flatten
 from hardware.runner import Runner
 
 SETTINGS = ("mjx", "mjx_dr", "pybullet", "emulator")
-METRICS = (("return", "Return"), ("success_20mm", "SR@20"), ("success_10mm", "SR@10"),
-           ("success_5mm", "SR@5"))  # fmt: skip
-PRESET = {"quantize": True, "latency": 2, "obs_noise": 0.003, "joint_offset": 0.01,
-          "backlash": 0.005}  # fmt: skip
+METRICS = (
+    ("return", "Return"),
+    ("success_20mm", "SR@20"),
+    ("success_10mm", "SR@10"),
+    ("success_5mm", "SR@5"),
+)
+PRESET = {
+    "quantize": True,
+    "latency": 2,
+    "obs_noise": 0.003,
+    "joint_offset": 0.01,
+    "backlash": 0.005,
+}
 """Sensor and bus randomisation of the ``mjx_dr`` column (both dynamics modes)."""
-PHYSICS_PRESET = {"rand_kp": 0.2, "rand_kv": 0.2, "rand_friction": 0.02, "rand_armature": 0.2,
-                  "rand_mass": 0.2}  # fmt: skip
+PHYSICS_PRESET = {
+    "rand_kp": 0.2,
+    "rand_kv": 0.2,
+    "rand_friction": 0.02,
+    "rand_armature": 0.2,
+    "rand_mass": 0.2,
+}
 """Added to ``PRESET`` for policies trained in position mode."""
 EMULATOR = RobotConfig(rate_hz=50.0, moving_speed=5.0)
 """Emulator settings: 50 Hz so a few episodes take seconds, servos fast enough to track a step,
@@ -117,16 +131,26 @@ def emulator_metrics(run: Run, episodes: int, latency: int, eval_seed: int) -> d
     out = {}
     for seed, policy in zip(run.seeds, run.policies, strict=True):
         with Emulator.for_config(config) as emu:
-            runner = _GoalRunner(config, DelayedPolicy(policy, latency), goal_mode, emu.path,
-                                 goals=goals, out=lambda _: None)  # fmt: skip
+            runner = _GoalRunner(
+                config,
+                DelayedPolicy(policy, latency),
+                goal_mode,
+                emu.path,
+                goals=goals,
+                out=lambda _: None,
+            )
             summary = runner.run(episodes)
-        out[seed] = {"return": summary["return"],
-                     **{k: summary[k] for k, _ in METRICS[1:]}}  # fmt: skip
+        out[seed] = {"return": summary["return"], **{k: summary[k] for k, _ in METRICS[1:]}}
     return out
 
 
-def robustness(run_dirs, episodes: int = 100, emulator_episodes: int = 5, latency: int = 1,
-               eval_seed: int = EVAL_SEED) -> list[dict]:  # fmt: skip
+def robustness(
+    run_dirs,
+    episodes: int = 100,
+    emulator_episodes: int = 5,
+    latency: int = 1,
+    eval_seed: int = EVAL_SEED,
+) -> list[dict]:
     """One row per run: mean over seeds of every ``METRICS`` entry in every ``SETTINGS`` one."""
     rows = []
     for run_dir in run_dirs:
@@ -140,8 +164,13 @@ def robustness(run_dirs, episodes: int = 100, emulator_episodes: int = 5, latenc
         }
         name, options = scoring_options(run.env)
         randomized = mjx_reach.env_config(name, **options).randomized
-        row = {"run": run.name, "algorithm": run.algorithm, "randomized": randomized,
-               "seeds": len(run.seeds), "eval_s": 0.0}  # fmt: skip
+        row = {
+            "run": run.name,
+            "algorithm": run.algorithm,
+            "randomized": randomized,
+            "seeds": len(run.seeds),
+            "eval_s": 0.0,
+        }
         for setting, per_seed in per_setting.items():
             mean, _ = over_seeds(per_seed)
             for key, _ in METRICS:
@@ -163,8 +192,11 @@ def markdown(rows: list[dict], latency: int) -> str:
     ]
     for r in rows:
         cells = [r["run"], "yes" if r["randomized"] else "no"]
-        cells += [f"{r[f'{s}/{k}']:.3f}" if k == "return" else f"{r[f'{s}/{k}']:.2f}"
-                  for s in SETTINGS for k, _ in METRICS]  # fmt: skip
+        cells += [
+            f"{r[f'{s}/{k}']:.3f}" if k == "return" else f"{r[f'{s}/{k}']:.2f}"
+            for s in SETTINGS
+            for k, _ in METRICS
+        ]
         lines.append("| " + " | ".join(cells + [f"{r['drop_sr10']:.2f}"]) + " |")
     nominal = [r for r in rows if not r["randomized"]]
     for r in (r for r in rows if r["randomized"] and nominal):
@@ -194,8 +226,13 @@ def cmd(args) -> int:
     names = args.runs.split()
     if not names:
         raise ValueError('--runs needs run names, e.g. --runs "ppo_nominal ppo_randomized"')
-    rows = robustness([args.runs_dir / n for n in names], args.episodes, args.emulator_episodes,
-                      args.latency, args.eval_seed)  # fmt: skip
+    rows = robustness(
+        [args.runs_dir / n for n in names],
+        args.episodes,
+        args.emulator_episodes,
+        args.latency,
+        args.eval_seed,
+    )
     csv_path, md_path = write_robustness(rows, args.out, args.latency)
     print(md_path.read_text(), end="")
     print(f"wrote {csv_path} and {md_path}")

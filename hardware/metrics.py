@@ -1,4 +1,4 @@
-"""The study's evaluation metrics (SPEC §4), from per-step distance traces, in NumPy.
+"""The study's evaluation metrics (docs/reference.md#metrics) from distance traces, in NumPy.
 
 Simulator evaluation and the real-arm runner both call these, so Env1–Env4 rows are computed
 the same way. A trace holds the distance after each step of an episode; index ``t`` (0-based)

@@ -1,4 +1,4 @@
-"""Observation layouts (SPEC §3), built in NumPy exactly as the simulators build them.
+"""Observation layouts (docs/reference.md#task), built in NumPy exactly as the simulators do.
 
 * ``paper``: the study's 9 values ``[x_e, y_e, z_e, θ1..θ5, gripper]`` (no goal);
 * ``goal``: ``paper`` + goal xyz + (end effector − goal), 15 values;

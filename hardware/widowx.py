@@ -1,8 +1,9 @@
 """WidowX MKII constants: the one source of truth for the simulators and the robot PC.
 
-Everything here is plain Python data (SPEC §2 and §3), so the robot PC can import it with
-NumPy and the standard library only. The MuJoCo/PyBullet model files in ``models/`` are
-generated from these numbers (``python -m models.generate``) and the JAX env reads them too.
+Everything here is plain Python data (docs/reference.md: robot, servos, task), so the robot PC
+can import it with NumPy and the standard library only. The MuJoCo/PyBullet model files in
+``models/`` are generated from these numbers (``python -m models.generate``) and the JAX env
+reads them too.
 """
 
 from __future__ import annotations
@@ -48,7 +49,8 @@ CHAIN = (
     Link("gripper_prismatic_joint_2", "prismatic", "gripper_rail_link", "gripper_2_link",
          (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.027)),
 )  # fmt: skip
-"""The public URDF's chain (SPEC §2). The end effector is the origin of gripper_rail_link."""
+"""The public URDF's chain (docs/reference.md#robot); the end effector is gripper_rail_link's
+origin."""
 
 EE_LINK = "gripper_rail_link"
 
@@ -66,7 +68,7 @@ FK_ZERO_EE = (0.30478, 0.0, 0.26703)
 FK_RESET_EE = (0.00559, 0.00009, 0.36414)
 """Forward-kinematics checkpoints every backend must reproduce to 1e-4 m."""
 
-# --- task (SPEC §3) -------------------------------------------------------------------------
+# --- task (docs/reference.md#task) ---------------------------------------------------------------
 
 ACTION_BOUNDS = (0.05, 0.025, 0.025, 0.025, 0.05, 0.0005)
 """Largest change of each joint target per step; policies act in [-1, 1] scaled by these."""
@@ -87,12 +89,12 @@ GOAL_HIGH = (0.14, 0.13, 0.39)
 EPISODE_STEPS = 100
 EARLY_STOP_DISTANCE = 0.0005
 SUCCESS_THRESHOLDS = (0.05, 0.02, 0.01, 0.005, 0.002, 0.001, 0.0005)
-"""Success radii of SPEC §4 in metres (50, 20, 10, 5, 2, 1, 0.5 mm)."""
+"""Success radii (docs/reference.md#metrics) in metres (50, 20, 10, 5, 2, 1, 0.5 mm)."""
 
 CONTROL_DT = 0.1
 """Control period of the real arm's loop (10 Hz); also the physics-mode control step."""
 
-# --- servos (SPEC §2) -----------------------------------------------------------------------
+# --- servos (docs/reference.md#servos) -----------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,7 @@ class ServoModel:
 
 
 # Torques and speeds are the vendor's e-Manual figures at 12 V (AX-12A at 11.1 V); masses
-# are the SPEC's.
+# are those of docs/reference.md#robot.
 SERVO_MODELS = {
     "AX-12A": ServoModel("AX-12A", 12, 1024, math.radians(300.0), 512, 0.055, 1.5, 5.97),
     "MX-28": ServoModel("MX-28", 29, 4096, 2 * math.pi, 2048, 0.072, 2.5, 5.76),

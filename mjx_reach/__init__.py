@@ -1,8 +1,9 @@
 """mjx-reach: the WidowX MKII reaching task for GPU-vectorised RL.
 
 ``mjx_reach.make(name, **options)`` returns the JAX env; importing the package also registers
-the Gymnasium forms (``gymnasium.make("mjx_reach/WidowxReach-Fixed-v0", backend=...)``) where
-Gymnasium is installed (the GPU machine has neither Gymnasium nor PyBullet).
+the Gymnasium forms (``gymnasium.make("mjx_reach/WidowxReach-Fixed-v0", backend=...)``, MuJoCo C
+or PyBullet). The evaluation's episode loops are in ``mjx_reach.episodes``, rendering in
+``mjx_reach.render``.
 """
 
 from mjx_reach.registry import ENVS, env_config, make
@@ -13,10 +14,8 @@ __all__ = ["ENVS", "ReachConfig", "env_config", "make"]
 
 def _register_gymnasium() -> None:
     """Register ``mjx_reach/<name>`` with every ReachConfig option and ``backend`` as kwargs."""
-    try:
-        import gymnasium
-    except ImportError:
-        return
+    import gymnasium
+
     for name, config in ENVS.items():
         env_id = f"mjx_reach/{name}"
         if env_id in gymnasium.registry:

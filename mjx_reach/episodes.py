@@ -44,7 +44,7 @@ JNP_SQUASHES = {"tanh": jnp.tanh, "clip": lambda x: jnp.clip(x, -1.0, 1.0)}
 
 def jax_policy(policy: Policy):
     """``(params, act)``: the policy's weights as jnp arrays and a jnp forward pass that
-    computes exactly ``Policy.act`` (normalise, hidden layers, squash) on batched raw obs."""
+    computes exactly ``Policy.act`` (normalize, hidden layers, squash) on batched raw obs."""
     meta = policy.meta
     hidden = JNP_ACTIVATIONS[meta["activation"]]
     squash = JNP_SQUASHES[meta["squash"]]

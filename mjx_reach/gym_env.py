@@ -10,7 +10,7 @@ The task rules (targets, workspace check, reward, success flags, observation) ar
 
 ``make_env`` is the Gymnasium entry point: the ``dict`` layout gives ``WidowxReachGoalEnv``, a
 Gymnasium-Robotics style goal env with a batched ``compute_reward`` for SB3's HerReplayBuffer.
-``info`` holds ``distance``, the ``success_*mm`` flags of every SPEC §4 radius, ``rejected`` and
+``info`` holds ``distance``, the ``success_*mm`` flags of every success radius, ``rejected`` and
 ``is_success`` — success at ``config.sparse_threshold`` (20 mm by default), the radius at which the
 sparse reward is 0, so HER's notion of reaching and SB3's success rate agree.
 
@@ -41,9 +41,21 @@ GRIPPER_SPEED = 0.05
 """Gripper set-point speed (m/s); the arm joints' set-points move at their servos' no-load speed."""
 
 SUPPORTED_OPTIONS = frozenset(
-    ("goal", "obs", "reward", "dynamics", "termination", "episode_length", "sparse_threshold",
-     "action_penalty", "action_scale", "ctrl_dt", "sim_dt", "fixed_goal")
-)  # fmt: skip
+    (
+        "goal",
+        "obs",
+        "reward",
+        "dynamics",
+        "termination",
+        "episode_length",
+        "sparse_threshold",
+        "action_penalty",
+        "action_scale",
+        "ctrl_dt",
+        "sim_dt",
+        "fixed_goal",
+    )
+)
 """ReachConfig fields these backends implement; any other must keep its default (JAX env only)."""
 
 POSITION_BOUND = 1.0

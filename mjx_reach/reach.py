@@ -1,6 +1,6 @@
 """The WidowX reaching env in JAX: pure ``reset(key) -> State`` and ``step(state, action)``.
 
-Two dynamics modes (SPEC §3):
+Two dynamics modes (docs/reference.md#task):
 
 * ``kinematic`` — the study's: joints are set to the new targets. The end effector comes from the
   chain read out of the compiled MuJoCo model (``mjx_reach.model.Chain``), which measured far
@@ -184,8 +184,13 @@ class ReachEnv:
     def sample_randomization(self, key: jax.Array) -> dict:
         """One episode's draw of every enabled randomisation (``info['dr']``)."""
         cfg = self.config
-        k = dict(zip(("kp", "kv", "fr", "arm", "mass", "off", "bl", "lat", "obs"),
-                     jax.random.split(key, 9), strict=True))  # fmt: skip
+        k = dict(
+            zip(
+                ("kp", "kv", "fr", "arm", "mass", "off", "bl", "lat", "obs"),
+                jax.random.split(key, 9),
+                strict=True,
+            )
+        )
         dr = {}
         if cfg.rand_kp:
             dr["kp"] = _scale(k["kp"], (6,), cfg.rand_kp)

@@ -1,4 +1,4 @@
-"""The reaching task's rules (SPEC §3), written once for NumPy and JAX alike.
+"""The reaching task's rules (docs/reference.md#task), written once for NumPy and JAX alike.
 
 Every function takes the array module ``xp`` (``numpy`` or ``jax.numpy``), so the MJX env, the
 Gymnasium backends and the robot PC apply exactly the same arithmetic.
@@ -13,6 +13,7 @@ import numpy as np
 
 from hardware import widowx
 from hardware.config import RobotConfig
+from hardware.metrics import threshold_key
 from hardware.observation import assemble
 from mjx_reach.errors import ConfigError, did_you_mean
 
@@ -96,7 +97,8 @@ def _bad(name: str, value, allowed: str, choices=()) -> ConfigError:
 
 
 def _tick_grid() -> tuple[np.ndarray, np.ndarray]:
-    """(base, resolution) of the six DoFs' servo ticks (SPEC §2): joint = base + k * resolution.
+    """(base, resolution) of the six DoFs' servo ticks (docs/reference.md#servos):
+    joint = base + k * resolution.
 
     Arm joints: 4096 ticks per 2π (MX) or 1024 per 300° (AX), 0 rad on a tick; the gripper's
     opening is linear in the ticks of the robot config's default calibration, as on the robot PC.
@@ -113,12 +115,6 @@ def _tick_grid() -> tuple[np.ndarray, np.ndarray]:
 TICK_BASE, TICK_SIZE = _tick_grid()
 
 
-def threshold_name(threshold: float) -> str:
-    """Metric key of a success radius: 0.05 -> 'success_50mm', 0.0005 -> 'success_0.5mm'."""
-    mm = threshold * 1000.0
-    return f"success_{mm:g}mm"
-
-
 @dataclass(frozen=True)
 class ReachConfig:
     """Settings of one reaching env. Every field is a keyword of ``mjx_reach.make``."""
@@ -127,7 +123,7 @@ class ReachConfig:
     obs: str = "paper"
     reward: str = "dense"
     dynamics: str = "kinematic"
-    termination: bool = True  # end an episode once the distance falls below 0.5 mm (SPEC §3)
+    termination: bool = True  # end an episode below 0.5 mm (the study's text; its code: never)
     episode_length: int = widowx.EPISODE_STEPS
     sparse_threshold: float = 0.02
     action_penalty: float = 0.01
@@ -143,7 +139,7 @@ class ReachConfig:
     rand_armature: float = 0.0  # joint armature
     rand_mass: float = 0.0  # link masses (and inertias)
     # Both modes: what the servos and their bus do to observations and commands.
-    quantize: bool = False  # observed joints rounded to servo ticks (SPEC §2)
+    quantize: bool = False  # observed joints rounded to servo ticks (docs/reference.md#servos)
     latency: int = 0  # actions take effect U{0..latency} control steps late
     obs_noise: float = 0.0  # std (rad, m for the gripper) of Gaussian noise on observed joints
     joint_offset: float = 0.0  # calibration error: observed = true + U(-value, value) rad
@@ -221,7 +217,7 @@ class ReachConfig:
 
 
 def next_targets(targets, action, xp, action_scale: float = 1.0):
-    """Joint targets after a policy action in [-1, 1] (scaled by SPEC bounds, then clipped)."""
+    """Joint targets after a policy action in [-1, 1] (scaled by the per-step bounds, clipped)."""
     action = xp.clip(action, -1.0, 1.0)
     return xp.clip(targets + action * (ACTION_BOUNDS * action_scale), TARGET_LOW, TARGET_HIGH)
 
@@ -254,7 +250,7 @@ def goal_reward(kind: str, achieved, desired, xp, sparse_threshold: float):
 
 
 def reward(config: ReachConfig, achieved, desired, action, prev_distance, xp):
-    """Step reward of the configured kind (dense −d² by default, SPEC §3)."""
+    """Step reward of the configured kind (dense −d² by default; docs/reference.md#task)."""
     if config.reward in GOAL_ONLY_REWARDS:
         return goal_reward(config.reward, achieved, desired, xp, config.sparse_threshold)
     d = distance(achieved, desired, xp)
@@ -264,8 +260,8 @@ def reward(config: ReachConfig, achieved, desired, action, prev_distance, xp):
 
 
 def success_metrics(d, xp) -> dict:
-    """Success flags (1.0/0.0) at every SPEC §4 radius for distances ``d``."""
-    return {threshold_name(t): (d <= t).astype(xp.float32) for t in THRESHOLDS}
+    """Success flags (1.0/0.0) at every success radius (docs/reference.md#metrics) of ``d``."""
+    return {f"success_{threshold_key(t)}": (d <= t).astype(xp.float32) for t in THRESHOLDS}
 
 
 def quantize(joints, xp):

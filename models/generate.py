@@ -5,9 +5,9 @@ apart. Run ``python -m models.generate`` after changing a constant; a test check
 ``models/`` are what this script writes.
 
 Masses and inertias: the public URDF's are placeholders (13 kg base, 0.1 kg links, unit
-inertia). Each link here carries the servo mounted on it (SPEC §2 masses: MX-64 126 g, MX-28
-72 g, AX-12A 55 g) plus an estimate of its aluminium brackets; inertias are those of a solid box
-of the link's size with that mass.
+inertia). Each link here carries the servo mounted on it (docs/reference.md#robot: MX-64 126 g,
+MX-28 72 g, AX-12A 55 g) plus an estimate of its aluminium brackets; inertias are those of a solid
+box of the link's size with that mass.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ BODIES = {
     "gripper_rail_link": Body(0.02, (0.02, 0.08, 0.01), (0.0, 0.0, 0.0), "0.3 0.3 0.3 1"),
     "gripper_1_link": Body(0.01, (0.01, 0.005, 0.03), (0.0, -0.005, 0.015), ORANGE),
     "gripper_2_link": Body(0.01, (0.01, 0.005, 0.03), (0.0, 0.005, 0.015), ORANGE),
-}  # fmt: skip
+}
 
 # Position servos at the study's 50 % torque limit; gains give sub-millimetre gravity sag.
 SERVO_OF_DOF = {s.dof: s.model for s in widowx.SERVOS}

@@ -11,13 +11,14 @@ import pytest
 import mjx_reach
 from hardware import widowx
 from hardware.kinematics import end_effector
+from hardware.metrics import threshold_key
 from mjx_reach import task
 from mjx_reach.wrappers import AutoReset, brax_env
 
 B = 4
 COMBOS = [(n, o, d) for n in mjx_reach.ENVS for o in task.OBS_LAYOUTS for d in task.DYNAMICS]
 RESET_EE = tuple(float(v) for v in end_effector(task.RESET_POSE))
-METRICS = {"distance", "rejected", *(task.threshold_name(t) for t in task.THRESHOLDS)}
+METRICS = {"distance", "rejected", *(f"success_{threshold_key(t)}" for t in task.THRESHOLDS)}
 
 
 def keys(seed: int = 0) -> jax.Array:
@@ -101,7 +102,7 @@ def extreme_actions(rng: np.random.Generator, t: int) -> np.ndarray:
 
 
 def test_kinematic_targets_stay_in_limits_and_rejections_hold(batched_env):
-    """Targets stay inside the SPEC limits; a move is rejected exactly when NumPy FK puts its
+    """Targets stay inside the target limits; a move is rejected exactly when NumPy FK puts its
     end effector outside the workspace, and a rejected move leaves the joints unchanged."""
     _, reset, step = batched_env("WidowxReach-Fixed-v0", obs="paper", dynamics="kinematic")
     rng = np.random.default_rng(2)
@@ -117,8 +118,15 @@ def test_kinematic_targets_stay_in_limits_and_rejections_hold(batched_env):
         np.testing.assert_array_equal(joints, np.asarray(state.info["target"]))
         candidate = task.next_targets(before, action, np)
         ee = end_effector(candidate)
-        clear = np.min(np.abs(np.concatenate([ee - task.WORKSPACE_LOW, task.WORKSPACE_HIGH - ee],
-                                             axis=-1)), axis=-1) > 1e-5  # fmt: skip
+        clear = (
+            np.min(
+                np.abs(
+                    np.concatenate([ee - task.WORKSPACE_LOW, task.WORKSPACE_HIGH - ee], axis=-1)
+                ),
+                axis=-1,
+            )
+            > 1e-5
+        )
         expected = ~task.in_workspace(ee, np)
         np.testing.assert_array_equal((rejected > 0)[clear], expected[clear])
         np.testing.assert_array_equal(joints[rejected > 0], before[rejected > 0])
@@ -208,8 +216,11 @@ def test_auto_reset_time_limit(name):
     np.testing.assert_array_equal(final["length"], 100.0)
     np.testing.assert_array_equal(final["distance"], state.metrics["distance"])
     assert set(final) == {"return", "length", *METRICS}
-    final_obs, obs, goal = (np.asarray(state.info["final_obs"]), np.asarray(state.obs),
-                            np.asarray(state.info["goal"]))  # fmt: skip
+    final_obs, obs, goal = (
+        np.asarray(state.info["final_obs"]),
+        np.asarray(state.obs),
+        np.asarray(state.info["goal"]),
+    )
     np.testing.assert_array_equal(final_obs[:, 9:12], first_goal)
     np.testing.assert_array_equal(obs[:, 9:12], goal)
     np.testing.assert_allclose(obs[:, :3], np.broadcast_to(RESET_EE, (B, 3)), atol=1e-6)

@@ -123,7 +123,7 @@ def test_study_numbers():
 
 @pytest.mark.parametrize("layout", ["paper", "goal", "dict"])
 def test_jax_forward_matches_numpy_policy(tmp_path, layout):
-    """Every activation and squash, with and without normalisation, to 1e-5."""
+    """Every activation and squash, with and without normalization, to 1e-5."""
     assert set(JNP_ACTIVATIONS) == set(ACTIVATIONS) and set(JNP_SQUASHES) == set(SQUASHES)
     rng = np.random.default_rng(0)
     size = 9 if layout == "paper" else 15

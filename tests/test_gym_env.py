@@ -15,6 +15,7 @@ gymnasium = pytest.importorskip("gymnasium")
 import mjx_reach  # noqa: E402  (registers the Gymnasium ids)
 from hardware import widowx  # noqa: E402
 from hardware.kinematics import end_effector  # noqa: E402
+from hardware.metrics import threshold_key  # noqa: E402
 from mjx_reach import task  # noqa: E402
 from mjx_reach.gym_env import BACKENDS, SUPPORTED_OPTIONS, make_env  # noqa: E402
 
@@ -85,9 +86,11 @@ def test_errors_list_the_valid_choices():
         make_env("WidowxReach-Fixed-v0", obs="dict", reward="progress")
     defaults = mjx_reach.ReachConfig()
     switches = [  # the JAX env's on/off options beyond these backends' (randomisation, variants)
-        n for n in defaults.option_names() if n not in SUPPORTED_OPTIONS
+        n
+        for n in defaults.option_names()
+        if n not in SUPPORTED_OPTIONS
         if isinstance(getattr(defaults, n), bool)
-    ]  # fmt: skip
+    ]
     for name in switches:
         with pytest.raises(ValueError, match="JAX env"):
             make_env(
@@ -95,11 +98,13 @@ def test_errors_list_the_valid_choices():
             )
 
 
-def test_package_imports_without_gymnasium_and_pybullet():
-    """The GPU machine has neither: ``import mjx_reach`` must not need them."""
+def test_package_imports_without_pybullet():
+    """The GPU machine has no PyBullet: ``import mjx_reach`` (which registers the Gymnasium ids)
+    must not need it."""
     code = (
-        "import sys; sys.modules['gymnasium'] = sys.modules['pybullet'] = None\n"
-        "import mjx_reach; mjx_reach.env_config('WidowxReach-Random-v0', obs='goal')"
+        "import sys; sys.modules['pybullet'] = None\n"
+        "import gymnasium, mjx_reach; mjx_reach.env_config('WidowxReach-Random-v0', obs='goal')\n"
+        "assert 'mjx_reach/WidowxReach-Random-v0' in gymnasium.registry"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -112,7 +117,12 @@ def test_info_and_early_termination(backend, termination):
     _, reward, terminated, truncated, info = env.step(np.zeros(6, np.float32))
     assert terminated == termination and not truncated
     assert info["distance"] < widowx.EARLY_STOP_DISTANCE and reward > -1e-6
-    expected = {"distance", "rejected", "is_success", *map(task.threshold_name, task.THRESHOLDS)}
+    expected = {
+        "distance",
+        "rejected",
+        "is_success",
+        *(f"success_{threshold_key(t)}" for t in task.THRESHOLDS),
+    }
     assert set(info) == expected
     assert info["is_success"] == 1.0 and info["success_0.5mm"] == 1.0 and info["rejected"] == 0.0
     env.close()

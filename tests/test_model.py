@@ -1,4 +1,5 @@
-"""The generated WidowX model files and forward kinematics in every backend (SPEC §2)."""
+"""The generated WidowX model files and forward kinematics in every backend
+(docs/reference.md#robot)."""
 
 from __future__ import annotations
 
