@@ -11,11 +11,12 @@ Two families of cells, each one algorithm of ``train.algos.ALGOS`` on Env1 or En
   ``dict``), the bundled hyperparameters, rewards and budgets of ``train/hparams``.
 
 Each cell runs phases ``tune`` (study family) → ``train`` (10 seeds batched; the runner's
-summary) → ``eval`` (100 deterministic episodes per seed on MJX, the random policy beside it)
-→ ``best`` (the best seed by return — the study's rule for the robot — copied to
-``best_policy.npz`` and evaluated again in position mode and, where PyBullet is installed, on
-PyBullet). Every phase leaves a file; a rerun skips what is done, resumes a cut-off training
-from its checkpoint and an Optuna study from its storage, so a cut-off study picks up per cell.
+summary) → ``eval`` (100 deterministic episodes per seed on MJX, the random policy beside it);
+once every cell has its table numbers, ``best`` (the best seed by return — the study's rule
+for the robot — copied to ``best_policy.npz`` and evaluated again in position mode and, where
+PyBullet is installed, on PyBullet). Every phase leaves a file; a rerun skips what is done,
+resumes a cut-off training from its checkpoint and an Optuna study from its storage, so a
+cut-off study picks up per cell.
 ``--time-limit`` starts no new phase after that many seconds. A cell's Optuna study lives in
 ``<runs-dir>/tune/<cell>/``, its phase times in ``phases.jsonl`` there and in its run directory;
 the report (``eval.study_report``) goes to ``--out``.
@@ -53,15 +54,16 @@ class Scale:
     tune_steps: int = 10_000
     tune_batch: int = 50
     mjx_steps: int | None = None  # None: the bundled budget of train/hparams
+    checkpoint_every: int = 25  # chunks: a few checkpoints per run (each holds replay buffers)
 
 
 FULL_SCALE = Scale()
 """The study's protocol."""
 CPU_SCALE = Scale(seeds=3, steps=20_000, episodes=20, tune_trials=8, tune_steps=2_000,
-                  tune_batch=4, mjx_steps=20_000)  # fmt: skip
+                  tune_batch=4, mjx_steps=20_000, checkpoint_every=5)  # fmt: skip
 """``--cpu``: a 2-core CPU in tens of minutes; every number on the page says this scale."""
 TINY_SCALE = Scale(seeds=2, steps=1, episodes=10, tune_trials=2, tune_steps=1, tune_batch=2,
-                   mjx_steps=1)  # fmt: skip
+                   mjx_steps=1, checkpoint_every=1)  # fmt: skip
 """``--tiny``: one chunk per run and per trial: checks the pipeline end to end."""
 
 STUDY_SIZES = {
@@ -116,6 +118,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--steps", type=int, help="env steps per seed, study family")
     p.add_argument("--episodes", type=int, help="evaluation episodes per seed")
     p.add_argument("--trials", type=int, help="Optuna trials per study cell")
+    p.add_argument("--mjx-steps", type=int, help="env steps per seed, mjx family (bundled)")
     p.add_argument("--runs-dir", type=Path, default=Path("runs/study"), help="run directories")
     p.add_argument("--out", type=Path, default=Path("docs/results.md"), help="the report")
     p.add_argument("--no-transfer", action="store_true",
@@ -131,7 +134,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     args = p.parse_args(argv)
     base = TINY_SCALE if args.tiny else CPU_SCALE if args.cpu else FULL_SCALE
     given = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes,
-             "tune_trials": args.trials}  # fmt: skip
+             "tune_trials": args.trials, "mjx_steps": args.mjx_steps}  # fmt: skip
     args.scale = dataclasses.replace(base, **{k: v for k, v in given.items() if v is not None})
     args.no_transfer = args.no_transfer or args.tiny
     return args
@@ -250,7 +253,8 @@ def train_cell(cell: Cell, args, run_dir: Path, tuned: dict) -> None:
     shutil.rmtree(run_dir, ignore_errors=True)  # cut off before its first checkpoint
     cls = trainer_class(cell.algo)
     flags = {"obs": cell.obs, "seeds": scale.seeds, "run": cell.name,
-             "runs_dir": str(run_dir.parent), "eval_episodes": scale.episodes}  # fmt: skip
+             "runs_dir": str(run_dir.parent), "eval_episodes": scale.episodes,
+             "checkpoint_every": scale.checkpoint_every}  # fmt: skip
     if cell.family == "study":
         overrides = [study_overrides(cell, args), tuned, {**flags, "total_steps": scale.steps}]
     else:
@@ -302,6 +306,15 @@ def best_cell(run_dir: Path, episodes: int, transfer: bool) -> dict:
     return out
 
 
+def _pybullet_pending(run_dir: Path, args) -> bool:
+    """A best seed evaluated where PyBullet was missing (the GPU image), now that it is here."""
+    import importlib.util
+
+    best = json.loads((run_dir / "best.json").read_text())
+    return ("pybullet_skipped" in best and not args.no_transfer
+            and importlib.util.find_spec("pybullet") is not None)  # fmt: skip
+
+
 def log_phase(run_dir: Path, cell: Cell, phase: str, seconds: float, **extra) -> None:
     import jax
 
@@ -314,20 +327,31 @@ def log_phase(run_dir: Path, cell: Cell, phase: str, seconds: float, **extra) ->
     print(f"{cell.name}: {phase} {seconds:.1f} s", flush=True)
 
 
-def run_cell(cell: Cell, args, t_start: float) -> bool:
-    """Every phase of one cell that is not done yet; False once the time limit stops it."""
+def run_cell(cell: Cell, args, t_start: float, best: bool) -> bool:
+    """The phases of one cell that are not done yet — tune, train and eval, or (``best``) the
+    best seed's — False once the time limit stops it."""
     from train.config import load_yaml, sections
 
     run_dir = args.runs_dir / cell.name
     tune_dir = args.runs_dir / "tune" / cell.name
     scale = args.scale
-    if args.retrain:  # every phase again, tuning included
+    if args.retrain and not best:  # every phase again, tuning included
         for path in (run_dir, tune_dir):
             shutil.rmtree(path, ignore_errors=True)
 
     def time_left() -> bool:
         return args.time_limit is None or time.perf_counter() - t_start < args.time_limit
 
+    if best:
+        if (run_dir / "eval_mjx.json").is_file() and (
+            not (run_dir / "best.json").is_file() or _pybullet_pending(run_dir, args)
+        ):
+            if not time_left():
+                return False
+            t0 = time.perf_counter()
+            seed = best_cell(run_dir, scale.episodes, not args.no_transfer)["seed"]
+            log_phase(run_dir, cell, "best", time.perf_counter() - t0, seed=seed)
+        return True
     tuned = {}
     if cell.family == "study":
         if not (tune_dir / "tune.json").is_file():
@@ -354,12 +378,6 @@ def run_cell(cell: Cell, args, t_start: float) -> bool:
         t0 = time.perf_counter()
         eval_cell(run_dir, scale.episodes)
         log_phase(run_dir, cell, "eval", time.perf_counter() - t0)
-    if not (run_dir / "best.json").is_file():
-        if not time_left():
-            return False
-        t0 = time.perf_counter()
-        best = best_cell(run_dir, scale.episodes, not args.no_transfer)
-        log_phase(run_dir, cell, "best", time.perf_counter() - t0, seed=best["seed"])
     return True
 
 
@@ -371,9 +389,13 @@ def main(argv=None) -> int:
         jax.config.update("jax_platforms", "cpu")
     t_start = time.perf_counter()
     failed, stopped = [], False
-    for cell in [] if args.report_only else cells(args):
+    # every table cell first, then the best seeds' transfer rows
+    todo = [] if args.report_only else [(c, b) for b in (False, True) for c in cells(args)]
+    for cell, best in todo:
+        if any(f.startswith(f"{cell.name} ") for f in failed):
+            continue
         try:
-            if not run_cell(cell, args, t_start):
+            if not run_cell(cell, args, t_start, best):
                 stopped = True
                 print(f"time limit: stopping before {cell.name}; rerun to resume", flush=True)
                 break
