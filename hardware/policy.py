@@ -3,7 +3,7 @@
 One ``.npz`` per agent, loadable without pickle:
 
 * ``hidden_<i>/kernel``, ``hidden_<i>/bias``, ``output/kernel``, ``output/bias``: the MLP that
-  maps a normalised observation to the pre-squash action mean (``kernel`` is in×out);
+  maps a normalized observation to the pre-squash action mean (``kernel`` is in×out);
 * ``obs_mean``, ``obs_var``: running observation statistics (zeros/ones when unused);
 * ``meta``: a JSON string (0-d unicode array) holding the format name and version, the
   activation, the squash, the observation layout, the env settings the agent was trained for,
@@ -64,7 +64,7 @@ class Policy:
     def env(self) -> dict:
         return self.meta["env"]
 
-    def normalise(self, obs: np.ndarray) -> np.ndarray:
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
         norm = self.meta["obs_norm"]
         if not norm["enabled"]:
             return obs
@@ -83,7 +83,7 @@ class Policy:
                 f"observation has {x.shape[-1]} values but this policy takes {self.obs_size} "
                 f"(layout {self.meta['obs_layout']!r}); build it with hardware.observation"
             )
-        x = self.normalise(x)
+        x = self.normalize(x)
         act = ACTIVATIONS[self.meta["activation"]]
         for kernel, bias in self.layers[:-1]:
             x = act(x @ kernel + bias)

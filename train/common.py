@@ -23,7 +23,7 @@ class PolicyExport:
     layers: list[tuple[np.ndarray, np.ndarray]]
     obs_mean: np.ndarray
     obs_var: np.ndarray
-    normalise: bool
+    normalize: bool
     activation: str
     squash: str  # "tanh" | "clip"
 

@@ -46,7 +46,7 @@ def export_policy(
         "activation": policy.activation,
         "squash": policy.squash,
         "obs_layout": env["obs"],
-        "obs_norm": export_meta(policy.normalise),
+        "obs_norm": export_meta(policy.normalize),
         "env": env,
         "metrics": metrics or {},
     }

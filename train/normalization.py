@@ -31,10 +31,10 @@ class RunningStats:
         m2 = self.var * self.count + b_var * n + delta**2 * self.count * n / total
         return RunningStats(mean, m2 / total, total)
 
-    def normalise(self, x: jax.Array) -> jax.Array:
+    def normalize(self, x: jax.Array) -> jax.Array:
         return jnp.clip((x - self.mean) / jnp.sqrt(self.var + EPS), -CLIP, CLIP)
 
 
 def export_meta(enabled: bool) -> dict:
-    """The policy file's ``obs_norm`` entry matching ``RunningStats.normalise``."""
+    """The policy file's ``obs_norm`` entry matching ``RunningStats.normalize``."""
     return {"enabled": enabled, "eps": EPS, "clip": CLIP}

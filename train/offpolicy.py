@@ -156,7 +156,7 @@ def make_networks(cfg: OffPolicyConfig, act_dim: int, stochastic: bool):
 def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool):
     """Pure loss functions ``(params, batch, ..., hyper, key) -> (loss, info)`` and ``sample``.
 
-    ``batch`` holds normalised ``obs``/``next_obs``, ``action``, ``reward`` (scaled) and
+    ``batch`` holds normalized ``obs``/``next_obs``, ``action``, ``reward`` (scaled) and
     ``termination``. ``sample(actor, obs, noise)`` gives (action, log_prob) for standard-normal
     ``noise``, which the collector draws itself (it may be correlated in time).
     """
@@ -282,15 +282,15 @@ class OffPolicy:
 
     # --- acting ------------------------------------------------------------------------------
 
-    def _normalise(self, stats: RunningStats, obs):
-        return stats.normalise(obs) if self.cfg.normalize_obs else obs
+    def _normalize(self, stats: RunningStats, obs):
+        return stats.normalize(obs) if self.cfg.normalize_obs else obs
 
     def _mean_action(self, actor, x):
         return jnp.tanh(self.actor_net.apply(actor, x)[..., : self.act_dim])
 
     def act(self, state: OffPolicyState, obs) -> jax.Array:
         """Deterministic action(s) for raw observations: tanh of the actor's mean."""
-        return self._mean_action(state.actor, self._normalise(state.obs_stats, flatten_obs(obs)))
+        return self._mean_action(state.actor, self._normalize(state.obs_stats, flatten_obs(obs)))
 
     def _explore(self, state: OffPolicyState, x, noise, hyper):
         """Exploratory actions from standard-normal ``noise`` (SAC: its Gaussian's own draw)."""
@@ -322,7 +322,7 @@ class OffPolicy:
         def step(carry, _):
             env_state, noise, buf, key, env_steps = carry
             key, k_noise, k_rand = jax.random.split(key, 3)
-            x = self._normalise(state.obs_stats, flatten_obs(env_state.obs))
+            x = self._normalize(state.obs_stats, flatten_obs(env_state.obs))
             action = self._explore(state, x, noise, hyper)
             uniform = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(env_steps < self.cfg.learning_starts, uniform, action)
@@ -348,7 +348,7 @@ class OffPolicy:
     # --- updates -----------------------------------------------------------------------------
 
     def _sample(self, state: OffPolicyState, key, hyper) -> dict:
-        """A normalised training batch (HER-relabelled for the HER variants)."""
+        """A normalized training batch (HER-relabelled for the HER variants)."""
         cfg = self.cfg
         if self.use_her:
             stop = widowx.EARLY_STOP_DISTANCE if self.env.config.termination else None
@@ -359,8 +359,8 @@ class OffPolicy:
         else:
             batch = replay.sample(state.buffer, key, cfg.batch_size)
         return {
-            "obs": self._normalise(state.obs_stats, flatten_obs(batch["obs"])),
-            "next_obs": self._normalise(state.obs_stats, flatten_obs(batch["next_obs"])),
+            "obs": self._normalize(state.obs_stats, flatten_obs(batch["obs"])),
+            "next_obs": self._normalize(state.obs_stats, flatten_obs(batch["next_obs"])),
             "action": batch["action"],
             "reward": batch["reward"] * hyper["reward_scale"],
             "termination": batch["termination"],

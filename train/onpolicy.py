@@ -5,7 +5,7 @@
 log-std, actions clipped to [-1, 1] by the env; the deterministic action is the clipped mean),
 computes GAE bootstrapping through time-limit truncation from the terminal observation, and
 hands the flattened batch to the subclass's ``learn``. A chunk is ``updates_per_chunk`` updates
-in a ``lax.scan``. Observations are normalised by running statistics that the export carries.
+in a ``lax.scan``. Observations are normalized by running statistics that the export carries.
 """
 
 from __future__ import annotations
@@ -113,7 +113,7 @@ def gae(rewards, values, next_values, terminations, dones, gamma, lam):
     return adv, adv + values
 
 
-def normalise(x):
+def normalize(x):
     return (x - x.mean()) / (x.std() + 1e-8)
 
 
@@ -121,7 +121,7 @@ class OnPolicy:
     """Rollouts, advantages, networks and export; subclasses define ``init_opt`` and ``learn``.
 
     ``learn(params, opt_state, batch, hyper, key, updates)`` gets ``params = (policy, value,
-    log_std)`` and the flattened batch (``obs`` normalised, ``action``, ``log_prob``, ``mean``,
+    log_std)`` and the flattened batch (``obs`` normalized, ``action``, ``log_prob``, ``mean``,
     ``value``, ``advantage``, ``target``) and returns new params, opt state and scalar metrics.
     """
 
@@ -151,7 +151,7 @@ class OnPolicy:
         return base
 
     def advantages(self, adv):
-        return normalise(adv) if self.cfg.normalize_advantages else adv
+        return normalize(adv) if self.cfg.normalize_advantages else adv
 
     def init(self, key, hyper) -> OnPolicyState:
         k_pi, k_v, k_env, key = jax.random.split(key, 4)
@@ -173,12 +173,12 @@ class OnPolicy:
             jnp.float32(0),
         )
 
-    def _normalise(self, stats: RunningStats, obs):
-        return stats.normalise(obs) if self.cfg.normalize_obs else obs
+    def _normalize(self, stats: RunningStats, obs):
+        return stats.normalize(obs) if self.cfg.normalize_obs else obs
 
     def act(self, state: OnPolicyState, obs) -> jax.Array:
         """Deterministic action(s) for raw observations."""
-        x = self._normalise(state.obs_stats, flatten_obs(obs))
+        x = self._normalize(state.obs_stats, flatten_obs(obs))
         return jnp.clip(self.policy_net.apply(state.policy, x), -1.0, 1.0)
 
     def _rollout(self, state: OnPolicyState, hyper):
@@ -186,12 +186,12 @@ class OnPolicy:
             env_state, key = carry
             key, k_act = jax.random.split(key)
             obs = flatten_obs(env_state.obs)
-            x = self._normalise(state.obs_stats, obs)
+            x = self._normalize(state.obs_stats, obs)
             mean = self.policy_net.apply(state.policy, x)
             action = mean + jnp.exp(state.log_std) * jax.random.normal(k_act, mean.shape)
             next_state = jax.vmap(self.env.step)(env_state, action)
             info = next_state.info
-            final_x = self._normalise(state.obs_stats, flatten_obs(info["final_obs"]))
+            final_x = self._normalize(state.obs_stats, flatten_obs(info["final_obs"]))
             out = {
                 "raw_obs": obs,
                 "obs": x,

@@ -2,7 +2,7 @@
 
 Each update runs ``epochs`` passes over the rollout in ``minibatches`` shuffled minibatches of
 the clipped surrogate, a (clipped) value loss and an entropy bonus, one Adam step each, with
-advantages normalised per minibatch.
+advantages normalized per minibatch.
 """
 
 from __future__ import annotations
