@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from mjx_reach.errors import ConfigError
+
 EVAL_SEED_HELP = "seed of the episodes' goals (default: eval.rollout.EVAL_SEED, as training's)"
 
 
@@ -15,6 +17,19 @@ def _eval_seed(args) -> int:
     from eval.rollout import EVAL_SEED
 
     return EVAL_SEED if args.eval_seed is None else args.eval_seed
+
+
+def _run_dirs(args) -> list[Path]:
+    """The run directories named by ``--runs "A B"`` under ``--runs-dir``."""
+    names = args.runs.split()
+    if not names:
+        raise ConfigError('--runs needs at least one run name, e.g. --runs "ppo_env1 ppo_env2"')
+    return [args.runs_dir / n for n in names]
+
+
+def _print_table(csv_path: Path, md_path: Path) -> None:
+    print(md_path.read_text(), end="")
+    print(f"wrote {csv_path} and {md_path}")
 
 
 def add_eval_parser(sub) -> None:
@@ -61,20 +76,15 @@ def cmd_eval(args) -> int:
         run = policy_run(args.policy, env=args.env)
         out = args.policy.parent / "eval"
     result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=_eval_seed(args))
-    csv_path, md_path = write_eval(result, out)
-    print(md_path.read_text(), end="")
-    print(f"wrote {csv_path} and {md_path}")
+    _print_table(*write_eval(result, out))
     return 0
 
 
 def cmd_report(args) -> int:
     from eval.report import make_report
 
-    names = args.runs.split()
-    if not names:
-        raise ValueError('--runs needs at least one run name, e.g. --runs "ppo_fixed ppo_random"')
     paths = make_report(
-        [args.runs_dir / n for n in names],
+        _run_dirs(args),
         args.out,
         episodes=args.episodes,
         transfer=not args.no_transfer,
@@ -85,7 +95,10 @@ def cmd_report(args) -> int:
 
 
 def cmd_robustness(args) -> int:
-    from eval.robustness import cmd
+    from eval.robustness import robustness, write_robustness
 
-    args.eval_seed = _eval_seed(args)
-    return cmd(args)
+    rows = robustness(
+        _run_dirs(args), args.episodes, args.emulator_episodes, args.latency, _eval_seed(args)
+    )
+    _print_table(*write_robustness(rows, args.out, args.latency))
+    return 0

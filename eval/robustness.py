@@ -219,21 +219,3 @@ def write_robustness(rows: list[dict], out: Path, latency: int) -> tuple[Path, P
         writer.writerows(rows)
     md_path.write_text(markdown(rows, latency))
     return csv_path, md_path
-
-
-def cmd(args) -> int:
-    """``mjx-reach robustness``: evaluate, write the table files and print the table."""
-    names = args.runs.split()
-    if not names:
-        raise ValueError('--runs needs run names, e.g. --runs "ppo_nominal ppo_randomized"')
-    rows = robustness(
-        [args.runs_dir / n for n in names],
-        args.episodes,
-        args.emulator_episodes,
-        args.latency,
-        args.eval_seed,
-    )
-    csv_path, md_path = write_robustness(rows, args.out, args.latency)
-    print(md_path.read_text(), end="")
-    print(f"wrote {csv_path} and {md_path}")
-    return 0

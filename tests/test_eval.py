@@ -339,8 +339,9 @@ def test_missing_run_and_run_without_policies(study, tmp_path, capsys):
         load_run(empty)
     assert cli.main(["eval", "--run", "nope", "--runs-dir", str(tmp_path)]) == 2
     assert "mjx-reach eval: error: no run directory" in capsys.readouterr().err
-    assert cli.main(["report", "--runs", " ", "--runs-dir", str(tmp_path)]) == 2
-    assert "at least one run name" in capsys.readouterr().err
+    for command in ("report", "robustness"):
+        assert cli.main([command, "--runs", " ", "--runs-dir", str(tmp_path)]) == 2
+        assert "at least one run name" in capsys.readouterr().err
 
 
 def test_partial_run_reports_what_it_has(study, tmp_path):
