@@ -54,7 +54,7 @@ def main(argv=None) -> int:
                 return True
             self.train_wall += time.perf_counter() - self.mark
             self.next_eval += args.eval_every
-            m = sb3.evaluate(model, venv, run, cfg.backend, args.seed, args.episodes)
+            m = sb3.evaluate(model, venv, run, cfg.backend, args.episodes)
             curve.append({"env_steps": self.num_timesteps, "wall_s": self.train_wall,
                           **{k: float(m[k]) for k in KEYS}})  # fmt: skip
             print(json.dumps(curve[-1]), flush=True)
