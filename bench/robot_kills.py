@@ -36,9 +36,9 @@ from hardware.emulator import Emulator  # noqa: E402
 from hardware.policy import save_policy  # noqa: E402
 
 # Loose bus timing so a loaded 2-core machine does not turn a late reply into a comm fault
-# before the signal arrives: 122 ms packet timeout, 2 tries, inside the 0.5 s period.
-TOML = "[bus]\nlatency_timer_ms = 60.0\n[control]\nrate_hz = 2.0\nmoving_speed = 5.0\n"
-CONFIG = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0, moving_speed=5.0)
+# before the signal arrives: 202 ms packet timeout, 2 tries, inside the 1 s period.
+TOML = "[bus]\nlatency_timer_ms = 100.0\n[control]\nrate_hz = 1.0\nmoving_speed = 5.0\n"
+CONFIG = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0)
 DOUBLE_CTRL_C = "SIGINT x2"
 TORQUE_ENABLE = widowx.CONTROL_TABLE["torque_enable"][0]
 

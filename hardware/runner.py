@@ -109,6 +109,7 @@ class Episode:
     rewards: list[float] = field(default_factory=list)
     step_times: list[float] = field(default_factory=list)
     rejected: int = 0
+    late: int = 0  # steps that started a period or more late (the schedule was moved)
 
 
 def metrics(episodes: list[Episode], control_dt: float) -> dict:
@@ -127,6 +128,7 @@ def metrics(episodes: list[Episode], control_dt: float) -> dict:
     out["episodes"] = len(episodes)
     out["std_return"] = float(np.std(returns))
     out["workspace_rejections"] = int(sum(e.rejected for e in episodes))
+    out["late_steps"] = int(sum(e.late for e in episodes))
     periods = np.concatenate([np.diff(e.step_times) for e in episodes] + [np.zeros(0)])
     if periods.size:
         out["control_period_mean"] = float(periods.mean())
@@ -239,10 +241,17 @@ class Runner:
         target = self.reset_pose
         dt = self.config.control_dt
         measured = self.config.step_reference == "measured"
+        sent = None  # loop-clock time of the last command
         self.monitor.reset()
         rows = []
         start = self.clock()
         for k in range(self.steps + 1):
+            if sent is not None and start + k * dt < sent + dt / 2:
+                # A stall made this step late: move the schedule a period past the last
+                # command instead of running the missed steps back to back, which would send
+                # commands faster than the arm follows them.
+                start = sent + dt - k * dt
+                ep.late += 1
             _sleep_until(self.clock, start + k * dt)
             now = self.clock()
             q = self.driver.read_positions()  # temperature and alarms come with it
@@ -281,6 +290,7 @@ class Runner:
                 base = self.driver.ticks.quantize(q) if measured else target
                 cmd = self.safety.command(base, action, self.scale)
                 self.driver.write_goal(cmd.target)
+                sent = self.clock()
                 target = cmd.target
                 ep.rejected += cmd.rejected
                 row.update(_named("action", action) | _named("target", target))
@@ -321,9 +331,13 @@ def _named(prefix: str, values) -> dict:
 
 
 def _sleep_until(clock, deadline: float) -> None:
-    """Sleep until ``clock() >= deadline``; the last millisecond is spun for accuracy."""
+    """Sleep until ``clock() >= deadline``; the last millisecond is spun for accuracy.
+
+    Sleeps are at most 10 ms and the clock is read again after each, so a clock that does
+    not run at real time (tests run the loop on a faster one) is not overslept.
+    """
     while True:
         left = deadline - clock()
         if left <= 0:
             return
-        time.sleep(left - 0.001 if left > 0.002 else 0)
+        time.sleep(min(left - 0.001, 0.01) if left > 0.002 else 0)

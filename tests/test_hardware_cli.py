@@ -18,7 +18,7 @@ from hardware.emulator import Emulator
 from hardware.exits import SIGNALS
 from hardware.policy import save_policy
 
-FAST_TOML = "[bus]\nlatency_timer_ms = 60.0\n[control]\nrate_hz = 2.0\nmoving_speed = 5.0\n"
+FAST_TOML = "[bus]\nlatency_timer_ms = 100.0\n[control]\nrate_hz = 1.0\nmoving_speed = 5.0\n"
 
 
 def write_policy(path, goal="fixed"):
@@ -111,7 +111,7 @@ def test_emulate_prints_a_pty_the_driver_can_use():
         assert select.select([proc.stdout], [], [], 10)[0], "emulate printed nothing"
         path = proc.stdout.readline().strip()
         assert os.path.exists(path)
-        config = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0)
+        config = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0)
         with Driver(config, path) as drv:
             assert np.allclose(drv.read_positions(), config.reset_pose, atol=0.003)
         proc.send_signal(signal.SIGTERM)
@@ -137,7 +137,7 @@ def test_robot_side_imports_only_numpy_sdk_and_stdlib():
 def test_stop_turns_torque_off_left_on_by_a_killed_runner(fast_toml, capsys):
     """What `kill -9` leaves (torque on, port closed without torque off), undone by `stop`."""
     with Emulator.for_config(RobotConfig()) as emu:
-        drv = Driver(RobotConfig(latency_timer_ms=60.0, rate_hz=2.0), emu.path)
+        drv = Driver(RobotConfig(latency_timer_ms=100.0, rate_hz=1.0), emu.path)
         drv.open()
         drv.enable_torque()
         drv.port.closePort()  # gone without a torque-off packet, as after SIGKILL

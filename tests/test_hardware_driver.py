@@ -13,7 +13,7 @@ from hardware.config import RobotConfig, speed_units
 from hardware.driver import CommError, Driver, DriverError, ServoAlarm, TickMap
 from hardware.emulator import Emulator, packet
 
-FAST = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0, moving_speed=5.0)
+FAST = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0)
 
 
 def eventually(check, timeout=0.5):

@@ -251,7 +251,7 @@ def test_the_corpus_is_large_and_its_base_file_runs(tmp_path):
 
 def test_every_malformed_file_is_refused_before_the_bus(tmp_path, capsys):
     toml = tmp_path / "robot.toml"
-    toml.write_text("[bus]\nlatency_timer_ms = 60.0\n[control]\nrate_hz = 2.0\n")
+    toml.write_text("[bus]\nlatency_timer_ms = 100.0\n[control]\nrate_hz = 1.0\n")
     tracebacks, accepted, chatty = [], [], []
     with Emulator.for_config(FAST) as emu:
         for i, name in enumerate(MUTATIONS):

@@ -9,7 +9,7 @@ from hardware.emulator import Emulator
 from hardware.kinematics import end_effector
 from hardware.safety import Safety, SafetyError
 
-CONFIG = RobotConfig(latency_timer_ms=60.0, rate_hz=2.0)
+CONFIG = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0)
 BOUNDS = np.asarray(CONFIG.action_bounds)
 LOW, HIGH = np.asarray(CONFIG.target_low), np.asarray(CONFIG.target_high)
 WS_LOW, WS_HIGH = np.asarray(CONFIG.workspace_low), np.asarray(CONFIG.workspace_high)
