@@ -8,7 +8,11 @@ Two families of cells, each one algorithm of ``train.algos.ALGOS`` on Env1 or En
   median pruner, 100 trials × 10k env steps, JAX trials batched in one program, scored with −d²
   on the fixed evaluation episodes), then 10 seeds × 200k steps in one program;
 * ``mjx`` — how far past the study the same agents go: the goal-aware layout (``goal``; HER
-  ``dict``), the bundled hyperparameters, rewards and budgets of ``train/hparams``.
+  ``dict``), the bundled hyperparameters, rewards and budgets of ``train/hparams``;
+* ``sb3`` — reference rows of the study's library family: the Stable-Baselines3 agents on the
+  Gymnasium env (MuJoCo C), study settings with the bundled SB3 hyperparameters (not tuned),
+  seeds in parallel CPU processes; by default the on-policy ones (``SB3_DEFAULT``), which fit
+  10 seeds × 200k steps in minutes on 16 cores.
 
 Each cell runs phases ``tune`` (study family) → ``train`` (10 seeds batched; the runner's
 summary) → ``eval`` (100 deterministic episodes per seed on MJX, the random policy beside it);
@@ -38,7 +42,7 @@ import traceback
 from pathlib import Path
 
 ENVS = {"env1": "WidowxReach-Fixed-v0", "env2": "WidowxReach-Random-v0"}
-FAMILIES = ("study", "mjx")
+FAMILIES = ("study", "mjx", "sb3")
 STUDY_REWARD_OPTION = {"reward": "dense"}
 """The study's reward, −d² (``mjx_reach.task.STUDY_REWARD``), as a training env option."""
 
@@ -65,6 +69,12 @@ CPU_SCALE = Scale(seeds=3, steps=20_000, episodes=20, tune_trials=8, tune_steps=
 TINY_SCALE = Scale(seeds=2, steps=1, episodes=10, tune_trials=2, tune_steps=1, tune_batch=2,
                    mjx_steps=1, checkpoint_every=1)  # fmt: skip
 """``--tiny``: one chunk per run and per trial: checks the pipeline end to end."""
+
+SB3_DEFAULT = ("sb3_a2c", "sb3_ppo", "sb3_trpo")
+"""SB3 algorithms of the ``sb3`` family unless ``--algos`` names others (the off-policy ones
+train one gradient step per env step on one CPU core each: hours at 200k steps)."""
+SB3_ONE_ENV = ("sb3_trpo",)
+"""Trained on one env, as the study (8 parallel envs for A2C/ACKTR/PPO only)."""
 
 STUDY_SIZES = {
     "onpolicy": dict(num_envs=8),
@@ -105,7 +115,7 @@ class Cell:
     @property
     def name(self) -> str:
         base = f"{self.algo}_{self.env_short}_{self.obs}"
-        return base if self.family == "study" else f"{base}_mjx"
+        return f"{base}_mjx" if self.family == "mjx" else base
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -160,12 +170,29 @@ def jax_algorithms() -> list[str]:
     return [name for name, entry in ALGOS.items() if getattr(entry, "is_jax", True)]
 
 
+def sb3_algorithms() -> list[str]:
+    from train.algos import ALGOS
+
+    return [name for name, entry in ALGOS.items() if not getattr(entry, "is_jax", True)]
+
+
+def family_algorithms(family: str, chosen: list[str] | None) -> list[str]:
+    """The algorithms of a family: JAX ones for study/mjx, SB3 ones for sb3 (``chosen`` filters)."""
+    pool = sb3_algorithms() if family == "sb3" else jax_algorithms()
+    return (
+        [a for a in pool if a in chosen]
+        if chosen
+        else [a for a in pool if family != "sb3" or a in SB3_DEFAULT]
+    )
+
+
 def cells(args) -> list[Cell]:
     """Every cell to run, study family first (the tables' like-for-like rows)."""
     out = []
     for family in args.families:
-        for algo in args.algos or jax_algorithms():
-            obs = "dict" if uses_her(algo) else "paper" if family == "study" else "goal"
+        for algo in family_algorithms(family, args.algos):
+            her = algo.endswith("_her") if family == "sb3" else uses_her(algo)
+            obs = "dict" if her else "goal" if family == "mjx" else "paper"
             if args.obs and obs not in args.obs:
                 continue
             out += [Cell(family, algo, env, obs) for env in args.envs]
@@ -241,7 +268,7 @@ def tune_cell(cell: Cell, args, tune_dir: Path) -> dict:
 
 def train_cell(cell: Cell, args, run_dir: Path, tuned: dict) -> None:
     """Train the cell's seeds in one program (resuming a checkpointed, unfinished run)."""
-    from train.algos import trainer_class
+    from train.algos import get
     from train.config import RunConfig, resolve
     from train.runner import load_config, train
 
@@ -251,21 +278,25 @@ def train_cell(cell: Cell, args, run_dir: Path, tuned: dict) -> None:
         train(run, cfg, resume=True, quiet=True)
         return
     shutil.rmtree(run_dir, ignore_errors=True)  # cut off before its first checkpoint
-    cls = trainer_class(cell.algo)
+    config_cls = get(cell.algo).config_class()
     flags = {"obs": cell.obs, "seeds": scale.seeds, "run": cell.name,
              "runs_dir": str(run_dir.parent), "eval_episodes": scale.episodes,
              "checkpoint_every": scale.checkpoint_every}  # fmt: skip
     if cell.family == "study":
         overrides = [study_overrides(cell, args), tuned, {**flags, "total_steps": scale.steps}]
+    elif cell.family == "sb3":
+        envs = 1 if cell.algo in SB3_ONE_ENV or "her" in cell.algo else 8
+        overrides = [{**STUDY_REWARD_OPTION, "num_envs": envs},
+                     {**flags, "total_steps": 1_000 if args.tiny else scale.steps}]  # fmt: skip
     else:
         budget = {"total_steps": scale.mjx_steps} if scale.mjx_steps else {}
-        sizes = _fit(TINY, cls.Config) if args.tiny else {}
+        sizes = _fit(TINY, config_cls) if args.tiny else {}
         if args.cpu and is_offpolicy(cell.algo):  # the bundled off-policy sizes are GPU-sized
             from train.offpolicy import CPU_SCALE as OFFPOLICY_CPU
 
             sizes = {**OFFPOLICY_CPU, **sizes}
         overrides = [sizes, {**flags, **budget}]
-    run, cfg = resolve(cls.Config, RunConfig(algo=cell.algo, env=cell.env), overrides, cell.env,
+    run, cfg = resolve(config_cls, RunConfig(algo=cell.algo, env=cell.env), overrides, cell.env,
                        cell.obs)  # fmt: skip
     train(run, cfg, quiet=True)
 

@@ -40,6 +40,9 @@ STUDY_TABLE = ([("return", "Return"), ("train_wall_s", "Train s (batch)"),
 FAMILY_TITLES = {
     "study": "Study settings (paper observation, −d² reward, 200k steps per seed, Optuna-tuned)",
     "mjx": "mjx-reach settings (goal-aware layouts, the project's rewards and bundled budgets)",
+    "sb3": "SB3 reference rows (Stable-Baselines3 on the Gymnasium env, MuJoCo C; paper "
+    "observation, −d², 200k steps, bundled SB3 hyperparameters, not tuned; one CPU process per "
+    "seed, in parallel: Train s / seed is each seed's own wall time)",
 }
 PANELS = (("on-policy", ("ppo", "a2c", "trpo", "acktr")), ("off-policy", ("ddpg", "td3", "sac")),
           ("HER", ("sac_her", "td3_her")))  # fmt: skip
@@ -76,6 +79,10 @@ def load_study_cell(run_dir: Path, family: str) -> StudyCell:
     mean, std = over_seeds(per_seed)
     wall = float(summary["train_wall_s"])
     mean.update(train_wall_s=wall, amortised_wall_s=wall / len(per_seed))
+    own = summary.get("train_wall_s_per_seed")  # SB3: one process per seed, side by side
+    if own:
+        mean["amortised_wall_s"] = float(np.mean(list(own.values())))
+        std["amortised_wall_s"] = float(np.std(list(own.values())))
     return StudyCell(family, run_dir.name, summary["algo"], summary["env"], summary["obs"],
                      summary, per_seed, {int(s): m for s, m in ev["random"].items()},
                      json.loads(best_path.read_text()) if best_path.is_file() else {},
