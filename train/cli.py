@@ -237,7 +237,7 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    from train.runner import EXIT_BAD_INPUT, RunStopped
+    from train.runner import EXIT_BAD_INPUT, EXIT_INTERRUPTED, RunStopped
 
     args = build_parser().parse_args(argv)
     try:
@@ -245,6 +245,9 @@ def main(argv: list[str] | None = None) -> int:
     except RunStopped as exc:
         print(f"mjx-reach {args.command}: {exc}", file=sys.stderr)
         return exc.code
+    except KeyboardInterrupt:  # train and tune say what they kept (RunStopped); others stop
+        print(f"mjx-reach {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"mjx-reach {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
