@@ -116,6 +116,10 @@ def load_config(run_dir: Path):
     return run, algo_cfg
 
 
+RESUMABLE_RUN_KEYS = {"total_steps", "eval_episodes", "checkpoint_every"}
+"""Run keys ``--resume --set`` may change; algorithm keys: the config's ``DYNAMIC`` ones."""
+
+
 def resume_config(run_dir: Path, overrides: dict | None = None):
     """The configs saved with a run, placed where the directory is now (for ``--resume``).
 
@@ -130,13 +134,15 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path} is not valid YAML ({exc}); start the run again") from None
+        first = str(exc).strip().splitlines()[0]
+        raise ConfigError(f"{path} is not valid YAML ({first}): start the run again") from None
     if not isinstance(data, dict) or not isinstance(data.get("run"), dict):
         raise ConfigError(
             f"{path} is empty or not a run config: start the run again with --overwrite"
         )
     fields = {f.name for f in dataclasses.fields(RunConfig)}
-    run = RunConfig(**{k: v for k, v in data["run"].items() if k in fields})
+    saved = {k: v for k, v in data["run"].items() if k in fields}
+    run = apply(RunConfig(), saved, f"{path} (run)")
     run = dataclasses.replace(run, runs_dir=str(run_dir.parent), run=run_dir.name)
     cls = algos.get(run.algo).config_class()
     algo_cfg = apply(cls(), data.get("algo") or {}, f"{path} (algo)")
@@ -156,9 +162,6 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
         algo_cfg = validate(apply(algo_cfg, algo_vals, "--set"), origin, f"{run.algo} config")
         changes.append({"resumed": time.strftime("%Y-%m-%d %H:%M:%S"), "set": overrides})
     return run, algo_cfg, changes
-
-
-RESUMABLE_RUN_KEYS = {"total_steps", "eval_episodes", "checkpoint_every"}
 
 
 def _plain(d: dict) -> dict:
