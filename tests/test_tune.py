@@ -66,9 +66,13 @@ def test_tiny_study_two_workers_prunes_resumes_writes_yaml(tmp_path, monkeypatch
     assert states[2] == optuna.trial.TrialState.PRUNED
 
     out = capsys.readouterr().out
+    assert "trial 2: pruned  learning_rate=" in out  # one line per trial (this process's)
     best = tmp_path / "runs" / "tune" / "tiny" / "best.yaml"
     assert f"best hyperparameters: {best.relative_to(tmp_path)}" in out
-    tuned = yaml.safe_load(best.read_text())["WidowxReach-Fixed-v0"]
+    header = best.read_text()
+    for line in ("# study: tiny", "# trials: 3", "# best_value: ", "# date: ", "# device: cpu"):
+        assert line in header  # the provenance issue 16's study reads
+    tuned = yaml.safe_load(header)["WidowxReach-Fixed-v0"]
     assert tuned["reward"] == "dense" and tuned["obs"] == "paper"
     assert (
         main(
