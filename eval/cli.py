@@ -52,6 +52,7 @@ def add_report_parser(sub) -> None:
     p.add_argument("--episodes", type=int, default=100, help="episodes per seed")
     p.add_argument("--no-transfer", action="store_true", help="skip the PyBullet transfer table")
     p.add_argument("--eval-seed", type=int, default=None, help=EVAL_SEED_HELP)
+    p.add_argument("--robot-logs", default="", help="mjx-reach-robot run --log dirs: Env3/Env4")
 
 
 def add_robustness_parser(sub) -> None:
@@ -90,6 +91,10 @@ def cmd_report(args) -> int:
         transfer=not args.no_transfer,
         eval_seed=_eval_seed(args),
     )
+    if args.robot_logs.split():  # Tables 3/4 (eval.robot) after Tables 1/2
+        from eval.robot import append_robot_tables
+
+        append_robot_tables(args.out / "results.md", args.robot_logs.split())
     print(f"wrote {len(paths)} files to {args.out}: {', '.join(p.name for p in paths)}")
     return 0
 

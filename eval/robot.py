@@ -94,14 +94,16 @@ def robot_markdown(log_dirs, first_table: int = 3) -> str:
     return "".join(parts)
 
 
-def add_best_parser(sub) -> None:
-    """``mjx-reach best RUN``: the study's robot seed of a run."""
-    p = sub.add_parser("best", help="the run's best seed by evaluation return (for the robot)")
-    p.add_argument("run", help="run name (directory under --runs-dir)")
-    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+def append_robot_tables(results_md, log_dirs) -> Path:
+    """Add Tables 3/4 to a report's ``results.md`` (``mjx-reach report --robot-logs``)."""
+    path = Path(results_md)
+    text = path.read_text() if path.is_file() else ""
+    path.write_text(text + "\n## The real arm\n\n" + robot_markdown(log_dirs))
+    return path
 
 
 def cmd_best(args) -> int:
+    """``mjx-reach best RUN`` (its parser is in ``train.cli``): prints seed, return, file."""
     best = best_seed(args.runs_dir / args.run)
     print(f"seed {best['seed']} (return {best['return']:.4f}): {best['policy']}")
     return 0

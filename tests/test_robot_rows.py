@@ -10,7 +10,14 @@ import pytest
 from test_hardware_runner import FAST, fast_clock, make_policy
 
 from eval.report import COLUMNS
-from eval.robot import RobotLogError, best_seed, cmd_best, robot_markdown, robot_rows
+from eval.robot import (
+    RobotLogError,
+    append_robot_tables,
+    best_seed,
+    cmd_best,
+    robot_markdown,
+    robot_rows,
+)
 from hardware.emulator import Emulator
 from hardware.runner import Runner
 
@@ -32,6 +39,12 @@ def test_best_seed_is_the_highest_return(tmp_path, capsys):
     assert capsys.readouterr().out.startswith("seed 1 (return -0.2100): ")
     with pytest.raises(RobotLogError, match="no summary.json"):
         best_seed(tmp_path / "nothing")
+    from train.cli import main  # `mjx-reach best RUN`
+
+    assert main(["best", "r", "--runs-dir", str(tmp_path)]) == 0
+    assert "seed 1 (return -0.2100)" in capsys.readouterr().out
+    assert main(["best", "nothing", "--runs-dir", str(tmp_path)]) == 2
+    assert "error: no summary.json" in capsys.readouterr().err
 
 
 def test_robot_logs_make_env3_and_env4_rows_in_the_table_layout(tmp_path):
@@ -55,3 +68,7 @@ def test_robot_logs_make_env3_and_env4_rows_in_the_table_layout(tmp_path):
     header = next(line for line in text.splitlines() if line.startswith("| Algorithm"))
     assert header == "| " + " | ".join(["Algorithm", "Seed"] + [h for _, h in COLUMNS]) + " |"
     assert np.isfinite(saved["return"])
+    md = tmp_path / "results.md"
+    md.write_text("### Table 1 — Env1\n")
+    append_robot_tables(md, logs)
+    assert md.read_text().startswith("### Table 1") and "### Table 4 — Env4" in md.read_text()

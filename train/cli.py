@@ -215,6 +215,19 @@ def cmd_view(args) -> int:
     return 0
 
 
+def add_best_parser(sub) -> None:
+    """``best RUN``: the run's seed with the best evaluation return (``eval.robot``)."""
+    p = sub.add_parser("best", help="the run's best seed by evaluation return (for the robot)")
+    p.add_argument("run", help="run name (directory under --runs-dir)")
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+
+
+def cmd_best(args) -> int:
+    from eval.robot import cmd_best as run
+
+    return run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mjx-reach", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -222,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_eval_parsers(sub)
     add_render_parsers(sub)
     add_tune_parser(sub)
+    add_best_parser(sub)
     return parser
 
 
@@ -233,6 +247,7 @@ COMMANDS = {
     "render": cmd_render,
     "view": cmd_view,
     "tune": cmd_tune,
+    "best": cmd_best,
 }
 
 
