@@ -214,3 +214,20 @@ def test_mjx_and_mujoco_captures_play_the_same_episode(policy_file):
         np.testing.assert_allclose(a.goal, b.goal, atol=1e-6)
         np.testing.assert_allclose(a.ee, b.ee, atol=1e-3)
         assert np.linalg.norm(a.ee[-1] - a.ee[0]) > 0.005  # the arm moved
+
+
+@pytest.mark.parametrize("user", [None, "glfw"])
+def test_choose_gl_keeps_the_users_choice(user):
+    """Unset, ``choose_gl`` picks a headless backend and says so; set, it is left alone."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    env["PYTHONPATH"] = str(ROOT)
+    if user:
+        env["MUJOCO_GL"] = user
+    code = (
+        "import os; from mjx_reach.render import choose_gl; "
+        "print(choose_gl(), os.environ['MUJOCO_GL'])"
+    )
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    chosen, in_env = done.stdout.split()
+    assert chosen == in_env and chosen in ((user,) if user else ("egl", "osmesa"))

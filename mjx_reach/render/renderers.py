@@ -2,12 +2,13 @@
 TinyRenderer (``BulletRenderer``, CPU, no GL; the trail is drawn on the image).
 
 ``MujocoRenderer`` needs an OpenGL context: unless ``MUJOCO_GL`` is set or a display exists,
-making one picks ``egl`` (an NVIDIA GPU is present) or ``osmesa`` (CPU) first — nothing is set at
-import, so importing this package changes no environment variable.
+making one picks ``osmesa`` or ``egl`` first (``choose_gl``) — nothing is set at import, so
+importing this package changes no environment variable.
 """
 
 from __future__ import annotations
 
+import ctypes.util
 import importlib
 import os
 from pathlib import Path
@@ -17,6 +18,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from hardware import widowx
+from mjx_reach.errors import ConfigError
 from mjx_reach.model import MODEL_PATH, URDF_PATH
 from mjx_reach.render.camera import Camera
 
@@ -29,11 +31,13 @@ DEFAULT_CAMERA = Camera()
 
 def choose_gl() -> str | None:
     """Pick MuJoCo's offscreen GL for a headless machine unless the user chose one (``MUJOCO_GL``)
-    or a display exists; returns the choice in force. mujoco reads ``MUJOCO_GL`` when imported,
-    so its GL-context module is loaded again after a new choice."""
+    or a display exists: OSMesa where its library is installed and no NVIDIA GPU is, else EGL
+    (GPU drivers and Mesa both provide it). Returns the choice in force. mujoco reads
+    ``MUJOCO_GL`` when imported, so its GL-context module is loaded again after a new choice."""
     if "MUJOCO_GL" in os.environ or os.environ.get("DISPLAY"):
         return os.environ.get("MUJOCO_GL")
-    os.environ["MUJOCO_GL"] = "egl" if Path("/dev/nvidia0").exists() else "osmesa"
+    osmesa = ctypes.util.find_library("OSMesa") and not Path("/dev/nvidia0").exists()
+    os.environ["MUJOCO_GL"] = "osmesa" if osmesa else "egl"
     importlib.reload(importlib.import_module("mujoco.rendering.classic.gl_context"))
     return os.environ["MUJOCO_GL"]
 
@@ -70,10 +74,10 @@ class MujocoRenderer:
         self.width, self.height, self.camera = width, height, camera
         try:
             self._renderer = mujoco.Renderer(self.model, height, width)
-        except mujoco.FatalError as exc:
-            raise RuntimeError(
-                f"no OpenGL context (MUJOCO_GL={gl!r}): set MUJOCO_GL="
-                "osmesa (CPU, Debian package libosmesa6) or egl (GPU) before mujoco is imported"
+        except Exception as exc:  # each GL backend fails its own way (FatalError, OpenGL errors)
+            raise ConfigError(
+                f"no OpenGL context for MuJoCo (MUJOCO_GL={gl!r}: {type(exc).__name__}): install "
+                "OSMesa (`make osmesa`) or set MUJOCO_GL=egl (GPU or Mesa) before running"
             ) from exc
         self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
         self._cam = mujoco.MjvCamera()
