@@ -235,6 +235,20 @@ def drawdown(curves: dict) -> float:
     return float(np.mean(falls)) if falls else float("nan")
 
 
+def _within(cells: dict, best: str, claimed: tuple[str, ...], key: str) -> str:
+    """Whether each claimed algorithm lies within one seed std of the best: ties explained."""
+    parts = []
+    for a in claimed:
+        if a not in cells or a == best:
+            continue
+        gap = cells[best].mean[key] - cells[a].mean[key]
+        spread = max(cells[best].std.get(key, 0.0), cells[a].std.get(key, 0.0))
+        parts.append(f"{a} trails {best} by {gap:.3g} "
+                     + ("(within one seed std: a tie at this seed count)" if gap <= spread
+                        else f"(beyond one seed std, {spread:.2g})"))  # fmt: skip
+    return ("; ".join(parts) + ".") if parts else ""
+
+
 def findings(cells: list[StudyCell]) -> str:
     """The study's findings, one by one, checked against the study-settings numbers."""
     env1, env2 = list(ENV_LABELS)
@@ -256,14 +270,19 @@ def findings(cells: list[StudyCell]) -> str:
         lines.append(
             f"1. *TD3 and TRPO give the best Env1 return* — {verdict(ok)}: our order "
             + ", ".join(f"{a} {e1[a].mean['return']:.3f}" for a in order)
-            + "."
+            + f". {_within(e1, order[0], ('td3', 'trpo'), 'return')}"
         )
         prec = rank(e1, "success_5mm")
-        ok = (prec[0] == "td3") if "td3" in e1 else None
+        top = e1[prec[0]].mean["success_5mm"]
+        ok = (e1["td3"].mean["success_5mm"] >= top) if "td3" in e1 and top > 0 else None
         lines.append(
             f"2. *TD3 is the most precise (SR@5 mm, Env1)* — {verdict(ok)}: "
             + ", ".join(f"{a} {e1[a].mean['success_5mm']:.2f}" for a in prec)
-            + "."
+            + (
+                ". No agent ends within 5 mm at this budget."
+                if top == 0
+                else f". {_within(e1, prec[0], ('td3',), 'success_5mm')}"
+            )
         )
         eff = {a: steps_to(c.curves, "success_50mm", 0.9) for a, c in e1.items()}
         order = sorted(eff, key=lambda a: np.nan_to_num(eff[a], nan=np.inf))
@@ -298,6 +317,41 @@ def findings(cells: list[StudyCell]) -> str:
                      "rolling training return below its running best, mean over seeds (−d² "
                      "scale): " + "; ".join(parts) + ".")  # fmt: skip
     return "\n".join(lines) + "\n" if lines else "*No study-settings cell finished yet.*\n"
+
+
+def phase_table(rows: list[dict]) -> str:
+    """Seconds per phase and cell (the last record of each), with each phase's total."""
+    per: dict[str, dict[str, float]] = {}
+    device = {}
+    for r in rows:
+        per.setdefault(r["cell"], {})[r["phase"]] = float(r["seconds"])
+        device[r["cell"]] = r.get("device", "")
+    phases = ("tune", "train", "eval", "best")
+    body = [[cell_name, device[cell_name]] + [f"{t[p]:.0f}" if p in t else "–" for p in phases]
+            for cell_name, t in per.items()]  # fmt: skip
+    totals = [sum(t.get(p, 0.0) for t in per.values()) for p in phases]
+    body.append(["**total**", ""] + [f"**{x:.0f}**" for x in totals])
+    table = markdown_table(["Cell", "Device", "Tune s", "Train s", "Eval s", "Best seed s"], body)
+    return table + f"\nAll phases: {sum(totals) / 60:.1f} min.\n"
+
+
+def targets(cells: list[StudyCell]) -> str:
+    """Issue 16's targets: the 18 study cells at 10 seeds; Env2 SR@5 mm ≥ 0.9 in the mjx family
+    for the HER agents and the goal-aware on-policy ones."""
+    study = [c for c in cells if c.family == "study"]
+    full = [c for c in study if len(c.per_seed) >= 10]
+    lines = [f"- Study-settings cells filled: {len(study)} of {2 * len(ALGO_ORDER)}, "
+             f"{len(full)} of them with 10 seeds."]  # fmt: skip
+    on_policy = dict(PANELS)["on-policy"]
+    goal = [c for c in cells if c.family == "mjx" and c.env == list(ENV_LABELS)[1]
+            and (c.algo.endswith("_her") or c.algo in on_policy)]  # fmt: skip
+    for c in goal:
+        sr = c.mean["success_5mm"]
+        lines.append(
+            f"- mjx-reach Env2 {c.name}: SR@5 mm {sr:.2f} "
+            + ("(target ≥ 0.9 met)" if sr >= 0.9 else "(target ≥ 0.9 not met)")
+        )
+    return "\n".join(lines) + "\n"
 
 
 def write_study_csv(path: Path, cells: list[StudyCell]) -> Path:
@@ -367,11 +421,14 @@ def study_report(runs_dir, names: list[tuple[str, str]], out_md, scale: dict,
     for family in families:
         lines += [f"## {FAMILY_TITLES[family]}\n\n", study_tables(cells, family), "\n"]
     lines += ["## The study's findings, checked (study settings)\n\n", findings(cells), "\n"]
+    lines += ["## Targets (issue 16)\n\n", targets(cells), "\n"]
     lines += ["## Tuning (Optuna TPE + median pruner)\n\n", tuning_table(cells), "\n"]
     lines += ["## The robot's policy: best seed by return, and its transfer rows\n\n",
               "MJX kinematic (the study's teleporting arm), MJX position mode (servo-like "
               "actuators) and PyBullet, on the same evaluation goals.\n\n",
               best_seed_table(cells), "\n"]  # fmt: skip
+    if phase_rows:
+        lines += ["## Phase times\n\n", phase_table([json.loads(r) for r in phase_rows]), "\n"]
     if curve_paths:
         lines.append("## Learning curves\n\n")
         lines += [f"![{p.stem}]({_link(p, out_md)})\n\n" for p in curve_paths]
