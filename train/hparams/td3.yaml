@@ -54,4 +54,4 @@ cpu:
   WidowxReach-Fixed-v0:
     total_steps: 60000
   WidowxReach-Random-v0:
-    total_steps: 300000
+    total_steps: 500000  # 300k: SR@50 0.89; 500k: 0.91 (2-core CPU, 285 s)
