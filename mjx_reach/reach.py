@@ -32,6 +32,7 @@ from flax import struct
 
 from hardware import widowx
 from mjx_reach import task
+from mjx_reach.errors import ConfigError
 from mjx_reach.model import chain, load_model, obstacle_model
 from mjx_reach.task import ReachConfig
 
@@ -80,6 +81,11 @@ class ReachEnv:
     """WidowX MKII reaching (Env1 fixed goal / Env2 random goal) for JAX trainers."""
 
     def __init__(self, config: ReachConfig, name: str = "WidowxReach"):
+        if not isinstance(config, ReachConfig):
+            raise ConfigError(
+                f"ReachEnv needs a ReachConfig, not {type(config).__name__}: build one with "
+                "mjx_reach.make(name, **options) or mjx_reach.env_config(name, **options)"
+            )
         self.config = config
         self.name = name
         self._chain = chain()

@@ -249,6 +249,13 @@ def test_make_refuses_bad_options(options, words):
     _check(message, words)
 
 
+def test_the_env_refuses_a_config_of_another_kind():
+    from mjx_reach.reach import ReachEnv
+
+    with pytest.raises(ConfigError, match="needs a ReachConfig, not dict"):
+        ReachEnv({"goal": "fixed"})
+
+
 def test_make_refuses_an_unknown_env():
     with pytest.raises(ConfigError, match="did you mean 'WidowxReach-Random-v0'"):
         mjx_reach.make("WidowxReach-Randm-v0")
