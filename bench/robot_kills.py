@@ -113,7 +113,10 @@ def kill_runs(runs: int, seed: int = 0, max_delay: float = 0.8, out=None) -> lis
     rng = random.Random(seed)
     choices = [*exits.SIGNALS, DOUBLE_CTRL_C]
     results = []
-    with tempfile.TemporaryDirectory() as tmp, Emulator.for_config(CONFIG) as emu:
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        Emulator.for_config(CONFIG, transport="socket") as emu,
+    ):
         policy = write_policy(Path(tmp) / "p.npz")
         toml = Path(tmp) / "robot.toml"
         toml.write_text(TOML)

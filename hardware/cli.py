@@ -3,7 +3,7 @@
     mjx-reach-robot run POLICY [--config ROBOT.toml] [--port PORT] --goal fixed|random
                     [--episodes 20] [--log DIR] [--seed 0]
     mjx-reach-robot stop [--config ROBOT.toml] [--port PORT]
-    mjx-reach-robot emulate [--config ROBOT.toml] [--at reset|center]
+    mjx-reach-robot emulate [--config ROBOT.toml] [--at reset|center] [--socket]
 
 Each cause of exit has its own status (``hardware.exits.CODES``, printed by ``--help``).
 """
@@ -56,6 +56,11 @@ def _parser() -> argparse.ArgumentParser:
         default="reset",
         help="where the emulated arm starts (default: the reset pose)",
     )
+    emu.add_argument(
+        "--socket",
+        action="store_true",
+        help="serve on socket://127.0.0.1:PORT instead of a pty (no kernel tty worker delays)",
+    )
     return parser
 
 
@@ -72,7 +77,7 @@ def main(argv=None) -> int:
     try:
         config = load_config(args.config)
         if args.command == "emulate":
-            return _emulate(config, args.at)
+            return _emulate(config, args.at, "socket" if args.socket else "pty")
         if args.port:
             config = config.with_overrides(port=args.port)
         if args.command == "stop":
@@ -123,11 +128,11 @@ def _stop(config) -> int:
     return exits.OK
 
 
-def _emulate(config, at: str) -> int:
+def _emulate(config, at: str, transport: str) -> int:
     """Serve the emulated bus until Ctrl-C or SIGTERM."""
     done = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: done.set())
-    with Emulator.for_config(config, at) as emu:
+    with Emulator.for_config(config, at, transport) as emu:
         ids = ", ".join(f"{s.id}:{s.model}" for s in config.servos)
         print(emu.path, flush=True)
         print(

@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import atexit
 import select
+import socket
 import time
 
 import dynamixel_sdk as sdk
 import numpy as np
+import serial  # pyserial, dynamixel-sdk's own dependency
 
 from hardware import widowx
 from hardware.config import RobotConfig, speed_units
@@ -113,6 +115,22 @@ class _Port(sdk.PortHandler):
     def __init__(self, name: str, latency_ms: float):
         super().__init__(name)
         self.latency_ms = latency_ms
+
+    def setupPort(self, cflag_baud):  # noqa: N802 - SDK's name
+        """The SDK's, plus pyserial URLs (``socket://HOST:PORT``: a serial-over-TCP server,
+        the emulator's socket transport); a device path goes the SDK's way."""
+        if "://" not in self.port_name:
+            return super().setupPort(cflag_baud)
+        if self.is_open:
+            self.closePort()
+        self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, timeout=0)
+        sock = getattr(self.ser, "_socket", None)  # pyserial's socket:// keeps Nagle on, which
+        if sock is not None:  # holds a read request back behind an unacknowledged sync write
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.is_open = True
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        return True
 
     def getCurrentTime(self):  # noqa: N802 - SDK's name
         """Milliseconds on the monotonic clock: the SDK's ``time.time()`` jumps when the wall

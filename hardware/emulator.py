@@ -2,21 +2,26 @@
 
 ``Emulator(servos)`` opens a pty and answers, from one background thread, the packets the
 real dynamixel-sdk sends to its slave path: PING, READ, WRITE (also broadcast) and SYNC WRITE.
-Each servo keeps a protocol 1.0 control table; with torque on its present position moves
-toward the goal at its moving speed. Every instruction it receives is recorded (bounded), so
-tests can inspect exactly what reached the bus. ``inject`` adds faults: lost replies,
-corrupt checksums, short replies (half the data, valid checksum), stale replies (an empty
-status packet, as a write's acknowledgement looks), garbled replies (random bytes),
-over-temperature, overload alarms, missing IDs and stuck servos.
+Each servo keeps a protocol 1.0 control table with the e-Manual's defaults and a servo model:
+with torque on, its position follows the goal through a proportional loop (MX: P gain 32;
+AX-12A: compliance margin 1 tick as a deadband, slope 32) capped at the moving speed, is
+reported in whole ticks, and every status packet waits the return delay (250 -> 500 µs).
+Every instruction it receives is recorded (bounded), so tests can inspect exactly what
+reached the bus. ``inject`` adds faults: lost replies, corrupt checksums, short replies (half
+the data, valid checksum), stale replies (an empty status packet, as a write's
+acknowledgement looks), garbled replies (random bytes), over-temperature, overload alarms,
+missing IDs and stuck servos.
 
 The thread wakes at least every 50 ms, so ``stop()`` returns within a bounded time.
 """
 
 from __future__ import annotations
 
+import math
 import os
 import random
 import select
+import socket
 import threading
 import time
 import tty
@@ -28,9 +33,15 @@ import dynamixel_sdk as sdk
 from hardware import widowx
 
 TABLE_SIZE = 74
+TRANSPORTS = ("pty", "socket")
 FAULTS = ("timeout", "checksum", "short", "stale", "garbled", "overheat", "overload", "missing",
           "stuck")  # fmt: skip
 TEMPERATURE_LIMIT = 80  # °C where a real MX/AX raises its overheating bit
+RETURN_DELAY = 250  # control-table default (address 5): the reply waits 2 µs x this
+MX_P_GAIN = 32  # MX protocol 1.0 default P gain (address 28; D, I at 26, 27 are 0)
+AX_MARGIN, AX_SLOPE = 1, 32  # AX-12A defaults: compliance margins (26, 27), slopes (28, 29)
+MX_TAU = 0.0125  # s: position-loop time constant at P = 32 (scales as 32 / P); a modelling
+AX_TAU = 0.025  # s: at slope 32 (scales as slope / 32); choice, the e-Manual gives no figure
 
 
 def checksum(body) -> int:
@@ -75,6 +86,12 @@ class Servo:
         self.set(14, 1023, 2)
         self.set(34, 1023, 2)
         self.table[42], self.table[43] = 120, 35  # 12.0 V, 35 °C
+        self.table[5] = RETURN_DELAY
+        if self.model.name == "AX-12A":
+            self.table[26], self.table[27], self.table[28], self.table[29] = (
+                AX_MARGIN, AX_MARGIN, AX_SLOPE, AX_SLOPE)  # fmt: skip
+        else:
+            self.table[28] = MX_P_GAIN
         self.position = float(position)
         self.set(30, position, 2)
         self.set(36, position, 2)
@@ -95,18 +112,42 @@ class Servo:
         rad_s = units * rpm_unit * 2 * 3.141592653589793 / 60 if units else self.model.no_load_speed
         return rad_s / self.model.rad_per_tick
 
+    def loop(self, error: float) -> tuple[float, float]:
+        """(deadband in ticks, time constant in s) of the position loop for ``error``.
+
+        MX: P control, no deadband, faster with a higher P gain (address 28). AX-12A: the
+        compliance margin of the error's direction is a deadband (26 CW, 27 CCW), the slope
+        (28 CW, 29 CCW) softens the loop."""
+        if self.model.name == "AX-12A":
+            cw = error < 0
+            margin, slope = self.table[26 if cw else 27], self.table[28 if cw else 29]
+            return float(margin), AX_TAU * max(slope, 1) / AX_SLOPE
+        return 0.0, MX_TAU * MX_P_GAIN / max(self.table[28], 1)
+
     def advance(self, now: float) -> None:
+        """Move for the time since the last update: proportional toward the goal, at most at
+        the moving speed, nothing inside the deadband; present position in whole ticks."""
         dt, self.updated = now - self.updated, now
         goal = self.get(30, 2)
         moving = False
         stuck = any(f.kind == "stuck" and self.packets > f.after for f in self.faults)
-        if self.table[24] and not stuck and abs(goal - self.position) > 1e-9:
-            step = self.max_speed() * dt
-            delta = max(-step, min(step, goal - self.position))
-            self.position += delta
-            moving = abs(goal - self.position) > 0.5
+        error = goal - self.position
+        margin, tau = self.loop(error)
+        if self.table[24] and not stuck and abs(error) > margin:
+            gap, cap = abs(error) - margin, self.max_speed()
+            capped = max(0.0, (gap - cap * tau) / cap)  # time spent at the speed limit
+            if dt <= capped:
+                gap -= cap * dt
+            else:
+                gap = min(gap, cap * tau) * math.exp(-(dt - capped) / tau)
+            self.position = goal - math.copysign(margin + gap, error)
+            moving = gap > 0.5
         self.set(36, round(self.position), 2)
         self.table[46] = int(moving)
+
+    def reply_delay(self) -> float:
+        """Seconds between an instruction and its status packet (return delay time)."""
+        return 2e-6 * self.table[5]
 
     def active(self, kind: str, now: float) -> bool:
         """Whether a fault of ``kind`` acts on the current packet (counts its use)."""
@@ -124,8 +165,18 @@ class Servo:
 class Emulator:
     """The servo bus on a pty. ``start()``/``stop()`` or use it as a context manager."""
 
-    def __init__(self, servos=widowx.SERVOS, positions=None, record: int = 200_000):
-        """``servos``: objects with ``id`` and ``model``; ``positions``: start ticks per ID."""
+    def __init__(self, servos=widowx.SERVOS, positions=None, record: int = 200_000,
+                 transport: str = "pty"):  # fmt: skip
+        """``servos``: objects with ``id`` and ``model``; ``positions``: start ticks per ID.
+
+        ``transport``: ``"pty"`` (``path`` is a device like ``/dev/pts/3``) or ``"socket"``
+        (``path`` is ``socket://127.0.0.1:PORT``, one client at a time). A pty hands every
+        write to a kernel worker thread, which a loaded machine delays by hundreds of ms
+        (measured here: >400 ms at load 12 on 2 cores, the emulator thread idle in select);
+        loopback TCP delivers in the writer's own system call, so tests use the socket.
+        """
+        if transport not in TRANSPORTS:
+            raise ValueError(f"transport must be one of {TRANSPORTS}, not {transport!r}")
         positions = positions or {}
         self.servos = {
             s.id: Servo(s.id, s.model, positions.get(s.id, widowx.SERVO_MODELS[s.model].center))
@@ -135,12 +186,19 @@ class Emulator:
         self.lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self.master, self.slave = os.openpty()
-        tty.setraw(self.slave)
-        self.path = os.ttyname(self.slave)
+        self.transport = transport
+        self._conn: socket.socket | None = None
+        self._fresh = False
+        if transport == "pty":
+            self.master, self.slave = os.openpty()
+            tty.setraw(self.slave)
+            self.path = os.ttyname(self.slave)
+        else:
+            self._listener = socket.create_server(("127.0.0.1", 0))
+            self.path = f"socket://127.0.0.1:{self._listener.getsockname()[1]}"
 
     @classmethod
-    def for_config(cls, config, at: str = "reset") -> Emulator:
+    def for_config(cls, config, at: str = "reset", transport: str = "pty") -> Emulator:
         """The servos of a RobotConfig, at the reset pose or (``at="center"``) centre ticks."""
         from hardware.driver import TickMap  # the emulator itself knows only ticks
 
@@ -150,7 +208,7 @@ class Emulator:
         if at == "reset":
             tm = TickMap(config)
             positions = dict(zip(tm.ids, map(int, tm.to_ticks(config.reset_pose)), strict=True))
-        return cls(config.servos, positions)
+        return cls(config.servos, positions, transport=transport)
 
     def __enter__(self) -> Emulator:
         return self.start()
@@ -167,6 +225,11 @@ class Emulator:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout)
+        if self.transport == "socket":
+            for sock in (self._conn, self._listener):
+                if sock is not None:
+                    sock.close()
+            return
         for fd in (self.master, self.slave):
             try:
                 os.close(fd)
@@ -240,16 +303,43 @@ class Emulator:
 
     # --- the bus thread -------------------------------------------------------------------
 
+    def _receive(self) -> bytes:
+        """Bytes from the bus within 50 ms (b"" if none)."""
+        if self.transport == "pty":
+            ready, _, _ = select.select([self.master], [], [], 0.05)
+            return os.read(self.master, 4096) if ready else b""
+        ready, _, _ = select.select([self._listener, *filter(None, [self._conn])], [], [], 0.05)
+        if self._listener in ready:  # a new client replaces the old one, like a re-plugged cable
+            if self._conn is not None:
+                self._conn.close()
+            self._conn, _ = self._listener.accept()
+            self._conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self._fresh = True  # what the old client left half-sent is dropped
+        if self._conn is not None and self._conn in ready:
+            data = self._conn.recv(4096)
+            if not data:  # the client closed
+                self._conn.close()
+                self._conn = None
+            return data
+        return b""
+
+    def _send(self, data: bytes) -> None:
+        if self.transport == "pty":
+            os.write(self.master, data)
+        elif self._conn is not None:
+            self._conn.sendall(data)
+
     def _serve(self) -> None:
         buf = bytearray()
         while not self._stop.is_set():
             try:
-                ready, _, _ = select.select([self.master], [], [], 0.05)
-                if not ready:
-                    continue
-                buf += os.read(self.master, 4096)
-            except OSError:  # the pty went away
+                data = self._receive()
+            except OSError:  # the bus went away
                 return
+            if self._fresh:
+                buf.clear()
+                self._fresh = False
+            buf += data
             while True:
                 pkt = self._take_packet(buf)
                 if pkt is None:
@@ -303,6 +393,7 @@ class Emulator:
             if data is None:
                 error |= sdk.ERRBIT_INSTRUCTION
                 data = b""
+            delay = servo.reply_delay()
             reply = bytearray(packet(dxl_id, error, data))
             if servo.active("checksum", now):
                 reply[-1] ^= 0xFF
@@ -312,8 +403,9 @@ class Emulator:
                 reply = packet(dxl_id, error)
             elif servo.active("garbled", now):
                 reply = random.Random(dxl_id * 7919 + servo.packets).randbytes(len(reply))
+        time.sleep(delay)  # the servo's return delay: bus latency of every status packet
         try:
-            os.write(self.master, reply)
+            self._send(reply)
         except OSError:
             pass
 

@@ -54,7 +54,7 @@ def fast_toml(tmp_path):
 
 def test_run_writes_logs_and_metrics(tmp_path, fast_toml, capsys):
     policy = write_policy(tmp_path / "p.npz")
-    with Emulator.for_config(RobotConfig()) as emu:
+    with Emulator.for_config(RobotConfig(), transport="socket") as emu:
         args = ["run", str(policy), "--config", str(fast_toml), "--port", emu.path]
         rc = main(args + ["--goal", "fixed", "--episodes", "2", "--log", str(tmp_path / "log")])
     assert rc == 0
@@ -91,7 +91,7 @@ def test_bad_policy_file_exit_2(tmp_path, capsys):
 
 def test_fault_exit_1(tmp_path, fast_toml, capsys):
     policy = write_policy(tmp_path / "p.npz")
-    with Emulator.for_config(RobotConfig()) as emu:
+    with Emulator.for_config(RobotConfig(), transport="socket") as emu:
         emu.inject(3, "overload", after=12)
         args = ["run", str(policy), "--config", str(fast_toml), "--port", emu.path]
         assert main(args + ["--goal", "fixed", "--episodes", "3"]) == 1
@@ -136,7 +136,7 @@ def test_robot_side_imports_only_numpy_sdk_and_stdlib():
 
 def test_stop_turns_torque_off_left_on_by_a_killed_runner(fast_toml, capsys):
     """What `kill -9` leaves (torque on, port closed without torque off), undone by `stop`."""
-    with Emulator.for_config(RobotConfig()) as emu:
+    with Emulator.for_config(RobotConfig(), transport="socket") as emu:
         drv = Driver(RobotConfig(latency_timer_ms=100.0, rate_hz=1.0), emu.path)
         drv.open()
         drv.enable_torque()

@@ -1,8 +1,8 @@
 """Protocol 1.0 packets, rad<->tick conversion and the driver on the real dynamixel-sdk."""
 
 import math
-import os
 import select
+import socket
 import time
 
 import numpy as np
@@ -25,26 +25,27 @@ def eventually(check, timeout=0.5):
 
 
 class Wire:
-    """Raw bytes on the emulator's pty, bypassing the SDK."""
+    """Raw bytes on the emulator's bus (its TCP socket), bypassing the SDK."""
 
     def __init__(self, emu):
-        self.fd = os.open(emu.path, os.O_RDWR | os.O_NOCTTY)
+        host, port = emu.path.removeprefix("socket://").split(":")
+        self.sock = socket.create_connection((host, int(port)))
 
     def ask(self, raw: bytes, expect: int, wait: float = 1.0) -> bytes:
-        os.write(self.fd, raw)
+        self.sock.sendall(raw)
         got, deadline = b"", time.monotonic() + wait
         while len(got) < expect and time.monotonic() < deadline:
-            if select.select([self.fd], [], [], 0.05)[0]:
-                got += os.read(self.fd, 64)
+            if select.select([self.sock], [], [], 0.05)[0]:
+                got += self.sock.recv(64)
         return got
 
     def close(self):
-        os.close(self.fd)
+        self.sock.close()
 
 
 @pytest.fixture
 def emu():
-    with Emulator.for_config(FAST) as e:
+    with Emulator.for_config(FAST, transport="socket") as e:
         yield e
 
 
@@ -130,7 +131,8 @@ def test_driver_opens_configures_and_moves(emu):
         drv.read_ticks()  # a round trip: the bus has handled the sync write before it
         assert [emu.register(i, "goal_position") for i in range(1, 7)] == list(sent)
         time.sleep(0.15)
-        assert np.allclose(drv.read_positions(), drv.ticks.quantize(goal))
+        one_tick = drv.ticks.resolution  # the AX-12A's compliance margin is a 1-tick deadband
+        assert np.all(np.abs(drv.read_positions() - drv.ticks.quantize(goal)) <= one_tick + 1e-9)
         health = drv.read_health()
         assert health["joint_1"] == {"temperature": 35, "load": 0, "voltage": 12.0}
     eventually(lambda: emu.torque() == dict.fromkeys(range(1, 7), 0))  # leaving: torque off
@@ -219,9 +221,49 @@ def test_bad_replies_are_retried_and_never_leak_an_sdk_exception(emu, kind):
         with pytest.raises(CommError, match=r"servo 3 \(joint_3\) failed to read present_pos"):
             drv.read_positions()
     for fault in ("short", "stale", "garbled"):  # the model-number read inside the SDK's ping
-        with Emulator.for_config(FAST) as fresh:
+        with Emulator.for_config(FAST, transport="socket") as fresh:
             fresh.inject(1, fault, count=1)
             Driver(FAST, fresh.path).open()  # absorbed by the retry
             fresh.inject(1, fault)
             with pytest.raises(CommError, match=r"servo ID\(s\) 1 \(joint_1\) do not answer"):
                 Driver(FAST, fresh.path).open()
+
+
+def _servo(model, position=2048, goal=2148, speed_units=100):
+    from hardware.emulator import Servo
+
+    servo = Servo(1, model, position)
+    servo.set(30, goal, 2)
+    servo.set(32, speed_units, 2)
+    servo.table[24] = 1
+    return servo
+
+
+def test_servo_model_mx_p_control_under_the_speed_cap():
+    """MX-28 defaults (P gain 32): at the moving-speed cap far from the goal, then a
+    proportional approach; a higher P gain closes the last ticks faster."""
+    servo = _servo("MX-28")
+    cap = servo.max_speed()  # 100 units x 0.114 rpm = 1.19 rad/s = 777 ticks/s
+    servo.advance(servo.updated + 0.05)
+    assert servo.position - 2048 == pytest.approx(cap * 0.05)  # speed-limited
+    servo.advance(servo.updated + 1.0)
+    assert servo.get(36, 2) == 2148 and not servo.table[46]  # there, in whole ticks
+    soft, stiff = _servo("MX-28", goal=2053), _servo("MX-28", goal=2053)
+    stiff.table[28] = 128
+    for s in (soft, stiff):
+        s.advance(s.updated + 0.01)
+    assert 2048 < soft.position < stiff.position < 2053
+
+
+def test_servo_model_ax_deadband_and_return_delay():
+    """AX-12A defaults: a 1-tick compliance margin is a deadband; 250 -> 500 µs reply delay."""
+    near = _servo("AX-12A", position=512, goal=513)
+    near.advance(near.updated + 1.0)
+    assert near.position == 512  # inside the margin: it does not move
+    far = _servo("AX-12A", position=512, goal=532)
+    far.advance(far.updated + 2.0)
+    assert far.position == pytest.approx(531, abs=1e-6)  # stops at the margin's edge
+    back = _servo("AX-12A", position=532, goal=512)
+    back.advance(back.updated + 2.0)
+    assert back.position == pytest.approx(513, abs=1e-6)
+    assert near.reply_delay() == pytest.approx(500e-6)

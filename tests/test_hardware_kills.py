@@ -39,7 +39,7 @@ def test_double_ctrl_c_still_exits_130_with_torque_off(tmp_path):
     policy = harness.write_policy(tmp_path / "p.npz")
     toml = tmp_path / "robot.toml"
     toml.write_text(harness.TOML)
-    with harness.Emulator.for_config(harness.CONFIG) as emu:
+    with harness.Emulator.for_config(harness.CONFIG, transport="socket") as emu:
         for delay in (0.05, 0.2, 0.35):
             r = harness.kill_run(emu, policy, toml, harness.DOUBLE_CTRL_C, delay)
             assert r["exit"] == exits.SIGNAL_BASE + signal.SIGINT, r

@@ -253,7 +253,7 @@ def test_every_malformed_file_is_refused_before_the_bus(tmp_path, capsys):
     toml = tmp_path / "robot.toml"
     toml.write_text("[bus]\nlatency_timer_ms = 100.0\n[control]\nrate_hz = 1.0\n")
     tracebacks, accepted, chatty = [], [], []
-    with Emulator.for_config(FAST) as emu:
+    with Emulator.for_config(FAST, transport="socket") as emu:
         for i, name in enumerate(MUTATIONS):
             path = tmp_path / f"bad_{i:02d}.npz"
             write(path, name)

@@ -55,7 +55,7 @@ def make_policy(path, goal="fixed", layout="goal", steps=10, hidden=(16,), **env
 
 @pytest.fixture
 def emu():
-    with Emulator.for_config(FAST) as e:
+    with Emulator.for_config(FAST, transport="socket") as e:
         yield e
 
 
@@ -252,7 +252,7 @@ def test_the_gripper_must_reach_its_reset_opening_within_a_millimetre(tmp_path):
     tm = TickMap(config)
     pose = np.asarray(config.reset_pose) - [0, 0, 0, 0, 0, 0.003]
     start = dict(zip(tm.ids, map(int, tm.to_ticks(pose)), strict=True))
-    with Emulator(config.servos, start) as emu:
+    with Emulator(config.servos, start, transport="socket") as emu:
         emu.inject(6, "stuck")
         runner = Runner(config, make_policy(tmp_path / "p.npz"), "fixed", emu.path,
                         clock=fast_clock, out=lambda s: 0)  # fmt: skip
@@ -333,7 +333,7 @@ IDLE = pytest.mark.skipif(
 @IDLE
 def test_holds_10_hz_within_5_percent(tmp_path):
     config = AT_10_HZ
-    with Emulator.for_config(config) as emu:
+    with Emulator.for_config(config, transport="socket") as emu:
         runner = Runner(
             config, make_policy(tmp_path / "p.npz", steps=20), "fixed", emu.path, out=lambda s: 0
         )
@@ -348,7 +348,7 @@ def test_holds_10_hz_within_5_percent(tmp_path):
 def test_fault_at_10_hz_turns_torque_off_within_one_period(tmp_path):
     """The 92 ms timeout fits the period; 0.1 s more is a loaded machine's scheduling slack."""
     config = AT_10_HZ
-    with Emulator.for_config(config) as emu:
+    with Emulator.for_config(config, transport="socket") as emu:
         runner = Runner(
             config, make_policy(tmp_path / "p.npz", steps=20), "fixed", emu.path, out=lambda s: 0
         )

@@ -87,7 +87,7 @@ def test_fuzz_nothing_unsafe_reaches_the_bus():
     rng = np.random.default_rng(0)
     actions = adversarial_actions(rng, 10_000)
     rejected = at_limit = 0
-    with Emulator.for_config(CONFIG) as emu, Driver(CONFIG, emu.path) as drv:
+    with Emulator.for_config(CONFIG, transport="socket") as emu, Driver(CONFIG, emu.path) as drv:
         safety = Safety(CONFIG, drv.ticks)
         target = safety.check_pose(CONFIG.reset_pose)
         first = drv.write_goal(target)

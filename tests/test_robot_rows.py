@@ -52,7 +52,7 @@ def test_robot_logs_make_env3_and_env4_rows_in_the_table_layout(tmp_path):
     logs = []
     for goal in ("fixed", "random"):
         policy = make_policy(tmp_path / f"{goal}.npz", goal=goal, steps=4)
-        with Emulator.for_config(FAST) as emu:
+        with Emulator.for_config(FAST, transport="socket") as emu:
             log = tmp_path / f"log_{goal}"
             Runner(FAST, policy, goal, emu.path, log_dir=log, clock=fast_clock,
                    out=lambda s: 0).run(2)  # fmt: skip
