@@ -37,6 +37,7 @@ from hardware.runner import Runner
 SETTINGS = ("mjx", "mjx_dr", "pybullet", "emulator")
 METRICS = (
     ("return", "Return"),
+    ("success_50mm", "SR@50"),
     ("success_20mm", "SR@20"),
     ("success_10mm", "SR@10"),
     ("success_5mm", "SR@5"),
@@ -57,9 +58,12 @@ PHYSICS_PRESET = {
     "rand_mass": 0.2,
 }
 """Added to ``PRESET`` for policies trained in position mode."""
-EMULATOR = RobotConfig(rate_hz=50.0, moving_speed=5.0)
-"""Emulator settings: 50 Hz so a few episodes take seconds, servos fast enough to track a step,
-the default packet timeout so a busy CPU does not read as a lost servo."""
+EMULATOR = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0)
+EMULATOR_SPEEDUP = 50.0
+"""Emulator settings: a 1 Hz config whose loop runs on a 50x clock (a 20 ms real period, so a
+few episodes take seconds), servos fast enough to track a step (5 rad/s: 0.1 rad a period),
+202 ms packet timeouts (two tries fit the config's period) so a busy CPU does not read as a
+lost servo; the bus is the emulator's socket (a pty's kernel worker stalls under load)."""
 
 
 class DelayedPolicy:
@@ -130,7 +134,7 @@ def emulator_metrics(run: Run, episodes: int, latency: int, eval_seed: int) -> d
     config = replace(EMULATOR, fixed_goal=tuple(options["fixed_goal"]))
     out = {}
     for seed, policy in zip(run.seeds, run.policies, strict=True):
-        with Emulator.for_config(config) as emu:
+        with Emulator.for_config(config, transport="socket") as emu:
             runner = _GoalRunner(
                 config,
                 DelayedPolicy(policy, latency),
@@ -138,6 +142,7 @@ def emulator_metrics(run: Run, episodes: int, latency: int, eval_seed: int) -> d
                 emu.path,
                 goals=goals,
                 out=lambda _: None,
+                clock=lambda: EMULATOR_SPEEDUP * time.monotonic(),
             )
             summary = runner.run(episodes)
         out[seed] = {"return": summary["return"], **{k: summary[k] for k, _ in METRICS[1:]}}

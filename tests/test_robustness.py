@@ -239,7 +239,7 @@ def test_robustness_table_from_two_tiny_runs(tmp_path):
     for r in rows:
         for s in SETTINGS:
             assert np.isfinite(r[f"{s}/return"]) and r[f"{s}/return"] < 0
-            for k in ("success_20mm", "success_10mm", "success_5mm"):
+            for k in ("success_50mm", "success_20mm", "success_10mm", "success_5mm"):
                 assert 0.0 <= r[f"{s}/{k}"] <= 1.0
     _, md = write_robustness(rows, tmp_path / "report", latency=1)
     text = md.read_text()
