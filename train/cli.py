@@ -112,7 +112,7 @@ def cmd_train(args) -> int:
     run, algo_cfg = resolve(algo.config_class(), RunConfig(algo_name, env), overrides, env, obs)
     if not run.run:
         run = RunConfig(**{**run.to_dict(), "run": default_run_name(run)})
-    print(platform.banner(run.platform, args.platform or "auto"))
+    print(platform.banner(run.platform, args.platform or "auto", run.algo))
     summary = train(run, algo_cfg, overwrite=args.overwrite, quiet=args.quiet)
     return _report(summary, Path(run.runs_dir) / run.run)
 
