@@ -11,7 +11,7 @@ from numbers import Integral, Real
 
 import numpy as np
 
-from hardware import widowx
+from hardware import rules, widowx
 from hardware.config import RobotConfig
 from hardware.metrics import threshold_key
 from hardware.observation import assemble
@@ -97,19 +97,11 @@ def _bad(name: str, value, allowed: str, choices=()) -> ConfigError:
 
 
 def _tick_grid() -> tuple[np.ndarray, np.ndarray]:
-    """(base, resolution) of the six DoFs' servo ticks (docs/reference.md#servos):
-    joint = base + k * resolution.
-
-    Arm joints: 4096 ticks per 2π (MX) or 1024 per 300° (AX), 0 rad on a tick; the gripper's
-    opening is linear in the ticks of the robot config's default calibration, as on the robot PC.
-    """
+    """(base, resolution) of the six DoFs' servo ticks: ``hardware.rules.tick_grid`` for the
+    robot config's default calibration, as on the robot PC (float32, as the env computes)."""
     c = RobotConfig()
-    (closed, opened), (t_closed, t_open) = c.gripper_opening, c.gripper_ticks
-    res = [widowx.SERVO_MODELS[s.model].rad_per_tick for s in widowx.SERVOS[:5]]
-    base = [0.0] * 5 + [closed]
-    return np.asarray(base, np.float32), np.asarray(
-        res + [(opened - closed) / (t_open - t_closed)], np.float32
-    )
+    base, size = rules.tick_grid(c.servos, c.gripper_opening, c.gripper_ticks)
+    return base.astype(np.float32), size.astype(np.float32)
 
 
 TICK_BASE, TICK_SIZE = _tick_grid()
@@ -217,14 +209,15 @@ class ReachConfig:
 
 
 def next_targets(targets, action, xp, action_scale: float = 1.0):
-    """Joint targets after a policy action in [-1, 1] (scaled by the per-step bounds, clipped)."""
-    action = xp.clip(action, -1.0, 1.0)
-    return xp.clip(targets + action * (ACTION_BOUNDS * action_scale), TARGET_LOW, TARGET_HIGH)
+    """Joint targets after a policy action in [-1, 1] (``hardware.rules.next_targets``)."""
+    return rules.next_targets(
+        targets, action, ACTION_BOUNDS, TARGET_LOW, TARGET_HIGH, action_scale, xp
+    )
 
 
 def in_workspace(ee, xp):
-    """Whether end-effector positions lie inside the workspace box."""
-    return xp.all((ee >= WORKSPACE_LOW) & (ee <= WORKSPACE_HIGH), axis=-1)
+    """Whether end-effector positions lie inside the workspace box (``hardware.rules``)."""
+    return rules.in_box(ee, WORKSPACE_LOW, WORKSPACE_HIGH, xp)
 
 
 def distance(achieved, desired, xp):
@@ -266,7 +259,7 @@ def success_metrics(d, xp) -> dict:
 
 def quantize(joints, xp):
     """Joint values rounded to the servos' ticks, as the robot PC reads them."""
-    return TICK_BASE + xp.round((joints - TICK_BASE) / TICK_SIZE) * TICK_SIZE
+    return rules.quantize(joints, TICK_BASE, TICK_SIZE, xp)
 
 
 def observation(layout: str, ee, joints, goal, xp):
