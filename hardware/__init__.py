@@ -1,4 +1,5 @@
-"""Robot-PC side of mjx-reach: imports only NumPy, dynamixel-sdk and the standard library."""
+"""Robot-PC side of mjx-reach: imports only NumPy, dynamixel-sdk (with its pyserial) and the
+standard library."""
 
 from hardware.config import ConfigError, RobotConfig, load_config
 from hardware.policy import Policy, PolicyFileError, load_policy
