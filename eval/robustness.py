@@ -7,8 +7,8 @@ Every run is played in four settings, with the same episode goals where the sett
   turn on is removed), so runs trained with and without randomisation meet the same env;
 * ``mjx_dr``: the MJX env under ``PRESET`` (plus ``PHYSICS_PRESET`` in position mode), one
   draw per episode;
-* ``pybullet``: the nominal Gymnasium env on PyBullet (the CPU backends have no randomisation);
-* ``emulator``: ``hardware.runner.Runner`` against ``hardware.emulator.Emulator`` over a pty —
+* ``pybullet``: the nominal Gymnasium env on PyBullet in position mode (no randomisation there);
+* ``emulator``: ``hardware.runner.Runner`` against ``hardware.emulator.Emulator`` (its socket) —
   the real robot-PC path: positions read as servo ticks (quantisation), goals written as
   ticks, servos moving at a finite speed, and ``latency`` control steps of action delay.
 
@@ -111,12 +111,14 @@ def mjx_metrics(run: Run, randomized: bool, episodes: int, eval_seed: int) -> di
 
 
 def pybullet_metrics(run: Run, episodes: int, eval_seed: int) -> dict[int, dict]:
-    """Per-seed metrics on the nominal PyBullet env, on the MJX episodes' goals."""
+    """Per-seed metrics on the nominal PyBullet env in position mode (physics tracking the
+    targets), on the MJX episodes' goals."""
     from mjx_reach.gym_env import SUPPORTED_OPTIONS
 
     name, options = _options(run, False)
     goals = episode_goals(mjx_reach.make(name, **options), episodes, eval_seed)
     supported = {k: v for k, v in options.items() if k in SUPPORTED_OPTIONS}
+    supported["dynamics"] = "position"  # the servos as PyBullet motors, whatever it trained on
     env = gym_env({"name": name, **supported}, "pybullet")
     try:
         return {
