@@ -149,6 +149,9 @@ def test_two_commands_share_a_postgres_study(postgres_url, tmp_path):
         assert w.returncode == 0, out[-3000:]
 
     trials = optuna.load_study(study_name=STUDY, storage=postgres_url).get_trials()
+    surplus = [t for t in trials if t.user_attrs.get("surplus")]  # asked for the last place late
+    assert all(t.state == optuna.trial.TrialState.FAIL and t.number > 3 for t in surplus)
+    trials = [t for t in trials if t not in surplus]
     assert [t.number for t in trials] == [0, 1, 2, 3]  # none lost, none past --trials
     assert [t.params["reward"] for t in trials] == ENQUEUED
     states = [t.state for t in trials]
@@ -166,3 +169,21 @@ def test_two_commands_share_a_postgres_study(postgres_url, tmp_path):
         tuned = tuned["WidowxReach-Fixed-v0"]
         assert tuned["reward"] == "dense"
         assert min(abs(tuned["learning_rate"] - r) for r in dense_rates) < 1e-12
+
+
+def test_surplus_trials_are_not_run(tmp_path):
+    """Two machines asking for a study's last place at once: the later-numbered trial is
+    failed as surplus (no shared lock across machines; the database numbers trials in order)."""
+    from types import SimpleNamespace
+
+    from train.tune import _within_budget
+
+    study = optuna.create_study(storage=f"sqlite:///{tmp_path / 's.db'}")
+    study.tell(study.ask(), 1.0)
+    first, second = study.ask(), study.ask()  # both saw one place left (--trials 2)
+    budget = SimpleNamespace(trials=2)
+    assert _within_budget(study, budget, [second]) == []
+    assert _within_budget(study, budget, [first]) == [first]
+    states = {t.number: (t.state, t.user_attrs) for t in study.get_trials()}
+    assert states[2] == (optuna.trial.TrialState.FAIL, {"surplus": True})
+    assert states[1] == (optuna.trial.TrialState.RUNNING, {})

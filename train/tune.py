@@ -289,18 +289,42 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
 def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
     """Run trials until the study holds ``tuning.trials`` (finished, pruned or running).
 
-    ``ask_lock`` (shared by this machine's workers) serialises ``study.ask``: on SQLite two
-    processes can otherwise pop the same enqueued trial and both run it (optuna#4002).
+    ``ask_lock`` (shared by this machine's workers) serialises the count and ``study.ask``: on
+    SQLite two processes can otherwise pop the same enqueued trial and both run it
+    (optuna#4002). Workers elsewhere are kept to the total by ``_within_budget``.
     """
     study = tuning.open()
     lock = ask_lock or contextlib.nullcontext()
-    while (left := tuning.trials - _started(study)) > 0:
+    while True:
         with lock:
+            if (left := tuning.trials - _started(study)) <= 0:
+                return
             trials = [study.ask() for _ in range(1 if tuning.is_sb3() else min(tuning.batch, left))]
+        if not (trials := _within_budget(study, tuning, trials)):
+            return
         if tuning.is_sb3():
             sb3_trial(study, tuning, trials[0], eval_episodes)
         else:
             jax_trials(study, tuning, trials, eval_episodes)
+
+
+def _within_budget(study, tuning: Tuning, trials: list) -> list:
+    """The asked ``trials`` among the study's first ``tuning.trials`` started ones.
+
+    Workers on other machines (no shared lock) can ask for the last places at the same
+    moment; the database numbers trials in order under a row lock, so the later ones are the
+    surplus: they end as failed trials with the user attribute ``surplus`` and are not run.
+    """
+    from optuna.trial import TrialState
+
+    states = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
+    numbers = sorted(t.number for t in study.get_trials(deepcopy=False, states=states))
+    places = set(numbers[: tuning.trials])
+    for trial in trials:
+        if trial.number not in places:
+            trial.set_user_attr("surplus", True)
+            study.tell(trial, state=TrialState.FAIL)
+    return [t for t in trials if t.number in places]
 
 
 def run_workers(tuning: Tuning, workers: int, eval_episodes: int) -> None:
