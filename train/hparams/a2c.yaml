@@ -1,18 +1,20 @@
 # JAX A2C (train/a2c.py) per env (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
-# Keys are RunConfig fields, env options or A2CConfig fields. RMSprop, n-step returns
-# (gae_lambda 1) as in Stable-Baselines; trains on -d (evaluation scores the study's -d²).
+# Keys are RunConfig fields, env options or A2CConfig fields. RMSprop 7e-4 and n-step returns
+# (gae_lambda 1) as in Stable-Baselines. Trains on -d (evaluation scores the study's -d²);
+# 16 envs: at a fixed step budget more, smaller updates learn faster (docs/benchmarks.md,
+# "PPO precision and the on-policy family").
 default:
-  num_envs: 64
+  num_envs: 16
   rollout_len: 5
   hidden: [64, 64]
   learning_rate: 0.0007
   init_log_std: -1.0
   reward: distance
-  total_steps: 2000000
+  total_steps: 400000
 
 WidowxReach-Fixed-v0:
   obs: paper
 
-WidowxReach-Random-v0:
+WidowxReach-Random-v0:  # not measured yet: the PPO budget
   obs: goal
   total_steps: 5000000

@@ -1,19 +1,20 @@
 # JAX TRPO (train/trpo.py) per env (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
 # Keys are RunConfig fields, env options or TRPOConfig fields (learning_rate is the value
-# network's Adam rate); trains on -d (evaluation scores the study's -d²).
+# network's Adam rate). Trains on -d (evaluation scores the study's -d²); 16 envs x 64 steps
+# per update (CPU, 4 seeds: SR@5 1.00 after 100k steps; docs/benchmarks.md).
 default:
-  num_envs: 64
+  num_envs: 16
   rollout_len: 64
   hidden: [64, 64]
   max_kl: 0.01
   learning_rate: 0.001
   init_log_std: -1.0
   reward: distance
-  total_steps: 2000000
+  total_steps: 400000
 
 WidowxReach-Fixed-v0:
   obs: paper
 
-WidowxReach-Random-v0:
+WidowxReach-Random-v0:  # not measured yet: the PPO budget
   obs: goal
   total_steps: 5000000
