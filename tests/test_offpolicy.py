@@ -18,8 +18,11 @@ from train.offpolicy import CPU_SCALE, OffPolicy, make_losses, polyak, squashed_
 
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
-HYPER = {"gamma": jnp.float32(0.9), "target_noise": jnp.float32(0.0),
-         "noise_clip": jnp.float32(0.5)}  # fmt: skip
+HYPER = {
+    "gamma": jnp.float32(0.9),
+    "target_noise": jnp.float32(0.0),
+    "noise_clip": jnp.float32(0.5),
+}
 
 
 @pytest.fixture(scope="module")
@@ -30,8 +33,14 @@ def envs():
 
 def linear(key, n_in, n_out):
     k1, k2 = jax.random.split(key)
-    return {"params": {"output": {"kernel": jax.random.normal(k1, (n_in, n_out)) * 0.5,
-                                  "bias": jax.random.normal(k2, (n_out,)) * 0.1}}}  # fmt: skip
+    return {
+        "params": {
+            "output": {
+                "kernel": jax.random.normal(k1, (n_in, n_out)) * 0.5,
+                "bias": jax.random.normal(k2, (n_out,)) * 0.1,
+            }
+        }
+    }
 
 
 def np_linear(p, x):
@@ -42,11 +51,13 @@ def np_linear(p, x):
 
 def tiny_batch(key, obs_dim=3, act_dim=2, n=5):
     k = jax.random.split(key, 4)
-    return {"obs": jax.random.normal(k[0], (n, obs_dim)),
-            "next_obs": jax.random.normal(k[1], (n, obs_dim)),
-            "action": jax.random.uniform(k[2], (n, act_dim), minval=-1, maxval=1),
-            "reward": jax.random.normal(k[3], (n,)),
-            "termination": jnp.array([0.0, 1.0, 0.0, 0.0, 1.0])}  # fmt: skip
+    return {
+        "obs": jax.random.normal(k[0], (n, obs_dim)),
+        "next_obs": jax.random.normal(k[1], (n, obs_dim)),
+        "action": jax.random.uniform(k[2], (n, act_dim), minval=-1, maxval=1),
+        "reward": jax.random.normal(k[3], (n,)),
+        "termination": jnp.array([0.0, 1.0, 0.0, 0.0, 1.0]),
+    }
 
 
 def test_squashed_gaussian_log_prob_matches_change_of_variables():
@@ -104,14 +115,16 @@ def test_sac_losses_by_hand():
         out = np_linear(actor, obs)
         mean, log_std = out[:, :2], np.clip(out[:, 2:], -20, 2)
         u = mean + np.exp(log_std) * np.asarray(jax.random.normal(key, mean.shape))
-        a, logp = squashed_gaussian(jnp.asarray(mean), jnp.asarray(log_std),
-                                    (jnp.asarray(u) - mean) / np.exp(log_std))  # fmt: skip
+        a, logp = squashed_gaussian(
+            jnp.asarray(mean), jnp.asarray(log_std), (jnp.asarray(u) - mean) / np.exp(log_std)
+        )
         return np.asarray(a), np.asarray(logp)
 
     def np_q(obs, a):
         sa = np.concatenate([obs, a], -1)
-        return np.stack([np_linear(jax.tree.map(lambda x, i=i: x[i], critic), sa)[:, 0]
-                         for i in (0, 1)])  # fmt: skip
+        return np.stack(
+            [np_linear(jax.tree.map(lambda x, i=i: x[i], critic), sa)[:, 0] for i in (0, 1)]
+        )
 
     loss, _ = losses["critic"](critic, critic, actor, log_alpha, batch, HYPER, keys[4])
     a2, logp2 = np_policy(b["next_obs"], keys[4])
@@ -187,9 +200,15 @@ def test_export_parity(envs, tmp_path, algo, obs):
         mean=jax.random.normal(k1, (dim,)) * 0.1,
         var=jax.random.uniform(k2, (dim,), minval=0.01, maxval=0.5),
     )
-    state = state.replace(obs_stats=stats)  # fmt: skip
-    path = export_policy(tmp_path / "policy.npz", trainer.export(state), algorithm=algo, seed=0,
-                         env_name=env.name, env_kwargs={"obs": obs})  # fmt: skip
+    state = state.replace(obs_stats=stats)
+    path = export_policy(
+        tmp_path / "policy.npz",
+        trainer.export(state),
+        algorithm=algo,
+        seed=0,
+        env_name=env.name,
+        env_kwargs={"obs": obs},
+    )
     policy = load_policy(path, env=env.name, obs_layout=obs)
     flat = jax.random.normal(k3, (1000, dim)) * 0.3
     if obs == "dict":  # sorted-key order: achieved_goal, desired_goal, observation
@@ -215,8 +234,15 @@ LEARN = {
     "sac_her": (ENV2, "dict", {}, 1500, "success_50mm", 0.5),
     "td3_her": (ENV2, "dict", DETERMINISTIC, 1500, "success_50mm", 0.5),
 }
-SMALL = dict(**CPU_SCALE, gamma=0.95, reward_scale=10.0, actor_lr=1e-3, critic_lr=1e-3,
-             alpha_lr=1e-3, init_alpha=0.05)  # fmt: skip
+SMALL = dict(
+    **CPU_SCALE,
+    gamma=0.95,
+    reward_scale=10.0,
+    actor_lr=1e-3,
+    critic_lr=1e-3,
+    alpha_lr=1e-3,
+    init_alpha=0.05,
+)
 
 
 @pytest.mark.slow

@@ -22,11 +22,21 @@ def tagged_stream(seed=0):
         left = left - 1
         done = (left == 0).astype(np.float32)
         tag = np.stack([ep_id, np.full(N_ENVS, t), np.arange(N_ENVS)], -1).astype(np.float32)
-        obs = {"achieved_goal": tag, "desired_goal": np.full((N_ENVS, 3), -1.0, np.float32),
-               "observation": tag}  # fmt: skip
-        steps.append({"obs": obs, "next_obs": obs, "action": tag[:, 1:2], "done": done,
-                      "reward": np.zeros(N_ENVS, np.float32),
-                      "termination": done * (rng.random(N_ENVS) < 0.5)})  # fmt: skip
+        obs = {
+            "achieved_goal": tag,
+            "desired_goal": np.full((N_ENVS, 3), -1.0, np.float32),
+            "observation": tag,
+        }
+        steps.append(
+            {
+                "obs": obs,
+                "next_obs": obs,
+                "action": tag[:, 1:2],
+                "done": done,
+                "reward": np.zeros(N_ENVS, np.float32),
+                "termination": done * (rng.random(N_ENVS) < 0.5),
+            }
+        )
         ep_id = ep_id + done
         left = np.where(done > 0, rng.integers(1, MAX_LEN + 1, N_ENVS), left)
     return steps
@@ -96,9 +106,18 @@ def test_her_goals_come_from_the_same_episode(stream, strategy):
     def reward(achieved, desired):
         return -jnp.sum((achieved - desired) ** 2, -1)
 
-    sample = jax.jit(lambda b, k: her.sample(b, k, 4000, strategy=strategy, prob=1.0,
-                                             max_len=MAX_LEN, compute_reward=reward,
-                                             stop_distance=0.5))  # fmt: skip
+    sample = jax.jit(
+        lambda b, k: her.sample(
+            b,
+            k,
+            4000,
+            strategy=strategy,
+            prob=1.0,
+            max_len=MAX_LEN,
+            compute_reward=reward,
+            stop_distance=0.5,
+        )
+    )
     batch = jax.device_get(sample(buf, jax.random.PRNGKey(2)))
     tag, goal = batch["next_obs"]["achieved_goal"], batch["obs"]["desired_goal"]
     np.testing.assert_array_equal(goal, batch["next_obs"]["desired_goal"])
@@ -115,9 +134,18 @@ def test_her_goals_come_from_the_same_episode(stream, strategy):
 def test_her_final_goal_is_the_last_step_held(stream):
     steps, buf = stream
     done = np.stack([s["done"] for s in steps])
-    batch = jax.jit(lambda b, k: her.sample(
-        b, k, 500, strategy="final", prob=1.0, max_len=MAX_LEN, compute_reward=zero_reward,
-        stop_distance=None))(buf, jax.random.PRNGKey(3))  # fmt: skip
+    batch = jax.jit(
+        lambda b, k: her.sample(
+            b,
+            k,
+            500,
+            strategy="final",
+            prob=1.0,
+            max_len=MAX_LEN,
+            compute_reward=zero_reward,
+            stop_distance=None,
+        )
+    )(buf, jax.random.PRNGKey(3))
     tag, goal = (
         np.asarray(batch["next_obs"]["achieved_goal"]),
         np.asarray(batch["obs"]["desired_goal"]),
@@ -129,9 +157,18 @@ def test_her_final_goal_is_the_last_step_held(stream):
 
 def test_relabel_probability_follows_k(stream):
     _, buf = stream
-    batch = jax.jit(lambda b, k: her.sample(
-        b, k, 20000, strategy="future", prob=her.relabel_prob(4), max_len=MAX_LEN,
-        compute_reward=zero_reward, stop_distance=None))(buf, jax.random.PRNGKey(4))  # fmt: skip
+    batch = jax.jit(
+        lambda b, k: her.sample(
+            b,
+            k,
+            20000,
+            strategy="future",
+            prob=her.relabel_prob(4),
+            max_len=MAX_LEN,
+            compute_reward=zero_reward,
+            stop_distance=None,
+        )
+    )(buf, jax.random.PRNGKey(4))
     assert her.relabel_prob(4) == pytest.approx(0.8)
     assert float(batch["relabelled"].mean()) == pytest.approx(0.8, abs=0.02)
     kept = np.asarray(batch["relabelled"]) == 0

@@ -41,8 +41,17 @@ def goal_times(buf: Replay, key, tau, env, strategy: str, max_len: int) -> jax.A
     return jnp.minimum(low + jnp.floor(u * (end - low + 1)).astype(tau.dtype), end)
 
 
-def sample(buf: Replay, key, batch: int, *, strategy: str, prob: float, max_len: int,
-           compute_reward: Callable, stop_distance: float | None) -> dict:  # fmt: skip
+def sample(
+    buf: Replay,
+    key,
+    batch: int,
+    *,
+    strategy: str,
+    prob: float,
+    max_len: int,
+    compute_reward: Callable,
+    stop_distance: float | None,
+) -> dict:
     """A batch of transitions with HER goals; ``stop_distance`` is the early-stop radius, if any.
 
     Stored transitions hold dict ``obs``/``next_obs`` with ``achieved_goal``/``desired_goal``,

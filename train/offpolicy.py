@@ -74,17 +74,35 @@ class OffPolicyConfig(AlgoConfig):
     reward_scale: float = 1.0
     action_l2: float = 0.0  # actor penalty on its pre-tanh mean: keeps tanh out of saturation
 
-    DYNAMIC = ("actor_lr", "critic_lr", "alpha_lr", "gamma", "tau", "init_alpha",
-               "exploration_noise", "noise_correlation", "target_noise", "noise_clip",
-               "reward_scale", "action_l2")  # fmt: skip
+    DYNAMIC = (
+        "actor_lr",
+        "critic_lr",
+        "alpha_lr",
+        "gamma",
+        "tau",
+        "init_alpha",
+        "exploration_noise",
+        "noise_correlation",
+        "target_noise",
+        "noise_clip",
+        "reward_scale",
+        "action_l2",
+    )
 
     @property
     def steps_per_iteration(self) -> int:
         return self.num_envs * self.collect_steps
 
 
-CPU_SCALE = dict(num_envs=16, collect_steps=1, grad_steps=4, batch_size=256, buffer_size=50_000,
-                 learning_starts=1000, hidden=(64, 64))  # fmt: skip
+CPU_SCALE = dict(
+    num_envs=16,
+    collect_steps=1,
+    grad_steps=4,
+    batch_size=256,
+    buffer_size=50_000,
+    learning_starts=1000,
+    hidden=(64, 64),
+)
 """Overrides that scale the bundled (GPU) settings down to a 2-core CPU: 16 envs, 4 gradient
 steps per env-step batch; the learning tests and the CPU benchmarks use them."""
 
@@ -238,13 +256,15 @@ class OffPolicy:
         self.obs_dim = obs_size(env)
         self.act_dim = env.action_size
         if self.use_her and env.config.obs != "dict":
-            raise ValueError(f"{self.name} relabels goals: train it with obs='dict', "
-                             f"not {env.config.obs!r}")  # fmt: skip
+            raise ValueError(
+                f"{self.name} relabels goals: train it with obs='dict', not {env.config.obs!r}"
+            )
         if self.use_her and config.her_strategy not in her.STRATEGIES:
             raise ValueError(f"her_strategy must be one of {her.STRATEGIES}")
         if config.grad_steps % config.policy_delay:
-            raise ValueError(f"grad_steps={config.grad_steps} must divide by "
-                             f"policy_delay={config.policy_delay}")  # fmt: skip
+            raise ValueError(
+                f"grad_steps={config.grad_steps} must divide by policy_delay={config.policy_delay}"
+            )
         self.rows = max(1, config.buffer_size // config.num_envs)
         self.actor_net, self.critic_net = make_networks(config, self.act_dim, self.stochastic)
         self.losses = make_losses(self.actor_net, self.critic_net, self.act_dim, self.stochastic)
@@ -253,8 +273,11 @@ class OffPolicy:
     # --- set-up ------------------------------------------------------------------------------
 
     def _optimisers(self, hyper):
-        return (optax.adam(hyper["actor_lr"]), optax.adam(hyper["critic_lr"]),
-                optax.adam(hyper["alpha_lr"]))  # fmt: skip
+        return (
+            optax.adam(hyper["actor_lr"]),
+            optax.adam(hyper["critic_lr"]),
+            optax.adam(hyper["alpha_lr"]),
+        )
 
     def init(self, key, hyper) -> OffPolicyState:
         k_actor, k_critic, k_env, k_noise, key = jax.random.split(key, 5)
@@ -268,17 +291,26 @@ class OffPolicy:
         log_alpha = jnp.log(hyper["init_alpha"]) if self.stochastic else None
         a_opt, c_opt, al_opt = self._optimisers(hyper)
         env_state = jax.vmap(self.env.reset)(jax.random.split(k_env, self.cfg.num_envs))
-        example = self._transition(env_state, jnp.zeros((self.cfg.num_envs, self.act_dim)),
-                                   env_state)  # fmt: skip
+        example = self._transition(
+            env_state, jnp.zeros((self.cfg.num_envs, self.act_dim)), env_state
+        )
         return OffPolicyState(
-            actor=actor, critic=critic, target_critic=critic,
-            target_actor=None if self.stochastic else actor, log_alpha=log_alpha,
-            actor_opt=a_opt.init(actor), critic_opt=c_opt.init(critic),
+            actor=actor,
+            critic=critic,
+            target_critic=critic,
+            target_actor=None if self.stochastic else actor,
+            log_alpha=log_alpha,
+            actor_opt=a_opt.init(actor),
+            critic_opt=c_opt.init(critic),
             alpha_opt=al_opt.init(log_alpha) if self.stochastic else None,
-            obs_stats=RunningStats.create(self.obs_dim), env_state=env_state,
+            obs_stats=RunningStats.create(self.obs_dim),
+            env_state=env_state,
             noise=jax.random.normal(k_noise, (self.cfg.num_envs, self.act_dim)),
-            buffer=replay.init(example, self.rows), key=key,
-            env_steps=jnp.int32(0), grad_steps=jnp.int32(0))  # fmt: skip
+            buffer=replay.init(example, self.rows),
+            key=key,
+            env_steps=jnp.int32(0),
+            grad_steps=jnp.int32(0),
+        )
 
     # --- acting ------------------------------------------------------------------------------
 
@@ -312,9 +344,13 @@ class OffPolicy:
     @staticmethod
     def _transition(env_state, action, next_state) -> dict:
         info = next_state.info
-        return {"obs": env_state.obs, "action": action, "reward": next_state.reward,
-                "next_obs": info["final_obs"],
-                "termination": next_state.done * (1.0 - info["truncation"])}  # fmt: skip
+        return {
+            "obs": env_state.obs,
+            "action": action,
+            "reward": next_state.reward,
+            "next_obs": info["final_obs"],
+            "termination": next_state.done * (1.0 - info["truncation"]),
+        }
 
     def _collect(self, state: OffPolicyState, hyper):
         """``collect_steps`` batched env steps into the buffer; returns the state and stats."""
@@ -327,10 +363,14 @@ class OffPolicy:
             uniform = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(env_steps < self.cfg.learning_starts, uniform, action)
             next_state = jax.vmap(self.env.step)(env_state, action)
-            buf = replay.insert(buf, self._transition(env_state, action, next_state),
-                                next_state.done)  # fmt: skip
-            out = {"obs": flatten_obs(env_state.obs), "done": next_state.done,
-                   "final": next_state.info["final"]}  # fmt: skip
+            buf = replay.insert(
+                buf, self._transition(env_state, action, next_state), next_state.done
+            )
+            out = {
+                "obs": flatten_obs(env_state.obs),
+                "done": next_state.done,
+                "final": next_state.info["final"],
+            }
             noise = self._next_noise(noise, next_state.done, k_noise, hyper["noise_correlation"])
             return (next_state, noise, buf, key, env_steps + self.cfg.num_envs), out
 
@@ -341,8 +381,14 @@ class OffPolicy:
         obs_stats = (
             state.obs_stats.update(traj["obs"]) if self.cfg.normalize_obs else state.obs_stats
         )
-        state = state.replace(env_state=env_state, noise=noise, buffer=buf, key=key,
-                              env_steps=env_steps, obs_stats=obs_stats)  # fmt: skip
+        state = state.replace(
+            env_state=env_state,
+            noise=noise,
+            buffer=buf,
+            key=key,
+            env_steps=env_steps,
+            obs_stats=obs_stats,
+        )
         return state, episode_stats(traj["done"], traj["final"])
 
     # --- updates -----------------------------------------------------------------------------
@@ -353,9 +399,15 @@ class OffPolicy:
         if self.use_her:
             stop = widowx.EARLY_STOP_DISTANCE if self.env.config.termination else None
             batch = her.sample(
-                state.buffer, key, cfg.batch_size, strategy=cfg.her_strategy,
-                prob=her.relabel_prob(cfg.her_k), max_len=self.env.episode_length,
-                compute_reward=self.env.compute_reward, stop_distance=stop)  # fmt: skip
+                state.buffer,
+                key,
+                cfg.batch_size,
+                strategy=cfg.her_strategy,
+                prob=her.relabel_prob(cfg.her_k),
+                max_len=self.env.episode_length,
+                compute_reward=self.env.compute_reward,
+                stop_distance=stop,
+            )
         else:
             batch = replay.sample(state.buffer, key, cfg.batch_size)
         return {
@@ -375,8 +427,9 @@ class OffPolicy:
         )
         updates, critic_opt = self._optimisers(hyper)[1].update(grads, state.critic_opt)
         critic = optax.apply_updates(state.critic, updates)
-        state = state.replace(critic=critic, critic_opt=critic_opt, key=key,
-                              grad_steps=state.grad_steps + 1)  # fmt: skip
+        state = state.replace(
+            critic=critic, critic_opt=critic_opt, key=key, grad_steps=state.grad_steps + 1
+        )
         return state, (batch, info)
 
     def _actor_step(self, state: OffPolicyState, batch, hyper):
@@ -396,9 +449,15 @@ class OffPolicy:
             info = {**info, **alpha_info}
         target_critic = polyak(state.target_critic, state.critic, hyper["tau"])
         target_actor = None if self.stochastic else polyak(state.target_actor, actor, hyper["tau"])
-        state = state.replace(actor=actor, actor_opt=actor_opt, log_alpha=log_alpha,
-                              alpha_opt=alpha_opt, target_critic=target_critic,
-                              target_actor=target_actor, key=key)  # fmt: skip
+        state = state.replace(
+            actor=actor,
+            actor_opt=actor_opt,
+            log_alpha=log_alpha,
+            alpha_opt=alpha_opt,
+            target_critic=target_critic,
+            target_actor=target_actor,
+            key=key,
+        )
         return state, info
 
     def _updates(self, state: OffPolicyState, hyper):
@@ -419,18 +478,35 @@ class OffPolicy:
         state, stats = self._collect(state, hyper)
         ready = state.env_steps >= self.cfg.learning_starts
         updated, info = self._updates(state, hyper)
-        keep = ("actor", "critic", "target_critic", "target_actor", "log_alpha", "actor_opt",
-                "critic_opt", "alpha_opt", "grad_steps")  # fmt: skip
-        merged = {k: jax.tree.map(lambda n, o: jnp.where(ready, n, o), getattr(updated, k),
-                                  getattr(state, k)) for k in keep}  # fmt: skip
+        keep = (
+            "actor",
+            "critic",
+            "target_critic",
+            "target_actor",
+            "log_alpha",
+            "actor_opt",
+            "critic_opt",
+            "alpha_opt",
+            "grad_steps",
+        )
+        merged = {
+            k: jax.tree.map(
+                lambda n, o: jnp.where(ready, n, o), getattr(updated, k), getattr(state, k)
+            )
+            for k in keep
+        }
         state = state.replace(key=updated.key, **merged)
         metrics = {k: v.mean() for k, v in info.items()}
         return state, {**metrics, **stats}
 
     def chunk(self, state: OffPolicyState, hyper):
         """``iterations_per_chunk`` collect-and-update iterations in one ``lax.scan``."""
-        state, metrics = jax.lax.scan(lambda s, _: self._iteration(s, hyper), state, None,
-                                      length=self.cfg.iterations_per_chunk)  # fmt: skip
+        state, metrics = jax.lax.scan(
+            lambda s, _: self._iteration(s, hyper),
+            state,
+            None,
+            length=self.cfg.iterations_per_chunk,
+        )
         out = summarise_chunk(metrics)
         out["grad_steps"] = state.grad_steps.astype(jnp.float32)
         return state, out
@@ -441,8 +517,14 @@ class OffPolicy:
         w, b = layers[-1]
         layers[-1] = (w[:, : self.act_dim], b[: self.act_dim])
         stats = state.obs_stats
-        return PolicyExport(layers, np.asarray(stats.mean), np.asarray(stats.var),
-                            self.cfg.normalize_obs, self.cfg.activation, "tanh")  # fmt: skip
+        return PolicyExport(
+            layers,
+            np.asarray(stats.mean),
+            np.asarray(stats.var),
+            self.cfg.normalize_obs,
+            self.cfg.activation,
+            "tanh",
+        )
 
 
 class SAC(OffPolicy):

@@ -48,8 +48,13 @@ def init(example: dict, rows: int) -> Replay:
     """An empty buffer for transitions shaped like ``example`` (leaves (num_envs, ...))."""
     data = jax.tree.map(lambda x: jnp.zeros((rows,) + x.shape, x.dtype), example)
     num_envs = jax.tree.leaves(example)[0].shape[0]
-    return Replay(data, jnp.zeros((rows, num_envs)), jnp.zeros((rows, num_envs), jnp.int32),
-                  jnp.zeros((num_envs,), jnp.int32), jnp.int32(0))  # fmt: skip
+    return Replay(
+        data,
+        jnp.zeros((rows, num_envs)),
+        jnp.zeros((rows, num_envs), jnp.int32),
+        jnp.zeros((num_envs,), jnp.int32),
+        jnp.int32(0),
+    )
 
 
 def insert(buf: Replay, transition: dict, done: jax.Array) -> Replay:
@@ -58,9 +63,13 @@ def insert(buf: Replay, transition: dict, done: jax.Array) -> Replay:
     data = jax.tree.map(lambda b, x: b.at[row].set(x), buf.data, transition)
     done = done.astype(buf.done.dtype)
     next_start = jnp.where(done > 0, buf.count + 1, buf.cur_start)
-    return buf.replace(data=data, done=buf.done.at[row].set(done),
-                       ep_start=buf.ep_start.at[row].set(buf.cur_start), cur_start=next_start,
-                       count=buf.count + 1)  # fmt: skip
+    return buf.replace(
+        data=data,
+        done=buf.done.at[row].set(done),
+        ep_start=buf.ep_start.at[row].set(buf.cur_start),
+        cur_start=next_start,
+        count=buf.count + 1,
+    )
 
 
 def sample_index(buf: Replay, key: jax.Array, batch: int) -> tuple[jax.Array, jax.Array]:
