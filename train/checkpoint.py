@@ -5,6 +5,8 @@ it. When a run's checkpoints are opened, every step is checked against its diges
 fails (a truncated, deleted, rewritten or bit-flipped file, an emptied directory, a missing
 digest) is moved to ``checkpoints/corrupt/<step>`` with a one-line warning, so ``latest()`` and
 ``restore()`` use the newest intact step and a later save of that step number starts clean.
+In a multi-process run every process writes its shards and the primary alone the digests and
+the moves (``train.parallel``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from pathlib import Path
 
 import jax
 import orbax.checkpoint as ocp
+
+from train import parallel
 
 DIGEST = "mjx_reach_digest.json"
 CORRUPT = "corrupt"
@@ -74,7 +78,8 @@ class Checkpointer:
 
     def __init__(self, directory: Path):
         self.directory = Path(directory).resolve()
-        self.skipped = self._set_aside_corrupt()
+        self.skipped = self._set_aside_corrupt() if parallel.is_primary() else {}
+        parallel.sync("checkpoints verified")  # the others open what the primary left
         options = ocp.CheckpointManagerOptions(max_to_keep=2, enable_async_checkpointing=False)
         self.manager = ocp.CheckpointManager(self.directory, options=options)
 
@@ -114,6 +119,9 @@ class Checkpointer:
             self.manager.delete(step)
         self.manager.save(step, args=ocp.args.StandardSave(state), force=True)
         self.manager.wait_until_finished()
+        parallel.sync(f"checkpoint {step} saved")  # every process's shards are in place
+        if not parallel.is_primary():
+            return
         step_dir = self.directory / str(step)
         digest = {"step": step, "files": file_digest(step_dir)}
         tmp = step_dir / f"{DIGEST}.tmp"

@@ -2,22 +2,99 @@
 ``jax.distributed``): the env batch and replay buffer are sharded along the env axis over a
 one-axis mesh; parameters stay replicated, and XLA inserts the gradient all-reduce itself
 because losses are means over the sharded batch. With one device nothing changes.
+
+With several processes (``mjx-reach train --distributed``, one process per host) every process
+runs the same program on its share of the envs; the primary process (index 0) writes the run
+directory's files, the others only their shards of the Orbax checkpoints (see docs/scaling.md).
 """
 
 from __future__ import annotations
 
+import os
+
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from mjx_reach.errors import ConfigError
 
 AXIS = "envs"
 SHARDED_FIELDS = ("env_state", "buffer")
 """Training-state fields whose leaves carry the env axis (after the seed axis)."""
 
 
-def initialize_distributed() -> None:
-    """Join a multi-host run (cluster settings from the environment, as JAX documents)."""
-    jax.distributed.initialize()
+ENV_VARS = ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID")
+"""The settings of a multi-process run: the coordinator's ``host:port`` (process 0's machine),
+the process count and this process's index. JAX reads the first itself; mjx-reach reads the
+others. Unset, JAX takes all three from a SLURM or Open MPI job."""
+
+
+def initialize_distributed(environ=os.environ) -> None:
+    """Join a multi-process run (``train --distributed``) with the settings of ``ENV_VARS``,
+    or those JAX detects in a SLURM / Open MPI job when they are unset.
+
+    CPU processes exchange gradients through gloo (TCP), GPU processes through NCCL.
+    """
+    count, index = (_int_var(environ, name) for name in ENV_VARS[1:])
+    if (count is None) != (index is None):
+        raise ConfigError(
+            "set both JAX_NUM_PROCESSES and JAX_PROCESS_ID (or neither, in a SLURM or Open MPI job)"
+        )
+    if count is not None:
+        if count < 1 or not 0 <= index < count:
+            raise ConfigError(
+                f"JAX_PROCESS_ID={index} must be in 0..JAX_NUM_PROCESSES-1 "
+                f"(JAX_NUM_PROCESSES={count})"
+            )
+        address = environ.get(ENV_VARS[0], "")
+        if ":" not in address:
+            raise ConfigError(
+                f"JAX_COORDINATOR_ADDRESS={address!r}: set it to HOST:PORT of "
+                "process 0 (the same on every process), e.g. node0:12345"
+            )
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(environ.get(ENV_VARS[0]), count, index)
+
+
+def _int_var(environ, name: str) -> int | None:
+    value = environ.get(name)
+    if value is None or value == "":
+        return None
+    try:
+        return int(value)
+    except ValueError:
+        raise ConfigError(f"{name}={value!r} is not a whole number") from None
+
+
+def is_primary() -> bool:
+    """Whether this process writes the run's files (always true in a single-process run)."""
+    return jax.process_index() == 0
+
+
+def sync(name: str) -> None:
+    """Wait until every process reaches the point ``name`` (nothing to wait for alone)."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        multihost_utils.sync_global_devices(name)
+
+
+def gather(tree):
+    """``tree`` with every leaf's full value on this process (NumPy), for work done by one
+    process; every process must call it. Alone, ``tree`` itself."""
+    if jax.process_count() == 1:
+        return tree
+    from jax.experimental import multihost_utils
+
+    return multihost_utils.process_allgather(tree, tiled=True)
+
+
+class Discard:
+    """What a process other than the primary gets instead of a file writer (the curve
+    logger): every method call does nothing."""
+
+    def __getattr__(self, name: str):
+        return lambda *args, **kwargs: None
 
 
 def device_mesh() -> Mesh | None:

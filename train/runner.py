@@ -33,7 +33,7 @@ import yaml
 
 from hardware.metrics import over_seeds
 from mjx_reach.errors import ConfigError
-from train import algos, loop
+from train import algos, loop, parallel
 from train.checkpoint import Checkpointer
 from train.common import init_batch, make_env
 from train.config import RunConfig, apply, split, validate
@@ -81,11 +81,9 @@ def default_run_name(run: RunConfig) -> str:
 
 
 def run_dir_of(run: RunConfig) -> Path:
-    """Where ``run`` lives (multi-host: each extra process keeps its own copy below it)."""
-    run_dir = Path(run.runs_dir) / run.run
-    if jax.process_index() > 0:
-        run_dir = run_dir / f"process_{jax.process_index()}"
-    return run_dir
+    """Where ``run`` lives: one directory for all processes of a multi-process run (on a
+    filesystem they share); the primary writes its files, each process its checkpoint shards."""
+    return Path(run.runs_dir) / run.run
 
 
 def resume_command(run: RunConfig) -> str:
@@ -184,7 +182,7 @@ def train(
     """
     algo = algos.get(run.algo)
     run_dir = run_dir_of(run)
-    created = not resume
+    created, remove = not resume, False
     if resume and not run_dir.is_dir():
         raise ConfigError(f"no run directory {run_dir} to resume: check --run and --runs-dir")
     if not resume and run_dir.exists() and any(run_dir.iterdir()):
@@ -193,7 +191,11 @@ def train(
                 f"run directory {run_dir} already exists: --resume continues it, --overwrite "
                 "starts it again, or pick another --run name"
             )
+        remove = True
+    parallel.sync("run directory checked")  # by every process, before the primary changes it
+    if remove and parallel.is_primary():
         shutil.rmtree(run_dir)
+    parallel.sync("run directory cleared")
     run_dir.mkdir(parents=True, exist_ok=True)
     try:
         if algo.is_jax:
@@ -207,7 +209,7 @@ def train(
     except RunStopped:
         raise
     except BaseException:
-        if created and not _has_checkpoint(run_dir):
+        if created and parallel.is_primary() and not _has_checkpoint(run_dir):
             shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing behind
         raise
 
@@ -240,14 +242,16 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
             f"note: {run.algo} trains in chunks of {trainer.steps_per_chunk:,} env steps, so "
             f"{run.total_steps:,} steps per seed become {steps:,} (recorded in summary.json)"
         )
-    if not resume or changes:
+    primary = parallel.is_primary()  # other processes write only their checkpoint shards
+    if primary and (not resume or changes):
         save_config(run_dir, run, algo_cfg, changes)
-    if not resume:
+    if primary and not resume:
         (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
 
     hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (len(seeds),)), algo_cfg.hyper())
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-    logger = CurveLogger(run_dir, seeds, resume_step=done * trainer.steps_per_chunk or None)
+    resume_step = done * trainer.steps_per_chunk or None
+    logger = CurveLogger(run_dir, seeds, resume_step) if primary else parallel.Discard()
     prior_wall = _prior_wall(run_dir) if resume else 0.0
     t0 = time.perf_counter()
     saved = [done]
@@ -353,7 +357,8 @@ def _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what: str, code: int,
     the run if nothing was saved yet; raise ``RunStopped``."""
     if not saved:
         ckpt.close()
-        shutil.rmtree(run_dir, ignore_errors=True)
+        if parallel.is_primary():
+            shutil.rmtree(run_dir, ignore_errors=True)
         raise RunStopped(f"{what} before the first checkpoint: nothing kept", code)
     like = jax.eval_shape(lambda: init_batch(trainer, keys, hyper))
     step, state = ckpt.restore(like)
@@ -367,6 +372,9 @@ def _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what: str, code: int,
 
 
 def _export(run, trainer, state, seeds, run_dir, per_seed: dict, train_wall=None) -> None:
+    state = parallel.gather(state)  # every process takes part; then the primary writes
+    if not parallel.is_primary():
+        return
     for i, seed in enumerate(seeds):
         metrics = dict(per_seed.get(seed, {}))
         if train_wall is not None:
@@ -434,7 +442,8 @@ def write_summary(run, algo_cfg, run_dir: Path, per_seed: dict, train_wall, step
         "eval_std": std,
         "algo_config": _plain(dataclasses.asdict(algo_cfg)),
     }
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    if parallel.is_primary():
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
     return summary
 
 
@@ -443,7 +452,8 @@ def _has_checkpoint(run_dir: Path) -> bool:
 
 
 def _write_wall(run_dir: Path, wall: float) -> None:
-    (run_dir / "wall_time.json").write_text(json.dumps({"train_wall_s": wall}))
+    if parallel.is_primary():
+        (run_dir / "wall_time.json").write_text(json.dumps({"train_wall_s": wall}))
 
 
 def _prior_wall(run_dir: Path) -> float:
