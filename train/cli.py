@@ -57,7 +57,8 @@ def add_train_parser(sub) -> None:
     p.add_argument(
         "--distributed",
         action="store_true",
-        help="join a multi-host run via jax.distributed.initialize()",
+        help="one process of a multi-host run: JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES, "
+        "JAX_PROCESS_ID (or a SLURM / Open MPI job); see docs/scaling.md",
     )
 
 
