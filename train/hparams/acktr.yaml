@@ -1,19 +1,21 @@
 # JAX ACKTR (train/acktr.py, K-FAC in train/kfac.py) per env (RL-Zoo style): `default`, then
-# `<env>`, then `<env>/<obs>`. Keys are RunConfig fields, env options or ACKTRConfig fields;
-# trains on -d (evaluation scores the study's -d²).
+# `<env>`, then `<env>/<obs>`. Keys are RunConfig fields, env options or ACKTRConfig fields.
+# Trains on -d (on the study's -d² it diverged on 2 of 3 seeds); max_kl 0.003 was the best of
+# 3e-4..1e-2 and an initial log-std of -1 lost seeds that -0.5 kept (CPU, 16 envs, 200k steps;
+# docs/benchmarks.md).
 default:
-  num_envs: 64
+  num_envs: 16
   rollout_len: 20
   hidden: [64, 64]
   learning_rate: 0.25
-  max_kl: 0.001
-  init_log_std: -1.0
+  max_kl: 0.003
+  init_log_std: -0.5
   reward: distance
-  total_steps: 2000000
+  total_steps: 400000
 
 WidowxReach-Fixed-v0:
   obs: paper
 
-WidowxReach-Random-v0:
+WidowxReach-Random-v0:  # not measured yet: the PPO budget
   obs: goal
   total_steps: 5000000
