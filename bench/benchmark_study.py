@@ -137,6 +137,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--time-limit", type=float, help="start no phase after this many seconds")
     p.add_argument("--no-report", action="store_true", help="run the phases only")
     p.add_argument("--report-only", action="store_true", help="rewrite the report only")
+    p.add_argument("--best-only", action="store_true", help="only the best-seed phase")
     p.add_argument("--device-label", default=None, help="device named on the page")
     scale = p.add_mutually_exclusive_group()
     scale.add_argument("--cpu", action="store_true", help="reduced CPU run (CPU_SCALE)")
@@ -315,18 +316,23 @@ def eval_cell(run_dir: Path, episodes: int) -> dict:
 
 def best_cell(run_dir: Path, episodes: int, transfer: bool) -> dict:
     """The best seed by return (the study's rule for the robot): copied to ``best_policy.npz``
-    and evaluated again in position mode on MJX and, with PyBullet installed, on PyBullet."""
+    and evaluated again in position mode on MJX and, with PyBullet installed, on PyBullet
+    (rows an earlier run of it left in ``best.json`` are kept)."""
     from eval.evaluate import EvalError, evaluate_run, policy_run
 
     per_seed = json.loads((run_dir / "eval_mjx.json").read_text())["per_seed"]
     seed = max(per_seed, key=lambda s: per_seed[s]["return"])
     shutil.copyfile(run_dir / f"seed_{seed}" / "policy.npz", run_dir / "best_policy.npz")
-    out = {"seed": int(seed), "kinematic": per_seed[seed]}
-    if transfer:
+    path = run_dir / "best.json"
+    out = json.loads(path.read_text()) if path.is_file() else {}
+    out.pop("pybullet_skipped", None)
+    out.update(seed=int(seed), kinematic=per_seed[seed])
+    if transfer and "position" not in out:
         single = policy_run(run_dir / "best_policy.npz")
         single.policies[0].meta["env"]["dynamics"] = "position"
         out["position"] = next(iter(evaluate_run(single, "mjx", episodes, random=False)
                                     .per_seed.values()))  # fmt: skip
+    if transfer and "pybullet" not in out:
         try:
             bullet = evaluate_run(policy_run(run_dir / "best_policy.npz"), "pybullet", episodes,
                                   random=False)  # fmt: skip
@@ -421,7 +427,8 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
     failed, stopped = [], False
     # every table cell first, then the best seeds' transfer rows
-    todo = [] if args.report_only else [(c, b) for b in (False, True) for c in cells(args)]
+    passes = (True,) if args.best_only else (False, True)
+    todo = [] if args.report_only else [(c, b) for b in passes for c in cells(args)]
     for cell, best in todo:
         if any(f.startswith(f"{cell.name} ") for f in failed):
             continue

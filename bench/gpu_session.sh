@@ -29,6 +29,10 @@ fi
 timeout --signal=INT $((STUDY_S + 90)) python bench/benchmark_study.py --no-report \
   --time-limit "$STUDY_S" --runs-dir runs/study ${STUDY_ARGS:-} 2>&1 | tee "$OUT/study.log"
 date -u +"study done %H:%M:%S"
+# the best seeds' position-mode rows of the finished cells (PyBullet rows: on the CPU machine)
+# shellcheck disable=SC2086
+timeout --signal=INT "${BEST_S:-60}" python bench/benchmark_study.py --no-report --best-only \
+  --time-limit $((${BEST_S:-60} - 20)) --runs-dir runs/study ${STUDY_ARGS:-} 2>&1 | tail -5
 wait  # the SB3 family
 
 if [ "${BENCH:-0}" = 1 ]; then
