@@ -58,12 +58,13 @@ def test_seeds_train_apart_and_export_the_deterministic_actor(tmp_path, algo):
 
 
 def test_acktr_steps_stay_inside_the_trust_region():
-    """Each update's step is scaled so its predicted KL is at most ``max_kl``; the factors are
-    the running averages of symmetric PSD batch factors."""
+    """Each update's step is scaled so its predicted KL is at most ``max_kl`` (and shrunk when
+    the measured KL is larger); the factors are running averages of symmetric PSD factors."""
     env, cfg, trainer = tiny("acktr")
     state, metrics = two_seeds(trainer, cfg, chunks=3)
     assert np.all(metrics["predicted_kl"] <= cfg.max_kl * (1 + 1e-4))
     assert np.all(metrics["step_size"] <= cfg.learning_rate)
+    assert np.all((metrics["shrink"] > 0) & (metrics["shrink"] <= 1))  # measured-KL check
     for a, g in state.opt_state["factors"]["policy"]:
         a, g = np.asarray(a[0]), np.asarray(g[0])
         np.testing.assert_allclose(a, a.T, atol=1e-6)

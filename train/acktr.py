@@ -6,7 +6,9 @@ the policy, the critic's from a unit-variance Gaussian around its prediction, bo
 Kronecker factors (decay ``stats_decay``) whose damped inverses are refreshed every
 ``inverse_every`` updates. The log-std, not a dense layer, uses its exact Fisher (2 per
 dimension). The step size is the learning rate, shrunk so the step's predicted KL is at most
-``max_kl`` (the trust region), and applied through momentum as in the reference code.
+``max_kl`` (the trust region), and applied through momentum as in the reference code; the
+applied step is then shrunk again if the policy's KL measured on the batch exceeds ``max_kl``
+(the quadratic model can underestimate it; without this check seeds diverged).
 """
 
 from __future__ import annotations
@@ -19,7 +21,13 @@ import jax.numpy as jnp
 from train import kfac
 from train.config import at_least, fraction, positive
 from train.networks import mlp_layers
-from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_entropy, gaussian_log_prob
+from train.onpolicy import (
+    OnPolicy,
+    OnPolicyConfig,
+    gaussian_entropy,
+    gaussian_kl,
+    gaussian_log_prob,
+)
 
 
 @dataclass
@@ -90,6 +98,11 @@ class ACKTR(OnPolicy):
         total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
         return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
 
+    def policy_kl(self, old, new, batch):
+        """Mean KL(old policy || new policy) over the batch's observations."""
+        mean = self.policy_net.apply(new[0], batch["obs"])
+        return jnp.mean(gaussian_kl(batch["mean"], old[2], mean, new[2]))
+
     def batch_factors(self, params, obs, key):
         """K-FAC factors of this batch for the actor's and the critic's layers."""
         policy, value, log_std = params
@@ -153,6 +166,10 @@ class ACKTR(OnPolicy):
         velocity = jax.tree.map(
             lambda v, n: m * v + (1 - m) * rate * n, opt_state["velocity"], natural
         )
+        # the K-FAC model can underestimate the KL: shrink the step to max_kl measured
+        kl = self.policy_kl(params, jax.tree.map(lambda p, v: p - v, params, velocity), batch)
+        shrink = jnp.minimum(1.0, jnp.sqrt(hyper["max_kl"] / jnp.maximum(kl, 1e-12)))
+        velocity = jax.tree.map(lambda v: shrink * v, velocity)
         params = jax.tree.map(lambda p, v: p - v, params, velocity)
-        metrics.update(step_size=rate, predicted_kl=0.5 * rate**2 * dot)
+        metrics.update(step_size=rate, predicted_kl=0.5 * rate**2 * dot, kl=kl, shrink=shrink)
         return params, {"factors": factors, "inverses": inverses, "velocity": velocity}, metrics

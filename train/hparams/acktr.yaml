@@ -1,7 +1,7 @@
 # JAX ACKTR (train/acktr.py, K-FAC in train/kfac.py) per env (RL-Zoo style): `default`, then
 # `<env>`, then `<env>/<obs>`. Keys are RunConfig fields, env options or ACKTRConfig fields.
-# Trains on -d (on the study's -d² it diverged on 2 of 3 seeds); max_kl 0.003 was the best of
-# 3e-4..1e-2 and an initial log-std of -1 lost seeds that -0.5 kept (CPU, 16 envs, 200k steps;
+# Trains on -d (on the study's -d² it diverged on 2 of 3 seeds). With the measured-KL check,
+# 16 envs, 400k steps: SR@5 1.00 on 8 of 8 seeds for every max_kl in 1e-3..3e-2 (CPU;
 # docs/benchmarks.md).
 default:
   num_envs: 16
