@@ -15,6 +15,6 @@ default:
 WidowxReach-Fixed-v0:
   obs: paper
 
-WidowxReach-Random-v0:  # not measured yet: the PPO budget
+WidowxReach-Random-v0:  # CPU, 2 seeds x 2M: SR@50 0.90, SR@5 0.46, still rising
   obs: goal
   total_steps: 5000000
