@@ -1,7 +1,8 @@
 """Multi-process training as on several hosts: two ``mjx-reach train --distributed`` processes
 on localhost, joined by ``jax.distributed`` (CPU collectives through gloo) with the env batch
-split between them, train the same seeds to the same learning curve as one process, and only
-process 0 writes the run directory's files (the other writes its checkpoint shards).
+split between them, train the same seeds to the same learning curve as one process (PPO: both
+also through a stop and ``--resume``), and only process 0 writes the run directory's files (the
+other writes its checkpoint shards).
 """
 
 from __future__ import annotations
@@ -45,21 +46,17 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _train(algo: str, runs: dict[Path, list[dict]]) -> list[str]:
-    """Start at once, for each runs directory, one ``mjx-reach train`` per entry of its list
-    (extra environment variables; empty: a single-process run); their outputs. Every process
-    is killed if one fails or they run past the limit."""
+def _train(jobs: list[tuple[list[str], dict]]) -> list[str]:
+    """Start every ``mjx-reach`` job (arguments, extra environment variables) at once; their
+    outputs. Every process is killed if one fails or they run past the limit."""
     base = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # one CPU device each
     procs = []
     try:
-        for runs_dir, processes in runs.items():
-            cmd = [sys.executable, "-m", "train.cli", "train", "--algo", algo, "--run", "r",
-                   "--runs-dir", str(runs_dir), *COMMON, *ALGOS[algo].split()]  # fmt: skip
-            for extra in processes:
-                distributed = ["--distributed"] if extra else []
-                env = {**base, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1", **extra}
-                procs.append(subprocess.Popen(cmd + distributed, env=env, stdout=subprocess.PIPE,
-                                              stderr=subprocess.STDOUT, text=True))  # fmt: skip
+        for args, extra in jobs:
+            env = {**base, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1", **extra}
+            procs.append(subprocess.Popen([sys.executable, "-m", "train.cli", *args], env=env,
+                                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                          text=True))  # fmt: skip
         outputs = []
         for p in procs:
             outputs.append(p.communicate(timeout=TIMEOUT_S)[0])
@@ -70,6 +67,12 @@ def _train(algo: str, runs: dict[Path, list[dict]]) -> list[str]:
             with contextlib.suppress(ProcessLookupError):
                 p.kill()
             p.wait()
+
+
+def _pair(port: int) -> list[dict]:
+    """The settings of the two processes of a distributed run on localhost."""
+    return [{"JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}", "JAX_NUM_PROCESSES": "2",
+             "JAX_PROCESS_ID": str(k)} for k in range(2)]  # fmt: skip
 
 
 def _curves(run_dir: Path) -> dict[str, list[dict]]:
@@ -95,12 +98,20 @@ def _files(run_dir: Path) -> set[str]:
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", sorted(ALGOS))
 def test_two_processes_train_as_one(algo, tmp_path):
-    port = _free_port()
-    two = [{"JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}", "JAX_NUM_PROCESSES": "2",
-            "JAX_PROCESS_ID": str(k)} for k in range(2)]  # fmt: skip
-    # the reference and the pair run at once: the test waits for the slowest compile only
-    _train(algo, {tmp_path / "one": [{}], tmp_path / "two": two})
+    """PPO runs stop after 2 of their 3 chunks and resume (both processes of the pair)."""
     one, pair = tmp_path / "one" / "r", tmp_path / "two" / "r"
+    args = ["train", "--algo", algo, "--run", "r", *COMMON, *ALGOS[algo].split()]
+    if algo == "ppo":
+        args += ["--steps", "512"]  # the last --steps wins
+    single = (args + ["--runs-dir", str(one.parent)], {})
+    distributed = args + ["--runs-dir", str(pair.parent), "--distributed"]
+    # the reference and the pair run at once: the test waits for the slowest compile only
+    _train([single] + [(distributed, env) for env in _pair(_free_port())])
+    if algo == "ppo":
+        resume = ["train", "--resume", "--run", "r", "--quiet", "--steps", "768"]
+        single = (resume + ["--runs-dir", str(one.parent)], {})
+        distributed = resume + ["--runs-dir", str(pair.parent), "--distributed"]
+        _train([single] + [(distributed, env) for env in _pair(_free_port())])
 
     # the same curve: every logged quantity of every chunk, to float32 reduction-order error
     curves_one, curves_two = _curves(one), _curves(pair)
@@ -124,9 +135,11 @@ def test_two_processes_train_as_one(algo, tmp_path):
         assert summary_two["eval_mean"][key] == pytest.approx(summary_one["eval_mean"][key],
                                                               rel=1e-4, abs=1e-5)  # fmt: skip
     # only process 0 wrote the shared files: the same set as one process, one TensorBoard
-    # writer per seed, no per-process copies; the checkpoints hold both processes' shards
+    # writer per seed and session, no per-process copies; the checkpoints hold both
+    # processes' shards
     assert _files(pair) == _files(one)
-    assert all(len(list((pair / s / "tb").iterdir())) == 1 for s in ("seed_0", "seed_1"))
+    writers = 2 if algo == "ppo" else 1  # PPO ran twice (started, resumed)
+    assert all(len(list((pair / s / "tb").iterdir())) == writers for s in ("seed_0", "seed_1"))
     assert sorted(p.name for p in (pair / "checkpoints").iterdir()) == ["2", "3"]
     shards = {p.name for p in (pair / "checkpoints" / "3").rglob("ocdbt.process_*")}
     assert shards == {"ocdbt.process_0", "ocdbt.process_1"}

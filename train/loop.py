@@ -83,7 +83,7 @@ def train(
     mesh = parallel.device_mesh()
     if mesh is not None:  # spread the env batch (and replay buffer) over every device
         shardings = parallel.state_shardings(state, trainer.cfg.num_envs, mesh)
-        state = jax.device_put(state, shardings)
+        state = parallel.place(state, shardings)
         out = (shardings, parallel.replicated(mesh))
         step = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, out_shardings=out)
     compile_s = None

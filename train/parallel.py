@@ -126,5 +126,14 @@ def state_shardings(state, num_envs: int, mesh: Mesh):
     return jax.tree_util.tree_map_with_path(spec, state)
 
 
+def place(state, shardings):
+    """``state`` laid out as ``shardings``. With several processes each gives its full copy
+    from the host: a restored checkpoint's arrays are committed to this process's device, and
+    ``jax.device_put`` cannot move those to other hosts' devices."""
+    if jax.process_count() > 1:
+        state = jax.device_get(state)
+    return jax.device_put(state, shardings)
+
+
 def replicated(mesh: Mesh) -> NamedSharding:
     return NamedSharding(mesh, PartitionSpec())
