@@ -38,8 +38,8 @@ STUDY_TABLE = ([("return", "Return"), ("train_wall_s", "Train s (batch)"),
                + [(f"success_{k}", f"SR@{k}") for k in STUDY_KEYS]
                + [(f"reach_time_{k}", f"RT@{k}") for k in STUDY_KEYS])  # fmt: skip
 FAMILY_TITLES = {
-    "study": "Study settings (paper observation, −d² reward, 200k steps per seed, Optuna-tuned)",
-    "mjx": "mjx-reach settings (goal-aware layouts, the project's rewards and bundled budgets)",
+    "study": "Study settings (paper observation, −d², {steps:,} steps per seed, Optuna-tuned)",
+    "mjx": "mjx-reach settings (goal-aware layouts, the project's rewards and hyperparameters)",
     "sb3": "SB3 reference rows (Stable-Baselines3 on the Gymnasium env, MuJoCo C; paper "
     "observation, −d², 200k steps, bundled SB3 hyperparameters, not tuned; one CPU process per "
     "seed, in parallel: Train s / seed is each seed's own wall time)",
@@ -404,7 +404,9 @@ def study_report(runs_dir, names: list[tuple[str, str]], out_md, scale: dict,
              f"> **Scale of this page.** {scale['seeds']} seeds per cell trained in one program; "
              f"study settings: {scale['steps']:,} env steps per seed, Optuna "
              f"{scale['tune_trials']} trials × {scale['tune_steps']:,} steps "
-             f"({scale['tune_batch']} trials per compiled program); {scale['episodes']} "
+             f"({scale['tune_batch']} trials per compiled program); mjx-reach settings: "
+             f"{f'{m:,} env steps per seed' if (m := scale.get('mjx_steps')) else 'bundled'}"
+             f"; SB3 rows: the study settings' steps; {scale['episodes']} "
              f"deterministic evaluation episodes per seed on MJX (the fixed evaluation goals, "
              f"scored with the study's −d²). Device: {where}."
              + (" **Partial**: the run stopped at its time limit; rerun the command to resume."
@@ -419,7 +421,8 @@ def study_report(runs_dir, names: list[tuple[str, str]], out_md, scale: dict,
         "successful episodes; the study's RT values are not in our record (–).\n\n"
     )
     for family in families:
-        lines += [f"## {FAMILY_TITLES[family]}\n\n", study_tables(cells, family), "\n"]
+        title = FAMILY_TITLES[family].format(steps=scale["steps"])
+        lines += [f"## {title}\n\n", study_tables(cells, family), "\n"]
     lines += ["## The study's findings, checked (study settings)\n\n", findings(cells), "\n"]
     lines += ["## Targets (issue 16)\n\n", targets(cells), "\n"]
     lines += ["## Tuning (Optuna TPE + median pruner)\n\n", tuning_table(cells), "\n"]
