@@ -17,6 +17,13 @@ WidowxReach-Fixed-v0:
   obs: paper
   reward: distance
 
+# Env2 (goal obs): -d without value clipping (clipping is absolute, and -d's returns are ~10x
+# -d²'s), learning rate 1e-3 and gamma 0.95 (CPU, 2 seeds x 5M: SR@50 0.78 -> 0.91, SR@5
+# 0.00 -> 0.73).
 WidowxReach-Random-v0:
   obs: goal
+  reward: distance
+  clip_value: false
+  learning_rate: 0.001
+  gamma: 0.95
   total_steps: 5000000
