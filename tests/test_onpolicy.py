@@ -73,7 +73,7 @@ def test_acktr_steps_stay_inside_the_trust_region():
 
 
 LEARN = {
-    "a2c": dict(init_log_std=-1.0),
+    "a2c": dict(init_log_std=-1.0, gamma=0.95, learning_rate=1.5e-3),
     "trpo": dict(init_log_std=-1.0),
     "acktr": dict(max_kl=0.003),
 }
@@ -82,10 +82,9 @@ LEARN = {
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["a2c", "trpo", "acktr"])
 def test_learns_fixed_goal(tmp_path, algo):
-    """Env1 at CPU scale (16 envs and reward -d as bundled, 200k-300k steps, about a minute on
+    """Env1 at CPU scale (16 envs and reward -d as bundled, 200k steps, about a minute on
     two loaded cores): deterministic SR@50 >= 0.9."""
-    steps = 300_000 if algo == "a2c" else 200_000
-    run = RunConfig(algo=algo, env="WidowxReach-Fixed-v0", obs="paper", total_steps=steps,
+    run = RunConfig(algo=algo, env="WidowxReach-Fixed-v0", obs="paper", total_steps=200_000,
                     env_options={"reward": "distance"}, run="learn", runs_dir=str(tmp_path),
                     eval_episodes=20)  # fmt: skip
     cfg = TRAINERS[algo].Config(num_envs=16, **LEARN[algo])
