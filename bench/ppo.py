@@ -29,6 +29,7 @@ import jax.numpy as jnp
 
 from train import loop
 from train.common import make_env
+from train.config import RunConfig, resolve
 from train.ppo import PPO, PPOConfig
 
 GPU = dict(
@@ -151,17 +152,26 @@ def brax_throughput(env_name, obs, settings, chunks=4) -> dict:
     }
 
 
+def bundled(env_name: str, obs: str, settings: dict) -> tuple[dict, PPOConfig]:
+    """Env options and PPO config as ``mjx-reach train`` resolves them for this env and obs at
+    GPU scale (the bundled reward, gamma, ... of ``train/hparams/ppo.yaml``), then ``settings``."""
+    run = RunConfig(algo="ppo", env=env_name, platform="gpu")
+    layers = [("bench/ppo.py", {"obs": obs, **settings})]
+    run, cfg = resolve(PPOConfig, run, layers, env_name, obs)
+    return run.env_kwargs(), cfg
+
+
 def time_to_success(
     env_name, obs, settings, target=0.95, radius="5mm", limit_s=120.0, seeds=1, hyper_batch=None
 ) -> dict:
     """Wall time (compile and evaluation included) until the deterministic SR@radius (100
     episodes after every chunk, ``train.loop.evaluator``) reaches ``target``."""
-    env = make_env(env_name, {"obs": obs})
-    cfg = PPOConfig(**settings).with_budget(int(limit_s * 3e7))
-    trainer = PPO(env, cfg)
+    env_options, cfg = bundled(env_name, obs, settings)
+    cfg = cfg.with_budget(int(limit_s * 3e7))
+    trainer = PPO(make_env(env_name, env_options), cfg)
     n = seeds if hyper_batch is None else len(next(iter(hyper_batch.values())))
     hyper, keys = batched(hyper_batch or cfg.hyper(), n)
-    evaluate = loop.evaluator(trainer, env_name, {"obs": obs}, 100)
+    evaluate = loop.evaluator(trainer, env_name, env_options, 100)
     t0 = time.perf_counter()
     history, reached = [], [None] * n
 
@@ -243,7 +253,7 @@ def main() -> None:
             print("success", {k: v for k, v in r.items() if k != "history"}, flush=True)
             save()
     if "sweep" not in skip:
-        base = PPOConfig(**settings)
+        base = bundled("WidowxReach-Random-v0", "goal", settings)[1]
         hyper, grid = sweep_hypers(base)
         r = time_to_success(
             "WidowxReach-Random-v0",
