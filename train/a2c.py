@@ -10,12 +10,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import jax
-import jax.numpy as jnp
 import optax
 
 from mjx_reach.errors import ConfigError
 from train.config import one_of
-from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_entropy, gaussian_log_prob
+from train.onpolicy import OnPolicy, OnPolicyConfig
 
 OPTIMISERS = ("rmsprop", "adam")
 
@@ -61,18 +60,7 @@ class A2C(OnPolicy):
     def init_opt(self, params, hyper):
         return self._optimiser(hyper).init(params)
 
-    def loss(self, params, batch, hyper):
-        policy, value, log_std = params
-        mean = self.policy_net.apply(policy, batch["obs"])
-        log_prob = gaussian_log_prob(batch["action"], mean, log_std)
-        policy_loss = -jnp.mean(log_prob * self.advantages(batch["advantage"]))
-        v = self.value_net.apply(value, batch["obs"])[..., 0]
-        value_loss = jnp.mean((batch["target"] - v) ** 2)
-        entropy = gaussian_entropy(log_std)
-        total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
-        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
-
     def learn(self, params, opt_state, batch, hyper, key, updates):
-        grads, metrics = jax.grad(self.loss, has_aux=True)(params, batch, hyper)
+        grads, metrics = jax.grad(self.actor_critic_loss, has_aux=True)(params, batch, hyper)
         steps, opt_state = self._optimiser(hyper).update(grads, opt_state, params)
         return optax.apply_updates(params, steps), opt_state, metrics

@@ -24,7 +24,6 @@ from train.networks import mlp_layers
 from train.onpolicy import (
     OnPolicy,
     OnPolicyConfig,
-    gaussian_entropy,
     gaussian_kl,
     gaussian_log_prob,
 )
@@ -75,28 +74,20 @@ class ACKTR(OnPolicy):
 
     def init_opt(self, params, hyper):
         policy, value, _ = params
-        factors = {
-            "policy": [(jnp.zeros((w.shape[0] + 1,) * 2), jnp.zeros((w.shape[1],) * 2))
-                       for w, _ in mlp_layers(policy)],
-            "value": [(jnp.zeros((w.shape[0] + 1,) * 2), jnp.zeros((w.shape[1],) * 2))
-                      for w, _ in mlp_layers(value)],
-        }  # fmt: skip
+
+        def zero_factors(net_params):
+            # per dense layer: (inputs with a bias column)², (pre-activation gradients)²
+            return [
+                (jnp.zeros((w.shape[0] + 1,) * 2), jnp.zeros((w.shape[1],) * 2))
+                for w, _ in mlp_layers(net_params)
+            ]
+
+        factors = {"policy": zero_factors(policy), "value": zero_factors(value)}
         return {
             "factors": factors,
             "inverses": factors,
             "velocity": jax.tree.map(jnp.zeros_like, params),
         }
-
-    def loss(self, params, batch, hyper):
-        policy, value, log_std = params
-        mean = self.policy_net.apply(policy, batch["obs"])
-        log_prob = gaussian_log_prob(batch["action"], mean, log_std)
-        policy_loss = -jnp.mean(log_prob * self.advantages(batch["advantage"]))
-        v = self.value_net.apply(value, batch["obs"])[..., 0]
-        value_loss = jnp.mean((batch["target"] - v) ** 2)
-        entropy = gaussian_entropy(log_std)
-        total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
-        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
 
     def policy_kl(self, old, new, batch):
         """Mean KL(old policy || new policy) over the batch's observations."""
@@ -142,7 +133,7 @@ class ACKTR(OnPolicy):
 
     def learn(self, params, opt_state, batch, hyper, key, updates):
         cfg = self.cfg
-        grads, metrics = jax.grad(self.loss, has_aux=True)(params, batch, hyper)
+        grads, metrics = jax.grad(self.actor_critic_loss, has_aux=True)(params, batch, hyper)
         fresh = self.batch_factors(params, batch["obs"], key)
         decay = jnp.minimum(hyper["stats_decay"], updates / (updates + 1.0))
         factors = jax.tree.map(

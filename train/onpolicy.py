@@ -153,6 +153,19 @@ class OnPolicy:
     def advantages(self, adv):
         return normalize(adv) if self.cfg.normalize_advantages else adv
 
+    def actor_critic_loss(self, params, batch, hyper):
+        """A2C's and ACKTR's joint loss on a whole rollout: the policy gradient
+        ``-log π(a|s) · A`` plus ``vf_coef`` × the value MSE minus ``ent_coef`` × the entropy."""
+        policy, value, log_std = params
+        mean = self.policy_net.apply(policy, batch["obs"])
+        log_prob = gaussian_log_prob(batch["action"], mean, log_std)
+        policy_loss = -jnp.mean(log_prob * self.advantages(batch["advantage"]))
+        v = self.value_net.apply(value, batch["obs"])[..., 0]
+        value_loss = jnp.mean((batch["target"] - v) ** 2)
+        entropy = gaussian_entropy(log_std)
+        total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
+        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
+
     def init(self, key, hyper) -> OnPolicyState:
         k_pi, k_v, k_env, key = jax.random.split(key, 4)
         dummy = jnp.zeros((self.obs_dim,))
