@@ -20,10 +20,20 @@ from pathlib import Path
 
 import jax
 
-SENSORS = {"quantize": True, "latency": 2, "obs_noise": 0.003, "joint_offset": 0.01,
-           "backlash": 0.005}  # fmt: skip
-PHYSICS = {"rand_kp": 0.2, "rand_kv": 0.2, "rand_friction": 0.02, "rand_armature": 0.2,
-           "rand_mass": 0.2}  # fmt: skip
+SENSORS = {
+    "quantize": True,
+    "latency": 2,
+    "obs_noise": 0.003,
+    "joint_offset": 0.01,
+    "backlash": 0.005,
+}
+PHYSICS = {
+    "rand_kp": 0.2,
+    "rand_kv": 0.2,
+    "rand_friction": 0.02,
+    "rand_armature": 0.2,
+    "rand_mass": 0.2,
+}
 CASES = {"nominal": {}, "sensors": SENSORS, "full": {**SENSORS, **PHYSICS}}
 TARGET = 0.15
 

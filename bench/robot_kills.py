@@ -57,7 +57,7 @@ def write_policy(path: Path, steps: int = 20) -> Path:
             "goal": "fixed",
             "episode_length": steps,
             "termination": False,
-        },  # fmt: skip
+        },
         "algorithm": "ppo",
     }
     return save_policy(path, layers, np.zeros(15), np.ones(15), meta)
@@ -72,8 +72,21 @@ def torque_writes(emu: Emulator, since: int) -> list[int]:
 def kill_run(emu: Emulator, policy: Path, toml: Path, sig, delay: float) -> dict:
     """One run killed by ``sig`` (a signal or DOUBLE_CTRL_C) ``delay`` s after its first packet."""
     since = len(emu.received)
-    cmd = [sys.executable, "-m", "hardware.cli", "run", str(policy), "--config", str(toml),
-           "--port", emu.path, "--goal", "fixed", "--episodes", "1000"]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "hardware.cli",
+        "run",
+        str(policy),
+        "--config",
+        str(toml),
+        "--port",
+        emu.path,
+        "--goal",
+        "fixed",
+        "--episodes",
+        "1000",
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
     while len(emu.received) == since and proc.poll() is None:
@@ -137,8 +150,10 @@ def main() -> None:
     off = sum(r["torque_off"] for r in results)
     on = sum(r["torque_was_on"] for r in results)
     codes = sum(r["exit"] == r["expected_exit"] for r in results)
-    print(f"torque off after {off}/{len(results)} runs ({on} killed with torque on); "
-          f"exit status 128+signal in {codes}/{len(results)}")  # fmt: skip
+    print(
+        f"torque off after {off}/{len(results)} runs ({on} killed with torque on); "
+        f"exit status 128+signal in {codes}/{len(results)}"
+    )
     sys.exit(0 if off == codes == len(results) else 1)
 
 

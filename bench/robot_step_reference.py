@@ -32,12 +32,24 @@ def measure(policy_path: str, episodes: int, goal: str, reference: str) -> dict:
     full-bound step takes half a period) at a bus timing that survives a loaded machine: a
     1 Hz config (two 202 ms tries fit its period) whose loop runs on a 20x clock (a 50 ms real
     period) with a 2 rad/s speed cap."""
-    config = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=2.0,
-                         reset_timeout=200.0, step_reference=reference)  # fmt: skip
+    config = RobotConfig(
+        latency_timer_ms=100.0,
+        rate_hz=1.0,
+        moving_speed=2.0,
+        reset_timeout=200.0,
+        step_reference=reference,
+    )
     policy = load_policy(policy_path)
     with Emulator.for_config(config, transport="socket") as emu:
-        runner = Runner(config, policy, goal, emu.path, seed=0, out=lambda _: None,
-                        clock=lambda: SPEEDUP * time.monotonic())  # fmt: skip
+        runner = Runner(
+            config,
+            policy,
+            goal,
+            emu.path,
+            seed=0,
+            out=lambda _: None,
+            clock=lambda: SPEEDUP * time.monotonic(),
+        )
         start = time.monotonic()
         summary = runner.run(episodes)
     out = {k: summary[k] for k in KEYS}
@@ -52,8 +64,9 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--goal", default="random", choices=("fixed", "random"))
     args = parser.parse_args()
-    results = {ref: measure(args.policy, args.episodes, args.goal, ref)
-               for ref in ("command", "measured")}  # fmt: skip
+    results = {
+        ref: measure(args.policy, args.episodes, args.goal, ref) for ref in ("command", "measured")
+    }
     print(json.dumps(results, indent=2))
 
 

@@ -55,8 +55,13 @@ def main(argv=None) -> int:
             self.train_wall += time.perf_counter() - self.mark
             self.next_eval += args.eval_every
             m = sb3.evaluate(model, venv, run, cfg.backend, args.episodes)
-            curve.append({"env_steps": self.num_timesteps, "wall_s": self.train_wall,
-                          **{k: float(m[k]) for k in KEYS}})  # fmt: skip
+            curve.append(
+                {
+                    "env_steps": self.num_timesteps,
+                    "wall_s": self.train_wall,
+                    **{k: float(m[k]) for k in KEYS},
+                }
+            )
             print(json.dumps(curve[-1]), flush=True)
             save()
             self.mark = time.perf_counter()
@@ -65,10 +70,22 @@ def main(argv=None) -> int:
     def save() -> None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         best = {k: max(r[k] for r in curve) for k in KEYS[:3]}
-        args.out.write_text(json.dumps({"algo": algo, "env": ENV, "obs": "dict",
-                                        "backend": cfg.backend, "config": cfg.to_dict(),
-                                        "episodes": args.episodes, "best": best,
-                                        "curve": curve}, indent=2, default=str))  # fmt: skip
+        args.out.write_text(
+            json.dumps(
+                {
+                    "algo": algo,
+                    "env": ENV,
+                    "obs": "dict",
+                    "backend": cfg.backend,
+                    "config": cfg.to_dict(),
+                    "episodes": args.episodes,
+                    "best": best,
+                    "curve": curve,
+                },
+                indent=2,
+                default=str,
+            )
+        )
 
     model.learn(args.steps, callback=Evaluate())
     venv.close()

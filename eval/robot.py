@@ -33,8 +33,11 @@ def best_seed(run_dir) -> dict:
     if not path.is_file():
         raise RobotLogError(f"no summary.json in {run_dir}: is it a finished run directory?")
     evals = json.loads(path.read_text()).get("eval") or {}
-    scored = {int(k): v["return"] for k, v in evals.items()
-              if isinstance(v, dict) and _finite(v.get("return"))}  # fmt: skip
+    scored = {
+        int(k): v["return"]
+        for k, v in evals.items()
+        if isinstance(v, dict) and _finite(v.get("return"))
+    }
     if not scored:
         raise RobotLogError(f"{path} holds no per-seed evaluation returns: evaluate the run")
     seed = max(scored, key=lambda k: (scored[k], -k))  # ties: the lowest seed

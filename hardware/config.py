@@ -18,8 +18,25 @@ from hardware import widowx
 from hardware.kinematics import end_effector
 
 DEFAULT_PATH = Path(__file__).with_name("widowx_mk2.toml")
-BAUD_RATES = (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
-              1000000, 1152000, 2000000, 2500000, 3000000, 3500000, 4000000)  # fmt: skip
+BAUD_RATES = (
+    9600,
+    19200,
+    38400,
+    57600,
+    115200,
+    230400,
+    460800,
+    500000,
+    576000,
+    921600,
+    1000000,
+    1152000,
+    2000000,
+    2500000,
+    3000000,
+    3500000,
+    4000000,
+)
 """Baud rates dynamixel-sdk's PortHandler accepts."""
 
 STEP_REFERENCES = ("command", "measured")
@@ -116,11 +133,20 @@ _KEYS = {
     ("gripper", "ticks"): "gripper_ticks",
 }
 _VECTOR_SIZES = {
-    "action_bounds": 6, "target_low": 6, "target_high": 6, "reset_pose": 6,
-    "position_margin": 6, "tracking_error": 6,
-    "workspace_low": 3, "workspace_high": 3, "fixed_goal": 3, "goal_low": 3, "goal_high": 3,
-    "gripper_opening": 2, "gripper_ticks": 2,
-}  # fmt: skip
+    "action_bounds": 6,
+    "target_low": 6,
+    "target_high": 6,
+    "reset_pose": 6,
+    "position_margin": 6,
+    "tracking_error": 6,
+    "workspace_low": 3,
+    "workspace_high": 3,
+    "fixed_goal": 3,
+    "goal_low": 3,
+    "goal_high": 3,
+    "gripper_opening": 2,
+    "gripper_ticks": 2,
+}
 _SERVO_KEYS = ("dof", "id", "model", "inverted", "offset")
 
 

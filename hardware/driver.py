@@ -206,9 +206,14 @@ class Driver:
             state = {}
             for s in self.ticks.servos:
                 try:
-                    data = self._retry(lambda s=s: self._transact(
-                        s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1
-                    ), s, "read torque_enable", required=False)  # fmt: skip
+                    data = self._retry(
+                        lambda s=s: self._transact(
+                            s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1
+                        ),
+                        s,
+                        "read torque_enable",
+                        required=False,
+                    )
                 except ServoAlarm:  # it answered with an alarm bit: report its state as unknown
                     data = None
                 state[s.id] = None if data is None else data[0]
@@ -324,8 +329,11 @@ class Driver:
 
     def _read(self, s, name: str, length: int) -> list[int]:
         address = ADDR[name]
-        return self._retry(lambda: self._transact(s.id, sdk.INST_READ, [address, length], length),
-                           s, f"read {name}")  # fmt: skip
+        return self._retry(
+            lambda: self._transact(s.id, sdk.INST_READ, [address, length], length),
+            s,
+            f"read {name}",
+        )
 
     def _ping(self, s) -> tuple[int | None, int, int]:
         """PING, then read the model number: (model number, result, error)."""

@@ -34,8 +34,17 @@ from hardware import widowx
 
 TABLE_SIZE = 74
 TRANSPORTS = ("pty", "socket")
-FAULTS = ("timeout", "checksum", "short", "stale", "garbled", "overheat", "overload", "missing",
-          "stuck")  # fmt: skip
+FAULTS = (
+    "timeout",
+    "checksum",
+    "short",
+    "stale",
+    "garbled",
+    "overheat",
+    "overload",
+    "missing",
+    "stuck",
+)
 TEMPERATURE_LIMIT = 80  # °C where a real MX/AX raises its overheating bit
 RETURN_DELAY = 250  # control-table default (address 5): the reply waits 2 µs x this
 MX_P_GAIN = 32  # MX protocol 1.0 default P gain (address 28; D, I at 26, 27 are 0)
@@ -89,7 +98,11 @@ class Servo:
         self.table[5] = RETURN_DELAY
         if self.model.name == "AX-12A":
             self.table[26], self.table[27], self.table[28], self.table[29] = (
-                AX_MARGIN, AX_MARGIN, AX_SLOPE, AX_SLOPE)  # fmt: skip
+                AX_MARGIN,
+                AX_MARGIN,
+                AX_SLOPE,
+                AX_SLOPE,
+            )
         else:
             self.table[28] = MX_P_GAIN
         self.position = float(position)
@@ -165,8 +178,9 @@ class Servo:
 class Emulator:
     """The servo bus on a pty. ``start()``/``stop()`` or use it as a context manager."""
 
-    def __init__(self, servos=widowx.SERVOS, positions=None, record: int = 200_000,
-                 transport: str = "pty"):  # fmt: skip
+    def __init__(
+        self, servos=widowx.SERVOS, positions=None, record: int = 200_000, transport: str = "pty"
+    ):
         """``servos``: objects with ``id`` and ``model``; ``positions``: start ticks per ID.
 
         ``transport``: ``"pty"`` (``path`` is a device like ``/dev/pts/3``) or ``"socket"``

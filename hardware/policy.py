@@ -227,8 +227,17 @@ def _env(path: Path, env) -> None:
         raise PolicyFileError(
             f"{path}: meta env.termination = {env['termination']!r} must be true or false"
         )
-    for key in ("action_bounds", "target_low", "target_high", "workspace_low",
-                "workspace_high", "goal_low", "goal_high", "fixed_goal", "reset_pose"):  # fmt: skip
+    for key in (
+        "action_bounds",
+        "target_low",
+        "target_high",
+        "workspace_low",
+        "workspace_high",
+        "goal_low",
+        "goal_high",
+        "fixed_goal",
+        "reset_pose",
+    ):
         value = env.get(key)
         if value is None:
             continue
@@ -242,8 +251,9 @@ def _finite(value) -> bool:
 
 def _arrays(path: Path, arrays: dict, meta: dict):
     """Check every array's name, dtype, shape chain and values; the layers and statistics."""
-    unknown = sorted(k for k in arrays if k not in ("meta", "obs_mean", "obs_var")
-                     and not LAYER_KEY.match(k))  # fmt: skip
+    unknown = sorted(
+        k for k in arrays if k not in ("meta", "obs_mean", "obs_var") and not LAYER_KEY.match(k)
+    )
     if unknown:
         raise PolicyFileError(f"{path}: unknown entries {unknown}: not an mjx-reach policy file")
     for key in ("obs_mean", "obs_var", "output/kernel", "output/bias"):

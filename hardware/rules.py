@@ -32,8 +32,9 @@ def in_box(points, low, high, xp=np):
     return xp.all((points >= low) & (points <= high), axis=-1)
 
 
-def tick_grid(servos=widowx.SERVOS, gripper_opening=widowx.GRIPPER_OPENING,
-              gripper_ticks=(512, 812)) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def tick_grid(
+    servos=widowx.SERVOS, gripper_opening=widowx.GRIPPER_OPENING, gripper_ticks=(512, 812)
+) -> tuple[np.ndarray, np.ndarray]:
     """(base, size) of the six DoFs' tick grids, ``ACTUATED`` order: joint = base + k * size.
 
     Arm joints: one tick is the model's ``rad_per_tick`` and 0 rad lies on a tick (a

@@ -119,12 +119,15 @@ def metrics(episodes: list[Episode], control_dt: float) -> dict:
     reach time of None.
     """
     steps = max(len(e.distances) for e in episodes)
-    distances = np.array([e.distances + [e.distances[-1]] * (steps - len(e.distances))
-                          for e in episodes])  # fmt: skip
+    distances = np.array(
+        [e.distances + [e.distances[-1]] * (steps - len(e.distances)) for e in episodes]
+    )
     lengths = np.array([len(e.distances) for e in episodes])
     returns = np.array([sum(e.rewards) for e in episodes])
-    out = {k: (None if isinstance(v, float) and np.isnan(v) else v)
-           for k, v in episode_metrics(distances, lengths, returns).items()}  # fmt: skip
+    out = {
+        k: (None if isinstance(v, float) and np.isnan(v) else v)
+        for k, v in episode_metrics(distances, lengths, returns).items()
+    }
     out["episodes"] = len(episodes)
     out["std_return"] = float(np.std(returns))
     out["workspace_rejections"] = int(sum(e.rejected for e in episodes))
@@ -215,8 +218,9 @@ class Runner:
     def move_to_reset(self) -> None:
         """Send the reset pose and wait (at the capped speed) until the arm is there."""
         c = self.config
-        tolerance = np.array([c.reset_tolerance] * len(widowx.ARM_JOINTS)
-                             + [c.gripper_reset_tolerance])  # fmt: skip
+        tolerance = np.array(
+            [c.reset_tolerance] * len(widowx.ARM_JOINTS) + [c.gripper_reset_tolerance]
+        )
         self.driver.write_goal(self.reset_pose)
         deadline = self.clock() + c.reset_timeout
         while True:

@@ -141,8 +141,10 @@ def _hparams(tmp_path, text: str) -> str:
 
 
 HPARAMS = [
-    ("default: {gamma: 0.9}\nWidowxReach-Fixed-v0: {lerning_rate: 0.01}\n",
-     ["unknown key 'lerning_rate'", "did you mean 'learning_rate'", "my.yaml"]),
+    (
+        "default: {gamma: 0.9}\nWidowxReach-Fixed-v0: {lerning_rate: 0.01}\n",
+        ["unknown key 'lerning_rate'", "did you mean 'learning_rate'", "my.yaml"],
+    ),
     ("default: {gamma: 3}\n", ["gamma=3", "my.yaml"]),
     ("WidowxReach-Fixd-v0: {gamma: 0.9}\ndefault: {}\n", ["unknown section", "did you mean"]),
     ("gamma: 0.9\nnum_envs: -4\n", ["num_envs=-4", "my.yaml"]),
@@ -150,7 +152,7 @@ HPARAMS = [
     ("default: [1, 2\n", ["not valid YAML"]),
     ("default: 5\n", ["section 'default'", "mapping"]),
     ("default: {sim_dt: -1}\n", ["sim_dt=-1", "my.yaml"]),
-]  # fmt: skip
+]
 
 
 @pytest.mark.parametrize(("text", "words"), HPARAMS)

@@ -28,10 +28,12 @@ def test_speedup_is_measured_at_the_success_sb3_first_reached():
         "best": {"success_50mm": 0.6, "success_20mm": 0.2, "success_5mm": 0.0},
         "curve": [_row(100, 0.1, 0.0), _row(200, 0.6, 0.1), _row(300, 0.5, 0.2)],
     }
-    ours = {"time_to_success": [
-        {"algo": "sac_her", "curve": [_row(1.0, 0.3, 0.0), _row(2.0, 0.7, 0.3)]},
-        {"algo": "td3_her", "curve": [_row(1.5, 0.65, 0.1)]},
-    ]}  # fmt: skip
+    ours = {
+        "time_to_success": [
+            {"algo": "sac_her", "curve": [_row(1.0, 0.3, 0.0), _row(2.0, 0.7, 0.3)]},
+            {"algo": "td3_her", "curve": [_row(1.5, 0.65, 0.1)]},
+        ]
+    }
     rows = {(r["algo"], r["metric"]): r for r in bench.versus_sb3(ours, sb3)}
     assert set(rows) == {
         (a, m) for a in ("sac_her", "td3_her") for m in ("success_50mm", "success_20mm")

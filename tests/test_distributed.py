@@ -54,9 +54,15 @@ def _train(jobs: list[tuple[list[str], dict]]) -> list[str]:
     try:
         for args, extra in jobs:
             env = {**base, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1", **extra}
-            procs.append(subprocess.Popen([sys.executable, "-m", "train.cli", *args], env=env,
-                                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                          text=True))  # fmt: skip
+            procs.append(
+                subprocess.Popen(
+                    [sys.executable, "-m", "train.cli", *args],
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                )
+            )
         outputs = []
         for p in procs:
             outputs.append(p.communicate(timeout=TIMEOUT_S)[0])
@@ -71,8 +77,14 @@ def _train(jobs: list[tuple[list[str], dict]]) -> list[str]:
 
 def _pair(port: int) -> list[dict]:
     """The settings of the two processes of a distributed run on localhost."""
-    return [{"JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}", "JAX_NUM_PROCESSES": "2",
-             "JAX_PROCESS_ID": str(k)} for k in range(2)]  # fmt: skip
+    return [
+        {
+            "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
+            "JAX_NUM_PROCESSES": "2",
+            "JAX_PROCESS_ID": str(k),
+        }
+        for k in range(2)
+    ]
 
 
 def _curves(run_dir: Path) -> dict[str, list[dict]]:
@@ -132,8 +144,9 @@ def test_two_processes_train_as_one(algo, tmp_path):
     summary_one = json.loads((one / "summary.json").read_text())
     summary_two = json.loads((pair / "summary.json").read_text())
     for key in ("return", "final_distance", "success_50mm"):
-        assert summary_two["eval_mean"][key] == pytest.approx(summary_one["eval_mean"][key],
-                                                              rel=1e-4, abs=1e-5)  # fmt: skip
+        assert summary_two["eval_mean"][key] == pytest.approx(
+            summary_one["eval_mean"][key], rel=1e-4, abs=1e-5
+        )
     # only process 0 wrote the shared files: the same set as one process, one TensorBoard
     # writer per seed and session, no per-process copies; the checkpoints hold both
     # processes' shards

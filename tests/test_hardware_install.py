@@ -27,8 +27,13 @@ def test_robot_check_builds_a_fresh_venv_and_runs_against_the_emulator():
     """``robot/check.sh --worktree`` (``make robot-check`` does the same from a clean clone of
     HEAD): a fresh venv holds exactly dynamixel-sdk, mjx-reach-robot, numpy, pyserial and
     ``mjx-reach-robot run`` finishes an episode there. Needs PyPI (or a pip mirror)."""
-    out = subprocess.run(["bash", "robot/check.sh", "--worktree"], cwd=ROOT, capture_output=True,
-                         text=True, timeout=900)  # fmt: skip
+    out = subprocess.run(
+        ["bash", "robot/check.sh", "--worktree"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     assert "installed besides pip/setuptools: dynamixel-sdk mjx-reach-robot numpy pyserial" in (
         out.stdout

@@ -89,8 +89,15 @@ def test_metrics_follow_spec_definitions():
 
 def test_full_episodes_through_the_sdk(emu, tmp_path):
     policy = make_policy(tmp_path / "p.npz", steps=15)
-    runner = Runner(FAST, policy, "fixed", emu.path, log_dir=tmp_path / "log", clock=fast_clock,
-                    out=lambda s: None)  # fmt: skip
+    runner = Runner(
+        FAST,
+        policy,
+        "fixed",
+        emu.path,
+        log_dir=tmp_path / "log",
+        clock=fast_clock,
+        out=lambda s: None,
+    )
     summary = runner.run(2)
     wait_torque_off(emu)
     assert summary["episodes"] == 2
@@ -119,8 +126,16 @@ def test_full_episodes_through_the_sdk(emu, tmp_path):
 
 def test_random_goals_lie_in_the_goal_region(emu, tmp_path):
     policy = make_policy(tmp_path / "p.npz", goal="random", steps=3)
-    runner = Runner(FAST, policy, "random", emu.path, log_dir=tmp_path, seed=3, clock=fast_clock,
-                    out=lambda s: 0)  # fmt: skip
+    runner = Runner(
+        FAST,
+        policy,
+        "random",
+        emu.path,
+        log_dir=tmp_path,
+        seed=3,
+        clock=fast_clock,
+        out=lambda s: 0,
+    )
     runner.run(3)
     goals = []
     for i in range(3):
@@ -238,12 +253,16 @@ def test_a_stuck_joint_is_a_tracking_stop(emu, tmp_path):
     config = FAST.with_overrides(tracking_error=(0.03,) * 5 + (0.005,), tracking_steps=3)
     always = make_policy(tmp_path / "p.npz", steps=40, hidden=())  # a linear policy
     layers = ((np.zeros((15, 6)), np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])),)  # joint_3 up
-    policy = load_policy(save_policy(tmp_path / "q.npz", layers, always.obs_mean,
-                                     always.obs_var, always.meta))  # fmt: skip
+    policy = load_policy(
+        save_policy(tmp_path / "q.npz", layers, always.obs_mean, always.obs_var, always.meta)
+    )
     runner = Runner(config, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
     emu.inject(3, "stuck", after=30)  # after the reset, while joint_3 is commanded to move
-    with pytest.raises(SafetyStop, match=r"joint_3 stayed further than safety.tracking_error "
-                       r"from the command for 3 steps"):  # fmt: skip
+    with pytest.raises(
+        SafetyStop,
+        match=r"joint_3 stayed further than safety.tracking_error "
+        r"from the command for 3 steps",
+    ):
         runner.run(1)
     wait_torque_off(emu)
 
@@ -257,8 +276,14 @@ def test_the_gripper_must_reach_its_reset_opening_within_a_millimetre(tmp_path):
     start = dict(zip(tm.ids, map(int, tm.to_ticks(pose)), strict=True))
     with Emulator(config.servos, start, transport="socket") as emu:
         emu.inject(6, "stuck")
-        runner = Runner(config, make_policy(tmp_path / "p.npz"), "fixed", emu.path,
-                        clock=fast_clock, out=lambda s: 0)  # fmt: skip
+        runner = Runner(
+            config,
+            make_policy(tmp_path / "p.npz"),
+            "fixed",
+            emu.path,
+            clock=fast_clock,
+            out=lambda s: 0,
+        )
         with pytest.raises(RunFailed, match="did not reach the reset pose"):
             runner.run(1)
         wait_torque_off(emu)
@@ -287,8 +312,9 @@ def test_non_finite_action_at_run_time_is_a_safety_stop(emu, tmp_path):
 
 def test_missing_servo_at_start_never_enables_torque(emu, tmp_path):
     emu.inject(2, "missing")
-    runner = Runner(FAST, make_policy(tmp_path / "p.npz"), "fixed", emu.path, clock=fast_clock,
-                    out=lambda s: 0)  # fmt: skip
+    runner = Runner(
+        FAST, make_policy(tmp_path / "p.npz"), "fixed", emu.path, clock=fast_clock, out=lambda s: 0
+    )
     with pytest.raises(RunFailed, match=r"servo ID\(s\) 2 \(joint_2\) do not answer"):
         runner.run(1)
     enable = widowx.CONTROL_TABLE["torque_enable"][0]
@@ -309,8 +335,14 @@ def test_signals_end_with_torque_off(emu, tmp_path, sig):
             os.kill(os.getpid(), sig)
         return fast_clock()
 
-    runner = Runner(FAST, make_policy(tmp_path / "p.npz", steps=200), "fixed", emu.path,
-                    clock=clock, out=lambda s: 0)  # fmt: skip
+    runner = Runner(
+        FAST,
+        make_policy(tmp_path / "p.npz", steps=200),
+        "fixed",
+        emu.path,
+        clock=clock,
+        out=lambda s: 0,
+    )
     # Python's Ctrl-C handler, even where SIGINT came ignored (`nohup`, a `cmd &` job)
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     before = signal.getsignal(signal.SIGTERM)
@@ -373,8 +405,14 @@ def test_a_stall_moves_the_schedule_instead_of_bursting(emu, tmp_path):
             time.sleep(5 * FAST.control_dt / SPEEDUP)  # the stall, mid-episode
         return fast_clock()
 
-    runner = Runner(FAST, make_policy(tmp_path / "p.npz", steps=12), "fixed", emu.path,
-                    clock=clock, out=lambda s: 0)  # fmt: skip
+    runner = Runner(
+        FAST,
+        make_policy(tmp_path / "p.npz", steps=12),
+        "fixed",
+        emu.path,
+        clock=clock,
+        out=lambda s: 0,
+    )
     summary = runner.run(1)
     assert summary["late_steps"] >= 1  # (a loaded machine adds stalls of its own)
     writes = [t for t, _ in emu.goal_writes()][1:]  # real times of the step commands

@@ -34,7 +34,7 @@ def test_linear_gaussian_layer_natural_gradient_matches_the_dense_fisher():
         sample = jax.lax.stop_gradient(mean + jnp.exp(log_std) * noise)
         return gaussian_log_prob(sample, mean, jnp.full(d_out, log_std))
 
-    (a, g), = kfac.layer_factors([(w, b)], x, "tanh", sampled_log_lik)  # fmt: skip
+    ((a, g),) = kfac.layer_factors([(w, b)], x, "tanh", sampled_log_lik)
     grad = jax.random.normal(k_g, (d_in + 1, d_out))  # any gradient of [W; b]
     damping = 1e-8
     a_inv, g_inv = kfac.damped_inverses(a, g, damping, iters=60)

@@ -44,8 +44,9 @@ def test_seeds_train_apart_and_export_the_deterministic_actor(tmp_path, algo):
     state, metrics = two_seeds(trainer, cfg)
     assert int(state.env_steps[0]) == 2 * trainer.steps_per_chunk
     assert all(np.all(np.isfinite(v)) for k, v in metrics.items() if k not in EPISODE_KEYS)
-    assert not np.allclose(state.policy["params"]["output"]["kernel"][0],
-                           state.policy["params"]["output"]["kernel"][1])  # fmt: skip
+    assert not np.allclose(
+        state.policy["params"]["output"]["kernel"][0], state.policy["params"]["output"]["kernel"][1]
+    )
     seed_state = jax.tree.map(lambda x: x[1], state)
     env_args = dict(env_name="WidowxReach-Fixed-v0", env_kwargs={"obs": "paper"})
     exported = trainer.export(seed_state)
@@ -84,9 +85,16 @@ LEARN = {
 def test_learns_fixed_goal(tmp_path, algo):
     """Env1 at CPU scale (16 envs and reward -d as bundled, 200k steps, about a minute on
     two loaded cores): deterministic SR@50 >= 0.9."""
-    run = RunConfig(algo=algo, env="WidowxReach-Fixed-v0", obs="paper", total_steps=200_000,
-                    env_options={"reward": "distance"}, run="learn", runs_dir=str(tmp_path),
-                    eval_episodes=20)  # fmt: skip
+    run = RunConfig(
+        algo=algo,
+        env="WidowxReach-Fixed-v0",
+        obs="paper",
+        total_steps=200_000,
+        env_options={"reward": "distance"},
+        run="learn",
+        runs_dir=str(tmp_path),
+        eval_episodes=20,
+    )
     cfg = TRAINERS[algo].Config(num_envs=16, **LEARN[algo])
     summary = train(run, cfg, quiet=True)
     assert summary["eval_mean"]["success_50mm"] >= 0.9

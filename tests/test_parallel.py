@@ -24,10 +24,17 @@ train(run, cfg, quiet=True)
 
 
 def run_on(devices: int, runs_dir) -> list[dict]:
-    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}",
-           "JAX_PLATFORMS": "cpu"}  # fmt: skip
-    subprocess.run([sys.executable, "-c", SCRIPT, str(runs_dir), str(devices)], env=env,
-                   check=True, timeout=600)  # fmt: skip
+    env = {
+        **os.environ,
+        "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}",
+        "JAX_PLATFORMS": "cpu",
+    }
+    subprocess.run(
+        [sys.executable, "-c", SCRIPT, str(runs_dir), str(devices)],
+        env=env,
+        check=True,
+        timeout=600,
+    )
     with open(runs_dir / "p" / "seed_1" / "curve.csv", newline="") as f:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
 

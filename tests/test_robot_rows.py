@@ -54,8 +54,9 @@ def test_robot_logs_make_env3_and_env4_rows_in_the_table_layout(tmp_path):
         policy = make_policy(tmp_path / f"{goal}.npz", goal=goal, steps=4)
         with Emulator.for_config(FAST, transport="socket") as emu:
             log = tmp_path / f"log_{goal}"
-            Runner(FAST, policy, goal, emu.path, log_dir=log, clock=fast_clock,
-                   out=lambda s: 0).run(2)  # fmt: skip
+            Runner(
+                FAST, policy, goal, emu.path, log_dir=log, clock=fast_clock, out=lambda s: 0
+            ).run(2)
         logs.append(log)
     rows = robot_rows(logs + [logs[0]])  # the fixed log twice: mean ± std over two
     assert [r.env[:4] for r in rows] == ["Env3", "Env4"]

@@ -45,8 +45,9 @@ def observed_joints(state) -> np.ndarray:
 
 def test_off_is_the_nominal_program():
     nominal = mjx_reach.make(ENV2)
-    off = mjx_reach.make(ENV2, **mjx_reach.env_config(ENV2, latency=3, quantize=True).nominal()
-                         .to_dict())  # fmt: skip
+    off = mjx_reach.make(
+        ENV2, **mjx_reach.env_config(ENV2, latency=3, quantize=True).nominal().to_dict()
+    )
     assert nominal.info_keys == off.info_keys == ("goal", "target", "ee")
     key, action = jax.random.PRNGKey(0), jnp.full(6, 0.3)
     state = nominal.reset(key)
@@ -142,9 +143,18 @@ def test_physics_randomisation_and_obstacle_contacts(batched_env):
     """Per-env MJX model arrays are the drawn multiples of the nominal ones; an obstacle on the
     gripper gives MJX contacts and the collision penalty."""
     ee = tuple(float(v) for v in mjx_reach.make(ENV2)._reset_ee)
-    options = dict(dynamics="position", rand_kp=0.3, rand_kv=0.3, rand_friction=0.05,
-                   rand_armature=0.3, rand_mass=0.3, obstacle=True, obstacle_pos=ee,
-                   obstacle_radius=0.02, goal="fixed")  # fmt: skip
+    options = dict(
+        dynamics="position",
+        rand_kp=0.3,
+        rand_kv=0.3,
+        rand_friction=0.05,
+        rand_armature=0.3,
+        rand_mass=0.3,
+        obstacle=True,
+        obstacle_pos=ee,
+        obstacle_radius=0.02,
+        goal="fixed",
+    )
     env, reset, step = batched_env("WidowxReach-Fixed-v0", **options)
     state = reset(keys())
     dr = state.info["dr"]
@@ -226,8 +236,14 @@ def _tiny_run(runs_dir, name: str, **options):
     ]
     export = PolicyExport(layers, np.zeros(9), np.ones(9), False, "tanh", "tanh")
     env_kwargs = {"episode_length": 20, "termination": False, **options}
-    export_policy(runs_dir / name / "seed_0" / "policy.npz", export, algorithm="ppo", seed=0,
-                  env_name="WidowxReach-Fixed-v0", env_kwargs=env_kwargs)  # fmt: skip
+    export_policy(
+        runs_dir / name / "seed_0" / "policy.npz",
+        export,
+        algorithm="ppo",
+        seed=0,
+        env_name="WidowxReach-Fixed-v0",
+        env_kwargs=env_kwargs,
+    )
     return runs_dir / name
 
 

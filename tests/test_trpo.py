@@ -97,8 +97,14 @@ def test_a_step_that_would_break_the_kl_bound_is_shrunk():
 
 def test_trainer_policy_step_respects_max_kl_and_vmaps_over_seeds():
     env = make_env("WidowxReach-Fixed-v0", {"obs": "paper"})
-    cfg = TRPOConfig(num_envs=8, rollout_len=8, hidden=(16, 16), updates_per_chunk=2,
-                     vf_minibatches=2, vf_epochs=2)  # fmt: skip
+    cfg = TRPOConfig(
+        num_envs=8,
+        rollout_len=8,
+        hidden=(16, 16),
+        updates_per_chunk=2,
+        vf_minibatches=2,
+        vf_epochs=2,
+    )
     trainer = TRPO(env, cfg)
     hyper = jax.tree.map(lambda x: jnp.stack([x, x]), cfg.hyper())
     keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])

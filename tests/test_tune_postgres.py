@@ -45,8 +45,9 @@ def _binaries() -> Path | None:
     found = shutil.which("initdb")
     if found and shutil.which("postgres"):
         return Path(found).resolve().parent
-    versions = sorted(glob.glob("/usr/lib/postgresql/*/bin/initdb"),
-                      key=lambda p: int(Path(p).parts[-3]))  # fmt: skip
+    versions = sorted(
+        glob.glob("/usr/lib/postgresql/*/bin/initdb"), key=lambda p: int(Path(p).parts[-3])
+    )
     return Path(versions[-1]).parent if versions else None
 
 
@@ -63,8 +64,10 @@ def _server_user() -> dict:
     try:
         entry = pwd.getpwnam("postgres")
     except KeyError:
-        pytest.skip("running as root and no 'postgres' user to run PostgreSQL as "
-                    "(apt-get install postgresql creates it)")  # fmt: skip
+        pytest.skip(
+            "running as root and no 'postgres' user to run PostgreSQL as "
+            "(apt-get install postgresql creates it)"
+        )
     return {"user": entry.pw_uid, "group": entry.pw_gid}
 
 
@@ -82,9 +85,13 @@ def postgres_url():
     if as_user:
         os.chown(root, as_user["user"], as_user["group"])
     data, log = root / "data", root / "server.log"
-    init = subprocess.run([bin_dir / "initdb", "-D", data, "-U", "mjx", "--auth=trust",
-                           "--no-sync", "-E", "UTF8"], capture_output=True, text=True,
-                          timeout=TIMEOUT_S, **as_user)  # fmt: skip
+    init = subprocess.run(
+        [bin_dir / "initdb", "-D", data, "-U", "mjx", "--auth=trust", "--no-sync", "-E", "UTF8"],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT_S,
+        **as_user,
+    )
     if init.returncode:
         shutil.rmtree(root, ignore_errors=True)
         pytest.skip(f"initdb failed: {init.stderr.strip().splitlines()[-1:]}")
@@ -92,9 +99,24 @@ def postgres_url():
     with open(log, "w") as out:
         if as_user:
             os.chown(log, as_user["user"], as_user["group"])
-        server = subprocess.Popen([bin_dir / "postgres", "-D", data, "-p", str(port),
-                                   "-h", "127.0.0.1", "-k", root, "-c", "fsync=off"],
-                                  stdout=out, stderr=subprocess.STDOUT, **as_user)  # fmt: skip
+        server = subprocess.Popen(
+            [
+                bin_dir / "postgres",
+                "-D",
+                data,
+                "-p",
+                str(port),
+                "-h",
+                "127.0.0.1",
+                "-k",
+                root,
+                "-c",
+                "fsync=off",
+            ],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            **as_user,
+        )
     try:
         admin = f"postgresql://mjx@127.0.0.1:{port}/postgres"
         deadline = time.monotonic() + 120
@@ -119,10 +141,36 @@ def postgres_url():
 
 
 def _command(url: str, space: Path, out: Path) -> list[str]:
-    return [sys.executable, "-m", "train.cli", "tune", "--algo", "sb3_a2c", "--trials", "4",
-            "--steps", "400", "--search", str(space), "--set", "log_every=100",
-            "--set", "num_envs=2", "--storage", url, "--study", STUDY, "--eval-episodes", "2",
-            "--startup-trials", "1", "--warmup-chunks", "0", "--out", str(out)]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "train.cli",
+        "tune",
+        "--algo",
+        "sb3_a2c",
+        "--trials",
+        "4",
+        "--steps",
+        "400",
+        "--search",
+        str(space),
+        "--set",
+        "log_every=100",
+        "--set",
+        "num_envs=2",
+        "--storage",
+        url,
+        "--study",
+        STUDY,
+        "--eval-episodes",
+        "2",
+        "--startup-trials",
+        "1",
+        "--warmup-chunks",
+        "0",
+        "--out",
+        str(out),
+    ]
 
 
 @pytest.mark.slow
@@ -138,8 +186,16 @@ def test_two_commands_share_a_postgres_study(postgres_url, tmp_path):
             cwd = tmp_path / f"machine_{k}"
             cwd.mkdir()
             cmd = _command(postgres_url, tmp_path / "space.yaml", cwd / "best.yaml")
-            workers.append(subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.PIPE,
-                                            stderr=subprocess.STDOUT, text=True))  # fmt: skip
+            workers.append(
+                subprocess.Popen(
+                    cmd,
+                    cwd=cwd,
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                )
+            )
         outputs = [w.communicate(timeout=TIMEOUT_S)[0] for w in workers]
     finally:
         for w in workers:

@@ -418,8 +418,10 @@ def resolve(
     On the CPU platform (``run.platform``, or a layer's ``platform`` key; ``auto`` detects it)
     the bundled file's ``cpu`` section applies after its other sections.
     """
-    layers = [o if isinstance(o, tuple) else (f"override layer {i + 1}", o)
-              for i, o in enumerate(overrides)]  # fmt: skip
+    layers = [
+        o if isinstance(o, tuple) else (f"override layer {i + 1}", o)
+        for i, o in enumerate(overrides)
+    ]
     for where, values in layers:
         if not isinstance(values, dict):
             raise ConfigError(f"{where} must hold a mapping of keys to values")
