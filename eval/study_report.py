@@ -183,7 +183,8 @@ def study_curves(cells: list[StudyCell], family: str, out: Path) -> list[Path]:
 
     paths = []
     for env in ENV_LABELS:
-        mine = {c.algo: c for c in cells if c.family == family and c.env == env and c.curves}
+        mine = {c.algo.removeprefix("sb3_"): c for c in cells  # SB3 rows in the same panels
+                if c.family == family and c.env == env and c.curves}  # fmt: skip
         if not mine:
             continue
         fig, axes = plt.subplots(len(CURVE_METRICS), len(PANELS), figsize=(14, 7), squeeze=False)
@@ -300,9 +301,9 @@ def findings(cells: list[StudyCell]) -> str:
         ok = (set(beat) == her) if her else None
         lines.append(f"4. *Only the HER agents beat the random policy on Env2* — {verdict(ok)}: "
                      f"random {rnd_mean['return']:.3f} (beating it: return above random + 2 std "
-                     f"= {bar:.3f}); above it: {', '.join(beat) or 'none'}. With the paper "
-                     "observation the goal is not observed, so only the HER agents (dict "
-                     "observation) can aim at it.")  # fmt: skip
+                     f"= {bar:.3f}); above it: {', '.join(beat) or 'none'}. The paper "
+                     "observation holds no goal: a non-HER agent can at best aim at the goal "
+                     "region's centre, which can lift it a little above random.")  # fmt: skip
     pairs = [(b, f"{b}_her") for b in ("sac", "td3")]
     rows = [(b, h, env) for env, d in ((env1, e1), (env2, e2)) for b, h in pairs
             if b in d and h in d]  # fmt: skip
