@@ -63,11 +63,27 @@ class Scale:
 
 FULL_SCALE = Scale()
 """The study's protocol."""
-CPU_SCALE = Scale(seeds=3, steps=20_000, episodes=20, tune_trials=8, tune_steps=2_000,
-                  tune_batch=4, mjx_steps=20_000, checkpoint_every=5)  # fmt: skip
+CPU_SCALE = Scale(
+    seeds=3,
+    steps=20_000,
+    episodes=20,
+    tune_trials=8,
+    tune_steps=2_000,
+    tune_batch=4,
+    mjx_steps=20_000,
+    checkpoint_every=5,
+)
 """``--cpu``: a 2-core CPU in tens of minutes; every number on the page says this scale."""
-TINY_SCALE = Scale(seeds=2, steps=1, episodes=10, tune_trials=2, tune_steps=1, tune_batch=2,
-                   mjx_steps=1, checkpoint_every=1)  # fmt: skip
+TINY_SCALE = Scale(
+    seeds=2,
+    steps=1,
+    episodes=10,
+    tune_trials=2,
+    tune_steps=1,
+    tune_batch=2,
+    mjx_steps=1,
+    checkpoint_every=1,
+)
 """``--tiny``: one chunk per run and per trial: checks the pipeline end to end."""
 
 SB3_DEFAULT = ("sb3_a2c", "sb3_ppo", "sb3_trpo")
@@ -86,16 +102,25 @@ STUDY_SIZES = {
         buffer_size=200_000,
         learning_starts=1000,
         hidden=(64, 64),
-    ),  # fmt: skip
+    ),
 }
 """Study-family sizes (applied where the config has the field): the study's 8 parallel envs
 for A2C/ACKTR/PPO; for the off-policy agents 16 envs × 4 gradient steps on 256-transition
 batches (update-to-data 1/4) and Stable-Baselines' 64×64 networks, so a 200k-step seed keeps
 its whole history in the buffer."""
 
-TINY = dict(num_envs=16, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=1,
-            iterations_per_chunk=2, hidden=(16, 16), batch_size=32, learning_starts=32,
-            buffer_size=3200)  # fmt: skip
+TINY = dict(
+    num_envs=16,
+    rollout_len=8,
+    minibatches=2,
+    epochs=2,
+    updates_per_chunk=1,
+    iterations_per_chunk=2,
+    hidden=(16, 16),
+    batch_size=32,
+    learning_starts=32,
+    buffer_size=3200,
+)
 """Tiny settings (``--tiny``), each applied where the algorithm's config has the field."""
 
 
@@ -131,8 +156,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--mjx-steps", type=int, help="env steps per seed, mjx family (bundled)")
     p.add_argument("--runs-dir", type=Path, default=Path("runs/study"), help="run directories")
     p.add_argument("--out", type=Path, default=Path("docs/results.md"), help="the report")
-    p.add_argument("--no-transfer", action="store_true",
-                   help="no position/PyBullet rows for the best seed")  # fmt: skip
+    p.add_argument(
+        "--no-transfer", action="store_true", help="no position/PyBullet rows for the best seed"
+    )
     p.add_argument("--retrain", action="store_true", help="redo every phase of the cells run")
     p.add_argument("--time-limit", type=float, help="start no phase after this many seconds")
     p.add_argument("--no-report", action="store_true", help="run the phases only")
@@ -144,8 +170,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     scale.add_argument("--tiny", action="store_true", help="CPU smoke test (TINY_SCALE)")
     args = p.parse_args(argv)
     base = TINY_SCALE if args.tiny else CPU_SCALE if args.cpu else FULL_SCALE
-    given = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes,
-             "tune_trials": args.trials, "mjx_steps": args.mjx_steps}  # fmt: skip
+    given = {
+        "seeds": args.seeds,
+        "steps": args.steps,
+        "episodes": args.episodes,
+        "tune_trials": args.trials,
+        "mjx_steps": args.mjx_steps,
+    }
     args.scale = dataclasses.replace(base, **{k: v for k, v in given.items() if v is not None})
     args.no_transfer = args.no_transfer or args.tiny
     return args
@@ -232,12 +263,30 @@ def tune_cell(cell: Cell, args, tune_dir: Path) -> dict:
     scale = args.scale
     tune_dir.mkdir(parents=True, exist_ok=True)
     fixed = study_overrides(cell, args)
-    argv = ["tune", "--algo", cell.algo, "--env", cell.env, "--obs", cell.obs,
-            "--trials", str(scale.tune_trials), "--steps", str(scale.tune_steps),
-            "--batch", str(scale.tune_batch), "--study", cell.name,
-            "--storage", f"sqlite:///{tune_dir / 'optuna.db'}",
-            "--out", str(tune_dir / "best.yaml"),
-            "--eval-episodes", str(scale.episodes), "--fail-stale"]  # fmt: skip
+    argv = [
+        "tune",
+        "--algo",
+        cell.algo,
+        "--env",
+        cell.env,
+        "--obs",
+        cell.obs,
+        "--trials",
+        str(scale.tune_trials),
+        "--steps",
+        str(scale.tune_steps),
+        "--batch",
+        str(scale.tune_batch),
+        "--study",
+        cell.name,
+        "--storage",
+        f"sqlite:///{tune_dir / 'optuna.db'}",
+        "--out",
+        str(tune_dir / "best.yaml"),
+        "--eval-episodes",
+        str(scale.episodes),
+        "--fail-stale",
+    ]
     for key, value in fixed.items():
         argv += ["--set", f"{key}={_yaml_value(value)}"]
     t0 = time.perf_counter()
@@ -280,15 +329,22 @@ def train_cell(cell: Cell, args, run_dir: Path, tuned: dict) -> None:
         return
     shutil.rmtree(run_dir, ignore_errors=True)  # cut off before its first checkpoint
     config_cls = get(cell.algo).config_class()
-    flags = {"obs": cell.obs, "seeds": scale.seeds, "run": cell.name,
-             "runs_dir": str(run_dir.parent), "eval_episodes": scale.episodes,
-             "checkpoint_every": scale.checkpoint_every}  # fmt: skip
+    flags = {
+        "obs": cell.obs,
+        "seeds": scale.seeds,
+        "run": cell.name,
+        "runs_dir": str(run_dir.parent),
+        "eval_episodes": scale.episodes,
+        "checkpoint_every": scale.checkpoint_every,
+    }
     if cell.family == "study":
         overrides = [study_overrides(cell, args), tuned, {**flags, "total_steps": scale.steps}]
     elif cell.family == "sb3":
         envs = 1 if cell.algo in SB3_ONE_ENV or "her" in cell.algo else 8
-        overrides = [{**STUDY_REWARD_OPTION, "num_envs": envs},
-                     {**flags, "total_steps": 1_000 if args.tiny else scale.steps}]  # fmt: skip
+        overrides = [
+            {**STUDY_REWARD_OPTION, "num_envs": envs},
+            {**flags, "total_steps": 1_000 if args.tiny else scale.steps},
+        ]
     else:
         budget = {"total_steps": scale.mjx_steps} if scale.mjx_steps else {}
         sizes = _fit(TINY, config_cls) if args.tiny else {}
@@ -297,8 +353,9 @@ def train_cell(cell: Cell, args, run_dir: Path, tuned: dict) -> None:
 
             sizes = {**OFFPOLICY_CPU, **sizes}
         overrides = [sizes, {**flags, **budget}]
-    run, cfg = resolve(config_cls, RunConfig(algo=cell.algo, env=cell.env), overrides, cell.env,
-                       cell.obs)  # fmt: skip
+    run, cfg = resolve(
+        config_cls, RunConfig(algo=cell.algo, env=cell.env), overrides, cell.env, cell.obs
+    )
     train(run, cfg, quiet=True)
 
 
@@ -308,8 +365,12 @@ def eval_cell(run_dir: Path, episodes: int) -> dict:
     from eval.evaluate import evaluate_run, load_run
 
     result = evaluate_run(load_run(run_dir), "mjx", episodes)
-    data = {"episodes": episodes, "per_seed": result.per_seed, "random": result.random,
-            "timing": result.timing}  # fmt: skip
+    data = {
+        "episodes": episodes,
+        "per_seed": result.per_seed,
+        "random": result.random,
+        "timing": result.timing,
+    }
     (run_dir / "eval_mjx.json").write_text(json.dumps(data, indent=2, default=float))
     return data
 
@@ -330,12 +391,14 @@ def best_cell(run_dir: Path, episodes: int, transfer: bool) -> dict:
     if transfer and "position" not in out:
         single = policy_run(run_dir / "best_policy.npz")
         single.policies[0].meta["env"]["dynamics"] = "position"
-        out["position"] = next(iter(evaluate_run(single, "mjx", episodes, random=False)
-                                    .per_seed.values()))  # fmt: skip
+        out["position"] = next(
+            iter(evaluate_run(single, "mjx", episodes, random=False).per_seed.values())
+        )
     if transfer and "pybullet" not in out:
         try:
-            bullet = evaluate_run(policy_run(run_dir / "best_policy.npz"), "pybullet", episodes,
-                                  random=False)  # fmt: skip
+            bullet = evaluate_run(
+                policy_run(run_dir / "best_policy.npz"), "pybullet", episodes, random=False
+            )
             out["pybullet"] = next(iter(bullet.per_seed.values()))
         except EvalError as exc:
             out["pybullet_skipped"] = str(exc)
@@ -348,16 +411,27 @@ def _pybullet_pending(run_dir: Path, args) -> bool:
     import importlib.util
 
     best = json.loads((run_dir / "best.json").read_text())
-    return ("pybullet_skipped" in best and not args.no_transfer
-            and importlib.util.find_spec("pybullet") is not None)  # fmt: skip
+    return (
+        "pybullet_skipped" in best
+        and not args.no_transfer
+        and importlib.util.find_spec("pybullet") is not None
+    )
 
 
 def log_phase(run_dir: Path, cell: Cell, phase: str, seconds: float, **extra) -> None:
     import jax
 
-    row = {"cell": cell.name, "family": cell.family, "algo": cell.algo, "env": cell.env,
-           "phase": phase, "seconds": round(seconds, 2), "device": jax.devices()[0].device_kind,
-           "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **extra}  # fmt: skip
+    row = {
+        "cell": cell.name,
+        "family": cell.family,
+        "algo": cell.algo,
+        "env": cell.env,
+        "phase": phase,
+        "seconds": round(seconds, 2),
+        "device": jax.devices()[0].device_kind,
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **extra,
+    }
     run_dir.mkdir(parents=True, exist_ok=True)
     with open(run_dir / "phases.jsonl", "a") as f:
         f.write(json.dumps(row) + "\n")
@@ -396,8 +470,14 @@ def run_cell(cell: Cell, args, t_start: float, best: bool) -> bool:
                 return False
             t0 = time.perf_counter()
             prov = tune_cell(cell, args, tune_dir)
-            log_phase(tune_dir, cell, "tune", time.perf_counter() - t0, trials=prov["trials"],
-                      best_value=prov["best_value"])  # fmt: skip
+            log_phase(
+                tune_dir,
+                cell,
+                "tune",
+                time.perf_counter() - t0,
+                trials=prov["trials"],
+                best_value=prov["best_value"],
+            )
         tuned = sections(load_yaml(tune_dir / "best.yaml"), cell.env, cell.obs)
         tuned.pop("obs", None)
     if not (run_dir / "summary.json").is_file():
@@ -406,9 +486,16 @@ def run_cell(cell: Cell, args, t_start: float, best: bool) -> bool:
         t0 = time.perf_counter()
         train_cell(cell, args, run_dir, tuned)
         summary = json.loads((run_dir / "summary.json").read_text())
-        log_phase(run_dir, cell, "train", time.perf_counter() - t0, seeds=len(summary["seeds"]),
-                  steps=summary["total_steps_per_seed"], train_wall_s=summary["train_wall_s"],
-                  compile_s=summary["compile_s"])  # fmt: skip
+        log_phase(
+            run_dir,
+            cell,
+            "train",
+            time.perf_counter() - t0,
+            seeds=len(summary["seeds"]),
+            steps=summary["total_steps_per_seed"],
+            train_wall_s=summary["train_wall_s"],
+            compile_s=summary["compile_s"],
+        )
     if not (run_dir / "eval_mjx.json").is_file():
         if not time_left():
             return False
@@ -448,9 +535,15 @@ def main(argv=None) -> int:
     if not done:
         print("no cell finished; nothing to report", file=sys.stderr)
         return 1
-    paths = study_report(args.runs_dir, [(c.family, c.name) for c in done], args.out,
-                         scale=dataclasses.asdict(args.scale), notes=failed,
-                         device=args.device_label, partial=stopped)  # fmt: skip
+    paths = study_report(
+        args.runs_dir,
+        [(c.family, c.name) for c in done],
+        args.out,
+        scale=dataclasses.asdict(args.scale),
+        notes=failed,
+        device=args.device_label,
+        partial=stopped,
+    )
     print(f"wrote {args.out} ({len(paths) - 1} more files in {args.out.with_suffix('')})")
     return 1 if failed else 0
 

@@ -33,10 +33,15 @@ from hardware.metrics import over_seeds
 
 STUDY_KEYS = ("50mm", "20mm", "10mm", "5mm")
 """The radii of the study's Tables 1/2."""
-STUDY_TABLE = ([("return", "Return"), ("train_wall_s", "Train s (batch)"),
-                ("amortised_wall_s", "Train s / seed (amortised)")]
-               + [(f"success_{k}", f"SR@{k}") for k in STUDY_KEYS]
-               + [(f"reach_time_{k}", f"RT@{k}") for k in STUDY_KEYS])  # fmt: skip
+STUDY_TABLE = (
+    [
+        ("return", "Return"),
+        ("train_wall_s", "Train s (batch)"),
+        ("amortised_wall_s", "Train s / seed (amortised)"),
+    ]
+    + [(f"success_{k}", f"SR@{k}") for k in STUDY_KEYS]
+    + [(f"reach_time_{k}", f"RT@{k}") for k in STUDY_KEYS]
+)
 FAMILY_TITLES = {
     "study": "Study settings (paper observation, −d², {steps:,} steps per seed, Optuna-tuned)",
     "mjx": "mjx-reach settings (goal-aware layouts, the project's rewards and hyperparameters)",
@@ -44,8 +49,11 @@ FAMILY_TITLES = {
     "observation, −d², 200k steps, bundled SB3 hyperparameters, not tuned; one CPU process per "
     "seed, in parallel: Train s / seed is each seed's own wall time)",
 }
-PANELS = (("on-policy", ("ppo", "a2c", "trpo", "acktr")), ("off-policy", ("ddpg", "td3", "sac")),
-          ("HER", ("sac_her", "td3_her")))  # fmt: skip
+PANELS = (
+    ("on-policy", ("ppo", "a2c", "trpo", "acktr")),
+    ("off-policy", ("ddpg", "td3", "sac")),
+    ("HER", ("sac_her", "td3_her")),
+)
 """Learning-curve panels: a −100-scale sparse return would flatten the others' in one axis."""
 
 
@@ -83,11 +91,21 @@ def load_study_cell(run_dir: Path, family: str) -> StudyCell:
     if own:
         mean["amortised_wall_s"] = float(np.mean(list(own.values())))
         std["amortised_wall_s"] = float(np.std(list(own.values())))
-    return StudyCell(family, run_dir.name, summary["algo"], summary["env"], summary["obs"],
-                     summary, per_seed, {int(s): m for s, m in ev["random"].items()},
-                     json.loads(best_path.read_text()) if best_path.is_file() else {},
-                     json.loads(tune_path.read_text()) if tune_path.is_file() else {},
-                     mean, std, read_curves(run_dir))  # fmt: skip
+    return StudyCell(
+        family,
+        run_dir.name,
+        summary["algo"],
+        summary["env"],
+        summary["obs"],
+        summary,
+        per_seed,
+        {int(s): m for s, m in ev["random"].items()},
+        json.loads(best_path.read_text()) if best_path.is_file() else {},
+        json.loads(tune_path.read_text()) if tune_path.is_file() else {},
+        mean,
+        std,
+        read_curves(run_dir),
+    )
 
 
 def _study_cells(c: StudyCell | None, paper: dict) -> list[str]:
@@ -109,17 +127,22 @@ def study_tables(cells: list[StudyCell], family: str) -> str:
         if not mine:
             continue
         body = []
-        for c in sorted(mine, key=lambda c: list(ALGO_ORDER).index(c.algo)
-                        if c.algo in ALGO_ORDER else 99):  # fmt: skip
+        for c in sorted(
+            mine, key=lambda c: list(ALGO_ORDER).index(c.algo) if c.algo in ALGO_ORDER else 99
+        ):
             name = study_name(c.algo)
             body.append([f"**{c.algo}** [{c.obs}]", str(len(c.per_seed))] + _study_cells(c, {}))
             paper = STUDY[env].get(name)
             if paper:
                 body.append([f"study {name}", "10"] + _study_cells(None, _paper_row(paper)))
         rnd = over_seeds(mine[0].random)
-        body.append(["**random**", str(len(mine[0].random))]
-                    + [cell(rnd[0].get(k), rnd[1].get(k), k) if k in rnd[0] else "–"
-                       for k, _ in STUDY_TABLE])  # fmt: skip
+        body.append(
+            ["**random**", str(len(mine[0].random))]
+            + [
+                cell(rnd[0].get(k), rnd[1].get(k), k) if k in rnd[0] else "–"
+                for k, _ in STUDY_TABLE
+            ]
+        )
         body.append(["study random", "–"] + _study_cells(None, _paper_row(STUDY[env]["random"])))
         parts.append(f"#### Table {i} — {env_label(env)}\n\n")
         parts.append(markdown_table(["Algorithm", "Seeds"] + [h for _, h in STUDY_TABLE], body))
@@ -140,8 +163,9 @@ def best_seed_table(cells: list[StudyCell]) -> str:
     """The robot's policy per cell (best seed by return) on MJX kinematic, MJX position mode and
     PyBullet: the transfer rows."""
     keys = ("return", "success_50mm", "success_20mm", "success_5mm")
-    headers = ["Cell", "Env", "Best seed"] + [f"{dict(COLUMNS).get(k, k)}: kin / pos / PyBullet"
-                                              for k in keys]  # fmt: skip
+    headers = ["Cell", "Env", "Best seed"] + [
+        f"{dict(COLUMNS).get(k, k)}: kin / pos / PyBullet" for k in keys
+    ]
     body = []
     for c in cells:
         if not c.best:
@@ -159,18 +183,41 @@ def best_seed_table(cells: list[StudyCell]) -> str:
 
 
 def tuning_table(cells: list[StudyCell]) -> str:
-    headers = ["Cell", "Trials", "Complete", "Pruned", "Steps/trial", "Trials/program",
-               "Best value (−d² return)", "Wall s", "Device", "Best parameters"]  # fmt: skip
+    headers = [
+        "Cell",
+        "Trials",
+        "Complete",
+        "Pruned",
+        "Steps/trial",
+        "Trials/program",
+        "Best value (−d² return)",
+        "Wall s",
+        "Device",
+        "Best parameters",
+    ]
     body = []
     for c in cells:
         t = c.tune
         if not t:
             continue
-        params = ", ".join(f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
-                           for k, v in t["best_params"].items())  # fmt: skip
-        body.append([c.name, str(t["trials"]), str(t["complete"]), str(t["pruned"]),
-                     str(t["steps_per_trial"]), str(t["batch"]), f"{t['best_value']:.3f}",
-                     f"{t['wall_s']:.0f}", t["device"], params])  # fmt: skip
+        params = ", ".join(
+            f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
+            for k, v in t["best_params"].items()
+        )
+        body.append(
+            [
+                c.name,
+                str(t["trials"]),
+                str(t["complete"]),
+                str(t["pruned"]),
+                str(t["steps_per_trial"]),
+                str(t["batch"]),
+                f"{t['best_value']:.3f}",
+                f"{t['wall_s']:.0f}",
+                t["device"],
+                params,
+            ]
+        )
     return markdown_table(headers, body) if body else "*No tuning recorded.*\n"
 
 
@@ -183,8 +230,11 @@ def study_curves(cells: list[StudyCell], family: str, out: Path) -> list[Path]:
 
     paths = []
     for env in ENV_LABELS:
-        mine = {c.algo.removeprefix("sb3_"): c for c in cells  # SB3 rows in the same panels
-                if c.family == family and c.env == env and c.curves}  # fmt: skip
+        mine = {
+            c.algo.removeprefix("sb3_"): c
+            for c in cells  # SB3 rows in the same panels
+            if c.family == family and c.env == env and c.curves
+        }
         if not mine:
             continue
         fig, axes = plt.subplots(len(CURVE_METRICS), len(PANELS), figsize=(14, 7), squeeze=False)
@@ -203,8 +253,10 @@ def study_curves(cells: list[StudyCell], family: str, out: Path) -> list[Path]:
                 ax.grid(alpha=0.3)
                 if ax.lines:
                     ax.legend(fontsize=8)
-        fig.suptitle(f"{env_label(env)}, {family} settings: training curves "
-                     f"(mean ± std over seeds, rolling {ROLLING})")  # fmt: skip
+        fig.suptitle(
+            f"{env_label(env)}, {family} settings: training curves "
+            f"(mean ± std over seeds, rolling {ROLLING})"
+        )
         fig.tight_layout()
         path = out / f"curves_{family}_{_slug(env_label(env).split(' (')[0])}.png"
         fig.savefig(path, dpi=100)
@@ -244,9 +296,14 @@ def _within(cells: dict, best: str, claimed: tuple[str, ...], key: str) -> str:
             continue
         gap = cells[best].mean[key] - cells[a].mean[key]
         spread = max(cells[best].std.get(key, 0.0), cells[a].std.get(key, 0.0))
-        parts.append(f"{a} trails {best} by {gap:.3g} "
-                     + ("(within one seed std: a tie at this seed count)" if gap <= spread
-                        else f"(beyond one seed std, {spread:.2g})"))  # fmt: skip
+        parts.append(
+            f"{a} trails {best} by {gap:.3g} "
+            + (
+                "(within one seed std: a tie at this seed count)"
+                if gap <= spread
+                else f"(beyond one seed std, {spread:.2g})"
+            )
+        )
     return ("; ".join(parts) + ".") if parts else ""
 
 
@@ -289,24 +346,32 @@ def findings(cells: list[StudyCell]) -> str:
         order = sorted(eff, key=lambda a: np.nan_to_num(eff[a], nan=np.inf))
         claim = {"ddpg", "trpo", "sac"}
         ok = set(order[:3]) == claim if claim <= set(e1) else None
-        lines.append(f"3. *DDPG, TRPO and SAC are the most sample-efficient* — {verdict(ok)}: env "
-                     "steps per seed until the seed-mean rolling training SR@50 mm reaches 0.9 "
-                     "on Env1: " + ", ".join(f"{a} {eff[a]:,.0f}" if math.isfinite(eff[a])
-                                             else f"{a} never" for a in order) + ".")  # fmt: skip
+        lines.append(
+            f"3. *DDPG, TRPO and SAC are the most sample-efficient* — {verdict(ok)}: env "
+            "steps per seed until the seed-mean rolling training SR@50 mm reaches 0.9 "
+            "on Env1: "
+            + ", ".join(
+                f"{a} {eff[a]:,.0f}" if math.isfinite(eff[a]) else f"{a} never" for a in order
+            )
+            + "."
+        )
     if e2:
         rnd_mean, rnd_std = over_seeds(next(iter(e2.values())).random)
         bar = rnd_mean["return"] + 2 * rnd_std["return"]
         beat = [a for a, c in e2.items() if c.mean["return"] > bar]
         her = {a for a in e2 if a.endswith("_her")}
         ok = (set(beat) == her) if her else None
-        lines.append(f"4. *Only the HER agents beat the random policy on Env2* — {verdict(ok)}: "
-                     f"random {rnd_mean['return']:.3f} (beating it: return above random + 2 std "
-                     f"= {bar:.3f}); above it: {', '.join(beat) or 'none'}. The paper "
-                     "observation holds no goal: a non-HER agent can at best aim at the goal "
-                     "region's centre, which can lift it a little above random.")  # fmt: skip
+        lines.append(
+            f"4. *Only the HER agents beat the random policy on Env2* — {verdict(ok)}: "
+            f"random {rnd_mean['return']:.3f} (beating it: return above random + 2 std "
+            f"= {bar:.3f}); above it: {', '.join(beat) or 'none'}. The paper "
+            "observation holds no goal: a non-HER agent can at best aim at the goal "
+            "region's centre, which can lift it a little above random."
+        )
     pairs = [(b, f"{b}_her") for b in ("sac", "td3")]
-    rows = [(b, h, env) for env, d in ((env1, e1), (env2, e2)) for b, h in pairs
-            if b in d and h in d]  # fmt: skip
+    rows = [
+        (b, h, env) for env, d in ((env1, e1), (env2, e2)) for b, h in pairs if b in d and h in d
+    ]
     if rows:
         parts, ok = [], True
         for b, h, env in rows:
@@ -314,9 +379,11 @@ def findings(cells: list[StudyCell]) -> str:
             db, dh = drawdown(d[b].curves), drawdown(d[h].curves)
             ok &= dh > db
             parts.append(f"{env_label(env).split(' (')[0]}: {h} {dh:.3f} vs {b} {db:.3f}")
-        lines.append(f"5. *HER destabilises training* — {verdict(ok)}: largest fall of the "
-                     "rolling training return below its running best, mean over seeds (−d² "
-                     "scale): " + "; ".join(parts) + ".")  # fmt: skip
+        lines.append(
+            f"5. *HER destabilises training* — {verdict(ok)}: largest fall of the "
+            "rolling training return below its running best, mean over seeds (−d² "
+            "scale): " + "; ".join(parts) + "."
+        )
     return "\n".join(lines) + "\n" if lines else "*No study-settings cell finished yet.*\n"
 
 
@@ -328,8 +395,10 @@ def phase_table(rows: list[dict]) -> str:
         per.setdefault(r["cell"], {})[r["phase"]] = float(r["seconds"])
         device[r["cell"]] = r.get("device", "")
     phases = ("tune", "train", "eval", "best")
-    body = [[cell_name, device[cell_name]] + [f"{t[p]:.0f}" if p in t else "–" for p in phases]
-            for cell_name, t in per.items()]  # fmt: skip
+    body = [
+        [cell_name, device[cell_name]] + [f"{t[p]:.0f}" if p in t else "–" for p in phases]
+        for cell_name, t in per.items()
+    ]
     totals = [sum(t.get(p, 0.0) for t in per.values()) for p in phases]
     body.append(["**total**", ""] + [f"**{x:.0f}**" for x in totals])
     table = markdown_table(["Cell", "Device", "Tune s", "Train s", "Eval s", "Best seed s"], body)
@@ -341,11 +410,18 @@ def targets(cells: list[StudyCell]) -> str:
     for the HER agents and the goal-aware on-policy ones."""
     study = [c for c in cells if c.family == "study"]
     full = [c for c in study if len(c.per_seed) >= 10]
-    lines = [f"- Study-settings cells filled: {len(study)} of {2 * len(ALGO_ORDER)}, "
-             f"{len(full)} of them with 10 seeds."]  # fmt: skip
+    lines = [
+        f"- Study-settings cells filled: {len(study)} of {2 * len(ALGO_ORDER)}, "
+        f"{len(full)} of them with 10 seeds."
+    ]
     on_policy = dict(PANELS)["on-policy"]
-    goal = [c for c in cells if c.family == "mjx" and c.env == list(ENV_LABELS)[1]
-            and (c.algo.endswith("_her") or c.algo in on_policy)]  # fmt: skip
+    goal = [
+        c
+        for c in cells
+        if c.family == "mjx"
+        and c.env == list(ENV_LABELS)[1]
+        and (c.algo.endswith("_her") or c.algo in on_policy)
+    ]
     for c in goal:
         sr = c.mean["success_5mm"]
         lines.append(
@@ -359,8 +435,10 @@ def write_study_csv(path: Path, cells: list[StudyCell]) -> Path:
     keys = [k for k, _ in STUDY_TABLE] + ["final_distance"]
     with open(path, "w", newline="") as f:
         writer = csv.writer(f)
-        writer.writerow(["family", "cell", "algorithm", "env", "obs", "seeds", "best_seed"]
-                        + [f"{k}_{s}" for k in keys for s in ("mean", "std")])  # fmt: skip
+        writer.writerow(
+            ["family", "cell", "algorithm", "env", "obs", "seeds", "best_seed"]
+            + [f"{k}_{s}" for k in keys for s in ("mean", "std")]
+        )
         for c in cells:
             writer.writerow(
                 [c.family, c.name, c.algo, c.env, c.obs, len(c.per_seed), c.best.get("seed", "")]
@@ -369,9 +447,15 @@ def write_study_csv(path: Path, cells: list[StudyCell]) -> Path:
     return path
 
 
-def study_report(runs_dir, names: list[tuple[str, str]], out_md, scale: dict,
-                 notes: list[str] = (), device: str | None = None,
-                 partial: bool = False) -> list[Path]:  # fmt: skip
+def study_report(
+    runs_dir,
+    names: list[tuple[str, str]],
+    out_md,
+    scale: dict,
+    notes: list[str] = (),
+    device: str | None = None,
+    partial: bool = False,
+) -> list[Path]:
     """``docs/results.md`` for the study: both families' Tables 1/2 beside the study's rows,
     tuning provenance, best seeds and transfer rows, learning curves and the findings; raw
     ``results.csv`` / ``results.json`` and per-cell phase times in ``<out_md stem>/``."""
@@ -382,13 +466,28 @@ def study_report(runs_dir, names: list[tuple[str, str]], out_md, scale: dict,
     logs = [d / name / "phases.jsonl" for _, name in names for d in (runs_dir / "tune", runs_dir)]
     phase_rows = [line for log in logs if log.is_file() for line in log.read_text().splitlines()]
     paths = [write_study_csv(out / "results.csv", cells)]
-    raw = [{"family": c.family, "cell": c.name, "algo": c.algo, "env": c.env, "obs": c.obs,
-            "seeds": sorted(c.per_seed), "per_seed": c.per_seed, "mean": c.mean, "std": c.std,
-            "random": c.random, "best": c.best, "tune": c.tune,
-            "train_wall_s": c.summary["train_wall_s"], "compile_s": c.summary.get("compile_s"),
+    raw = [
+        {
+            "family": c.family,
+            "cell": c.name,
+            "algo": c.algo,
+            "env": c.env,
+            "obs": c.obs,
+            "seeds": sorted(c.per_seed),
+            "per_seed": c.per_seed,
+            "mean": c.mean,
+            "std": c.std,
+            "random": c.random,
+            "best": c.best,
+            "tune": c.tune,
+            "train_wall_s": c.summary["train_wall_s"],
+            "compile_s": c.summary.get("compile_s"),
             "steps_per_seed": c.summary["total_steps_per_seed"],
-            "algo_config": c.summary.get("algo_config"), "env_options": c.summary.get(
-                "env_options")} for c in cells]  # fmt: skip
+            "algo_config": c.summary.get("algo_config"),
+            "env_options": c.summary.get("env_options"),
+        }
+        for c in cells
+    ]
     (out / "results.json").write_text(
         json.dumps({"scale": scale, "device": device, "cells": raw}, indent=2, default=float)
     )
@@ -400,18 +499,24 @@ def study_report(runs_dir, names: list[tuple[str, str]], out_md, scale: dict,
     curve_paths = [p for f in families for p in study_curves(cells, f, out)]
     devices = sorted({str(d) for c in cells for d in [c.tune.get("device")] if d})
     where = device or ", ".join(devices) or "see phases"
-    lines = ["<!-- Written by `make benchmark-study` (bench/benchmark_study.py). -->\n",
-             "# Results: the study's Tables 1–2, reproduced and surpassed\n\n",
-             f"> **Scale of this page.** {scale['seeds']} seeds per cell trained in one program; "
-             f"study settings: {scale['steps']:,} env steps per seed, Optuna "
-             f"{scale['tune_trials']} trials × {scale['tune_steps']:,} steps "
-             f"({scale['tune_batch']} trials per compiled program); mjx-reach settings: "
-             f"{f'{m:,} env steps per seed' if (m := scale.get('mjx_steps')) else 'bundled'}"
-             f"; SB3 rows: the study settings' steps; {scale['episodes']} "
-             f"deterministic evaluation episodes per seed on MJX (the fixed evaluation goals, "
-             f"scored with the study's −d²). Device: {where}."
-             + (" **Partial**: the run stopped at its time limit; rerun the command to resume."
-                if partial else "") + "\n\n"]  # fmt: skip
+    lines = [
+        "<!-- Written by `make benchmark-study` (bench/benchmark_study.py). -->\n",
+        "# Results: the study's Tables 1–2, reproduced and surpassed\n\n",
+        f"> **Scale of this page.** {scale['seeds']} seeds per cell trained in one program; "
+        f"study settings: {scale['steps']:,} env steps per seed, Optuna "
+        f"{scale['tune_trials']} trials × {scale['tune_steps']:,} steps "
+        f"({scale['tune_batch']} trials per compiled program); mjx-reach settings: "
+        f"{f'{m:,} env steps per seed' if (m := scale.get('mjx_steps')) else 'bundled'}"
+        f"; SB3 rows: the study settings' steps; {scale['episodes']} "
+        f"deterministic evaluation episodes per seed on MJX (the fixed evaluation goals, "
+        f"scored with the study's −d²). Device: {where}."
+        + (
+            " **Partial**: the run stopped at its time limit; rerun the command to resume."
+            if partial
+            else ""
+        )
+        + "\n\n",
+    ]
     lines += [f"*{n}*\n\n" for n in notes]
     lines.append(
         "Every cell: mean ± std over seeds. *Train s (batch)* is the wall time of the "
@@ -427,20 +532,29 @@ def study_report(runs_dir, names: list[tuple[str, str]], out_md, scale: dict,
     lines += ["## The study's findings, checked (study settings)\n\n", findings(cells), "\n"]
     lines += ["## Targets (issue 16)\n\n", targets(cells), "\n"]
     lines += ["## Tuning (Optuna TPE + median pruner)\n\n", tuning_table(cells), "\n"]
-    lines += ["## The robot's policy: best seed by return, and its transfer rows\n\n",
-              "MJX kinematic (the study's teleporting arm), MJX position mode (servo-like "
-              "actuators) and PyBullet, on the same evaluation goals.\n\n",
-              best_seed_table(cells), "\n"]  # fmt: skip
+    lines += [
+        "## The robot's policy: best seed by return, and its transfer rows\n\n",
+        "MJX kinematic (the study's teleporting arm), MJX position mode (servo-like "
+        "actuators) and PyBullet, on the same evaluation goals.\n\n",
+        best_seed_table(cells),
+        "\n",
+    ]
     if phase_rows:
         lines += ["## Phase times\n\n", phase_table([json.loads(r) for r in phase_rows]), "\n"]
     if curve_paths:
         lines.append("## Learning curves\n\n")
         lines += [f"![{p.stem}]({_link(p, out_md)})\n\n" for p in curve_paths]
-    lines.append(f"Raw numbers: [{_link(out / 'results.csv', out_md)}]"
-                 f"({_link(out / 'results.csv', out_md)}), "
-                 f"[{_link(out / 'results.json', out_md)}]({_link(out / 'results.json', out_md)})"
-                 + (f", phase times [{_link(out / 'phases.jsonl', out_md)}]"
-                    f"({_link(out / 'phases.jsonl', out_md)})" if phase_rows else "")
-                 + ".\n")  # fmt: skip
+    lines.append(
+        f"Raw numbers: [{_link(out / 'results.csv', out_md)}]"
+        f"({_link(out / 'results.csv', out_md)}), "
+        f"[{_link(out / 'results.json', out_md)}]({_link(out / 'results.json', out_md)})"
+        + (
+            f", phase times [{_link(out / 'phases.jsonl', out_md)}]"
+            f"({_link(out / 'phases.jsonl', out_md)})"
+            if phase_rows
+            else ""
+        )
+        + ".\n"
+    )
     out_md.write_text("".join(lines))
     return [out_md, *paths, *curve_paths]

@@ -2,20 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
+import bench_scripts
 import pytest
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench():
-    path = ROOT / "bench" / "offpolicy.py"
-    spec = importlib.util.spec_from_file_location("bench_offpolicy", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return bench_scripts.load("offpolicy")
 
 
 def _row(wall, sr50, sr20, sr5=0.0):

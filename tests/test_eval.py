@@ -4,12 +4,10 @@ evaluation of tiny trained runs, the report files, the study benchmark and bad-i
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import shutil
-import sys
-from pathlib import Path
 
+import bench_scripts
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -24,18 +22,11 @@ from mjx_reach.episodes import JNP_ACTIVATIONS, JNP_SQUASHES, jax_policy
 from train import cli
 from train.export import env_settings
 
-ROOT = Path(__file__).resolve().parents[1]
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location(
-        "benchmark_study", ROOT / "bench" / "benchmark_study.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
+    return bench_scripts.load("benchmark_study")
 
 
 @pytest.fixture(scope="module")

@@ -8,20 +8,15 @@ has ended, and the exit status must be 128 + the signal's number.
 
 from __future__ import annotations
 
-import importlib.util
 import signal
-from pathlib import Path
+
+import bench_scripts
 
 from hardware import exits
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def _harness():
-    spec = importlib.util.spec_from_file_location("robot_kills", ROOT / "bench" / "robot_kills.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return bench_scripts.load("robot_kills")
 
 
 def test_20_random_kills_leave_torque_off():

@@ -4,34 +4,37 @@ numbers on a rerun with the same seeds, resuming per phase, the report and its f
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
+import bench_scripts
 import numpy as np
 import pytest
 import yaml
 
 from eval import study_report
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 def _bench():
-    spec = importlib.util.spec_from_file_location(
-        "benchmark_study", ROOT / "bench" / "benchmark_study.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
+    return bench_scripts.load("benchmark_study")
 
 
 def _run(tmp: Path, *extra: str) -> int:
     out = str(tmp / "docs" / "results.md")
-    argv = ["--tiny", "--algos", "ppo", "--envs", "env1", "--families", "study",
-            "--runs-dir", str(tmp / "runs"), "--out", out, *extra]  # fmt: skip
+    argv = [
+        "--tiny",
+        "--algos",
+        "ppo",
+        "--envs",
+        "env1",
+        "--families",
+        "study",
+        "--runs-dir",
+        str(tmp / "runs"),
+        "--out",
+        out,
+        *extra,
+    ]
     return _bench().main(argv)
 
 
@@ -63,11 +66,15 @@ def test_tuning_provenance_and_training_use_the_best_trial(cell):
 def test_rerun_with_the_same_seeds_gives_the_same_numbers(cell, tmp_path):
     """Deterministic: the whole cell (tuning included) again in a fresh directory."""
     assert _run(tmp_path) == 0
-    a, b = (json.loads((d / "runs" / "ppo_env1_paper" / "eval_mjx.json").read_text())
-            for d in (cell, tmp_path))  # fmt: skip
+    a, b = (
+        json.loads((d / "runs" / "ppo_env1_paper" / "eval_mjx.json").read_text())
+        for d in (cell, tmp_path)
+    )
     assert a["per_seed"] == b["per_seed"] and a["random"] == b["random"]
-    ta, tb = (json.loads((d / "runs" / "tune" / "ppo_env1_paper" / "tune.json").read_text())
-              for d in (cell, tmp_path))  # fmt: skip
+    ta, tb = (
+        json.loads((d / "runs" / "tune" / "ppo_env1_paper" / "tune.json").read_text())
+        for d in (cell, tmp_path)
+    )
     assert ta["best_params"] == tb["best_params"] and ta["best_value"] == tb["best_value"]
 
 
