@@ -9,7 +9,7 @@
 # Each line of a runs file is: <name> <mjx-reach train arguments>. Every run's summary.json,
 # config.yaml, curve.csv and log come back in one tarball (no checkpoints); RUN_S (default 540)
 # bounds the whole call; runs still going then are interrupted (their checkpoints stay, their
-# summary says how far they got).
+# summary says how far they got). BENCH="<bench/ppo.py flags>" runs bench/ppo.py on the GPU first.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 # LOCAL=1: a dry run here, with the venv on PATH instead of the device setup
@@ -53,18 +53,18 @@ if [ -n "${CPU_RUNS:-}" ]; then
     [ ${#mine[@]} -gt 0 ] && cpu_worker "$s" "${mine[@]}" >"$OUT/cpu_$s.txt" 2>&1 &
   done
 fi
+if [ -n "${BENCH:-}" ]; then  # bench/ppo.py first, for at most BENCH_S seconds
+  # shellcheck disable=SC2086
+  timeout --signal=INT "${BENCH_S:-240}" taskset -c 0-3 python bench/ppo.py ${BENCH} \
+    --out "$OUT/ppo.json" >"$OUT/ppo.log" 2>&1
+  echo "$(date -u +%H:%M:%S) bench/ppo.py rc=$?"
+fi
 if [ -n "${GPU_RUNS:-}" ]; then
   while read -r line; do
     case "$line" in '' | '#'*) continue ;; esac
     # shellcheck disable=SC2086
     taskset -c 0-3 bash -c "$(declare -f train); T0=$T0 RUN_S=$RUN_S ROOT=$ROOT train $line"
   done <"$GPU_RUNS" | tee "$OUT/gpu.txt"
-fi
-if [ -n "${BENCH:-}" ]; then
-  left=$((RUN_S - ($(date +%s) - T0)))
-  # shellcheck disable=SC2086
-  timeout --signal=INT "$left" taskset -c 0-3 python bench/ppo.py ${BENCH} --out "$OUT/ppo.json" \
-    >"$OUT/ppo.log" 2>&1
 fi
 wait
 cat "$OUT"/cpu_*.txt 2>/dev/null
