@@ -13,10 +13,21 @@ default:
   init_log_std: -1.0
   reward: distance
   total_steps: 400000
+  updates_per_chunk: 100  # 8,000 env steps a chunk: one checkpoint per chunk, not per 800 steps
 
 WidowxReach-Fixed-v0:
   obs: paper
 
-WidowxReach-Random-v0:  # not measured yet: the PPO budget
+# Env2 (goal obs): 128 envs x 8 steps, Adam 1e-3, GAE 0.95 and normalised advantages
+# (CPU, 30M steps, ~4 min on 2 cores: SR@50 0.91, SR@5 0.72; the Env1 settings at 5M: SR@50 0.15;
+# with only GAE and normalised advantages added, 10M: 0.73; docs/benchmarks.md).
+WidowxReach-Random-v0:
   obs: goal
-  total_steps: 5000000
+  num_envs: 128
+  rollout_len: 8
+  optimizer: adam
+  learning_rate: 0.001
+  gae_lambda: 0.95
+  normalize_advantages: true
+  total_steps: 30000000
+  checkpoint_every: 10  # chunks of 102,400 steps
