@@ -29,8 +29,16 @@ RESET_POSE = np.asarray(widowx.RESET_POSE, dtype=np.float32)
 THRESHOLDS = widowx.SUCCESS_THRESHOLDS
 
 OBS_LAYOUTS = ("paper", "goal", "dict")
-REWARDS = ("dense", "distance", "sparse", "distance_sparse", "action_penalty", "progress")
-GOAL_ONLY_REWARDS = ("dense", "distance", "sparse", "distance_sparse")
+REWARDS = (
+    "dense",
+    "distance",
+    "sparse",
+    "distance_sparse",
+    "distance_bonus",
+    "action_penalty",
+    "progress",
+)
+GOAL_ONLY_REWARDS = ("dense", "distance", "sparse", "distance_sparse", "distance_bonus")
 STUDY_REWARD = "dense"
 """The study's reward (−d²): evaluations score every policy with it, whatever it trained on."""
 DYNAMICS = ("kinematic", "position")
@@ -236,6 +244,8 @@ def goal_reward(kind: str, achieved, desired, xp, sparse_threshold: float):
         return -(d**2)
     if kind == "distance":
         return -d
+    if kind == "distance_bonus":  # −d's slope plus 1 per step inside the threshold, no step cost
+        return (d <= sparse_threshold).astype(d.dtype) - d
     missed = -(d > sparse_threshold).astype(d.dtype)
     if kind == "distance_sparse":  # −d's slope plus a step cost until inside the threshold
         return missed - d

@@ -252,6 +252,12 @@ def test_compute_reward_batched():
     )
     r = jax.jit(both.compute_reward)(achieved, desired)
     np.testing.assert_allclose(r, -d - (d > 0.01), atol=1e-6)
+    bonus = mjx_reach.make(
+        "WidowxReach-Random-v0", obs="dict", reward="distance_bonus", sparse_threshold=0.03
+    )
+    r = jax.jit(bonus.compute_reward)(achieved, desired)
+    assert 0 < (d <= 0.03).sum() < d.size  # both sides of the threshold are checked
+    np.testing.assert_allclose(r, -d + (d <= 0.03), atol=1e-6)
     with pytest.raises(ValueError, match="dense"):
         mjx_reach.make("WidowxReach-Random-v0", reward="progress").compute_reward(achieved, desired)
 
