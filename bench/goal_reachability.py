@@ -39,7 +39,8 @@ def refine(joints: np.ndarray, goal: np.ndarray) -> float:
         outside = np.sum(np.maximum(WORKSPACE_LOW - ee, 0) + np.maximum(ee - WORKSPACE_HIGH, 0))
         return float(np.sum((ee - goal) ** 2) + 10.0 * outside)
 
-    best = minimize(squared_distance, joints, method="L-BFGS-B", bounds=list(zip(LOW, HIGH)))
+    bounds = list(zip(LOW, HIGH, strict=True))
+    best = minimize(squared_distance, joints, method="L-BFGS-B", bounds=bounds)
     ee = kinematics.end_effector(best.x)
     return float(np.linalg.norm(ee - goal)) if in_workspace(ee) else np.inf
 
@@ -80,7 +81,9 @@ def main() -> None:
     }
     for radius, share in reachable.items():
         print(f"goals within {radius:>6}: {share:.4f}")
-    print("farthest:", ", ".join(f"{g['goal']} {g['distance_mm']} mm" for g in result["farthest"][:5]))
+    print(
+        "farthest:", ", ".join(f"{g['goal']} {g['distance_mm']} mm" for g in result["farthest"][:5])
+    )
     out = pathlib.Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=2))
