@@ -52,5 +52,6 @@ cpu:
     hidden: [64, 64]
   WidowxReach-Fixed-v0:
     total_steps: 60000
-  WidowxReach-Random-v0:
+  WidowxReach-Random-v0:  # 128x128: SR@50 0.88 -> 0.90 / 0.91 (seeds 0 / 1), SR@5 0.08 -> 0.38
     total_steps: 300000
+    hidden: [128, 128]
