@@ -20,8 +20,8 @@ WidowxReach-Fixed-v0:
 # Env2 (goal obs): -d without value clipping (clipping is absolute, and -d's returns are ~10x
 # -d²'s), learning rate 1e-3 and gamma 0.95 (CPU, 2 seeds x 5M: SR@50 0.78 -> 0.91, SR@5
 # 0.00 -> 0.73), plus 1 per step within 5 mm (distance_bonus): under -d alone hovering ~6 cm
-# from a goal behind and low pays as well as turning the base to it (CPU, 1 seed each: SR@5
-# 0.73 -> 0.88 at 5M, 0.82 at 10M; docs/benchmarks.md).
+# from a goal behind and low pays as well as turning the base to it (CPU, 5M: SR@5 0.73 ->
+# 0.88 / 0.78 on seeds 0 / 1, SR@50 0.96 / 0.88; docs/benchmarks.md).
 WidowxReach-Random-v0:
   obs: goal
   reward: distance_bonus
