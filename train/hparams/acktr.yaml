@@ -16,6 +16,8 @@ default:
 WidowxReach-Fixed-v0:
   obs: paper
 
-WidowxReach-Random-v0:  # not measured yet: the PPO budget
+# Env2 (goal obs), 5M steps (CPU, 1 seed: SR@50 0.95, SR@5 0.51 in 387 s; with distance_bonus
+# 0.90 / 0.75, docs/benchmarks.md).
+WidowxReach-Random-v0:
   obs: goal
   total_steps: 5000000

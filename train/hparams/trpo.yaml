@@ -15,6 +15,8 @@ default:
 WidowxReach-Fixed-v0:
   obs: paper
 
-WidowxReach-Random-v0:  # CPU, 2 seeds x 2M: SR@50 0.90, SR@5 0.46, still rising
+# Env2 (goal obs): CPU, 2 seeds x 2M: SR@50 0.90, SR@5 0.46, still rising; 1 seed x 5M: 0.99 /
+# 0.78 (with distance_bonus 0.82 / 0.57, so -d stays; docs/benchmarks.md).
+WidowxReach-Random-v0:
   obs: goal
   total_steps: 5000000
