@@ -74,7 +74,7 @@ def test_acktr_steps_stay_inside_the_trust_region():
 
 
 LEARN = {
-    "a2c": dict(init_log_std=-1.0, gamma=0.95, learning_rate=1.5e-3),
+    "a2c": dict(init_log_std=-1.0, gamma=0.95, learning_rate=1.5e-3, updates_per_chunk=100),
     "trpo": dict(init_log_std=-1.0),
     "acktr": dict(max_kl=0.003),
 }
