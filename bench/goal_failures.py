@@ -34,27 +34,24 @@ def failures(path: str, n: int) -> list[dict]:
     final = np.asarray(distances)[:, -1]
     goals = episodes.episode_goals(env, n)
     azimuth = np.abs(np.degrees(np.arctan2(goals[:, 1], goals[:, 0])))
-    rows = [
-        {
-            "band": "all",
-            "goals": n,
-            "miss_50mm": float(np.mean(final > 0.05)),
-            "miss_5mm": float(np.mean(final > 0.005)),
+
+    def row(band: str, inside: np.ndarray) -> dict:
+        missed = final[inside]
+        return {
+            "band": band,
+            "goals": int(inside.sum()),
+            "miss_50mm": float(np.mean(missed > 0.05)),
+            "miss_5mm": float(np.mean(missed > 0.005)),
         }
-    ]
+
+    rows = [row("all", np.ones(n, dtype=bool))]
     for a_low, a_high in AZIMUTH_BANDS:
         for z_low, z_high in HEIGHT_BANDS:
             inside = (azimuth >= a_low) & (azimuth < a_high)
             inside &= (goals[:, 2] >= z_low) & (goals[:, 2] < z_high)
             if inside.any():
-                rows.append(
-                    {
-                        "band": f"azimuth ±{a_low}-{min(a_high, 180)}°, z {z_low}-{z_high} m",
-                        "goals": int(inside.sum()),
-                        "miss_50mm": float(np.mean(final[inside] > 0.05)),
-                        "miss_5mm": float(np.mean(final[inside] > 0.005)),
-                    }
-                )
+                band = f"azimuth ±{a_low}-{min(a_high, 180)}°, z {z_low}-{z_high} m"
+                rows.append(row(band, inside))
     return rows
 
 

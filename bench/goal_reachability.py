@@ -12,6 +12,7 @@ point checked inside the workspace). Prints the fraction of goals within each su
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import pathlib
 
@@ -19,16 +20,13 @@ import numpy as np
 from scipy.optimize import minimize
 from scipy.spatial import cKDTree
 
-from hardware import kinematics, widowx
+from hardware import kinematics, rules, widowx
 
 LOW = np.asarray(widowx.TARGET_LOW[:5])
 HIGH = np.asarray(widowx.TARGET_HIGH[:5])
 WORKSPACE_LOW = np.asarray(widowx.WORKSPACE_LOW)
 WORKSPACE_HIGH = np.asarray(widowx.WORKSPACE_HIGH)
-
-
-def in_workspace(points: np.ndarray) -> np.ndarray:
-    return np.all((points >= WORKSPACE_LOW) & (points <= WORKSPACE_HIGH), axis=-1)
+in_workspace = functools.partial(rules.in_box, low=WORKSPACE_LOW, high=WORKSPACE_HIGH)
 
 
 def refine(joints: np.ndarray, goal: np.ndarray) -> float:

@@ -7,9 +7,9 @@
 #       carry=[".whl"])
 #
 # Each line of a runs file is: <name> <mjx-reach train arguments>. Every run's summary.json,
-# config.yaml, curve.csv and log come back in one tarball (no checkpoints); RUN_S (default 540)
-# bounds the whole call; runs still going then are interrupted (their checkpoints stay, their
-# summary says how far they got). BENCH="<bench/ppo.py flags>" runs bench/ppo.py on the GPU first.
+# config.yaml, curve.csv, policy.npz and log come back in one tarball (no checkpoints); RUN_S (540)
+# bounds the whole call; runs still going then get Ctrl-C (their last checkpoint and exported
+# policies stay). BENCH="<bench/ppo.py flags>" runs bench/ppo.py on the GPU first.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 # LOCAL=1: a dry run here, with the venv on PATH instead of the device setup
@@ -21,12 +21,11 @@ RUN_S="${RUN_S:-540}"
 T0=$(date +%s)
 echo "cores $(nproc)  start $(date -u +%H:%M:%S)"
 
-train() {  # name, args...; $PLATFORM_ENV picks the device
+train() {  # name, mjx-reach train arguments...
   local name=$1
   shift
   local left=$((RUN_S - ($(date +%s) - T0)))
   if [ "$left" -le 20 ]; then echo "skip $name (time)"; return; fi
-  # shellcheck disable=SC2086
   timeout --signal=INT "$left" python -m train.cli train --run "$name" --runs-dir "$ROOT" \
     --quiet --overwrite "$@" >"$ROOT/logs/$name.log" 2>&1
   echo "$(date -u +%H:%M:%S) $name rc=$? $(tail -1 "$ROOT/logs/$name.log" | cut -c1-200)"
@@ -38,7 +37,6 @@ cpu_worker() {  # slot index, lines...
   local first=$((4 + 2 * slot))
   local line
   for line in "$@"; do
-    # shellcheck disable=SC2086
     CUDA_VISIBLE_DEVICES="" JAX_PLATFORMS=cpu taskset -c "$first,$((first + 1))" \
       bash -c "$(declare -f train); T0=$T0 RUN_S=$RUN_S ROOT=$ROOT train $line --platform cpu"
   done
@@ -62,12 +60,10 @@ fi
 if [ -n "${GPU_RUNS:-}" ]; then
   while read -r line; do
     case "$line" in '' | '#'*) continue ;; esac
-    # shellcheck disable=SC2086
     taskset -c 0-3 bash -c "$(declare -f train); T0=$T0 RUN_S=$RUN_S ROOT=$ROOT train $line"
   done <"$GPU_RUNS" | tee "$OUT/gpu.txt"
 fi
 wait
 cat "$OUT"/cpu_*.txt 2>/dev/null
-tar -czf "$OUT/runs.tar.gz" --exclude=checkpoints --exclude='events.out.*' --exclude='*.npz' \
-  -C runs session
+tar -czf "$OUT/runs.tar.gz" --exclude=checkpoints --exclude='events.out.*' -C runs session
 echo "end $(date -u +%H:%M:%S)"
