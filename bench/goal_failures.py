@@ -1,9 +1,18 @@
-"""Where a random-goal policy fails: failure rates by goal azimuth and height.
+"""Where a random-goal policy fails, and why: failure rates by goal azimuth and height, and what
+the arm is doing at the end of the episodes that miss 5 mm.
 
 Runs a policy file deterministically on the env it was trained on (the evaluation goals of
 ``mjx_reach.episodes.EVAL_SEED``) and tabulates, per azimuth band of the goal around the base
 (0° = straight ahead, ±180° = behind) and per height band, how often the final distance misses
-50 mm and 5 mm.
+50 mm and 5 mm. Then, for the 5 mm misses, the share of them in each state at the last step
+(``miss_causes``; one episode may count in several):
+
+* ``closing``: the distance still fell by over 1 mm in the last 10 steps (out of time);
+* ``stalled``: no joint moved in the last 10 steps (every move rejected, or actions at zero);
+* ``joint_limit``: some arm joint sits at its target limit;
+* ``base_off``: the base points over 0.3 rad away from the goal's azimuth;
+* ``base_wrong_way``: the goal is behind (|azimuth| > 90°) and the base turned round the other
+  side to it (angle and azimuth of opposite signs), so joint 1's ±3.1 rad stop holds it short.
 
     python bench/goal_failures.py runs/ppo_env2/seed_0/policy.npz --episodes 1000
 """
@@ -15,23 +24,57 @@ import argparse
 import jax
 import numpy as np
 
+from hardware import widowx
 from hardware.policy import load_policy
 from mjx_reach import episodes, make
 
 AZIMUTH_BANDS = ((0, 60), (60, 120), (120, 150), (150, 181))
 HEIGHT_BANDS = ((0.26, 0.32), (0.32, 0.40))
+LOW = np.asarray(widowx.TARGET_LOW[:5])
+HIGH = np.asarray(widowx.TARGET_HIGH[:5])
+TAIL = 10  # last steps looked at
+CLOSING_M = 0.001
+MOVING_RAD = 1e-4
+LIMIT_RAD = 1e-3
+BASE_OFF_RAD = 0.3
 
 
-def failures(path: str, n: int) -> list[dict]:
-    """One row per azimuth × height band: goals in it and the share missed at 50 and 5 mm."""
+def miss_causes(distances, joints, goals, threshold: float = 0.005) -> dict:
+    """Share of the episodes missing ``threshold`` at the end that are in each state above.
+
+    ``distances`` (E, T), ``joints`` (E, T, ≥5: arm joints at every step), ``goals`` (E, 3).
+    """
+    distances, joints, goals = map(np.asarray, (distances, joints, goals))
+    missed = distances[:, -1] > threshold
+    last, before = joints[:, -1, :5], joints[:, -1 - TAIL, :5]
+    azimuth = np.arctan2(goals[:, 1], goals[:, 0])
+    base = last[:, 0]
+    off = np.abs((base - azimuth + np.pi) % (2 * np.pi) - np.pi) > BASE_OFF_RAD
+    states = {
+        "closing": distances[:, -1 - TAIL] - distances[:, -1] > CLOSING_M,
+        "stalled": np.all(np.abs(last - before) < MOVING_RAD, axis=1),
+        "joint_limit": np.any((last <= LOW + LIMIT_RAD) | (last >= HIGH - LIMIT_RAD), axis=1),
+        "base_off": off,
+        "base_wrong_way": (np.abs(azimuth) > np.pi / 2)
+        & (np.abs(base) > np.pi / 2)
+        & (np.sign(base) != np.sign(azimuth)),
+    }
+    shares = {k: float(v[missed].mean()) if missed.any() else 0.0 for k, v in states.items()}
+    return {"missed": int(missed.sum()), **shares}
+
+
+def failures(path: str, n: int) -> tuple[list[dict], dict]:
+    """Rows per azimuth × height band (goals in it, share missed at 50 and 5 mm) and the
+    ``miss_causes`` of the 5 mm misses."""
     policy = load_policy(path)
     name, options = episodes.policy_options(policy.meta["env"])
     env = make(name, **options)
     params, act = episodes.jax_policy(policy)
-    distances, _, _ = jax.jit(episodes.rollout_fn(env, act, n))(
+    distances, _, _, paper = jax.jit(episodes.rollout_fn(env, act, n, record=True))(
         params, jax.random.PRNGKey(episodes.EVAL_SEED)
     )
-    final = np.asarray(distances)[:, -1]
+    distances = np.asarray(distances)
+    final = distances[:, -1]
     goals = episodes.episode_goals(env, n)
     azimuth = np.abs(np.degrees(np.arctan2(goals[:, 1], goals[:, 0])))
 
@@ -52,7 +95,8 @@ def failures(path: str, n: int) -> list[dict]:
             if inside.any():
                 band = f"azimuth ±{a_low}-{min(a_high, 180)}°, z {z_low}-{z_high} m"
                 rows.append(row(band, inside))
-    return rows
+    joints = np.asarray(paper)[:, 1:, 3:8]  # observed arm joints after every step
+    return rows, miss_causes(distances, joints, goals)
 
 
 def main() -> None:
@@ -61,10 +105,13 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=1000)
     args = parser.parse_args()
     for path in args.policies:
+        rows, causes = failures(path, args.episodes)
         print(f"{path}\n| band | goals | miss 50 mm | miss 5 mm |\n|---|---:|---:|---:|")
-        for row in failures(path, args.episodes):
+        for row in rows:
             cells = (row["band"], row["goals"], f"{row['miss_50mm']:.2f}", f"{row['miss_5mm']:.2f}")
             print("| " + " | ".join(map(str, cells)) + " |")
+        shares = ", ".join(f"{k} {v:.2f}" for k, v in causes.items() if k != "missed")
+        print(f"{causes['missed']} episodes miss 5 mm; at their end: {shares}")
 
 
 if __name__ == "__main__":

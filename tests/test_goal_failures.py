@@ -1,0 +1,59 @@
+"""The failure anatomy of ``bench/goal_failures.py`` on hand-made traces whose causes are known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.bench_scripts import load
+
+failures = load("goal_failures")
+T = 100
+
+
+def trace(final_mm: float, *, closing=False, stalled=False, limit=False, base=0.0):
+    """One episode: distances (T,), joints (T, 5) ending with the base at ``base`` rad."""
+    d = np.full(T, final_mm / 1000)
+    if closing:
+        d[: T - 5] += 0.01  # 10 mm farther a few steps before the end
+    joints = np.zeros((T, 5)) + np.linspace(0, 0.5, T)[:, None] * (not stalled)
+    joints[:, 0] += base - joints[-1, 0]
+    if limit:
+        joints[-1, 1] = failures.HIGH[1]
+    return d, joints
+
+
+def causes(episodes, goals):
+    distances = np.stack([d for d, _ in episodes])
+    joints = np.stack([j for _, j in episodes])
+    return failures.miss_causes(distances, joints, np.asarray(goals))
+
+
+def test_each_cause_is_found_only_where_it_is():
+    front, behind_left = [0.1, 0.0, 0.3], [-0.1, 0.01, 0.3]  # azimuths 0 and ≈ +3.04 rad
+    out = causes(
+        [
+            trace(2.0),  # success: not counted
+            trace(30.0, closing=True),
+            trace(30.0, stalled=True),
+            trace(30.0, limit=True),
+            trace(30.0, base=1.0),  # 1 rad off a goal in front
+            trace(30.0, base=-3.0),  # round the wrong side of a goal behind on the left
+        ],
+        [front, front, front, front, front, behind_left],
+    )
+    assert out["missed"] == 5
+    for cause in ("closing", "stalled", "joint_limit", "base_off", "base_wrong_way"):
+        assert out[cause] == pytest.approx(0.2), cause
+
+
+def test_the_seam_behind_the_base_is_measured_around_the_circle():
+    goal = [-0.1, -0.0001, 0.3]  # azimuth ≈ −π
+    out = causes([trace(30.0, base=3.1)], [goal])  # +3.1 rad is 0.04 rad from −π...
+    assert out["base_off"] == 0.0
+    assert out["base_wrong_way"] == 1.0  # ...but on the far side of joint 1's stop
+
+
+def test_no_miss_gives_zero_shares():
+    out = causes([trace(1.0), trace(4.0)], [[0.1, 0, 0.3]] * 2)
+    assert out == {"missed": 0, **dict.fromkeys(out.keys() - {"missed"}, 0.0)}
