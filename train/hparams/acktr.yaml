@@ -16,8 +16,13 @@ default:
 WidowxReach-Fixed-v0:
   obs: paper
 
-# Env2 (goal obs), 5M steps (CPU, 1 seed: SR@50 0.95, SR@5 0.51 in 387 s; with distance_bonus
-# 0.90 / 0.75, docs/benchmarks.md).
+# Env2 (goal obs), 5M steps, an entropy bonus that keeps the log-std from collapsing before the
+# arm learns goals behind and low (CPU, seeds 0 and 1, 1000 episodes each: SR@50 0.95 / 0.94 ->
+# 0.98 / 1.00, SR@5 0.48 / 0.52 -> 0.78 / 0.75; docs/benchmarks.md).
+# 100 updates a chunk (32,000 steps between checkpoints, not 3,200: 938 s -> 310 s
+# of training, the same success).
 WidowxReach-Random-v0:
   obs: goal
+  ent_coef: 0.005
+  updates_per_chunk: 100
   total_steps: 5000000
