@@ -25,7 +25,7 @@ from train.parallel import initialize_distributed
 TIMEOUT_S = 600  # generous: 3 processes compiling at once on 2 loaded cores
 COMMON = (
     "--env WidowxReach-Random-v0 --obs goal --seeds 2 --num-envs 8 --quiet "
-    "--set eval_episodes=4 --set checkpoint_every=1 --set hidden=[16,16] "
+    "--set eval_episodes=4 --set checkpoint_interval_s=0 --set hidden=[16,16] "
     "--set episode_length=20"  # episodes end within the run: returns are on the curve
 ).split()
 ALGOS = {

@@ -185,6 +185,8 @@ def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
         "--steps",
         str(10_000 * CHUNK),
         "--quiet",
+        "--set",
+        "checkpoint_interval_s=0",  # the first chunk's checkpoint: no wait for the interval
     ]
     for item in TINY:
         cmd += ["--set", item]
@@ -208,6 +210,19 @@ def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
     assert _resume(tmp_path, "long", "--steps", str((done + 1) * CHUNK)) == 0
     assert _steps(run_dir)[-1] == (done + 1) * CHUNK
     assert (run_dir / "summary.json").is_file()
+
+
+def test_checkpoints_wait_for_their_interval_but_the_end_is_always_saved(tmp_path):
+    def saved(name):
+        return sorted(int(p.name) for p in (tmp_path / name / "checkpoints").iterdir())
+
+    assert _train(tmp_path, "sparse", 3 * CHUNK, "--set", "checkpoint_interval_s=1e6") == 0
+    assert saved("sparse") == [3]
+    assert _train(tmp_path, "dense", 3 * CHUNK, "--set", "checkpoint_interval_s=0") == 0
+    assert saved("dense") == [2, 3]  # a save every chunk; Orbax keeps the last two
+    every_third = ["--set", "checkpoint_every=3", "--set", "checkpoint_interval_s=0"]
+    assert _train(tmp_path, "third", 5 * CHUNK, *every_third) == 0
+    assert saved("third") == [3, 5]
 
 
 def test_progress_line_keeps_return_and_success_at_80_columns():

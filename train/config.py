@@ -43,6 +43,7 @@ class RunConfig:
     runs_dir: str = "runs"
     eval_episodes: int = 100
     checkpoint_every: int = 1  # chunks between checkpoints
+    checkpoint_interval_s: float = 30.0  # and at least this many seconds (0: every such chunk)
     platform: str = "auto"  # "auto" | "cpu" | "gpu": which bundled scale (train.platform)
 
     def env_kwargs(self) -> dict:
@@ -178,6 +179,7 @@ _NON_NEGATIVE = (
     "n_sampled_goal",
     "total_updates",
     "action_l2",
+    "checkpoint_interval_s",
 )
 CHECKS: dict[str, Check] = {
     **{name: at_least(1) for name in _COUNTS},

@@ -79,6 +79,16 @@ def sync(name: str) -> None:
         multihost_utils.sync_global_devices(name)
 
 
+def agree(flag: bool) -> bool:
+    """The primary process's ``flag`` on every process, for decisions each would take
+    differently (wall-clock ones); every process must call it. Alone, ``flag`` itself."""
+    if jax.process_count() == 1:
+        return bool(flag)
+    from jax.experimental import multihost_utils
+
+    return bool(multihost_utils.broadcast_one_to_all(np.asarray(flag)))
+
+
 def gather(tree):
     """``tree`` with every leaf's full value on this process (NumPy), for work done by one
     process; every process must call it. Alone, ``tree`` itself."""

@@ -114,7 +114,7 @@ def load_config(run_dir: Path):
     return run, algo_cfg
 
 
-RESUMABLE_RUN_KEYS = {"total_steps", "eval_episodes", "checkpoint_every"}
+RESUMABLE_RUN_KEYS = {"total_steps", "eval_episodes", "checkpoint_every", "checkpoint_interval_s"}
 """Run keys ``--resume --set`` may change; algorithm keys: the config's ``DYNAMIC`` ones."""
 
 
@@ -255,6 +255,7 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
     prior_wall = _prior_wall(run_dir) if resume else 0.0
     t0 = time.perf_counter()
     saved = [done]
+    saved_at = [t0]
 
     def restore(state):
         return ckpt.restore(state) if done else (0, state)
@@ -269,9 +270,15 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
         bar.update(task, completed=update.env_steps, status=status_text(update.metrics, rate))
 
     def checkpoint(index: int, state) -> None:
-        if index % run.checkpoint_every == 0 or index == chunks:
+        """Every ``checkpoint_every`` chunks once ``checkpoint_interval_s`` have passed since
+        the last save (a save costs ~0.5 s, more than a CPU chunk may train), and at the end;
+        every process takes the primary's decision (the save is collective)."""
+        due = index % run.checkpoint_every == 0
+        due &= time.perf_counter() - saved_at[0] >= run.checkpoint_interval_s
+        if parallel.agree(due) or index == chunks:
             ckpt.save(index, state)
             saved[0] = index
+            saved_at[0] = time.perf_counter()
             _write_wall(run_dir, prior_wall + time.perf_counter() - t0)
 
     stop = _StopOnSignal(quiet)

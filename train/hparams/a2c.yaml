@@ -30,4 +30,3 @@ WidowxReach-Random-v0:
   gae_lambda: 0.95
   normalize_advantages: true
   total_steps: 30000000
-  checkpoint_every: 10  # chunks of 102,400 steps
