@@ -247,7 +247,11 @@ def main() -> None:
         save()
     if "success" not in skip:
         limit = 10.0 if args.tiny else args.limit
-        for env_name, obs in (("WidowxReach-Fixed-v0", "paper"), ("WidowxReach-Random-v0", "goal")):
+        for env_name, obs in (
+            ("WidowxReach-Fixed-v0", "paper"),
+            ("WidowxReach-Random-v0", "goal_base"),
+            ("WidowxReach-Random-v0", "goal"),
+        ):
             r = time_to_success(env_name, obs, settings, limit_s=limit)
             result.setdefault("success", []).append(r)
             print("success", {k: v for k, v in r.items() if k != "history"}, flush=True)

@@ -2,6 +2,10 @@
 
 * ``paper``: the study's 9 values ``[x_e, y_e, z_e, θ1..θ5, gripper]`` (no goal);
 * ``goal``: ``paper`` + goal xyz + (end effector − goal), 15 values;
+* ``goal_base``: ``goal`` with both goal vectors turned into the base's frame (rotated by −θ1
+  about z: x points where the arm faces), 15 values. A goal behind the arm then reads as one
+  and moves to the front as the base turns, so turning to it is the same law for every goal;
+  in the world frame the policy must learn that rotation itself (docs/benchmarks.md);
 * ``dict``: ``observation`` (paper), ``achieved_goal`` (end effector), ``desired_goal``;
   policies read it flattened in sorted key order (as SB3's ``CombinedExtractor`` does).
 """
@@ -12,13 +16,24 @@ import numpy as np
 
 from hardware.kinematics import end_effector
 
-LAYOUTS = ("paper", "goal", "dict")
-SIZES = {"paper": 9, "goal": 15, "dict": 15}
+LAYOUTS = ("paper", "goal", "goal_base", "dict")
+SIZES = {"paper": 9, "goal": 15, "goal_base": 15, "dict": 15}
 
 
 def check_layout(layout: str) -> None:
     if layout not in LAYOUTS:
         raise ValueError(f"unknown observation layout {layout!r}; choose one of {LAYOUTS}")
+
+
+def base_frame(theta1, xp=np):
+    """The map of world vectors (..., 3) into the frame of a base turned by ``theta1`` (..., 1)."""
+    c, s = xp.cos(theta1), xp.sin(theta1)
+
+    def turn(v):
+        x, y = v[..., :1], v[..., 1:2]
+        return xp.concatenate([c * x + s * y, c * y - s * x, v[..., 2:3]], axis=-1)
+
+    return turn
 
 
 def assemble(layout: str, ee, joints, goal, xp=np):
@@ -28,6 +43,9 @@ def assemble(layout: str, ee, joints, goal, xp=np):
         return paper
     if layout == "goal":
         return xp.concatenate([paper, goal, ee - goal], axis=-1)
+    if layout == "goal_base":
+        turn = base_frame(joints[..., :1], xp)
+        return xp.concatenate([paper, turn(goal), turn(ee - goal)], axis=-1)
     return {"observation": paper, "achieved_goal": ee, "desired_goal": goal}
 
 

@@ -217,7 +217,7 @@ def observation_space(layout: str) -> spaces.Space:
     paper = _box(neg + joints_low, pos + joints_high)
     if layout == "paper":
         return paper
-    if layout == "goal":
+    if layout in ("goal", "goal_base"):
         return _box([*paper.low, *neg, *neg], [*paper.high, *pos, *pos])
     return spaces.Dict(
         {"observation": paper, "achieved_goal": _box(neg, pos), "desired_goal": _box(neg, pos)}

@@ -28,7 +28,7 @@ FIXED_GOAL = np.asarray(widowx.FIXED_GOAL, dtype=np.float32)
 RESET_POSE = np.asarray(widowx.RESET_POSE, dtype=np.float32)
 THRESHOLDS = widowx.SUCCESS_THRESHOLDS
 
-OBS_LAYOUTS = ("paper", "goal", "dict")
+OBS_LAYOUTS = ("paper", "goal", "goal_base", "dict")
 REWARDS = (
     "dense",
     "distance",

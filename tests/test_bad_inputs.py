@@ -81,7 +81,7 @@ TRAIN = [
     (_set("ppo", "gama=0.9"), ["unknown key 'gama'", "did you mean 'gamma'", "--set"]),
     (_set("sac", "lerning_rate=1e-3"), ["unknown key 'lerning_rate'", "did you mean"]),
     (["--platform", "tpu"], ["platform='tpu'", "auto, cpu, gpu"]),
-    (["--obs", "pixels"], ["obs='pixels'", "paper, goal, dict"]),
+    (["--obs", "pixels"], ["obs='pixels'", "paper, goal, goal_base, dict"]),
     (_set("ppo", "sim_dt=0"), ["sim_dt=0", "> 0", "--set"]),
     (_set("ppo", "ctrl_dt=-0.1"), ["ctrl_dt=-0.1", "> 0"]),
     (_set("ppo", "sparse_threshold=-1"), ["sparse_threshold=-1", "> 0"]),

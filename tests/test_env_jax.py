@@ -9,14 +9,20 @@ import numpy as np
 import pytest
 
 import mjx_reach
-from hardware import widowx
+from hardware import observation, widowx
 from hardware.kinematics import end_effector
 from hardware.metrics import threshold_key
 from mjx_reach import task
 from mjx_reach.wrappers import AutoReset, brax_env
 
 B = 4
-COMBOS = [(n, o, d) for n in mjx_reach.ENVS for o in task.OBS_LAYOUTS for d in task.DYNAMICS]
+COMBOS = [
+    (n, o, d)
+    for n in mjx_reach.ENVS
+    for o in task.OBS_LAYOUTS
+    for d in task.DYNAMICS
+    if not (o == "goal_base" and d == "position")  # goal_base is goal's values turned (below)
+]
 RESET_EE = tuple(float(v) for v in end_effector(task.RESET_POSE))
 METRICS = {"distance", "rejected", *(f"success_{threshold_key(t)}" for t in task.THRESHOLDS)}
 
@@ -66,6 +72,38 @@ def test_reset_and_step_batched(batched_env, name, obs, dynamics):
     else:
         assert np.all((goal >= task.GOAL_LOW) & (goal <= task.GOAL_HIGH))
         assert len(np.unique(goal[:, 0])) == B
+
+
+def test_goal_base_is_the_goal_layout_turned_into_the_base_frame(batched_env):
+    """The JAX env's goal_base equals the robot PC's NumPy assembly and the goal layout's
+    vectors rotated by −θ1 (lengths and heights kept); by hand, a goal where the arm faces
+    reads straight ahead and one behind it reads behind."""
+    _, reset_b, step_b = batched_env("WidowxReach-Random-v0", obs="goal_base")
+    _, reset_w, step_w = batched_env("WidowxReach-Random-v0", obs="goal")
+    rng = np.random.default_rng(4)
+    turned, world = reset_b(keys()), reset_w(keys())
+    for _ in range(3):
+        actions = uniform_actions(rng)
+        turned, world = step_b(turned, actions), step_w(world, actions)
+    b, w = np.asarray(turned.obs), np.asarray(world.obs)
+    np.testing.assert_allclose(b[:, :9], w[:, :9], atol=1e-6)
+    for vec in (slice(9, 12), slice(12, 15)):
+        np.testing.assert_allclose(
+            np.linalg.norm(b[:, vec], axis=1), np.linalg.norm(w[:, vec], axis=1), atol=1e-6
+        )
+        np.testing.assert_allclose(b[:, vec][:, 2], w[:, vec][:, 2], atol=1e-6)
+    goals = np.asarray(turned.info["goal"])
+    expected = [observation.build("goal_base", j, g) for j, g in zip(b[:, 3:9], goals, strict=True)]
+    np.testing.assert_allclose(b, np.stack(expected), atol=1e-5)
+
+    pose = np.asarray(task.RESET_POSE, dtype=np.float64)
+    facing_y = np.r_[np.pi / 2, pose[1:]]
+    ahead = observation.build("goal_base", facing_y, [0.0, 0.1, 0.3])[9:12]
+    np.testing.assert_allclose(ahead, [0.1, 0.0, 0.3], atol=1e-12)
+    behind = observation.build("goal_base", np.r_[0.0, pose[1:]], [-0.1, 0.0, 0.3])[9:12]
+    np.testing.assert_allclose(behind, [-0.1, 0.0, 0.3], atol=1e-12)
+    left = observation.build("goal_base", np.r_[np.pi, pose[1:]], [0.0, 0.1, 0.3])[9:12]
+    np.testing.assert_allclose(left, [0.0, -0.1, 0.3], atol=1e-12)  # facing −x, +y is its right
 
 
 def test_reset_and_step_unbatched():
