@@ -159,6 +159,7 @@ def test_early_stop_follows_the_policy_env(emu, tmp_path):
     [
         ({}, "random", "--goal fixed"),
         ({"layout": "paper", "hidden": (8,)}, "fixed", None),  # fine: paper layout
+        ({"layout": "goal_base"}, "fixed", None),  # fine: the goal in the base's frame
         ({"action_bounds": [0.1] * 6}, "fixed", "action_bounds"),
         ({"target_high": [1.0] * 6}, "fixed", "target_high"),
         ({"goal_low": [0, 0, 0]}, "fixed", "goal_low"),
