@@ -21,9 +21,13 @@ WidowxReach-Fixed-v0:
 # -d²'s), learning rate 1e-3 and gamma 0.95 (CPU, 2 seeds x 5M: SR@50 0.78 -> 0.91, SR@5
 # 0.00 -> 0.73), plus 1 per step within 5 mm (distance_bonus): under -d alone hovering ~6 cm
 # from a goal behind and low pays as well as turning the base to it (CPU, 5M: SR@5 0.73 ->
-# 0.88 / 0.78 on seeds 0 / 1, SR@50 0.96 / 0.88; docs/benchmarks.md).
+# 0.88 / 0.78 on seeds 0 / 1, SR@50 0.96 / 0.88; docs/benchmarks.md). The goal in the base's
+# frame (goal_base) and an entropy bonus that keeps the log-std from collapsing lift goals behind
+# the arm (CPU, 5M, seeds 0-3 over 1000 episodes: SR@5 0.85 / 0.82 / 0.76 / 0.77 -> 0.90 / 0.93 /
+# 0.72 / 0.91, SR@50 ~0.9 -> 0.96 / 0.98 / 0.92 / 0.97).
 WidowxReach-Random-v0:
-  obs: goal
+  obs: goal_base
+  ent_coef: 0.005
   reward: distance_bonus
   sparse_threshold: 0.005
   clip_value: false

@@ -15,8 +15,10 @@ default:
 WidowxReach-Fixed-v0:
   obs: paper
 
-# Env2 (goal obs): CPU, 2 seeds x 2M: SR@50 0.90, SR@5 0.46, still rising; 1 seed x 5M: 0.99 /
-# 0.78 (with distance_bonus 0.82 / 0.57, so -d stays; docs/benchmarks.md).
+# Env2: CPU, 2 seeds x 2M: SR@50 0.90, SR@5 0.46, still rising; 1 seed x 5M: 0.99 / 0.78 (with
+# distance_bonus 0.82 / 0.57, so -d stays). The goal in the base's frame (goal_base) reaches the
+# goals behind the arm (5M, seeds 0 and 1 over 1000 episodes: SR@50 0.94 / 0.93 -> 1.00 / 1.00,
+# SR@5 0.66 / 0.72 -> 0.89 / 0.91; docs/benchmarks.md).
 WidowxReach-Random-v0:
-  obs: goal
+  obs: goal_base
   total_steps: 5000000
