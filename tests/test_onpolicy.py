@@ -19,7 +19,11 @@ from train.trpo import TRPO
 
 TRAINERS = {"ppo": PPO, "a2c": A2C, "trpo": TRPO, "acktr": ACKTR}
 TINY = dict(num_envs=8, rollout_len=8, updates_per_chunk=2, hidden=(16, 16))
-TINY_EXTRA = {"ppo": dict(minibatches=2, epochs=2), "trpo": dict(vf_minibatches=2, vf_epochs=2)}
+TINY_EXTRA = {
+    "ppo": dict(minibatches=2, epochs=2),
+    "trpo": dict(vf_minibatches=2, vf_epochs=2),
+    "acktr": dict(inverse_every=2),
+}
 
 
 def tiny(algo):
@@ -71,6 +75,31 @@ def test_acktr_steps_stay_inside_the_trust_region():
         np.testing.assert_allclose(a, a.T, atol=1e-6)
         assert np.linalg.eigvalsh(a).min() > -1e-5 and np.linalg.eigvalsh(g).min() > -1e-9
         assert a[-1, -1] == pytest.approx(1.0)  # the bias input is always 1
+
+
+def test_acktr_refreshes_inverses_every_k_updates_in_a_branch_under_the_seeds_vmap():
+    """The refresh is a ``lax.cond`` on the update's place in its chunk, the same for every seed,
+    so vmap keeps the branch (no inverses computed and discarded every update), and the
+    schedule holds: with ``inverse_every`` 2 the inverses after updates 0 and 1 are update 0's."""
+    env = make_env("WidowxReach-Fixed-v0", {"obs": "paper"})
+
+    def after_one_chunk(updates_per_chunk, inverse_every):
+        extra = dict(TINY, updates_per_chunk=updates_per_chunk, inverse_every=inverse_every)
+        cfg = ACKTR.Config(**extra).with_budget(4 * 128)
+        trainer = ACKTR(env, cfg)
+        hyper = jax.tree.map(lambda x: jnp.stack([x, x]), cfg.hyper())
+        keys = jnp.stack([jax.random.PRNGKey(0), jax.random.PRNGKey(1)])
+        state = jax.vmap(trainer.init)(keys, hyper)
+        jaxpr = str(jax.make_jaxpr(jax.vmap(trainer.chunk))(state, hyper))
+        assert jaxpr.count(" cond[") == 1
+        state, _ = jax.jit(jax.vmap(trainer.chunk))(state, hyper)
+        return jax.tree.leaves(state.opt_state["inverses"])
+
+    first = after_one_chunk(1, 1)  # update 0's inverses
+    for a, b in zip(after_one_chunk(2, 2), first, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    refreshed = after_one_chunk(2, 1)
+    assert any(not np.allclose(a, b, atol=1e-6) for a, b in zip(refreshed, first, strict=True))
 
 
 LEARN = {

@@ -60,7 +60,7 @@ class A2C(OnPolicy):
     def init_opt(self, params, hyper):
         return self._optimiser(hyper).init(params)
 
-    def learn(self, params, opt_state, batch, hyper, key, updates):
+    def learn(self, params, opt_state, batch, hyper, key, updates, in_chunk):
         grads, metrics = jax.grad(self.actor_critic_loss, has_aux=True)(params, batch, hyper)
         steps, opt_state = self._optimiser(hyper).update(grads, opt_state, params)
         return optax.apply_updates(params, steps), opt_state, metrics

@@ -131,7 +131,7 @@ class ACKTR(OnPolicy):
             log_std / (2.0 + damping),
         )
 
-    def learn(self, params, opt_state, batch, hyper, key, updates):
+    def learn(self, params, opt_state, batch, hyper, key, updates, in_chunk):
         cfg = self.cfg
         grads, metrics = jax.grad(self.actor_critic_loss, has_aux=True)(params, batch, hyper)
         fresh = self.batch_factors(params, batch["obs"], key)
@@ -139,8 +139,9 @@ class ACKTR(OnPolicy):
         factors = jax.tree.map(
             lambda old, new: decay * old + (1 - decay) * new, opt_state["factors"], fresh
         )
+        # chunks start at multiples of inverse_every (checked), so this is the run's schedule
         inverses = jax.lax.cond(
-            updates % cfg.inverse_every == 0,
+            in_chunk % cfg.inverse_every == 0,
             lambda: jax.tree.map(
                 lambda ag: kfac.damped_inverses(*ag, hyper["damping"], cfg.inverse_iters),
                 factors,

@@ -276,6 +276,12 @@ def _check_together(obj, origin: dict, what: str) -> None:
             ("policy_delay", "grad_steps"),
             f"policy_delay={obj.policy_delay} must divide grad_steps={obj.grad_steps}",
         )
+    if {"inverse_every", "updates_per_chunk"} <= names and obj.updates_per_chunk % obj.inverse_every:
+        fail(
+            ("inverse_every", "updates_per_chunk"),
+            f"inverse_every={obj.inverse_every} must divide updates_per_chunk="
+            f"{obj.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates of a chunk)",
+        )
     if {"buffer_size", "num_envs"} <= names and obj.buffer_size < obj.num_envs:
         fail(
             ("buffer_size", "num_envs"),

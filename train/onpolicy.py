@@ -140,7 +140,11 @@ class OnPolicy:
     def init_opt(self, params, hyper):
         raise NotImplementedError
 
-    def learn(self, params, opt_state, batch, hyper, key, updates):
+    def learn(self, params, opt_state, batch, hyper, key, updates, in_chunk):
+        """One update from ``batch``. ``updates`` counts this seed's updates so far (batched
+        under the seeds' vmap); ``in_chunk`` is the update's index in its chunk, the same for
+        every seed, so a ``lax.cond`` on it stays a branch under vmap instead of a select
+        that evaluates both sides."""
         raise NotImplementedError
 
     def schedule(self, base, steps_per_update: int = 1):
@@ -225,7 +229,7 @@ class OnPolicy:
         )
         return env_state, key, traj
 
-    def _update(self, state: OnPolicyState, hyper):
+    def _update(self, state: OnPolicyState, hyper, in_chunk):
         env_state, key, traj = self._rollout(state, hyper)
         adv, target = gae(
             traj["reward"],
@@ -242,7 +246,7 @@ class OnPolicy:
         key, k_learn = jax.random.split(key)
         params = (state.policy, state.value, state.log_std)
         (policy, value, log_std), opt_state, metrics = self.learn(
-            params, state.opt_state, batch, hyper, k_learn, state.updates
+            params, state.opt_state, batch, hyper, k_learn, state.updates, in_chunk
         )
         obs_stats = (
             state.obs_stats.update(traj["raw_obs"]) if self.cfg.normalize_obs else state.obs_stats
@@ -265,7 +269,7 @@ class OnPolicy:
     def chunk(self, state: OnPolicyState, hyper):
         """``updates_per_chunk`` updates; metrics averaged over them (episodes weighted)."""
         state, metrics = jax.lax.scan(
-            lambda s, _: self._update(s, hyper), state, None, length=self.cfg.updates_per_chunk
+            lambda s, i: self._update(s, hyper, i), state, jnp.arange(self.cfg.updates_per_chunk)
         )
         return state, summarise_chunk(metrics)
 

@@ -94,7 +94,7 @@ class PPO(OnPolicy):
     def init_opt(self, params, hyper):
         return self._optimiser(hyper).init(params)
 
-    def learn(self, params, opt_state, batch, hyper, key, updates):
+    def learn(self, params, opt_state, batch, hyper, key, updates, in_chunk):
         cfg = self.cfg
         optimiser = self._optimiser(hyper)
 

@@ -183,7 +183,7 @@ class TRPO(OnPolicy):
         )
         return value, opt_state, losses.mean()
 
-    def learn(self, params, opt_state, batch, hyper, key, updates):
+    def learn(self, params, opt_state, batch, hyper, key, updates, in_chunk):
         policy, value, log_std = params
         policy, log_std, metrics = self.policy_step(policy, log_std, batch, hyper)
         value, opt_state, value_loss = self.value_regression(value, opt_state, batch, hyper, key)
