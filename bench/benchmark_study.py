@@ -115,6 +115,7 @@ TINY = dict(
     minibatches=2,
     epochs=2,
     updates_per_chunk=1,
+    inverse_every=1,  # ACKTR: it must divide updates_per_chunk
     iterations_per_chunk=2,
     hidden=(16, 16),
     batch_size=32,
