@@ -2,7 +2,8 @@
 
 Each run starts ``mjx-reach-robot run`` as its own process against an in-process servo
 emulator, waits for the run's first packet on the bus (from then on the runner's signal
-guard is in place), sleeps a random time (open, configure, reset and episodes all get hit),
+guard is in place) or, in three runs of four, for its first torque-on write, sleeps a random
+time (open, configure, reset and episodes all get hit),
 then sends one random signal of ``hardware.exits.SIGNALS`` (or SIGINT twice, a double
 Ctrl-C). Torque off is checked on the emulator's own record of the bus, not on anything the
 runner says: after the process ended, the last torque-enable write it sent must be 0 and
@@ -40,6 +41,9 @@ from hardware.policy import save_policy  # noqa: E402
 TOML = "[bus]\nlatency_timer_ms = 100.0\n[control]\nrate_hz = 1.0\nmoving_speed = 5.0\n"
 CONFIG = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0)
 DOUBLE_CTRL_C = "SIGINT x2"
+MID_MOTION = 0.75
+"""Share of ``kill_runs`` timed from the first torque-on write; the rest from the first packet
+(open, configure and reset get hit too)."""
 TORQUE_ENABLE = widowx.CONTROL_TABLE["torque_enable"][0]
 
 
@@ -69,8 +73,12 @@ def torque_writes(emu: Emulator, since: int) -> list[int]:
     return [r.params[1] for r in received if r.instruction == 3 and r.params[:1] == bytes([24])]
 
 
-def kill_run(emu: Emulator, policy: Path, toml: Path, sig, delay: float) -> dict:
-    """One run killed by ``sig`` (a signal or DOUBLE_CTRL_C) ``delay`` s after its first packet."""
+def kill_run(
+    emu: Emulator, policy: Path, toml: Path, sig, delay: float, after: str = "packet"
+) -> dict:
+    """One run killed by ``sig`` (a signal or DOUBLE_CTRL_C) ``delay`` s after its first packet
+    (``after="packet"``) or after its first torque-on write (``"torque"``: killed mid-motion
+    however slowly a loaded machine gets there)."""
     since = len(emu.received)
     cmd = [
         sys.executable,
@@ -89,10 +97,13 @@ def kill_run(emu: Emulator, policy: Path, toml: Path, sig, delay: float) -> dict
     ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
-    while len(emu.received) == since and proc.poll() is None:
+    started = (lambda: 1 in torque_writes(emu, since)) if after == "torque" else None
+    while len(emu.received) == since if started is None else not started():
+        if proc.poll() is not None:
+            break
         if time.monotonic() > deadline:
             proc.kill()
-            raise RuntimeError("the runner sent nothing to the bus within 60 s")
+            raise RuntimeError(f"the runner sent no {after} to the bus within 60 s")
         time.sleep(0.001)
     time.sleep(delay)
     if sig == DOUBLE_CTRL_C:
@@ -112,6 +123,7 @@ def kill_run(emu: Emulator, policy: Path, toml: Path, sig, delay: float) -> dict
     writes = torque_writes(emu, since)
     return {
         "signal": sig if sig == DOUBLE_CTRL_C else signal.Signals(sig).name,
+        "after": after,
         "delay": delay,
         "exit": proc.returncode,
         "expected_exit": expected,
@@ -134,7 +146,9 @@ def kill_runs(runs: int, seed: int = 0, max_delay: float = 0.8, out=None) -> lis
         toml = Path(tmp) / "robot.toml"
         toml.write_text(TOML)
         for i in range(runs):
-            result = kill_run(emu, policy, toml, rng.choice(choices), rng.uniform(0, max_delay))
+            after = "torque" if rng.random() < MID_MOTION else "packet"
+            sig, delay = rng.choice(choices), rng.uniform(0, max_delay)
+            result = kill_run(emu, policy, toml, sig, delay, after)
             results.append(result)
             if out is not None:
                 out(f"{i:3d} {result}")

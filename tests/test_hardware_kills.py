@@ -24,7 +24,8 @@ def test_20_random_kills_leave_torque_off():
     results = harness.kill_runs(20, seed=0)
     assert [r for r in results if not r["torque_off"]] == []
     assert [r for r in results if r["exit"] != r["expected_exit"]] == []
-    assert sum(r["torque_was_on"] for r in results) >= 15  # most runs killed mid-motion
+    mid_motion = [r for r in results if r["after"] == "torque"]
+    assert len(mid_motion) >= 10 and all(r["torque_was_on"] for r in mid_motion)
     hit = {r["signal"] for r in results}
     assert len(hit) >= 6, hit  # the seed spreads the runs over the signals
 
@@ -36,6 +37,6 @@ def test_double_ctrl_c_still_exits_130_with_torque_off(tmp_path):
     toml.write_text(harness.TOML)
     with harness.Emulator.for_config(harness.CONFIG, transport="socket") as emu:
         for delay in (0.05, 0.2, 0.35):
-            r = harness.kill_run(emu, policy, toml, harness.DOUBLE_CTRL_C, delay)
+            r = harness.kill_run(emu, policy, toml, harness.DOUBLE_CTRL_C, delay, after="torque")
             assert r["exit"] == exits.SIGNAL_BASE + signal.SIGINT, r
             assert r["torque_off"] and r["torque_was_on"], r

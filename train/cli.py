@@ -31,7 +31,9 @@ def add_train_parser(sub) -> None:
     )
     p.add_argument("--algo", default=None, help="algorithm (default ppo; see train/algos.py)")
     p.add_argument("--env", default=None, help="registered env name (default Env1, fixed goal)")
-    p.add_argument("--obs", default=None, help="observation layout: paper | goal | goal_base | dict")
+    p.add_argument(
+        "--obs", default=None, help="observation layout: paper | goal | goal_base | dict"
+    )
     p.add_argument("--seeds", type=int, default=None, help="number of seeds trained together")
     p.add_argument("--seed", type=int, default=None, help="first seed")
     p.add_argument(

@@ -276,7 +276,8 @@ def _check_together(obj, origin: dict, what: str) -> None:
             ("policy_delay", "grad_steps"),
             f"policy_delay={obj.policy_delay} must divide grad_steps={obj.grad_steps}",
         )
-    if {"inverse_every", "updates_per_chunk"} <= names and obj.updates_per_chunk % obj.inverse_every:
+    refresh = {"inverse_every", "updates_per_chunk"}
+    if refresh <= names and obj.updates_per_chunk % obj.inverse_every:
         fail(
             ("inverse_every", "updates_per_chunk"),
             f"inverse_every={obj.inverse_every} must divide updates_per_chunk="

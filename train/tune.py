@@ -51,7 +51,9 @@ def add_tune_parser(sub) -> None:
     p = sub.add_parser("tune", help="tune hyperparameters with Optuna (TPE + median pruner)")
     p.add_argument("--algo", default="ppo", help="algorithm (JAX or SB3 name)")
     p.add_argument("--env", default="WidowxReach-Fixed-v0", help="registered env name")
-    p.add_argument("--obs", default=None, help="observation layout: paper | goal | goal_base | dict")
+    p.add_argument(
+        "--obs", default=None, help="observation layout: paper | goal | goal_base | dict"
+    )
     p.add_argument("--trials", type=int, default=100, help="trials in the study, in all")
     p.add_argument("--steps", type=int, default=None, help="env steps per trial")
     p.add_argument("--study", default=None, help="study name (default <algo>_<env>_<obs>)")
