@@ -97,10 +97,11 @@ def kill_run(
     ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
-    started = (lambda: 1 in torque_writes(emu, since)) if after == "torque" else None
-    while len(emu.received) == since if started is None else not started():
-        if proc.poll() is not None:
-            break
+    if after == "torque":
+        waiting = lambda: 1 not in torque_writes(emu, since)  # noqa: E731
+    else:
+        waiting = lambda: len(emu.received) == since  # noqa: E731
+    while waiting() and proc.poll() is None:
         if time.monotonic() > deadline:
             proc.kill()
             raise RuntimeError(f"the runner sent no {after} to the bus within 60 s")

@@ -33,6 +33,7 @@ TRAIN = [
     (_set("ppo", "epochs=-1"), ["epochs=-1"]),
     (_set("ppo", "updates_per_chunk=0"), ["updates_per_chunk=0"]),
     (_set("acktr", "inverse_every=3"), ["inverse_every=3 must divide updates_per_chunk=10"]),
+    (_set("ppo", "checkpoint_interval_s=-1"), ["checkpoint_interval_s=-1"]),
     (_set("ppo", "checkpoint_every=0"), ["checkpoint_every=0"]),
     (_set("ppo", "activation=foo"), ["activation='foo'", "tanh", "relu"]),
     (_set("ppo", "activation=rel"), ["activation='rel'", "did you mean 'relu'"]),
