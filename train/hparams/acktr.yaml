@@ -20,9 +20,12 @@ WidowxReach-Fixed-v0:
 # arm learns goals behind and low (CPU, seeds 0 and 1, 1000 episodes each: SR@50 0.95 / 0.94 ->
 # 0.98 / 1.00, SR@5 0.48 / 0.52 -> 0.78 / 0.75; docs/benchmarks.md).
 # 100 updates a chunk (32,000 steps between checkpoints, not 3,200: 938 s -> 310 s
-# of training, the same success).
+# of training, the same success). PPO's 1 per step within 5 mm (distance_bonus) on top of -d
+# closes the last 20 -> 5 mm (seeds 0, 1: SR@5 0.78 / 0.75 -> 0.93 / 0.92).
 WidowxReach-Random-v0:
   obs: goal
   ent_coef: 0.005
+  reward: distance_bonus
+  sparse_threshold: 0.005
   updates_per_chunk: 100
   total_steps: 5000000
