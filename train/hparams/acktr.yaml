@@ -21,7 +21,8 @@ WidowxReach-Fixed-v0:
 # 0.98 / 1.00, SR@5 0.48 / 0.52 -> 0.78 / 0.75; docs/benchmarks.md).
 # 100 updates a chunk (32,000 steps between checkpoints, not 3,200: 938 s -> 310 s
 # of training, the same success). PPO's 1 per step within 5 mm (distance_bonus) on top of -d
-# closes the last 20 -> 5 mm (seeds 0, 1: SR@5 0.78 / 0.75 -> 0.93 / 0.92).
+# closes the last 20 -> 5 mm (seeds 0-3, 1000 episodes: SR@5 0.78 / 0.75 on 0, 1 -> 0.93 / 0.92 /
+# 0.91 / 0.95).
 WidowxReach-Random-v0:
   obs: goal
   ent_coef: 0.005
