@@ -73,6 +73,15 @@ def torque_writes(emu: Emulator, since: int) -> list[int]:
     return [r.params[1] for r in received if r.instruction == 3 and r.params[:1] == bytes([24])]
 
 
+def _started(emu: Emulator, since: int, after: str) -> bool:
+    """Whether the run has reached ``after`` ("packet" or "torque") since bus record ``since``."""
+    if after == "torque":
+        return 1 in torque_writes(emu, since)
+    if after == "packet":
+        return len(emu.received) > since
+    raise ValueError(f"after={after!r}: use 'packet' or 'torque'")
+
+
 def kill_run(
     emu: Emulator, policy: Path, toml: Path, sig, delay: float, after: str = "packet"
 ) -> dict:
@@ -97,11 +106,7 @@ def kill_run(
     ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 60
-    if after == "torque":
-        waiting = lambda: 1 not in torque_writes(emu, since)  # noqa: E731
-    else:
-        waiting = lambda: len(emu.received) == since  # noqa: E731
-    while waiting() and proc.poll() is None:
+    while not _started(emu, since, after) and proc.poll() is None:
         if time.monotonic() > deadline:
             proc.kill()
             raise RuntimeError(f"the runner sent no {after} to the bus within 60 s")
