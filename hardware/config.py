@@ -3,6 +3,8 @@
 ``load_config(path)`` reads ``ROBOT.toml`` (see ``hardware/widowx_mk2.toml`` for every key),
 fills what it leaves out from the WidowX constants and checks everything up front, so a typo
 fails with the key's name and the fix before the serial port is opened, not mid-episode.
+Every number must be finite and inside the range ``RANGES`` gives its key (NaN compares false
+with everything, so a check written as ``m < 0`` would let it through).
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ class RobotConfig:
     baud: int = 1000000
     latency_timer_ms: float = 16.0  # USB adapter latency; sets the SDK's packet timeout
     retries: int = 1  # extra tries of a failed packet before it counts as a comm fault
+    shutdown_timeout: float = 3.0  # s to turn torque off and read it back (reopening the port)
     rate_hz: float = 1.0 / widowx.CONTROL_DT
     max_temperature: int = 70  # °C, read every step with the positions; at or above it: stop
     torque_limit: int = widowx.TORQUE_LIMIT
@@ -67,6 +70,9 @@ class RobotConfig:
     reset_tolerance: float = 0.05  # rad: an arm joint this close counts as at the reset pose
     gripper_reset_tolerance: float = 0.001  # m of gripper opening, likewise
     step_reference: str = "command"  # what an action is added to: "command" | "measured"
+    rate_tolerance: float = 0.1  # largest relative error of the mean control period ...
+    rate_window: int = 20  # ... over this many periods in a row before the run stops
+    policy_budget: float = 0.25  # share of the control period a forward pass may take
     clip_actions: bool = True
     clip_joints: bool = True
     check_workspace: bool = True
@@ -95,6 +101,18 @@ class RobotConfig:
         """Seconds the SDK waits for one status packet (its formula, with our latency)."""
         return (2.0 * self.latency_timer_ms + 2.0) / 1000.0
 
+    @property
+    def transaction_timeout(self) -> float:
+        """Wall-clock bound on one packet and its reply, whatever the line does (a line that
+        keeps sending bytes never times out in the SDK's own receive loop)."""
+        return 2.0 * self.packet_timeout
+
+    @property
+    def step_timeout(self) -> float:
+        """Wall-clock bound on one control step (reads, policy, write) before the watchdog
+        thread broadcasts torque off on its own."""
+        return max(3.0 * self.control_dt, 8.0 * (self.retries + 1) * self.transaction_timeout)
+
     def with_overrides(self, **changes) -> RobotConfig:
         """A copy with some fields changed, checked like a loaded file."""
         return validate(replace(self, **changes))
@@ -106,6 +124,7 @@ _KEYS = {
     ("bus", "baud"): "baud",
     ("bus", "latency_timer_ms"): "latency_timer_ms",
     ("bus", "retries"): "retries",
+    ("bus", "shutdown_timeout"): "shutdown_timeout",
     ("control", "rate_hz"): "rate_hz",
     ("control", "max_temperature"): "max_temperature",
     ("control", "torque_limit"): "torque_limit",
@@ -114,6 +133,9 @@ _KEYS = {
     ("control", "reset_tolerance"): "reset_tolerance",
     ("control", "gripper_reset_tolerance"): "gripper_reset_tolerance",
     ("control", "step_reference"): "step_reference",
+    ("control", "rate_tolerance"): "rate_tolerance",
+    ("control", "rate_window"): "rate_window",
+    ("control", "policy_budget"): "policy_budget",
     ("safety", "clip_actions"): "clip_actions",
     ("safety", "clip_joints"): "clip_joints",
     ("safety", "check_workspace"): "check_workspace",
@@ -148,6 +170,53 @@ _VECTOR_SIZES = {
     "gripper_ticks": 2,
 }
 _SERVO_KEYS = ("dof", "id", "model", "inverted", "offset")
+_NAMES = {attr: f"{section}.{key}" for (section, key), attr in _KEYS.items()}
+METRES = (-1.0, 1.0)  # anything the end effector can reach lies within a metre of the base
+RANGES = {
+    "latency_timer_ms": (0.0, 1000.0),
+    "retries": (0, 10),
+    "shutdown_timeout": (0.0, 60.0),
+    "rate_hz": (0.0, 1000.0),
+    "max_temperature": (1, 99),
+    "torque_limit": (1, 1023),
+    "moving_speed": (0.0, 12.5),
+    "reset_timeout": (0.0, 600.0),
+    "reset_tolerance": (0.0, 0.2),
+    "gripper_reset_tolerance": (0.0, 0.1),
+    "rate_tolerance": (0.0, 5.0),
+    "rate_window": (2, 10_000),
+    "policy_budget": (0.0, 0.9),
+    "position_margin": (0.0, 0.5),
+    "tracking_error": (0.0, 1.0),
+    "tracking_steps": (1, 1000),
+    "action_bounds": (0.0, 0.5),
+    "target_low": (-math.pi, math.pi),
+    "target_high": (-math.pi, math.pi),
+    "workspace_low": METRES,
+    "workspace_high": METRES,
+    "reset_pose": (-math.pi, math.pi),
+    "fixed_goal": METRES,
+    "goal_low": METRES,
+    "goal_high": METRES,
+    "gripper_opening": (0.0, 0.1),
+    "gripper_ticks": (0, 4095),
+}
+"""Every number's range [low, high]; a float range's low end is exclusive where the key must
+be positive (rates, timeouts, tolerances, bounds), inclusive for position_margin, poses,
+limits and boxes. Units as in widowx_mk2.toml."""
+_OPEN_LOW = {
+    "latency_timer_ms",
+    "shutdown_timeout",
+    "rate_hz",
+    "moving_speed",
+    "reset_timeout",
+    "reset_tolerance",
+    "gripper_reset_tolerance",
+    "rate_tolerance",
+    "policy_budget",
+    "tracking_error",
+    "action_bounds",
+}
 
 
 def _typed(name: str, value, kind):
@@ -163,6 +232,8 @@ def _typed(name: str, value, kind):
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{name} must be a number, not {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} must be a finite number, not {value!r}")
         return float(value)
     if not isinstance(value, str):
         raise ConfigError(f'{name} must be a string in quotes (e.g. "/dev/ttyUSB0"), not {value!r}')
@@ -235,36 +306,56 @@ def load_config(path=None) -> RobotConfig:
     if not path.is_file():
         raise ConfigError(f"no robot config at {path}; copy {DEFAULT_PATH} and edit it")
     try:
-        data = tomllib.loads(path.read_text())
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read the robot config {path}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path} is not UTF-8 text (byte {exc.start}): save it as UTF-8") from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path} is not valid TOML: {exc}") from None
     return parse(data, str(path))
 
 
+def _check_ranges(c: RobotConfig) -> None:
+    """Every number of ``c`` of the right type, finite and inside ``RANGES`` (whatever built
+    it: a file, ``with_overrides`` or code)."""
+    if not isinstance(c.port, str) or not c.port:
+        raise ConfigError(f"bus.port must be a device path or URL in quotes, not {c.port!r}")
+    for attr, (low, high) in RANGES.items():
+        name = _NAMES[attr]
+        value = getattr(c, attr)
+        kind = int if isinstance(low, int) else float
+        values = (
+            _vector(name, list(value), _VECTOR_SIZES[attr], kind)
+            if attr in _VECTOR_SIZES
+            else (_typed(name, value, kind),)
+        )
+        for i, v in enumerate(values):
+            where = f"{name}[{i}]" if attr in _VECTOR_SIZES else name
+            below = v <= low if attr in _OPEN_LOW else v < low
+            if below or v > high:
+                bracket = "(" if attr in _OPEN_LOW else "["
+                raise ConfigError(f"{where} = {v!r} must lie in {bracket}{low:g}, {high:g}]")
+
+
 def validate(c: RobotConfig) -> RobotConfig:
-    """Cross-checks that single keys cannot express; returns ``c`` or raises ConfigError."""
-    if c.baud not in BAUD_RATES:
+    """Types and ranges of every number, then the cross-checks that single keys cannot
+    express; returns ``c`` or raises ConfigError."""
+    if not isinstance(c.baud, int) or c.baud not in BAUD_RATES:
         raise ConfigError(f"bus.baud = {c.baud} is not a rate dynamixel-sdk supports: {BAUD_RATES}")
-    if c.retries < 0 or c.latency_timer_ms <= 0:
-        raise ConfigError("bus.retries must be >= 0 and bus.latency_timer_ms > 0")
-    if c.rate_hz <= 0:
-        raise ConfigError("control.rate_hz must be > 0")
+    _check_ranges(c)
     if c.step_reference not in STEP_REFERENCES:
         raise ConfigError(
             f"control.step_reference = {c.step_reference!r}; choose one of {STEP_REFERENCES}"
         )
-    if not 0 < c.reset_tolerance <= 0.2:
-        raise ConfigError(f"control.reset_tolerance = {c.reset_tolerance} rad must lie in (0, 0.2]")
     span = c.gripper_opening[1] - c.gripper_opening[0]
     if not 0 < c.gripper_reset_tolerance <= 0.1 * span:
         raise ConfigError(
             f"control.gripper_reset_tolerance = {c.gripper_reset_tolerance} m must lie in "
             f"(0, {0.1 * span:.4f}] (a tenth of the gripper's {span:.3f} m range)"
         )
-    if any(m < 0 for m in c.position_margin) or any(e <= 0 for e in c.tracking_error):
-        raise ConfigError("safety.position_margin must be >= 0 and safety.tracking_error > 0")
-    if c.tracking_steps < 1:
-        raise ConfigError(f"safety.tracking_steps = {c.tracking_steps} must be at least 1")
     worst = (c.retries + 1) * c.packet_timeout
     if worst >= c.control_dt:
         raise ConfigError(
@@ -272,10 +363,6 @@ def validate(c: RobotConfig) -> RobotConfig:
             f"can take {worst * 1e3:.0f} ms, not within one control period "
             f"({c.control_dt * 1e3:.0f} ms): lower bus.retries or bus.latency_timer_ms"
         )
-    if not 1 <= c.torque_limit <= 1023:
-        raise ConfigError(f"control.torque_limit = {c.torque_limit} must lie in 1..1023")
-    if not 0 < c.max_temperature < 100:
-        raise ConfigError(f"control.max_temperature = {c.max_temperature} must lie in 1..99 °C")
     _check_servos(c)
     lo, hi = np.asarray(c.target_low), np.asarray(c.target_high)
     if np.any(lo >= hi):
@@ -284,13 +371,24 @@ def validate(c: RobotConfig) -> RobotConfig:
         raise ConfigError("safety.workspace_low must be below safety.workspace_high")
     if np.any(np.asarray(c.goal_low) > np.asarray(c.goal_high)):
         raise ConfigError("task.goal_low must not exceed task.goal_high")
-    if any(b <= 0 for b in c.action_bounds):
-        raise ConfigError("safety.action_bounds must all be positive")
     if c.gripper_opening[0] >= c.gripper_opening[1] or c.gripper_ticks[0] == c.gripper_ticks[1]:
         raise ConfigError("gripper.opening must be [closed, open] metres and gripper.ticks differ")
+    if lo[-1] < c.gripper_opening[0] or hi[-1] > c.gripper_opening[1]:
+        raise ConfigError(
+            f"safety.target_low/high[5] (the gripper, {lo[-1]}..{hi[-1]} m) must lie inside "
+            f"gripper.opening {list(c.gripper_opening)}"
+        )
     pose = np.asarray(c.reset_pose)
     if np.any(pose < lo) or np.any(pose > hi):
         raise ConfigError("task.reset_pose lies outside safety.target_low/high")
+    ws_low, ws_high = np.asarray(c.workspace_low), np.asarray(c.workspace_high)
+    for name, point in (
+        ("task.fixed_goal", c.fixed_goal),
+        ("task.goal_low", c.goal_low),
+        ("task.goal_high", c.goal_high),
+    ):
+        if np.any(np.asarray(point) < ws_low) or np.any(np.asarray(point) > ws_high):
+            raise ConfigError(f"{name} = {list(point)} lies outside the workspace box")
     ee = end_effector(pose)
     inside = np.all((ee >= c.workspace_low) & (ee <= c.workspace_high))
     if c.check_workspace and not inside:

@@ -9,8 +9,20 @@ without checking their length (a short, stale or garbled reply raises ``IndexErr
 its ``ping``/``readTxRx``, or passes the checksum off as data), so pings and reads go through
 ``Driver._transact``, which checks each status packet's LENGTH, and every SDK call counts an
 exception as a corrupt reply and retries. ``torque_off`` never
-raises: it is the one call every failure path ends with, and while the port is open it is
-also registered with ``atexit``.
+raises: it is the broadcast every failure path starts with, and while the port is open it is
+also registered with ``atexit``. ``verify_torque_off`` then reads torque enable back from
+every servo, reopening the port while some cannot be reached (a dropped link, a re-plugged
+adapter), until all read 0 or ``bus.shutdown_timeout`` has passed; its ``TorqueState`` says
+what is known, never more.
+
+Wall-clock bounds, independent of the SDK's own timing: every packet and its reply take at
+most ``RobotConfig.transaction_timeout`` (``_Port`` raises ``BusWatchdog`` from inside the
+SDK's receive loop, which never times out on its own while bytes keep arriving, and writes
+time out likewise).
+
+One process per port: ``PortLock`` holds an advisory lock file naming its pid, and a device
+port is opened with an exclusive ``flock``; a second runner, or ``stop`` without ``--force``,
+is refused with ``PortBusy`` naming the holder.
 
 dynamixel-sdk 4.1's ``GroupBulkRead`` cannot run on protocol 1.0 (it passes an argument the
 protocol 1 handler does not take) and ``GroupSyncRead`` is protocol 2 only, so positions are
@@ -20,9 +32,16 @@ read one servo at a time.
 from __future__ import annotations
 
 import atexit
+import fcntl
+import os
+import re
 import select
 import socket
+import tempfile
+import threading
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import dynamixel_sdk as sdk
 import numpy as np
@@ -55,6 +74,140 @@ class CommError(DriverError):
 
 class ServoAlarm(DriverError):
     """A servo reported an alarm bit or runs hotter than allowed."""
+
+
+class BusWatchdog(CommError):
+    """A packet and its reply took longer than the transaction bound (a babbling line)."""
+
+
+class PortBusy(DriverError):
+    """Another process holds the port; ``pid`` is the holder's (None if unknown)."""
+
+    def __init__(self, message: str, pid: int | None):
+        super().__init__(message)
+        self.pid = pid
+
+
+REOPEN_PAUSE = 0.1
+"""s: pause before the n-th reopen of the port during a shutdown is n times this."""
+
+
+@dataclass(frozen=True)
+class TorqueState:
+    """Torque enable as read back from each servo after a torque off: {id: 0 | 1 | None}
+    (None: no valid answer). ``sent_on``: this run had sent torque on."""
+
+    state: dict
+    sent_on: bool = True
+
+    @property
+    def verified(self) -> bool:
+        return all(v == 0 for v in self.state.values())
+
+    @property
+    def on(self) -> list[int]:
+        return sorted(i for i, v in self.state.items() if v == 1)
+
+    @property
+    def unreached(self) -> list[int]:
+        return sorted(i for i, v in self.state.items() if v is None)
+
+    @property
+    def safe(self) -> bool:
+        """Nothing left on that this run knows of: every servo read 0, or the run never sent
+        torque on and no servo reads 1."""
+        return self.verified or (not self.sent_on and not self.on)
+
+    def describe(self) -> str:
+        n = len(self.state)
+        if self.verified:
+            return f"torque is off (read back on {n}/{n} servos)"
+        if self.safe:
+            return (
+                f"torque was never turned on by this run (read back off on "
+                f"{n - len(self.unreached)}/{n} servos, no answer from servos "
+                f"{_ids(self.unreached)})"
+            )
+        what = []
+        if self.on:
+            what.append(f"servos {_ids(self.on)} still report torque on")
+        if self.unreached:
+            what.append(f"could not reach servos {_ids(self.unreached)}")
+        return (
+            f"TORQUE MAY BE ON: {'; '.join(what)} — switch off the 12 V supply or run "
+            "`mjx-reach-robot stop`"
+        )
+
+
+def _ids(ids) -> str:
+    return ", ".join(map(str, ids))
+
+
+def lock_path(port: str) -> Path:
+    """The advisory lock file of a port (a device's real path, so aliases share it)."""
+    name = port if "://" in port else os.path.realpath(port)
+    return Path(tempfile.gettempdir()) / f"mjx-reach-robot.{re.sub(r'[^A-Za-z0-9.-]', '_', name)}.lock"
+
+
+class PortLock:
+    """An advisory ``flock`` on the port's lock file, holding this process's pid.
+
+    The kernel drops the lock when the holder ends, ``kill -9`` included, so a stale file
+    never blocks a later run.
+    """
+
+    def __init__(self, port: str):
+        self.port = port
+        self.path = lock_path(port)
+        self.fd: int | None = None
+
+    def acquire(self) -> None:
+        if self.fd is not None:
+            return
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            pid = _read_pid(fd)
+            os.close(fd)
+            raise PortBusy(
+                f"{self.port} is in use by another mjx-reach-robot (pid {pid}, lock file "
+                f"{self.path}): let that run end (it turns torque off itself) or stop it; "
+                "`mjx-reach-robot stop --force` broadcasts torque off anyway",
+                pid,
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # closing drops the flock
+            self.fd = None
+
+    def holder(self) -> int | None:
+        """The pid holding the port, or None when it is free (checked, not taken)."""
+        if self.fd is not None:
+            return os.getpid()
+        try:
+            fd = os.open(self.path, os.O_RDONLY)
+        except OSError:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            return _read_pid(fd) or -1
+        finally:
+            os.close(fd)
+        return None
+
+
+def _read_pid(fd: int) -> int | None:
+    try:
+        text = os.pread(fd, 32, 0).decode().strip()
+        return int(text) if text.isdigit() else None
+    except OSError:
+        return None
 
 
 class TickMap:
@@ -105,32 +258,70 @@ class TickMap:
 
 
 class _Port(sdk.PortHandler):
-    """PortHandler with our latency in the packet timeout, a monotonic clock and a read that
-    sleeps in select.
+    """PortHandler with our latency in the packet timeout, a monotonic clock, a read that
+    sleeps in select, a wall-clock bound on every transaction and an exclusive open.
 
     The stock ``readPort`` polls a non-blocking port in a busy loop; waiting in ``select``
     frees the CPU (and the GIL, for an in-process emulator) while a status packet is on its way.
+    The SDK's receive loop checks its timeout only while too few bytes have arrived, so a line
+    sending a stream of 0xFF keeps it looping for ever: ``readPort`` raises ``BusWatchdog``
+    once the transaction has run ``bound`` seconds. Writes share that bound (pyserial's write
+    timeout) and one lock, so the step watchdog's torque-off broadcast from its own thread
+    never interleaves bytes with a packet of the control loop.
     """
 
-    def __init__(self, name: str, latency_ms: float):
+    def __init__(self, name: str, latency_ms: float, bound: float, exclusive: bool = True):
         super().__init__(name)
         self.latency_ms = latency_ms
+        self.bound = bound
+        self.exclusive = exclusive
+        self.hard_deadline = float("inf")
+        self.write_lock = threading.Lock()
 
     def setupPort(self, cflag_baud):  # noqa: N802 - SDK's name
         """The SDK's, plus pyserial URLs (``socket://HOST:PORT``: a serial-over-TCP server,
-        the emulator's socket transport); a device path goes the SDK's way."""
-        if "://" not in self.port_name:
-            return super().setupPort(cflag_baud)
+        the emulator's socket transport); a device path goes the SDK's way, then gets an
+        exclusive ``flock`` (``PortBusy`` when another process holds one)."""
         if self.is_open:
             self.closePort()
-        self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, timeout=0)
-        sock = getattr(self.ser, "_socket", None)  # pyserial's socket:// keeps Nagle on, which
-        if sock is not None:  # holds a read request back behind an unacknowledged sync write
-            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        self.is_open = True
-        self.ser.reset_input_buffer()
-        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        if "://" not in self.port_name:
+            super().setupPort(cflag_baud)
+            if self.exclusive:
+                try:
+                    fcntl.flock(self.ser.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except OSError:
+                    self.closePort()
+                    raise PortBusy(
+                        f"{self.port_name} is opened exclusively by another process: close "
+                        "it (another runner, a serial terminal) first",
+                        None,
+                    ) from None
+        else:
+            self.ser = serial.serial_for_url(self.port_name, baudrate=self.baudrate, timeout=0)
+            sock = getattr(self.ser, "_socket", None)  # pyserial's socket:// keeps Nagle on,
+            if sock is not None:  # which holds a read request back behind a sync write
+                sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            self.is_open = True
+            self.ser.reset_input_buffer()
+            self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        self.ser.write_timeout = self.bound
         return True
+
+    def closePort(self):  # noqa: N802 - SDK's name
+        """Close without raising (the device may be gone)."""
+        try:
+            self.ser.close()
+        except Exception:  # noqa: BLE001 - a vanished device or a reset socket
+            pass
+        self.is_open = False
+
+    def writePort(self, packet):  # noqa: N802 - SDK's name
+        if not self.write_lock.acquire(timeout=self.bound):
+            raise BusWatchdog(f"the port stayed busy for {self.bound * 1e3:.0f} ms")
+        try:
+            return self.ser.write(packet)
+        finally:
+            self.write_lock.release()
 
     def getCurrentTime(self):  # noqa: N802 - SDK's name
         """Milliseconds on the monotonic clock: the SDK's ``time.time()`` jumps when the wall
@@ -140,8 +331,19 @@ class _Port(sdk.PortHandler):
     def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK's name
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
+        self.hard_deadline = time.monotonic() + self.bound
+
+    def setPacketTimeoutMillis(self, msec):  # noqa: N802 - SDK's name
+        super().setPacketTimeoutMillis(msec)
+        self.hard_deadline = time.monotonic() + self.bound
 
     def readPort(self, length):  # noqa: N802 - SDK's name
+        if time.monotonic() > self.hard_deadline:
+            self.hard_deadline = float("inf")
+            raise BusWatchdog(
+                f"no valid status packet within {self.bound * 1e3:.0f} ms while the line kept "
+                "sending bytes (a babbling line: another device, noise or a wrong baud rate)"
+            )
         if not self.ser.in_waiting:
             select.select([self.ser.fileno()], [], [], 0.0005)
         return self.ser.read(length)
@@ -150,11 +352,16 @@ class _Port(sdk.PortHandler):
 class Driver:
     """The WidowX servo bus. Use as a context manager: leaving it turns torque off."""
 
-    def __init__(self, config: RobotConfig, port: str | None = None):
+    def __init__(self, config: RobotConfig, port: str | None = None, exclusive: bool = True):
+        """``exclusive=False`` (``stop --force``): no lock file, no exclusive open."""
         self.config = config
         self.ticks = TickMap(config)
         self.port_name = port or config.port
-        self.port = _Port(self.port_name, config.latency_timer_ms)
+        self.port = _Port(
+            self.port_name, config.latency_timer_ms, config.transaction_timeout, exclusive
+        )
+        self.lock = PortLock(self.port_name) if exclusive else None
+        self.torque_sent = False  # torque on was sent (some servo may have it on)
         self.ph = sdk.PacketHandler(1.0)
         self.sync = sdk.GroupSyncWrite(self.port, self.ph, ADDR["goal_position"], 2)
         for dxl_id in self.ticks.ids:
@@ -171,13 +378,27 @@ class Driver:
         self.close()
 
     def open(self) -> None:
-        """Open the serial port and check every servo answers with its configured model."""
-        self._open_port()
+        """Take the port (lock file, exclusive open) and check every servo answers with its
+        configured model."""
+        self.acquire()
         self.ping_all()
+
+    def acquire(self) -> None:
+        """Take the lock file and open the port; ``PortBusy`` if another process holds it,
+        ``DriverError`` if it cannot be opened. Nothing is sent."""
+        if self.lock is not None:
+            self.lock.acquire()
+        try:
+            self._open_port()
+        except PortBusy:
+            self.release()
+            raise
 
     def _open_port(self) -> None:
         try:
             self.port.setBaudRate(self.config.baud)
+        except PortBusy:
+            raise
         except Exception as exc:  # pyserial raises SerialException / OSError
             raise DriverError(
                 f"cannot open serial port {self.port_name}: {exc}. Check the USB adapter is "
@@ -186,40 +407,108 @@ class Driver:
             ) from exc
         atexit.register(self.torque_off)  # interpreter exit with the port still open
 
-    def close(self) -> None:
-        """Torque off, then release the port."""
-        if self.port.is_open:
-            self.torque_off()
-            self.port.closePort()
-        atexit.unregister(self.torque_off)
+    def _reopen(self) -> bool:
+        """Close and open the port again (a dropped link, a re-plugged adapter)."""
+        self.port.closePort()
+        try:
+            self._open_port()
+        except DriverError:
+            return False
+        return True
 
-    def stop_all(self) -> dict[int, int | None]:
+    def release(self) -> None:
+        """Close the port and drop the lock file, sending nothing."""
+        self.port.closePort()
+        atexit.unregister(self.torque_off)
+        if self.lock is not None:
+            self.lock.release()
+
+    def close(self) -> TorqueState:
+        """Torque off, read back (``verify_torque_off``), then release the port and lock."""
+        try:
+            if self.port.is_open or self.torque_sent:
+                return self.verify_torque_off()
+            return TorqueState(dict.fromkeys(self.ticks.ids), sent_on=False)
+        finally:
+            self.release()
+
+    def verify_torque_off(self, timeout: float | None = None) -> TorqueState:
+        """Broadcast torque off and read torque enable back from every servo until all read
+        0, reopening the port while some cannot be reached; stops after ``timeout`` s
+        (default ``bus.shutdown_timeout``) plus at most one transaction bound.
+
+        A run that never sent torque on gets one pass (it only reports what it finds).
+        Never raises.
+        """
+        budget = self.config.shutdown_timeout if timeout is None else timeout
+        deadline = time.monotonic() + (budget if self.torque_sent else 0.0)
+        state = dict.fromkeys(self.ticks.ids)
+        attempt = 0
+        while True:
+            if attempt and any(v is None for v in state.values()):
+                self._reopen()
+            if self.port.is_open:
+                self.torque_off()
+                for s in self.ticks.servos:
+                    if state[s.id] == 0:
+                        continue
+                    if attempt and time.monotonic() >= deadline:
+                        break
+                    state[s.id] = self._read_torque(s)
+                    if state[s.id] == 1:  # missed the broadcast: tell it alone
+                        self._quiet(lambda s=s: self.ph.write1ByteTxOnly(
+                            self.port, s.id, ADDR["torque_enable"], 0
+                        ))
+            attempt += 1
+            left = deadline - time.monotonic()
+            if all(v == 0 for v in state.values()) or left <= 0:
+                return TorqueState(state, self.torque_sent)
+            time.sleep(min(REOPEN_PAUSE * attempt, left))
+
+    def _read_torque(self, s) -> int | None:
+        """One read of torque enable (the attempts of ``verify_torque_off`` are its retries);
+        an alarm bit does not hide the answer."""
+        self._flush_input()
+        try:
+            data, result, error = self._transact(
+                s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1
+            )
+        except Exception:  # noqa: BLE001 - a gone port, a babbling line, a garbled reply
+            self.port.is_using = False
+            return None
+        if result != sdk.COMM_SUCCESS or error & sdk.ERRBIT_CHECKSUM or data[0] > 1:
+            return None
+        return data[0]
+
+    def _quiet(self, call) -> bool:
+        try:
+            ok = call() == sdk.COMM_SUCCESS
+        except Exception:  # noqa: BLE001 - the port may be gone
+            ok = False
+        self.port.is_using = False
+        return ok
+
+    def stop_all(self) -> TorqueState:
         """Open the port, broadcast torque off and read back every servo's torque enable.
 
         ``mjx-reach-robot stop`` calls this from another shell when a runner is stuck or was
-        killed with -9: the broadcast needs no answering servo. Returns {id: 0 | 1 | None}
-        (None: the servo did not answer the read-back).
+        killed with -9: the broadcast needs no answering servo. Raises ``PortBusy`` while a
+        run holds the port (unless built with ``exclusive=False``); a port that cannot be
+        opened is retried until ``bus.shutdown_timeout`` like a lost one.
         """
-        self._open_port()
+        if self.lock is not None:
+            self.lock.acquire()
+        self.torque_sent = True  # someone else's torque: verify as if ours
         try:
-            self.torque_off()
-            state = {}
-            for s in self.ticks.servos:
-                try:
-                    data = self._retry(
-                        lambda s=s: self._transact(
-                            s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1
-                        ),
-                        s,
-                        "read torque_enable",
-                        required=False,
-                    )
-                except ServoAlarm:  # it answered with an alarm bit: report its state as unknown
-                    data = None
-                state[s.id] = None if data is None else data[0]
-            return state
+            try:
+                self._open_port()
+            except PortBusy:
+                raise
+            except DriverError:
+                pass  # verify_torque_off reopens until its deadline
+            return self.verify_torque_off()
         finally:
-            self.close()
+            self.release()
 
     def ping_all(self) -> None:
         """Ping every configured ID; raise naming the IDs that are missing or of another model."""
@@ -256,24 +545,29 @@ class Driver:
             self._write2(s, "moving_speed", speed_units(self.config.moving_speed, s.model))
 
     def enable_torque(self) -> None:
+        self.torque_sent = True
         for s in self.ticks.servos:
             self._write1(s, "torque_enable", 1)
         self.torque_enabled = True
 
-    def torque_off(self) -> None:
-        """Broadcast torque off (twice, in case a byte is lost); never raises.
+    def torque_off(self) -> bool:
+        """Broadcast torque off (twice, in case a byte is lost); never raises. Returns
+        whether a broadcast went out (not whether it arrived: ``verify_torque_off`` reads
+        that back).
 
         A broadcast needs no status packet, so a silent servo costs no timeout and the call
         returns in well under a millisecond.
         """
         self.port.is_using = False  # a signal may have interrupted a packet mid-way
+        sent = False
         for _ in range(2):
-            try:
-                self.ph.write1ByteTxOnly(self.port, sdk.BROADCAST_ID, ADDR["torque_enable"], 0)
-            except Exception:  # the port may be gone: nothing more to do
-                pass
-            self.port.is_using = False
+            sent |= self._quiet(
+                lambda: self.ph.write1ByteTxOnly(
+                    self.port, sdk.BROADCAST_ID, ADDR["torque_enable"], 0
+                )
+            )
         self.torque_enabled = False
+        return sent
 
     def write_goal(self, q: np.ndarray) -> np.ndarray:
         """Sync-write goal positions for joint values ``q`` (6); returns the ticks sent."""
@@ -283,16 +577,15 @@ class Driver:
         for _ in range(self.config.retries + 1):
             try:
                 result = self.sync.txPacket()
-            except Exception:  # noqa: BLE001 - an SDK or port error counts as a failed try
+                why = self.ph.getTxRxResult(result)
+            except Exception as exc:  # noqa: BLE001 - an SDK or port error is a failed try
                 self.port.is_using = False
                 result = sdk.COMM_TX_FAIL
+                why = f"{type(exc).__name__}: {exc}"  # EPIPE of a dropped link lands here
             if result == sdk.COMM_SUCCESS:
                 self.last_goal = ticks
                 return ticks
-        raise CommError(
-            f"sync write of goal positions failed on {self.port_name}: "
-            f"{self.ph.getTxRxResult(result)}"
-        )
+        raise CommError(f"sync write of goal positions failed on {self.port_name}: {why}")
 
     def read_ticks(self) -> np.ndarray:
         """Present positions of the six DoFs in ticks, with their health (``self.health``).
@@ -383,6 +676,7 @@ class Driver:
         failed (or returns None when ``required`` is false).
         """
         result = sdk.COMM_RX_CORRUPT
+        failure = None
         for _ in range(self.config.retries + 1):
             # Drop what is waiting (a late reply to an earlier packet, a garbled one), except
             # after a timeout: then a late reply to this same packet is a valid answer.
@@ -390,9 +684,10 @@ class Driver:
                 self._flush_input()
             try:
                 data, result, error = call()
-            except Exception:  # noqa: BLE001 - the SDK indexed a short or garbled reply
+            except Exception as exc:  # noqa: BLE001 - a short or garbled reply, a gone port
                 self.port.is_using = False
                 result = sdk.COMM_RX_CORRUPT
+                failure = exc
                 continue
             if result != sdk.COMM_SUCCESS:
                 continue
@@ -409,7 +704,10 @@ class Driver:
         if not required:
             return None
         tries = self.config.retries + 1
+        why = self.ph.getTxRxResult(result)
+        if failure is not None and not isinstance(failure, IndexError | ValueError):
+            why = f"{type(failure).__name__}: {failure}."  # the port, not the packet
         raise CommError(
             f"servo {s.id} ({s.dof}) failed to {what} after {tries} tries on {self.port_name}: "
-            f"{self.ph.getTxRxResult(result)} Check the cable and power of servo {s.id}."
+            f"{why} Check the cable and power of servo {s.id}."
         )

@@ -1,10 +1,17 @@
 """Ways out of a robot run: the exit code of each cause and the signals that must stop the arm.
 
 Every catchable signal that would end the process by default (HUP, INT, QUIT, TERM, USR1,
-USR2, PIPE, ALRM) is turned into ``Stopped`` inside ``SignalGuard``, so the run unwinds to
-its torque-off path instead of dying with the servos powered. Only the first signal raises:
-a second one (a double Ctrl-C, a terminal closing while the user presses Ctrl-C) arrives
-while torque goes off and is recorded, not raised, so it cannot cut the shutdown short.
+USR2, ALRM) is turned into ``Stopped`` inside ``SignalGuard``, so the run unwinds to its
+torque-off path instead of dying with the servos powered. Only the first signal raises: a
+second one (a double Ctrl-C, a terminal closing while the user presses Ctrl-C) arrives while
+torque goes off and is recorded, not raised, so it cannot cut the shutdown short.
+
+SIGPIPE is not a user's signal: the kernel sends it when a write hits a closed socket or pipe
+(a serial-over-TCP link that dropped). Inside the guard it is ignored, as Python does by
+default, so the write fails with EPIPE and the driver treats it as the comm fault it is.
+
+Every way out of a run ends with torque off *read back* from the servos; where that read-back
+fails the exit status is ``TORQUE_UNKNOWN``, whatever stopped the run.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ FAULT = 1  # a comm error after retries, a servo alarm or over-temperature
 REFUSED = 2  # bad arguments, config or policy file: nothing was sent to the bus
 SAFETY_STOP = 3  # plausibility, tracking or a non-finite action stopped the run
 INTERNAL = 4  # an unexpected error inside the runner (a bug): torque went off all the same
+TORQUE_UNKNOWN = 5  # torque off could not be read back from every servo: it may still be on
 SIGNAL_BASE = 128  # a signal N ends the run with 128 + N, as a shell reports it
 
 SIGNALS = (
@@ -26,19 +34,27 @@ SIGNALS = (
     signal.SIGTERM,
     signal.SIGUSR1,
     signal.SIGUSR2,
-    signal.SIGPIPE,
     signal.SIGALRM,
 )
-"""The catchable signals whose default action ends the process."""
+"""The catchable signals whose default action ends the process (SIGPIPE aside: see above)."""
+
+OFF = "torque is off (read back from every servo)"
+MAY_BE_ON = (
+    "TORQUE MAY BE ON: torque off could not be read back from every servo; switch off the "
+    "12 V supply or run `mjx-reach-robot stop`"
+)
 
 CODES = {
-    OK: "done: every episode ran, torque is off",
-    FAULT: "stopped on a fault (comm error, servo alarm, over-temperature), torque is off",
-    REFUSED: "refused (arguments, robot config or policy file): nothing was sent to the arm",
-    SAFETY_STOP: "safety stop (implausible positions, tracking lost, non-finite action), "
-    "torque is off",
-    INTERNAL: "internal error, torque is off: please report it with the message",
-    **{SIGNAL_BASE + s: f"stopped by {s.name}, torque is off" for s in SIGNALS},
+    OK: f"done: every episode ran, {OFF}",
+    FAULT: "stopped on a fault (comm error, servo alarm, over-temperature, watchdog), "
+    f"{OFF}",
+    REFUSED: "refused (arguments, robot config, policy file, log directory, port in use by "
+    "another run): nothing was sent to the arm",
+    SAFETY_STOP: "safety stop (implausible positions, tracking lost, non-finite action, "
+    f"control rate off), {OFF}",
+    INTERNAL: f"internal error, {OFF}: please report it with the message",
+    TORQUE_UNKNOWN: MAY_BE_ON,
+    **{SIGNAL_BASE + s: f"stopped by {s.name}, {OFF}" for s in SIGNALS},
 }
 """Exit status of ``mjx-reach-robot run`` -> what it means (``--help`` prints this table)."""
 
@@ -81,6 +97,7 @@ class SignalGuard:
         if threading.current_thread() is threading.main_thread():
             for s in SIGNALS:
                 self._previous[s] = signal.signal(s, self._handle)
+            self._previous[signal.SIGPIPE] = signal.signal(signal.SIGPIPE, signal.SIG_IGN)
         return self
 
     def _handle(self, signum, frame) -> None:
@@ -96,7 +113,8 @@ class SignalGuard:
 
     def __exit__(self, kind, exc, tb) -> None:
         for s, handler in self._previous.items():
-            signal.signal(s, signal.SIG_IGN if self.final else handler)
+            ignore = self.final and s != signal.SIGPIPE
+            signal.signal(s, signal.SIG_IGN if ignore else handler)
         self._previous.clear()
         if self.signum is not None and not self.raised and kind is None:
             raise Stopped(self.signum)
