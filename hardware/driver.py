@@ -146,7 +146,9 @@ def _ids(ids) -> str:
 def lock_path(port: str) -> Path:
     """The advisory lock file of a port (a device's real path, so aliases share it)."""
     name = port if "://" in port else os.path.realpath(port)
-    return Path(tempfile.gettempdir()) / f"mjx-reach-robot.{re.sub(r'[^A-Za-z0-9.-]', '_', name)}.lock"
+    return (
+        Path(tempfile.gettempdir()) / f"mjx-reach-robot.{re.sub(r'[^A-Za-z0-9.-]', '_', name)}.lock"
+    )
 
 
 class PortLock:
@@ -362,6 +364,7 @@ class Driver:
         )
         self.lock = PortLock(self.port_name) if exclusive else None
         self.torque_sent = False  # torque on was sent (some servo may have it on)
+        self.torque_state: TorqueState | None = None  # the last read-back
         self.ph = sdk.PacketHandler(1.0)
         self.sync = sdk.GroupSyncWrite(self.port, self.ph, ADDR["goal_position"], 2)
         for dxl_id in self.ticks.ids:
@@ -377,11 +380,16 @@ class Driver:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def open(self) -> None:
+    def open(self) -> Driver:
         """Take the port (lock file, exclusive open) and check every servo answers with its
-        configured model."""
+        configured model; on failure torque goes off and the port is released."""
         self.acquire()
-        self.ping_all()
+        try:
+            self.ping_all()
+        except BaseException:
+            self.close()  # broadcast off, read back what answers, release the port and lock
+            raise
+        return self
 
     def acquire(self) -> None:
         """Take the lock file and open the port; ``PortBusy`` if another process holds it,
@@ -427,8 +435,10 @@ class Driver:
         """Torque off, read back (``verify_torque_off``), then release the port and lock."""
         try:
             if self.port.is_open or self.torque_sent:
-                return self.verify_torque_off()
-            return TorqueState(dict.fromkeys(self.ticks.ids), sent_on=False)
+                self.torque_state = self.verify_torque_off()
+            elif self.torque_state is None:  # the port never opened: nothing was sent
+                self.torque_state = TorqueState(dict.fromkeys(self.ticks.ids), sent_on=False)
+            return self.torque_state
         finally:
             self.release()
 
@@ -456,9 +466,11 @@ class Driver:
                         break
                     state[s.id] = self._read_torque(s)
                     if state[s.id] == 1:  # missed the broadcast: tell it alone
-                        self._quiet(lambda s=s: self.ph.write1ByteTxOnly(
-                            self.port, s.id, ADDR["torque_enable"], 0
-                        ))
+                        self._quiet(
+                            lambda s=s: self.ph.write1ByteTxOnly(
+                                self.port, s.id, ADDR["torque_enable"], 0
+                            )
+                        )
             attempt += 1
             left = deadline - time.monotonic()
             if all(v == 0 for v in state.values()) or left <= 0:
@@ -470,9 +482,7 @@ class Driver:
         an alarm bit does not hide the answer."""
         self._flush_input()
         try:
-            data, result, error = self._transact(
-                s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1
-            )
+            data, result, error = self._transact(s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1)
         except Exception:  # noqa: BLE001 - a gone port, a babbling line, a garbled reply
             self.port.is_using = False
             return None

@@ -10,7 +10,11 @@ Every instruction it receives is recorded (bounded), so tests can inspect exactl
 reached the bus. ``inject`` adds faults: lost replies, corrupt checksums, short replies (half
 the data, valid checksum), stale replies (an empty status packet, as a write's
 acknowledgement looks), garbled replies (random bytes), over-temperature, overload alarms,
-missing IDs and stuck servos.
+missing IDs, stuck servos and late replies (``latency``), on every packet or one in ``every``.
+Faults of the line itself: ``babble`` (a stream of 0xFF bytes, the line jammed: nothing
+the host sends gets through), and on the socket transport ``drop`` (every client is cut off,
+as by a pulled USB cable; with ``down_for`` new connections are refused that long, as while
+the adapter re-enumerates) and any number of clients at once (a second program on the bus).
 
 The thread wakes at least every 50 ms, so ``stop()`` returns within a bounded time.
 """
@@ -44,6 +48,7 @@ FAULTS = (
     "overload",
     "missing",
     "stuck",
+    "latency",
 )
 TEMPERATURE_LIMIT = 80  # °C where a real MX/AX raises its overheating bit
 RETURN_DELAY = 250  # control-table default (address 5): the reply waits 2 µs x this
@@ -80,6 +85,8 @@ class Fault:
     after: int  # packets addressed to the servo before the fault starts
     count: int | None  # faulty replies, None for ever
     started: float | None = None
+    every: int = 1  # acts on one packet in this many
+    delay: float = 0.0  # s a ``latency`` fault holds the reply back
 
 
 class Servo:
@@ -162,17 +169,19 @@ class Servo:
         """Seconds between an instruction and its status packet (return delay time)."""
         return 2e-6 * self.table[5]
 
-    def active(self, kind: str, now: float) -> bool:
-        """Whether a fault of ``kind`` acts on the current packet (counts its use)."""
+    def active(self, kind: str, now: float) -> Fault | None:
+        """The fault of ``kind`` that acts on the current packet, if any (counts its use)."""
         for f in self.faults:
             if f.kind != kind or self.packets <= f.after or f.count == 0:
+                continue
+            if (self.packets - f.after - 1) % f.every:
                 continue
             if f.started is None:
                 f.started = now
             if f.count is not None:
                 f.count -= 1
-            return True
-        return False
+            return f
+        return None
 
 
 class Emulator:
@@ -184,7 +193,7 @@ class Emulator:
         """``servos``: objects with ``id`` and ``model``; ``positions``: start ticks per ID.
 
         ``transport``: ``"pty"`` (``path`` is a device like ``/dev/pts/3``) or ``"socket"``
-        (``path`` is ``socket://127.0.0.1:PORT``, one client at a time). A pty hands every
+        (``path`` is ``socket://127.0.0.1:PORT``, any number of clients). A pty hands every
         write to a kernel worker thread, which a loaded machine delays by hundreds of ms
         (measured here: >400 ms at load 12 on 2 cores, the emulator thread idle in select);
         loopback TCP delivers in the writer's own system call, so tests use the socket.
@@ -201,8 +210,12 @@ class Emulator:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.transport = transport
-        self._conn: socket.socket | None = None
-        self._fresh = False
+        self._buffers: dict = {}  # client socket (None: the pty) -> bytes not yet a packet
+        self._drop = threading.Event()
+        self._dropped = threading.Event()
+        self._down_until = 0.0
+        self._babble_until = 0.0
+        self.connections = 0  # clients accepted so far (socket transport)
         if transport == "pty":
             self.master, self.slave = os.openpty()
             tty.setraw(self.slave)
@@ -240,9 +253,9 @@ class Emulator:
         if self._thread is not None:
             self._thread.join(timeout)
         if self.transport == "socket":
-            for sock in (self._conn, self._listener):
-                if sock is not None:
-                    sock.close()
+            for sock in (*self._buffers, self._listener):
+                sock.close()
+            self._buffers.clear()
             return
         for fd in (self.master, self.slave):
             try:
@@ -251,22 +264,61 @@ class Emulator:
                 pass
         self.master = self.slave = -1
 
-    def inject(self, dxl_id: int, kind: str, after: int = 0, count: int | None = None) -> Fault:
-        """Make servo ``dxl_id`` misbehave once it has seen ``after`` more packets.
+    def inject(
+        self,
+        dxl_id: int,
+        kind: str,
+        after: int = 0,
+        count: int | None = None,
+        every: int = 1,
+        delay: float = 0.0,
+    ) -> Fault:
+        """Make servo ``dxl_id`` misbehave once it has seen ``after`` more packets, on one
+        packet in ``every`` from then on, ``count`` times (None: for ever).
 
         ``timeout``: no reply; ``checksum``: reply with a wrong checksum; ``short``, ``stale``,
         ``garbled``: half the data, no data, random bytes (see the module doc); ``overheat``:
         temperature 85 °C and the overheating bit; ``overload``: the overload bit;
         ``missing``: the ID is gone from the bus (like ``timeout`` for ever); ``stuck``: it
-        answers but no longer moves (a jam, a blocked joint).
+        answers but no longer moves (a jam, a blocked joint); ``latency``: the reply comes
+        ``delay`` s late.
         """
         if kind not in FAULTS:
             raise ValueError(f"unknown fault {kind!r}; choose one of {FAULTS}")
+        if every < 1:
+            raise ValueError(f"every must be >= 1, not {every}")
         with self.lock:
             servo = self.servos[dxl_id]
-            fault = Fault(kind, servo.packets + after, None if kind == "missing" else count)
+            count = None if kind == "missing" else count
+            fault = Fault(kind, servo.packets + after, count, every=every, delay=delay)
             servo.faults.append(fault)
         return fault
+
+    def drop(self, down_for: float = 0.0, timeout: float = 2.0) -> None:
+        """Cut every client off (socket transport): their next read sees the link closed and
+        their writes fail (EPIPE). For ``down_for`` s (``math.inf``: for good) a new client is
+        cut off as soon as it connects; after that the bus takes clients again."""
+        if self.transport != "socket":
+            raise ValueError("drop needs the socket transport")
+        self._down_until = time.monotonic() + down_for
+        self._dropped.clear()
+        self._drop.set()
+        if self._thread is not None and self._thread.is_alive():
+            self._dropped.wait(timeout)
+
+    def babble(self, seconds: float = math.inf) -> None:
+        """Jam the line for ``seconds``: a stream of 0xFF bytes to every client, and nothing
+        the clients send reaches a servo meanwhile."""
+        self._babble_until = time.monotonic() + seconds
+
+    def quiet(self) -> None:
+        """End a ``babble``."""
+        self._babble_until = 0.0
+
+    @property
+    def clients(self) -> int:
+        """Clients connected now (socket transport; the pty counts as one)."""
+        return len(self._buffers) if self.transport == "socket" else 1
 
     def set_register(self, dxl_id: int, name: str, value: int) -> None:
         """Set a control-table entry by its ``widowx.CONTROL_TABLE`` name (e.g. temperature)."""
@@ -317,48 +369,78 @@ class Emulator:
 
     # --- the bus thread -------------------------------------------------------------------
 
-    def _receive(self) -> bytes:
-        """Bytes from the bus within 50 ms (b"" if none)."""
+    def _receive(self, wait: float) -> list[tuple[object, bytes]]:
+        """(client, bytes) received within ``wait`` s; the pty is the client None."""
         if self.transport == "pty":
-            ready, _, _ = select.select([self.master], [], [], 0.05)
-            return os.read(self.master, 4096) if ready else b""
-        ready, _, _ = select.select([self._listener, *filter(None, [self._conn])], [], [], 0.05)
-        if self._listener in ready:  # a new client replaces the old one, like a re-plugged cable
-            if self._conn is not None:
-                self._conn.close()
-            self._conn, _ = self._listener.accept()
-            self._conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            self._fresh = True  # what the old client left half-sent is dropped
-        if self._conn is not None and self._conn in ready:
-            data = self._conn.recv(4096)
+            ready, _, _ = select.select([self.master], [], [], wait)
+            return [(None, os.read(self.master, 4096))] if ready else []
+        if self._drop.is_set():
+            for conn in self._buffers:
+                conn.close()
+            self._buffers.clear()
+            self._drop.clear()
+            self._dropped.set()
+        ready, _, _ = select.select([self._listener, *self._buffers], [], [], wait)
+        out = []
+        for sock in ready:
+            if sock is self._listener:
+                conn, _ = self._listener.accept()
+                if time.monotonic() < self._down_until:  # the adapter is still gone
+                    conn.close()
+                    continue
+                conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                self._buffers[conn] = bytearray()
+                self.connections += 1
+                continue
+            try:
+                data = sock.recv(4096)
+            except OSError:
+                data = b""
             if not data:  # the client closed
-                self._conn.close()
-                self._conn = None
-            return data
-        return b""
+                sock.close()
+                del self._buffers[sock]
+                continue
+            out.append((sock, data))
+        return out
 
-    def _send(self, data: bytes) -> None:
+    def _send(self, data: bytes, client) -> None:
         if self.transport == "pty":
             os.write(self.master, data)
-        elif self._conn is not None:
-            self._conn.sendall(data)
+        elif client in self._buffers:
+            client.sendall(data)
+
+    def _babble(self) -> None:
+        """Send 0xFF bytes to every client that can take them now."""
+        targets = [self.master] if self.transport == "pty" else list(self._buffers)
+        _, writable, _ = select.select([], targets, [], 0)
+        for target in writable:
+            try:
+                if self.transport == "pty":
+                    os.write(target, b"\xff" * 256)
+                else:
+                    target.send(b"\xff" * 256)
+            except OSError:
+                pass
 
     def _serve(self) -> None:
-        buf = bytearray()
         while not self._stop.is_set():
+            babbling = time.monotonic() < self._babble_until
             try:
-                data = self._receive()
-            except OSError:  # the bus went away
+                received = self._receive(0.001 if babbling else 0.05)
+            except (OSError, ValueError):  # the bus went away
                 return
-            if self._fresh:
-                buf.clear()
-                self._fresh = False
-            buf += data
-            while True:
-                pkt = self._take_packet(buf)
-                if pkt is None:
-                    break
-                self._handle(pkt)
+            for client, data in received:
+                if babbling:
+                    continue  # the jammed line garbles whatever the host sends
+                buf = self._buffers.setdefault(client, bytearray())
+                buf += data
+                while True:
+                    pkt = self._take_packet(buf)
+                    if pkt is None:
+                        break
+                    self._handle(pkt, client)
+            if babbling:
+                self._babble()
 
     @staticmethod
     def _take_packet(buf: bytearray) -> bytes | None:
@@ -378,7 +460,7 @@ class Emulator:
             return pkt
         return None
 
-    def _handle(self, pkt: bytes) -> None:
+    def _handle(self, pkt: bytes, client=None) -> None:
         now = time.monotonic()
         dxl_id, inst, params = pkt[2], pkt[4], pkt[5:-1]
         good = checksum(pkt[2:-1]) == pkt[-1]
@@ -408,6 +490,9 @@ class Emulator:
                 error |= sdk.ERRBIT_INSTRUCTION
                 data = b""
             delay = servo.reply_delay()
+            late = servo.active("latency", now)
+            if late:
+                delay += late.delay
             reply = bytearray(packet(dxl_id, error, data))
             if servo.active("checksum", now):
                 reply[-1] ^= 0xFF
@@ -419,7 +504,7 @@ class Emulator:
                 reply = random.Random(dxl_id * 7919 + servo.packets).randbytes(len(reply))
         time.sleep(delay)  # the servo's return delay: bus latency of every status packet
         try:
-            self._send(reply)
+            self._send(reply, client)
         except OSError:
             pass
 

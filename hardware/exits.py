@@ -46,8 +46,7 @@ MAY_BE_ON = (
 
 CODES = {
     OK: f"done: every episode ran, {OFF}",
-    FAULT: "stopped on a fault (comm error, servo alarm, over-temperature, watchdog), "
-    f"{OFF}",
+    FAULT: f"stopped on a fault (comm error, servo alarm, over-temperature, watchdog), {OFF}",
     REFUSED: "refused (arguments, robot config, policy file, log directory, port in use by "
     "another run): nothing was sent to the arm",
     SAFETY_STOP: "safety stop (implausible positions, tracking lost, non-finite action, "

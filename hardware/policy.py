@@ -134,6 +134,12 @@ def load_policy(path, *, env: str | None = None, obs_layout: str | None = None) 
             arrays = {k: data[k] for k in data.files}
     except Exception as exc:  # noqa: BLE001 - a truncated, foreign or pickled file
         raise PolicyFileError(f"{path} is not a readable .npz policy file: {exc}") from None
+    raw = sorted(k for k, v in arrays.items() if not isinstance(v, np.ndarray))
+    if raw:
+        raise PolicyFileError(
+            f"{path}: zip member(s) {raw} are not .npy arrays (each member must be "
+            "NAME.npy, as numpy.savez writes it): not an mjx-reach policy file"
+        )
     meta = _meta(path, arrays)
     if env is not None and meta["env"].get("name") != env:
         raise PolicyFileError(
@@ -153,6 +159,22 @@ MAX_ABS = 1e6
 """Largest magnitude accepted in any array: trained weights and statistics are far smaller;
 beyond it a forward pass is one step from overflow."""
 MAX_EPISODE = 10_000
+MAX_META_DEPTH = 16
+"""Deepest nesting of lists/objects accepted in ``meta`` (ours is 3 deep); a deeper document
+is corrupt or hostile, and Python's JSON parser fails past about 1000 levels."""
+MAX_META_CHARS = 1_000_000
+
+
+def _depth(value) -> int:
+    """Nesting depth of a parsed JSON value (iterative: no recursion limit to hit)."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict | list):
+            deepest = max(deepest, depth)
+            children = item.values() if isinstance(item, dict) else item
+            stack.extend((c, depth + 1) for c in children)
+    return deepest
 
 
 def _meta(path: Path, arrays: dict) -> dict:
@@ -164,10 +186,20 @@ def _meta(path: Path, arrays: dict) -> dict:
         raise PolicyFileError(
             f"{path}: 'meta' must be one JSON string, not {raw.dtype} {raw.shape}"
         )
+    text = str(raw)
+    if len(text) > MAX_META_CHARS:
+        raise PolicyFileError(f"{path}: 'meta' is {len(text)} characters, over {MAX_META_CHARS}")
     try:
-        meta = json.loads(str(raw))
+        meta = json.loads(text)
     except ValueError as exc:
         raise PolicyFileError(f"{path}: 'meta' is not valid JSON ({exc})") from None
+    except RecursionError:
+        raise PolicyFileError(f"{path}: 'meta' is nested too deeply to parse") from None
+    if _depth(meta) > MAX_META_DEPTH:
+        raise PolicyFileError(
+            f"{path}: 'meta' is nested {_depth(meta)} levels deep, over {MAX_META_DEPTH}: "
+            "not an mjx-reach policy file"
+        )
     if not isinstance(meta, dict):
         raise PolicyFileError(f"{path}: 'meta' must be a JSON object, not {type(meta).__name__}")
     if meta.get("format") != FORMAT:

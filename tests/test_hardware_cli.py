@@ -89,6 +89,17 @@ def test_bad_policy_file_exit_2(tmp_path, capsys):
     assert "not a readable .npz policy file" in capsys.readouterr().err
 
 
+def test_stop_force_broadcasts_while_a_run_holds_the_port(fast_toml, capsys):
+    with Emulator.for_config(RobotConfig(), transport="socket") as emu:
+        drv = Driver(RobotConfig(latency_timer_ms=100.0, rate_hz=1.0), emu.path).open()
+        drv.enable_torque()
+        args = ["stop", "--config", str(fast_toml), "--port", emu.path, "--force"]
+        assert main(args) == 0
+        assert emu.torque() == dict.fromkeys(range(1, 7), 0)
+        assert emu.connections == 2  # a second client on the bus beside the holder
+        drv.close()
+
+
 def test_fault_exit_1(tmp_path, fast_toml, capsys):
     policy = write_policy(tmp_path / "p.npz")
     with Emulator.for_config(RobotConfig(), transport="socket") as emu:
@@ -140,11 +151,18 @@ def test_stop_turns_torque_off_left_on_by_a_killed_runner(fast_toml, capsys):
         drv = Driver(RobotConfig(latency_timer_ms=100.0, rate_hz=1.0), emu.path)
         drv.open()
         drv.enable_torque()
-        drv.port.closePort()  # gone without a torque-off packet, as after SIGKILL
+        # while a run holds the port, stop is refused with its pid; --force broadcasts anyway
+        assert main(["stop", "--config", str(fast_toml), "--port", emu.path]) == 2
+        assert f"in use by another mjx-reach-robot (pid {os.getpid()}" in capsys.readouterr().err
+        assert emu.torque() == dict.fromkeys(range(1, 7), 1)  # nothing was sent
+        args = ["stop", "--config", str(fast_toml), "--port", emu.path]
+        drv.port.closePort()  # gone without a torque-off packet, as after SIGKILL ...
+        drv.lock.release()  # ... whose lock the kernel drops with the process
         assert emu.torque() == dict.fromkeys(range(1, 7), 1)
-        assert main(["stop", "--config", str(fast_toml), "--port", emu.path]) == 0
+        assert main(args) == 0
         assert emu.torque() == dict.fromkeys(range(1, 7), 0)
-        assert "torque is off on servos [1, 2, 3, 4, 5, 6]" in capsys.readouterr().err
+        assert "torque is off (read back on 6/6 servos)" in capsys.readouterr().err
         emu.inject(4, "missing")
-        assert main(["stop", "--config", str(fast_toml), "--port", emu.path]) == 1
-        assert "no answer: [4]" in capsys.readouterr().err
+        assert main(args) == 5
+        err = capsys.readouterr().err
+        assert "TORQUE MAY BE ON: could not reach servos 4 — switch off the 12 V" in err

@@ -223,7 +223,7 @@ def test_bad_replies_are_retried_and_never_leak_an_sdk_exception(emu, kind):
     for fault in ("short", "stale", "garbled"):  # the model-number read inside the SDK's ping
         with Emulator.for_config(FAST, transport="socket") as fresh:
             fresh.inject(1, fault, count=1)
-            Driver(FAST, fresh.path).open()  # absorbed by the retry
+            Driver(FAST, fresh.path).open().close()  # absorbed by the retry
             fresh.inject(1, fault)
             with pytest.raises(CommError, match=r"servo ID\(s\) 1 \(joint_1\) do not answer"):
                 Driver(FAST, fresh.path).open()

@@ -18,7 +18,9 @@ from hardware.exits import SIGNALS
 from hardware.policy import PolicyFileError, load_policy, save_policy
 from hardware.runner import Episode, RunFailed, Runner, SafetyStop, Stopped, metrics
 
-FAST = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=10.0)
+FAST = RobotConfig(
+    latency_timer_ms=100.0, rate_hz=1.0, moving_speed=10.0, shutdown_timeout=1.5, rate_tolerance=3.0
+)
 """A 202 ms packet timeout (two tries: 404 ms inside the 1 s period), with the control loop
 run on ``fast_clock``, 20x real time (a 50 ms real period). Late replies are what made these
 tests fail under load: on this 2-core machine at load 12-14 the emulator saw requests over
@@ -204,15 +206,40 @@ FAULTS = [
 
 @pytest.mark.parametrize("kind, dxl_id, message", FAULTS)
 def test_faults_end_with_torque_off_within_one_period(emu, tmp_path, kind, dxl_id, message):
+    """Two faulty replies in a row (both tries of one read) stop the run; the servo answers
+    again afterwards, so the read-back confirms torque off on all six."""
     policy = make_policy(tmp_path / "p.npz", steps=30)
     runner = Runner(FAST, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
-    fault = emu.inject(dxl_id, kind, after=20)  # mid-episode, after open/configure/reset
+    count = None if kind in ("overheat", "overload", "missing") else 2
+    fault = emu.inject(dxl_id, kind, after=20, count=count)  # mid-episode, after the reset
     with pytest.raises(RunFailed, match=message) as info:
         runner.run(1)
-    assert "torque is off" in str(info.value)
     wait_torque_off(emu)
     off = [t for t in emu.torque_off_times() if t >= fault.started]
     assert off and off[0] - fault.started <= FAST.control_dt
+    if kind == "missing":  # it never answers again: the runner cannot know, and says so
+        assert "TORQUE MAY BE ON: could not reach servos 6 — switch off the 12 V" in str(info.value)
+        assert info.value.torque.unreached == [6] and not info.value.torque.safe
+    else:
+        assert "torque is off (read back on 6/6 servos)" in str(info.value)
+        assert info.value.torque.verified and runner.torque is info.value.torque
+
+
+@pytest.mark.parametrize("kind", ["timeout", "garbled"])
+def test_a_servo_that_never_answers_again_is_reported_unverified(emu, tmp_path, kind):
+    """Its torque went off on the bus (the broadcast needs no answer), but the runner cannot
+    read that back: it says so, naming the servo, and does not claim torque is off."""
+    policy = make_policy(tmp_path / "p.npz", steps=30)
+    runner = Runner(FAST, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
+    emu.inject(4, kind, after=20)
+    start = time.monotonic()
+    with pytest.raises(RunFailed, match="TORQUE MAY BE ON: could not reach servos 4") as info:
+        runner.run(1)
+    assert "torque is off" not in str(info.value)
+    assert info.value.torque.state == {1: 0, 2: 0, 3: 0, 5: 0, 6: 0, 4: None}
+    wait_torque_off(emu)  # the truth on the bus
+    # the read-back gave up after bus.shutdown_timeout (plus a transaction and the run itself)
+    assert time.monotonic() - start < 30 and FAST.shutdown_timeout == 1.5
 
 
 def test_temperature_at_the_limit_stops_at_the_next_step(emu, tmp_path):
@@ -341,9 +368,10 @@ def test_signals_end_with_torque_off(emu, tmp_path, sig):
         make_policy(tmp_path / "p.npz", steps=200),
         "fixed",
         emu.path,
-        clock=clock,
+        clock=fast_clock,
         out=lambda s: 0,
     )
+    runner.clock = clock  # counted from the run on (the policy probe reads the clock too)
     # Python's Ctrl-C handler, even where SIGINT came ignored (`nohup`, a `cmd &` job)
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     before = signal.getsignal(signal.SIGTERM)
@@ -411,9 +439,10 @@ def test_a_stall_moves_the_schedule_instead_of_bursting(emu, tmp_path):
         make_policy(tmp_path / "p.npz", steps=12),
         "fixed",
         emu.path,
-        clock=clock,
+        clock=fast_clock,
         out=lambda s: 0,
     )
+    runner.clock = clock  # counted from the run on (the policy probe reads the clock too)
     summary = runner.run(1)
     assert summary["late_steps"] >= 1  # (a loaded machine adds stalls of its own)
     writes = [t for t, _ in emu.goal_writes()][1:]  # real times of the step commands
