@@ -303,8 +303,7 @@ class _Port(sdk.PortHandler):
             sock = getattr(self.ser, "_socket", None)  # pyserial's socket:// keeps Nagle on,
             if sock is not None:  # which holds a read request back behind a sync write
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            self.is_open = True
-            self.ser.reset_input_buffer()
+            self.is_open = True  # a new connection holds nothing stale
             self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         self.ser.write_timeout = self.bound
         return True
@@ -444,14 +443,15 @@ class Driver:
 
     def verify_torque_off(self, timeout: float | None = None) -> TorqueState:
         """Broadcast torque off and read torque enable back from every servo until all read
-        0, reopening the port while some cannot be reached; stops after ``timeout`` s
-        (default ``bus.shutdown_timeout``) plus at most one transaction bound.
+        0, reopening the port while some cannot be reached. Ends within ``timeout`` s
+        (default ``bus.shutdown_timeout``) plus one transaction bound plus the time to open
+        the port; a servo not read by then counts as unreached.
 
         A run that never sent torque on gets one pass (it only reports what it finds).
         Never raises.
         """
         budget = self.config.shutdown_timeout if timeout is None else timeout
-        deadline = time.monotonic() + (budget if self.torque_sent else 0.0)
+        deadline = time.monotonic() + budget
         state = dict.fromkeys(self.ticks.ids)
         attempt = 0
         while True:
@@ -462,9 +462,11 @@ class Driver:
                 for s in self.ticks.servos:
                     if state[s.id] == 0:
                         continue
-                    if attempt and time.monotonic() >= deadline:
+                    if self.torque_sent and time.monotonic() >= deadline:
                         break
-                    state[s.id] = self._read_torque(s)
+                    state[s.id], line_down = self._read_torque(s)
+                    if line_down:  # the port or the line failed, not this servo: reopen
+                        break
                     if state[s.id] == 1:  # missed the broadcast: tell it alone
                         self._quiet(
                             lambda s=s: self.ph.write1ByteTxOnly(
@@ -473,22 +475,26 @@ class Driver:
                         )
             attempt += 1
             left = deadline - time.monotonic()
-            if all(v == 0 for v in state.values()) or left <= 0:
+            if all(v == 0 for v in state.values()) or left <= 0 or not self.torque_sent:
                 return TorqueState(state, self.torque_sent)
             time.sleep(min(REOPEN_PAUSE * attempt, left))
 
-    def _read_torque(self, s) -> int | None:
-        """One read of torque enable (the attempts of ``verify_torque_off`` are its retries);
-        an alarm bit does not hide the answer."""
+    def _read_torque(self, s) -> tuple[int | None, bool]:
+        """One read of torque enable (the attempts of ``verify_torque_off`` are its retries):
+        (value or None, whether the port or line itself failed). An alarm bit does not hide
+        the answer."""
         self._flush_input()
         try:
             data, result, error = self._transact(s.id, sdk.INST_READ, [ADDR["torque_enable"], 1], 1)
-        except Exception:  # noqa: BLE001 - a gone port, a babbling line, a garbled reply
+        except (BusWatchdog, OSError, serial.SerialException):
             self.port.is_using = False
-            return None
+            return None, True
+        except Exception:  # noqa: BLE001 - the SDK indexed a garbled reply
+            self.port.is_using = False
+            return None, False
         if result != sdk.COMM_SUCCESS or error & sdk.ERRBIT_CHECKSUM or data[0] > 1:
-            return None
-        return data[0]
+            return None, False
+        return data[0], False
 
     def _quiet(self, call) -> bool:
         try:
@@ -674,8 +680,16 @@ class Driver:
         self._retry(call, s, f"write {name}")
 
     def _flush_input(self) -> None:
+        """Drop what is waiting; bounded, so a line that keeps sending cannot hold it (a
+        socket's ``reset_input_buffer`` reads until nothing is left)."""
         try:
-            self.port.ser.reset_input_buffer()
+            if "://" not in self.port_name:
+                self.port.ser.reset_input_buffer()
+                return
+            for _ in range(16):
+                if not self.port.ser.in_waiting:
+                    return
+                self.port.ser.read(4096)
         except Exception:  # noqa: BLE001 - the port is gone: the call that follows says so
             pass
 
