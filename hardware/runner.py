@@ -424,7 +424,7 @@ class Runner:
                 hz = window / (ep.step_times[-1] - ep.step_times[-1 - window])
                 raise StopCondition(
                     f"the control loop ran at {hz:.2f} Hz over the last {window} steps, "
-                    f"{error:.0%} off the {self.config.rate_hz:g} Hz it must hold "
+                    f"{error:.1%} off the {self.config.rate_hz:g} Hz it must hold "
                     f"(control.rate_tolerance = {self.config.rate_tolerance:g}): a slow or "
                     "lossy bus, a loaded robot PC or a slow policy"
                 )

@@ -1,9 +1,10 @@
-"""Random catchable signals at random times against the emulator: torque off every time.
+"""Random catchable signals at random times, and faults of the line, against the emulator.
 
 ``bench/robot_kills.py`` holds the harness (``--runs 100`` for the issue's target); here 20
 runs with a fixed seed cover every signal of ``hardware.exits.SIGNALS`` and the double
 Ctrl-C. Torque is checked on the emulator's own record of the bus after the runner process
-has ended, and the exit status must be 128 + the signal's number.
+has ended, and the exit status must be 128 + the signal's number. The fault runs check the
+runner's claim about torque against the emulator's torque state.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import signal
 
 import bench_scripts
+import pytest
 
 from hardware import exits
 
@@ -40,3 +42,24 @@ def test_double_ctrl_c_still_exits_130_with_torque_off(tmp_path):
             r = harness.kill_run(emu, policy, toml, harness.DOUBLE_CTRL_C, delay, after="torque")
             assert r["exit"] == exits.SIGNAL_BASE + signal.SIGINT, r
             assert r["torque_off"] and r["torque_was_on"], r
+
+
+@pytest.mark.slow
+def test_every_fault_ends_with_what_the_bus_shows():
+    """Each fault of the line (dropped and back, gone, babbling, late or lost replies, a servo
+    gone) and a second runner, against the runner as its own process: the runner's claim
+    about torque is checked against the emulator's torque state after the process ended."""
+    harness = _harness()
+    results = {r["fault"]: r for r in harness.fault_runs()}
+    assert [r for r in results.values() if not r["consistent"]] == []
+    back = results["link dropped, back after 0.3 s"]
+    assert back["exit"] == exits.FAULT and back["claim"] == "off" and back["torque_off"]
+    for name in ("port gone for good", "babbling line"):  # nothing gets through: torque on
+        r = results[name]
+        assert r["exit"] == exits.TORQUE_UNKNOWN and r["claim"] == "may be on", r
+        assert not r["torque_off"], r
+    assert results["babbling line for 3 s"]["claim"] == "off"  # read back once it cleared
+    assert results["one reply in 2 of servo 3 lost"]["exit"] == exits.SAFETY_STOP
+    second = results[harness.SECOND_RUNNER]
+    assert second["second_refused"] and second["second_exit"] == exits.REFUSED
+    assert second["exit"] == exits.SIGNAL_BASE + signal.SIGTERM and second["torque_off"]
