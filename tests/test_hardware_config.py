@@ -1,9 +1,19 @@
 """Robot config: the shipped TOML equals the WidowX constants; malformed files name the key."""
 
+import math
+
 import pytest
 
 from hardware import widowx
-from hardware.config import DEFAULT_PATH, ConfigError, RobotConfig, load_config, parse
+from hardware.config import (
+    _KEYS,
+    DEFAULT_PATH,
+    RANGES,
+    ConfigError,
+    RobotConfig,
+    load_config,
+    parse,
+)
 
 
 def test_shipped_file_is_the_defaults():
@@ -36,7 +46,7 @@ def test_partial_file_keeps_defaults(tmp_path):
         ({"safety": {"action_bounds": [0.1, 0.1]}}, ["safety.action_bounds", "6 numbers"]),
         ({"safety": {"clip_joints": "yes"}}, ["safety.clip_joints", "true or false"]),
         ({"bus": {"retries": 5}}, ["bus.retries", "control period"]),
-        ({"control": {"torque_limit": 2000}}, ["torque_limit", "1..1023"]),
+        ({"control": {"torque_limit": 2000}}, ["torque_limit", "[1, 1023]"]),
         ({"task": {"reset_pose": [0, 0, 0, 0, 0, 0.01]}}, ["task.reset_pose", "workspace"]),
         ({"safety": {"target_low": [0.1] * 6}}, ["target_low", "below"]),
     ],
@@ -86,8 +96,8 @@ def test_unreadable_files(tmp_path):
         ("control", "gripper_reset_tolerance", 0.05, "(0, 0.0029]"),  # the old joint value
         ("control", "reset_tolerance", 0.5, "(0, 0.2]"),
         ("control", "step_reference", "joints", "'command', 'measured'"),
-        ("safety", "tracking_steps", 0, "at least 1"),
-        ("safety", "tracking_error", [0.2] * 5 + [0.0], "tracking_error > 0"),
+        ("safety", "tracking_steps", 0, "[1, 1000]"),
+        ("safety", "tracking_error", [0.2] * 5 + [0.0], "tracking_error[5] = 0.0 must lie in (0"),
         ("safety", "position_margin", [0.1] * 5, "list of 6 numbers"),
     ],
 )
@@ -100,3 +110,103 @@ def test_limits_of_the_checks_are_validated(section, key, value, words):
 def test_shipped_toml_holds_every_default():
     """widowx_mk2.toml lists every key at its default: loading it equals RobotConfig()."""
     assert load_config(DEFAULT_PATH) == RobotConfig()
+
+
+NEGATIVE_IS_VALID = {"target_low", "target_high", "reset_pose", "workspace_low", "goal_low"}
+"""Keys where a negative number can be right (joint angles, box corners left of the base)."""
+HUGE = 1e12
+
+
+def _bad_values(attr: str, default) -> list:
+    """Values no key may hold: NaN, infinities, huge, the wrong type, negative where a
+    negative makes no sense. For a vector the bad value replaces its first entry."""
+    if isinstance(default, bool):
+        return [math.nan, "yes", 1]
+    if isinstance(default, str):
+        return [math.nan, 1, ""]
+    if isinstance(default, tuple):
+        first = default[0]
+        bad = [math.nan, math.inf, -math.inf, HUGE, -HUGE, "1", True]
+        if isinstance(first, int):
+            bad += [10**12, 1.5]
+        if attr not in NEGATIVE_IS_VALID:
+            bad.append(-1)
+        vectors = [[v, *default[1:]] for v in bad]
+        return vectors + ["x", list(default[:-1])]  # not a list, one entry short
+    bad = [math.nan, math.inf, -math.inf, "1", True, [1.0], -1, HUGE]
+    if isinstance(default, int):
+        bad += [10**12, 1.5]
+    return bad
+
+
+CASES = [
+    pytest.param(section, key, value, id=f"{section}.{key}={value!r}")
+    for (section, key), attr in _KEYS.items()
+    for value in _bad_values(attr, getattr(RobotConfig(), attr))
+]
+
+
+@pytest.mark.parametrize("section, key, value", CASES)
+def test_every_key_refuses_nan_inf_huge_negative_and_wrong_types(section, key, value):
+    """NaN compares false with everything, so ``m < 0`` checks let it through: every key of
+    the config is tried with each bad value and must be refused naming itself."""
+    with pytest.raises(ConfigError) as info:
+        parse({section: {key: value}}, "robot.toml")
+    assert f"{section}.{key}" in str(info.value), str(info.value)
+
+
+def test_every_number_has_a_range():
+    numbers = {
+        attr
+        for attr in _KEYS.values()
+        if isinstance(getattr(RobotConfig(), attr), int | float | tuple)
+        and not isinstance(getattr(RobotConfig(), attr), bool)
+    }
+    assert numbers - {"baud"} == set(RANGES)  # baud: one of the SDK's rates
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        {"id": math.nan},
+        {"id": -1},
+        {"id": 10**12},
+        {"offset": math.nan},
+        {"offset": 10**12},
+        {"inverted": "no"},
+        {"dof": 1},
+        {"model": math.inf},
+    ],
+)
+def test_servo_entries_refuse_bad_numbers_and_types(change):
+    with pytest.raises(ConfigError, match=r"servo"):
+        parse(_servos(**change))
+
+
+def test_non_finite_numbers_in_a_toml_file_are_refused(tmp_path):
+    path = tmp_path / "robot.toml"
+    for text, key in [
+        ("[safety]\nposition_margin = [nan, 0.05, 0.05, 0.05, 0.05, 0.002]\n", "position_margin"),
+        ("[control]\nrate_hz = nan\n", "control.rate_hz"),
+        ("[control]\nmoving_speed = inf\n", "control.moving_speed"),
+        ("[bus]\nlatency_timer_ms = nan\n", "bus.latency_timer_ms"),
+        ("[control]\nreset_timeout = -inf\n", "control.reset_timeout"),
+    ]:
+        path.write_text(text)
+        with pytest.raises(ConfigError, match=f"{key}.*finite number"):
+            load_config(path)
+
+
+def test_undecodable_and_unreadable_files_name_the_file(tmp_path, monkeypatch):
+    path = tmp_path / "robot.toml"
+    path.write_bytes(b'[bus]\nport = "/dev/tty\xff"\n')
+    with pytest.raises(ConfigError, match=r"robot.toml is not UTF-8 text \(byte 19\)"):
+        load_config(path)
+    path.write_text("[bus]\n")
+
+    def denied(self):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(type(path), "read_bytes", denied)
+    with pytest.raises(ConfigError, match=r"cannot read the robot config .*robot.toml: Perm"):
+        load_config(path)
