@@ -200,7 +200,7 @@ def test_non_finite_numbers_in_a_toml_file_are_refused(tmp_path):
 def test_undecodable_and_unreadable_files_name_the_file(tmp_path, monkeypatch):
     path = tmp_path / "robot.toml"
     path.write_bytes(b'[bus]\nport = "/dev/tty\xff"\n')
-    with pytest.raises(ConfigError, match=r"robot.toml is not UTF-8 text \(byte 19\)"):
+    with pytest.raises(ConfigError, match=r"robot.toml is not UTF-8 text \(byte 22\)"):
         load_config(path)
     path.write_text("[bus]\n")
 
