@@ -166,3 +166,82 @@ def test_stop_turns_torque_off_left_on_by_a_killed_runner(fast_toml, capsys):
         assert main(args) == 5
         err = capsys.readouterr().err
         assert "TORQUE MAY BE ON: could not reach servos 4 — switch off the 12 V" in err
+
+
+def _rewrite_npz(src, dst, raw=None, meta_text=None):
+    """A copy of a policy file with one member stored as raw bytes under its name without
+    ``.npy`` (``raw``), or the meta JSON replaced."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            name = item.filename
+            if item.filename == raw:
+                name, data = raw.removesuffix(".npy"), b'{"format": "mjx-reach-policy"}'
+            if meta_text is not None and item.filename == "meta.npy":
+                buf = __import__("io").BytesIO()
+                np.save(buf, np.array(meta_text))
+                data = buf.getvalue()
+            zout.writestr(name, data)
+    return dst
+
+
+def _deep(depth):
+    return "[" * depth + "]" * depth
+
+
+@pytest.mark.parametrize(
+    "case, words",
+    [
+        ("member without .npy", "are not .npy arrays"),
+        ("kernel without .npy", "are not .npy arrays"),
+        ("meta 5000 deep", "nested too deeply"),
+        ("meta 40 deep", "nested 42 levels deep"),
+        ("seed -1", "--seed = -1"),
+        ("episodes 10**9", "--episodes = 1000000000"),
+        ("rate_hz nan", "control.rate_hz must be a finite number"),
+        ("config not UTF-8", "is not UTF-8 text"),
+        ("log under a file", "cannot create or write it"),
+    ],
+)
+def test_malformed_inputs_are_refusals_not_tracebacks(tmp_path, capsys, case, words):
+    """Each of these gave a traceback with exit 1 ("fault, torque is off"); now one
+    "refused" line with exit 2, and nothing reaches the bus."""
+    import json
+
+    policy = write_policy(tmp_path / "p.npz")
+    toml = tmp_path / "robot.toml"
+    toml.write_text(FAST_TOML)
+    extra = []
+    if case == "member without .npy":
+        policy = _rewrite_npz(policy, tmp_path / "q.npz", raw="meta.npy")
+    elif case == "kernel without .npy":
+        policy = _rewrite_npz(policy, tmp_path / "q.npz", raw="output/kernel.npy")
+    elif case.startswith("meta"):
+        import zipfile
+
+        with zipfile.ZipFile(policy) as z:
+            meta = json.loads(str(np.load(z.open("meta.npy"))))
+        depth = int(case.split()[1])
+        meta["env"]["notes"] = "@"
+        text = json.dumps(meta).replace('"@"', _deep(depth))
+        policy = _rewrite_npz(policy, tmp_path / "q.npz", meta_text=text)
+    elif case == "seed -1":
+        extra = ["--seed", "-1"]
+    elif case == "episodes 10**9":
+        extra = ["--episodes", str(10**9)]
+    elif case == "rate_hz nan":
+        toml.write_text("[control]\nrate_hz = nan\n")
+    elif case == "config not UTF-8":
+        toml.write_bytes(b"# caf\xe9\n" + FAST_TOML.encode())
+    elif case == "log under a file":
+        (tmp_path / "file").write_text("x")
+        extra = ["--log", str(tmp_path / "file" / "logs")]
+    with Emulator.for_config(RobotConfig(), transport="socket") as emu:
+        args = ["run", str(policy), "--config", str(toml), "--port", emu.path, "--goal", "fixed"]
+        args += ["--episodes", "1"]  # should one get through, keep it short
+        assert main(args + extra) == 2
+        assert len(emu.received) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error: refused" in err and words in err, err
