@@ -109,9 +109,10 @@ class RobotConfig:
 
     @property
     def step_timeout(self) -> float:
-        """Wall-clock bound on one control step (reads, policy, write) before the watchdog
-        thread broadcasts torque off on its own."""
-        return max(3.0 * self.control_dt, 8.0 * (self.retries + 1) * self.transaction_timeout)
+        """Wall-clock bound on one control step before the watchdog thread broadcasts torque
+        off on its own: three periods, or what the step's six reads and one write may take
+        with every try at its transaction bound, whichever is longer."""
+        return max(3.0 * self.control_dt, 7.0 * (self.retries + 1) * self.transaction_timeout)
 
     def with_overrides(self, **changes) -> RobotConfig:
         """A copy with some fields changed, checked like a loaded file."""

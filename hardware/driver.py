@@ -316,6 +316,14 @@ class _Port(sdk.PortHandler):
             pass
         self.is_open = False
 
+    def reset(self) -> None:
+        """Forget a packet a signal cut short: the SDK's busy flag and the write lock (a
+        signal landing between the lock's acquire and its ``try`` leaves it held). Only for
+        a caller that knows no other thread writes (the shutdown, after the step watchdog
+        has stopped)."""
+        self.is_using = False
+        self.write_lock = threading.Lock()
+
     def writePort(self, packet):  # noqa: N802 - SDK's name
         if not self.write_lock.acquire(timeout=self.bound):
             raise BusWatchdog(f"the port stayed busy for {self.bound * 1e3:.0f} ms")
@@ -443,7 +451,8 @@ class Driver:
 
     def verify_torque_off(self, timeout: float | None = None) -> TorqueState:
         """Broadcast torque off and read torque enable back from every servo until all read
-        0, reopening the port while some cannot be reached. Ends within ``timeout`` s
+        0, reopening the port while some cannot be reached; no other thread may write to
+        the port meanwhile (the step watchdog is stopped first). Ends within ``timeout`` s
         (default ``bus.shutdown_timeout``) plus one transaction bound plus the time to open
         the port; a servo not read by then counts as unreached.
 
@@ -452,6 +461,7 @@ class Driver:
         """
         budget = self.config.shutdown_timeout if timeout is None else timeout
         deadline = time.monotonic() + budget
+        self.port.reset()  # a signal may have cut the last packet short
         state = dict.fromkeys(self.ticks.ids)
         attempt = 0
         while True:

@@ -267,3 +267,17 @@ def test_servo_model_ax_deadband_and_return_delay():
     back.advance(back.updated + 2.0)
     assert back.position == pytest.approx(513, abs=1e-6)
     assert near.reply_delay() == pytest.approx(500e-6)
+
+
+def test_the_read_back_survives_a_packet_cut_short_by_a_signal(emu):
+    """A signal between the write lock's acquire and its ``try`` (or inside the SDK) leaves
+    the lock held and the SDK's busy flag set; the shutdown's read-back must still get
+    torque off through and confirm it on all six servos. (Seen once in 100 kill runs: a
+    SIGUSR2 2.7 ms into the torque-on writes, every read-back then failed.)"""
+    drv = Driver(FAST, emu.path).open()
+    drv.enable_torque()
+    drv.port.write_lock.acquire()
+    drv.port.is_using = True
+    state = drv.close()
+    assert state.verified and state.describe() == "torque is off (read back on 6/6 servos)"
+    assert emu.torque() == dict.fromkeys(range(1, 7), 0)
