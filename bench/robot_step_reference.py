@@ -38,6 +38,7 @@ def measure(policy_path: str, episodes: int, goal: str, reference: str) -> dict:
         moving_speed=2.0,
         reset_timeout=200.0,
         step_reference=reference,
+        rate_tolerance=5.0,  # the loop runs on a fast clock: only a loop 6x too slow stops
     )
     policy = load_policy(policy_path)
     with Emulator.for_config(config, transport="socket") as emu:

@@ -58,13 +58,16 @@ PHYSICS_PRESET = {
     "rand_mass": 0.2,
 }
 """Added to ``PRESET`` for policies trained in position mode."""
-EMULATOR = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0, reset_timeout=500.0)
+EMULATOR = RobotConfig(
+    latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0, reset_timeout=500.0, rate_tolerance=5.0
+)
 EMULATOR_SPEEDUP = 50.0
 """Emulator settings: a 1 Hz config whose loop runs on a 50x clock (a 20 ms real period, so a
 few episodes take seconds), servos fast enough to track a step (5 rad/s: 0.1 rad a period),
 202 ms packet timeouts (two tries fit the config's period) so a busy CPU does not read as a
-lost servo, 10 s real to reach the reset pose; the bus is the emulator's socket (a pty's
-kernel worker stalls under load)."""
+lost servo, 10 s real to reach the reset pose, and a rate check that only stops a loop 6x
+too slow (a 20 ms real period cannot hold ±10 % on a loaded CPU); the bus is the emulator's
+socket (a pty's kernel worker stalls under load)."""
 
 
 class DelayedPolicy:

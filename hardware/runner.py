@@ -293,7 +293,6 @@ class Runner:
         self.rng = np.random.default_rng(seed)
         self.clock, self.out, self.final = clock, out, final
         self.torque: TorqueState | None = None  # read back at the end of run()
-        self.watchdog = StepWatchdog(config.step_timeout, self.driver.torque_off)
 
     def check_log_dir(self, episodes: int) -> None:
         """Create the log directory and test-write it, and check the disk has room for the
@@ -333,6 +332,8 @@ class Runner:
         read back; after any way out ``self.torque`` holds it.
         """
         self.check_log_dir(episodes)
+        self.torque = None
+        self.watchdog = StepWatchdog(self.config.step_timeout, self.driver.torque_off)
         with SignalGuard(self.final) as guard:
             try:
                 self.watchdog.start()

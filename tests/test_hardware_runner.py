@@ -103,6 +103,8 @@ def test_full_episodes_through_the_sdk(emu, tmp_path):
     summary = runner.run(2)
     wait_torque_off(emu)
     assert summary["episodes"] == 2
+    assert summary["control_rate_hz"] == pytest.approx(1.0 / summary["control_period_mean"])
+    assert runner.torque.verified  # read back from the bus at the end
     for t in widowx.SUCCESS_THRESHOLDS:
         key = f"{t * 1000:g}mm"
         assert 0.0 <= summary[f"success_{key}"] <= 1.0 and f"reach_time_{key}" in summary
@@ -404,6 +406,7 @@ def test_holds_10_hz_within_5_percent(tmp_path):
         summary = runner.run(1)
         ep_emu = emu
     assert summary["control_rate_error"] <= 0.05
+    assert abs(summary["control_rate_hz"] - 10.0) <= 0.5
     assert summary["control_period_max"] <= 2 * config.control_dt  # no period is dropped
     assert not any(ep_emu.torque().values()) or wait_torque_off(ep_emu) is None
 
