@@ -61,11 +61,13 @@ LOSSY_TOML = (
     "rate_window = 10\n"
 )
 """5 Hz with an 82 ms packet timeout: a reply lost in two costs 40 % of the rate."""
+PATIENT_TOML = TOML.replace("[control]", "shutdown_timeout = 8.0\n[control]")
+"""A read-back that outlasts a 3 s babble by far, however late the fault comes."""
 FAULTS = {
     "link dropped, back after 0.3 s": (lambda emu: emu.drop(down_for=0.3), TOML),
     "port gone for good": (lambda emu: emu.drop(down_for=math.inf), TOML),
     "babbling line": (lambda emu: emu.babble(), TOML),
-    "babbling line for 3 s": (lambda emu: emu.babble(3.0), TOML),
+    "babbling line for 3 s": (lambda emu: emu.babble(3.0), PATIENT_TOML),
     "replies of servo 2 0.5 s late": (lambda emu: emu.inject(2, "latency", delay=0.5), TOML),
     "servo 4 gone": (lambda emu: emu.inject(4, "missing"), TOML),
     "one reply in 2 of servo 3 lost": (lambda emu: emu.inject(3, "timeout", every=2), LOSSY_TOML),

@@ -206,9 +206,9 @@ def test_dropping_one_reply_in_five_stops_on_the_control_rate(emu, tmp_path):
 
 
 def test_the_step_watchdog_turns_torque_off_while_the_loop_is_stuck(tmp_path):
-    """The policy hangs for 2 step bounds mid-episode: the watchdog thread broadcasts torque
-    off while the main thread is still stuck, and the run ends as a fault."""
-    config = FAST.with_overrides(latency_timer_ms=50.0, rate_tolerance=5.0)
+    """The policy hangs mid-episode: the watchdog thread broadcasts torque off while the
+    main thread is still stuck (the hang waits for it on the bus, up to 60 s), not before
+    the step bound, and the run then ends as a fault with torque read back off."""
     policy = make_policy(tmp_path / "p.npz", steps=200)
     calls, seen = [0], {}
 
@@ -219,15 +219,19 @@ def test_the_step_watchdog_turns_torque_off_while_the_loop_is_stuck(tmp_path):
         def act(obs):
             calls[0] += 1
             if calls[0] == 65 + 10:  # after the 65 probes, the 10th step
-                time.sleep(2 * config.step_timeout)
+                start = time.monotonic()
+                while emu.torque() != ALL_OFF and time.monotonic() - start < 60:
+                    time.sleep(0.01)
+                seen["after"] = time.monotonic() - start
                 seen["torque"] = emu.torque()  # still inside the stuck call
             return policy.act(obs)
 
-    with Emulator.for_config(config, transport="socket") as emu:
-        runner = Runner(config, Hangs, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
+    with Emulator.for_config(FAST, transport="socket") as emu:
+        runner = Runner(FAST, Hangs, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
         with pytest.raises(RunFailed, match="step watchdog") as info:
             runner.run(1)
         assert seen["torque"] == ALL_OFF
+        assert seen["after"] >= 0.9 * FAST.step_timeout  # the kick came just before the call
         assert "torque is off (read back on 6/6 servos)" in str(info.value)
         assert emu.torque() == ALL_OFF
 
