@@ -281,3 +281,29 @@ def test_the_read_back_survives_a_packet_cut_short_by_a_signal(emu):
     state = drv.close()
     assert state.verified and state.describe() == "torque is off (read back on 6/6 servos)"
     assert emu.torque() == dict.fromkeys(range(1, 7), 0)
+
+
+def test_a_device_port_is_locked_and_opened_exclusively():
+    """On a device path (the emulator's pty) the port is ``flock``ed as well as the lock
+    file, which names the holder's pid; both go with the holder."""
+    import fcntl
+    import os
+
+    from hardware.driver import PortLock
+
+    emu = Emulator()
+    try:
+        drv = Driver(FAST, emu.path)
+        drv.acquire()
+        assert PortLock(emu.path).holder() == os.getpid()
+        fd = os.open(emu.path, os.O_RDWR | os.O_NOCTTY)
+        try:
+            with pytest.raises(BlockingIOError):
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            drv.release()
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # free once released
+        finally:
+            os.close(fd)
+        assert PortLock(emu.path).holder() is None
+    finally:
+        emu.stop()
