@@ -110,6 +110,7 @@ def test_full_episodes_through_the_sdk(emu, tmp_path):
         assert 0.0 <= summary[f"success_{key}"] <= 1.0 and f"reach_time_{key}" in summary
     saved = json.loads((tmp_path / "log" / "metrics.json").read_text())
     assert saved["return"] == pytest.approx(summary["return"])
+    assert saved["control_rate_hz"] == pytest.approx(summary["control_rate_hz"])
     assert saved["env"]["name"] == "WidowxReach-Fixed-v0"
     with open(tmp_path / "log" / "episode_001.csv") as f:
         rows = list(csv.DictReader(f))
