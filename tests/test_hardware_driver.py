@@ -223,7 +223,7 @@ def test_bad_replies_are_retried_and_never_leak_an_sdk_exception(emu, kind):
     for fault in ("short", "stale", "garbled"):  # the model-number read inside the SDK's ping
         with Emulator.for_config(FAST, transport="socket") as fresh:
             fresh.inject(1, fault, count=1)
-            Driver(FAST, fresh.path).open()  # absorbed by the retry
+            Driver(FAST, fresh.path).open().close()  # absorbed by the retry
             fresh.inject(1, fault)
             with pytest.raises(CommError, match=r"servo ID\(s\) 1 \(joint_1\) do not answer"):
                 Driver(FAST, fresh.path).open()
@@ -267,3 +267,43 @@ def test_servo_model_ax_deadband_and_return_delay():
     back.advance(back.updated + 2.0)
     assert back.position == pytest.approx(513, abs=1e-6)
     assert near.reply_delay() == pytest.approx(500e-6)
+
+
+def test_the_read_back_survives_a_packet_cut_short_by_a_signal(emu):
+    """A signal between the write lock's acquire and its ``try`` (or inside the SDK) leaves
+    the lock held and the SDK's busy flag set; the shutdown's read-back must still get
+    torque off through and confirm it on all six servos. (Seen once in 100 kill runs: a
+    SIGUSR2 2.7 ms into the torque-on writes, every read-back then failed.)"""
+    drv = Driver(FAST, emu.path).open()
+    drv.enable_torque()
+    drv.port.write_lock.acquire()
+    drv.port.is_using = True
+    state = drv.close()
+    assert state.verified and state.describe() == "torque is off (read back on 6/6 servos)"
+    assert emu.torque() == dict.fromkeys(range(1, 7), 0)
+
+
+def test_a_device_port_is_locked_and_opened_exclusively():
+    """On a device path (the emulator's pty) the port is ``flock``ed as well as the lock
+    file, which names the holder's pid; both go with the holder."""
+    import fcntl
+    import os
+
+    from hardware.driver import PortLock
+
+    emu = Emulator()
+    try:
+        drv = Driver(FAST, emu.path)
+        drv.acquire()
+        assert PortLock(emu.path).holder() == os.getpid()
+        fd = os.open(emu.path, os.O_RDWR | os.O_NOCTTY)
+        try:
+            with pytest.raises(BlockingIOError):
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            drv.release()
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # free once released
+        finally:
+            os.close(fd)
+        assert PortLock(emu.path).holder() is None
+    finally:
+        emu.stop()

@@ -18,7 +18,9 @@ from hardware.exits import SIGNALS
 from hardware.policy import PolicyFileError, load_policy, save_policy
 from hardware.runner import Episode, RunFailed, Runner, SafetyStop, Stopped, metrics
 
-FAST = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=10.0)
+FAST = RobotConfig(
+    latency_timer_ms=100.0, rate_hz=1.0, moving_speed=10.0, shutdown_timeout=1.5, rate_tolerance=3.0
+)
 """A 202 ms packet timeout (two tries: 404 ms inside the 1 s period), with the control loop
 run on ``fast_clock``, 20x real time (a 50 ms real period). Late replies are what made these
 tests fail under load: on this 2-core machine at load 12-14 the emulator saw requests over
@@ -101,11 +103,14 @@ def test_full_episodes_through_the_sdk(emu, tmp_path):
     summary = runner.run(2)
     wait_torque_off(emu)
     assert summary["episodes"] == 2
+    assert summary["control_rate_hz"] == pytest.approx(1.0 / summary["control_period_mean"])
+    assert runner.torque.verified  # read back from the bus at the end
     for t in widowx.SUCCESS_THRESHOLDS:
         key = f"{t * 1000:g}mm"
         assert 0.0 <= summary[f"success_{key}"] <= 1.0 and f"reach_time_{key}" in summary
     saved = json.loads((tmp_path / "log" / "metrics.json").read_text())
     assert saved["return"] == pytest.approx(summary["return"])
+    assert saved["control_rate_hz"] == pytest.approx(summary["control_rate_hz"])
     assert saved["env"]["name"] == "WidowxReach-Fixed-v0"
     with open(tmp_path / "log" / "episode_001.csv") as f:
         rows = list(csv.DictReader(f))
@@ -204,15 +209,40 @@ FAULTS = [
 
 @pytest.mark.parametrize("kind, dxl_id, message", FAULTS)
 def test_faults_end_with_torque_off_within_one_period(emu, tmp_path, kind, dxl_id, message):
+    """Two faulty replies in a row (both tries of one read) stop the run; the servo answers
+    again afterwards, so the read-back confirms torque off on all six."""
     policy = make_policy(tmp_path / "p.npz", steps=30)
     runner = Runner(FAST, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
-    fault = emu.inject(dxl_id, kind, after=20)  # mid-episode, after open/configure/reset
+    count = None if kind in ("overheat", "overload", "missing") else 2
+    fault = emu.inject(dxl_id, kind, after=20, count=count)  # mid-episode, after the reset
     with pytest.raises(RunFailed, match=message) as info:
         runner.run(1)
-    assert "torque is off" in str(info.value)
     wait_torque_off(emu)
     off = [t for t in emu.torque_off_times() if t >= fault.started]
     assert off and off[0] - fault.started <= FAST.control_dt
+    if kind == "missing":  # it never answers again: the runner cannot know, and says so
+        assert "TORQUE MAY BE ON: could not reach servos 6 — switch off the 12 V" in str(info.value)
+        assert info.value.torque.unreached == [6] and not info.value.torque.safe
+    else:
+        assert "torque is off (read back on 6/6 servos)" in str(info.value)
+        assert info.value.torque.verified and runner.torque is info.value.torque
+
+
+@pytest.mark.parametrize("kind", ["timeout", "garbled"])
+def test_a_servo_that_never_answers_again_is_reported_unverified(emu, tmp_path, kind):
+    """Its torque went off on the bus (the broadcast needs no answer), but the runner cannot
+    read that back: it says so, naming the servo, and does not claim torque is off."""
+    policy = make_policy(tmp_path / "p.npz", steps=30)
+    runner = Runner(FAST, policy, "fixed", emu.path, clock=fast_clock, out=lambda s: 0)
+    emu.inject(4, kind, after=20)
+    start = time.monotonic()
+    with pytest.raises(RunFailed, match="TORQUE MAY BE ON: could not reach servos 4") as info:
+        runner.run(1)
+    assert "torque is off" not in str(info.value)
+    assert info.value.torque.state == {1: 0, 2: 0, 3: 0, 5: 0, 6: 0, 4: None}
+    wait_torque_off(emu)  # the truth on the bus
+    # the read-back gave up after bus.shutdown_timeout (plus a transaction and the run itself)
+    assert time.monotonic() - start < 30 and FAST.shutdown_timeout == 1.5
 
 
 def test_temperature_at_the_limit_stops_at_the_next_step(emu, tmp_path):
@@ -341,9 +371,10 @@ def test_signals_end_with_torque_off(emu, tmp_path, sig):
         make_policy(tmp_path / "p.npz", steps=200),
         "fixed",
         emu.path,
-        clock=clock,
+        clock=fast_clock,
         out=lambda s: 0,
     )
+    runner.clock = clock  # counted from the run on (the policy probe reads the clock too)
     # Python's Ctrl-C handler, even where SIGINT came ignored (`nohup`, a `cmd &` job)
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     before = signal.getsignal(signal.SIGTERM)
@@ -376,6 +407,7 @@ def test_holds_10_hz_within_5_percent(tmp_path):
         summary = runner.run(1)
         ep_emu = emu
     assert summary["control_rate_error"] <= 0.05
+    assert abs(summary["control_rate_hz"] - 10.0) <= 0.5
     assert summary["control_period_max"] <= 2 * config.control_dt  # no period is dropped
     assert not any(ep_emu.torque().values()) or wait_torque_off(ep_emu) is None
 
@@ -411,9 +443,10 @@ def test_a_stall_moves_the_schedule_instead_of_bursting(emu, tmp_path):
         make_policy(tmp_path / "p.npz", steps=12),
         "fixed",
         emu.path,
-        clock=clock,
+        clock=fast_clock,
         out=lambda s: 0,
     )
+    runner.clock = clock  # counted from the run on (the policy probe reads the clock too)
     summary = runner.run(1)
     assert summary["late_steps"] >= 1  # (a loaded machine adds stalls of its own)
     writes = [t for t, _ in emu.goal_writes()][1:]  # real times of the step commands
