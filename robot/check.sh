@@ -43,7 +43,7 @@ emu_pid=$!
 for _ in $(seq 100); do [ -s emu.out ] && break; sleep 0.1; done
 port="$(head -n1 emu.out)"
 # generous bus timing: a pty on a loaded machine delays requests by hundreds of ms
-printf '[bus]\nlatency_timer_ms = 500.0\nretries = 3\n[control]\nrate_hz = 1.0\n' > robot.toml
+printf '[bus]\nlatency_timer_ms = 300.0\nretries = 1\n[control]\nrate_hz = 0.5\n' > robot.toml
 "$tmp/venv/bin/mjx-reach-robot" run policy.npz --config robot.toml --port "$port" --goal fixed \
   --episodes 1 --log log
 test -s log/metrics.json
