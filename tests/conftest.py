@@ -15,6 +15,8 @@ jax.config.update(
     os.environ.get("JAX_COMPILATION_CACHE_DIR", str(Path(__file__).parents[1] / ".jax_cache")),
 )
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+if jax.default_backend() != "cpu":  # TF32 matmuls would exceed the float32 bounds of numerics.py
+    jax.config.update("jax_default_matmul_precision", "float32")
 
 
 @pytest.fixture(scope="session")

@@ -8,9 +8,11 @@ import json
 import shutil
 
 import bench_scripts
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_forward_parity, forward_error_bound
 
 from eval.evaluate import EvalError, evaluate_run, load_run, policy_run
 from eval.report import make_report, rolling_mean, write_eval
@@ -114,18 +116,20 @@ def test_study_numbers():
 
 @pytest.mark.parametrize("layout", ["paper", "goal", "dict"])
 def test_jax_forward_matches_numpy_policy(tmp_path, layout):
-    """Every activation and squash, with and without normalization, to 1e-5."""
+    """Every activation and squash, with and without normalization, eager and jitted, at batch
+    sizes that take different matmul kernels, within the float32 error bound of the forward
+    pass (tests/numerics.py); test_numerics.py re-runs it under other XLA reduction orders."""
     assert set(JNP_ACTIVATIONS) == set(ACTIVATIONS) and set(JNP_SQUASHES) == set(SQUASHES)
     rng = np.random.default_rng(0)
     size = 9 if layout == "paper" else 15
     obs = (
         {
-            "observation": rng.normal(size=(64, 9)),
-            "achieved_goal": rng.normal(size=(64, 3)),
-            "desired_goal": rng.normal(size=(64, 3)),
+            "observation": rng.normal(size=(1000, 9)),
+            "achieved_goal": rng.normal(size=(1000, 3)),
+            "desired_goal": rng.normal(size=(1000, 3)),
         }
         if layout == "dict"
-        else rng.normal(size=(64, size))
+        else rng.normal(size=(1000, size))
     )
     for i, (activation, squash) in enumerate((a, s) for a in ACTIVATIONS for s in SQUASHES):
         layers = [
@@ -147,17 +151,17 @@ def test_jax_forward_matches_numpy_policy(tmp_path, layout):
         )
         policy = load_policy(path)
         params, act = jax_policy(policy)
-        jobs = (
-            {k: jnp.asarray(v, jnp.float32) for k, v in obs.items()}
-            if layout == "dict"
-            else jnp.asarray(obs, jnp.float32)
-        )
-        np.testing.assert_allclose(
-            np.asarray(act(params, jobs)),
-            policy.act(flatten(obs)),
-            atol=1e-5,
-            err_msg=f"{activation}/{squash}",
-        )
+        jitted = jax.jit(act)
+        for batch in (1, 1000):
+            rows = jax.tree.map(lambda v, n=batch: v[:n], obs)
+            bound = forward_error_bound(policy, rows)
+            for how, forward in (("eager", act), ("jit", jitted)):
+                assert_forward_parity(
+                    forward(params, jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), rows)),
+                    policy.act(flatten(rows)),
+                    bound,
+                    err_msg=f"{activation}/{squash}, batch {batch} ({how})",
+                )
 
 
 # --- evaluation of trained runs ----------------------------------------------------------------

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_forward_parity, forward_error_bound
 
 from eval.rollout import stacked_rollouts
 from hardware.policy import load_policy
@@ -221,7 +222,8 @@ def test_export_parity(envs, tmp_path, algo, obs):
     else:
         raw = flat
     expected = np.asarray(jax.jit(trainer.act)(state, raw))
-    np.testing.assert_allclose(policy.act(np.asarray(flat)), expected, atol=1e-5)
+    flat = np.asarray(flat)
+    assert_forward_parity(expected, policy.act(flat), forward_error_bound(policy, flat))
     assert np.abs(expected).max() > 0.01  # a non-trivial policy
 
 

@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_forward_parity, forward_error_bound
 
 from hardware.policy import load_policy
 from train.a2c import A2C
@@ -58,7 +59,7 @@ def test_seeds_train_apart_and_export_the_deterministic_actor(tmp_path, algo):
     policy = load_policy(path, env="WidowxReach-Fixed-v0", obs_layout="paper")
     obs = np.random.default_rng(0).uniform(-1.0, 1.0, size=(500, 9))
     expected = np.asarray(trainer.act(seed_state, jnp.asarray(obs, jnp.float32)))
-    np.testing.assert_allclose(policy.act(obs), expected, atol=1e-5)
+    assert_forward_parity(expected, policy.act(obs), forward_error_bound(policy, obs))
     assert policy.meta["algorithm"] == algo
 
 

@@ -3,6 +3,7 @@ announced in the first line of ``mjx-reach train`` and recorded in the run confi
 
 from __future__ import annotations
 
+import jax
 import pytest
 
 from train import cli, platform, runner
@@ -20,10 +21,23 @@ def _resolve(algo: str, env: str, platform_name: str):
     return resolve(cls.Config, RunConfig(algo=algo, env=env), layers, env, obs)
 
 
-def test_auto_is_cpu_on_this_machine():
-    assert platform.resolve("auto") == platform.detect() == "cpu"
+@pytest.fixture
+def detected(monkeypatch):
+    """``detected(name)``: make ``auto`` find ``cpu`` or ``gpu``, whatever this host has."""
+
+    def set_backend(name: str):
+        monkeypatch.setattr(jax, "default_backend", lambda: name)
+
+    return set_backend
+
+
+@pytest.mark.parametrize(("backend", "expected"), [("cpu", "cpu"), ("gpu", "gpu"), ("tpu", "gpu")])
+def test_auto_follows_the_jax_backend(detected, backend, expected):
+    detected(backend)
+    assert platform.resolve("auto") == platform.detect() == expected
+    assert platform.resolve("cpu") == "cpu" and platform.resolve("gpu") == "gpu"
     run, _ = resolve(trainer_class("ppo").Config, RunConfig(), [], ENV1, "paper")
-    assert run.platform == "cpu"  # the resolved value is what config.yaml records
+    assert run.platform == expected  # the resolved value is what config.yaml records
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "ddpg", "sac_her", "td3_her"])
@@ -48,7 +62,8 @@ class _Stop(Exception):
 
 
 @pytest.mark.parametrize(("flag", "shown"), [(None, "cpu (detected)"), ("gpu", "gpu (forced")])
-def test_train_announces_its_platform_first(capsys, monkeypatch, tmp_path, flag, shown):
+def test_train_announces_its_platform_first(capsys, monkeypatch, detected, tmp_path, flag, shown):
+    detected("cpu")  # what auto finds is the host's business; the banner is under test
     seen = {}
 
     def fake_train(run, algo_cfg, **kwargs):

@@ -8,6 +8,7 @@ import pickle
 
 import numpy as np
 import pytest
+from numerics import assert_forward_parity, forward_error_bound
 
 from hardware.observation import flatten
 from hardware.policy import load_policy
@@ -71,7 +72,12 @@ def test_trains_and_exports_parity(tmp_path, algo, backend):
     assert np.any(policy.obs_mean != 0)
     obs = _observations(run, backend)
     expected, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
-    np.testing.assert_allclose(policy.act(flatten(obs)), expected, atol=1e-5)
+    # VecNormalize works in float64; SB3's network in float32, then predict() clips (exact) or,
+    # after a tanh, maps back from [-1, 1] with unscale_action.
+    bound = forward_error_bound(
+        policy, obs, normalized_in_float64=True, sb3_unscale=policy.meta["squash"] == "tanh"
+    )
+    assert_forward_parity(expected, policy.act(flatten(obs)), bound, err_msg=f"{algo}/{backend}")
 
 
 @pytest.mark.slow

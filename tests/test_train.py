@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import yaml
+from numerics import assert_forward_parity, forward_error_bound
 
 from hardware.policy import FORMAT_VERSION, PolicyFileError, load_policy
 from train import cli
@@ -88,7 +89,7 @@ def test_exported_policy_matches_trainer(trained):
     policy = load_policy(
         run_dir / "seed_1" / "policy.npz", env="WidowxReach-Fixed-v0", obs_layout="paper"
     )
-    np.testing.assert_allclose(policy.act(obs), expected, atol=1e-5)
+    assert_forward_parity(expected, policy.act(obs), forward_error_bound(policy, obs))
     assert policy.meta["algorithm"] == "ppo" and policy.meta["seed"] == 1
     assert policy.meta["env"]["action_bounds"] == [0.05, 0.025, 0.025, 0.025, 0.05, 0.0005]
 
