@@ -7,8 +7,10 @@ the transfer table), then writes to ``out``:
   algorithm (the random policy last), columns return, train wall time, success ratio and reach
   time at every success radius, as mean ± std over seeds; beside them the study's numbers;
 * ``curves_env<k>.png`` — every algorithm's learning curves on one env, and
-  ``curves_<algorithm>.png`` — Env1 against Env2 for one algorithm (mean ± std over seeds of a
-  rolling mean over 50 curve rows);
+  ``curves_<algorithm>.png`` — Env1 against Env2 for one algorithm: mean ± std over seeds of a
+  centred rolling mean of each seed's ``curve.csv`` (window in the title, see
+  ``smoothing_window``; the first and last points are the logged rows), with the plotted
+  numbers beside each image in ``curves_<name>.csv``;
 * ``transfer.csv`` (and a section of ``results.md``) — each run on MJX beside PyBullet.
 """
 
@@ -266,30 +268,103 @@ def curve_stats(curves: dict[int, dict], metric: str):
         return usable[0]["env_steps"][:n], np.nanmean(smooth, 0), np.nanstd(smooth, 0)
 
 
+MAX_WINDOW = 51
+"""Widest centred window of the report's curves, in logged rows."""
+
+
+def smoothing_window(rows: int) -> int:
+    """Odd width of the centred mean for a curve of ``rows`` rows: about a tenth of the curve
+    (so a short run is not averaged into one number), at most ``MAX_WINDOW``; 1 (the logged
+    rows themselves) under 30 rows."""
+    width = min(MAX_WINDOW, rows // 10)
+    return max(1, width - 1 + width % 2)
+
+
+def centred_mean(x: np.ndarray, window: int) -> np.ndarray:
+    """Mean of the finite values within ``window // 2`` rows either side, the half-width
+    narrowing at both ends so the first and last points are the first and last rows; NaN
+    where no value is finite (rows with no finished episode)."""
+    n = len(x)
+    i = np.arange(n)
+    half = np.minimum(window // 2, np.minimum(i, n - 1 - i))
+    ok = np.isfinite(x)
+    sums = np.concatenate([[0.0], np.cumsum(np.where(ok, x, 0.0))])
+    counts = np.concatenate([[0], np.cumsum(ok)])
+    lo, hi = i - half, i + half + 1
+    count = counts[hi] - counts[lo]
+    with np.errstate(invalid="ignore"):
+        return np.where(count > 0, (sums[hi] - sums[lo]) / np.maximum(count, 1), np.nan)
+
+
+@dataclass(frozen=True)
+class CurveSeries:
+    """What one line of a curve panel draws: per shared row, the seed mean ± std of each seed's
+    centred mean over ``window`` rows."""
+
+    env_steps: np.ndarray
+    mean: np.ndarray
+    std: np.ndarray
+    window: int
+
+
+def curve_series(curves: dict[int, dict], metric: str) -> CurveSeries | None:
+    """The plotted series of ``metric`` over the rows all seeds have logged (None if absent)."""
+    usable = [c for c in curves.values() if metric in c]
+    if not usable:
+        return None
+    n = min(len(c[metric]) for c in usable)
+    window = smoothing_window(n)
+    smooth = np.stack([centred_mean(c[metric][:n], window) for c in usable])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # rows where no seed has a value
+        mean, std = np.nanmean(smooth, 0), np.nanstd(smooth, 0)
+    return CurveSeries(usable[0]["env_steps"][:n], mean, std, window)
+
+
 def plot_curves(series: list[tuple[str, dict]], title: str, path: Path) -> Path:
-    """One panel per ``CURVE_METRICS`` entry, one mean ± std band per (label, curves)."""
+    """One panel per ``CURVE_METRICS`` entry, one mean ± std band per (label, curves); the
+    plotted numbers go to ``path`` with a ``.csv`` suffix."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    drawn = [
+        (label, metric, line)
+        for label, curves in series
+        for metric, _ in CURVE_METRICS
+        if (line := curve_series(curves, metric)) is not None
+    ]
+    windows = sorted({line.window for _, _, line in drawn})
     fig, axes = plt.subplots(1, len(CURVE_METRICS), figsize=(11, 4))
     for ax, (metric, name) in zip(axes, CURVE_METRICS, strict=True):
-        for label, curves in series:
-            stats = curve_stats(curves, metric)
-            if stats is None:
+        for label, line_metric, line in drawn:
+            if line_metric != metric:
                 continue
-            steps, mean, std = stats
-            ax.plot(steps, mean, label=label)
-            ax.fill_between(steps, mean - std, mean + std, alpha=0.25)
+            shown = label if len(windows) == 1 else f"{label} ({line.window} rows)"
+            ax.plot(line.env_steps, line.mean, label=shown)
+            ax.fill_between(line.env_steps, line.mean - line.std, line.mean + line.std, alpha=0.25)
         ax.set_xlabel("env steps per seed")
         ax.set_ylabel(name)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle(f"{title} (mean ± std over seeds, rolling {ROLLING})")
+    window = f"{windows[0]} logged rows" if len(windows) == 1 else "rows in the legend"
+    fig.suptitle(f"{title}\nmean ± std over seeds of a centred rolling mean over {window}")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    write_series_csv(path.with_suffix(".csv"), drawn)
+    return path
+
+
+def write_series_csv(path: Path, drawn: list[tuple[str, str, CurveSeries]]) -> Path:
+    """The numbers a curve image draws, one row per (line, metric, logged row)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["label", "metric", "window", "env_steps", "mean", "std"])
+        for label, metric, line in drawn:
+            for row in zip(line.env_steps, line.mean, line.std, strict=True):
+                w.writerow([label, metric, line.window, *(repr(float(v)) for v in row)])
     return path
 
 

@@ -15,7 +15,14 @@ import pytest
 from numerics import assert_forward_parity, forward_error_bound
 
 from eval.evaluate import EvalError, evaluate_run, load_run, policy_run
-from eval.report import make_report, rolling_mean, write_eval
+from eval.report import (
+    make_report,
+    plot_curves,
+    read_curves,
+    rolling_mean,
+    smoothing_window,
+    write_eval,
+)
 from eval.study import STUDY, study_name
 from hardware.metrics import episode_metrics
 from hardware.observation import flatten
@@ -98,6 +105,47 @@ def test_rolling_mean_skips_nan():
     x = np.array([1.0, np.nan, 3.0, 5.0])
     assert np.allclose(rolling_mean(x, window=2), [1.0, 1.0, 3.0, 4.0])
     assert np.allclose(rolling_mean(np.arange(4.0), window=50), [0.0, 0.5, 1.0, 1.5])
+
+
+def _write_curve(path, returns, success):
+    path.parent.mkdir(parents=True)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["env_steps", "return", "success_20mm"])
+        for i, (r, s) in enumerate(zip(returns, success, strict=True)):
+            w.writerow([(i + 1) * 100, "" if np.isnan(r) else r, s])
+
+
+def test_plotted_curve_is_the_logged_curve_smoothed(tmp_path):
+    """The numbers behind a curve image (its .csv) are, row by row, the seed mean of a centred
+    mean over the stated window of each seed's curve.csv, computed here by hand; the last
+    point is the last row both seeds logged, the first the first row."""
+    rng = np.random.default_rng(0)
+    returns = [np.linspace(-5, -1, 130) + rng.normal(0, 0.3, 130) for _ in range(2)]
+    returns[0][[0, 7, 8, 60]] = np.nan  # chunks with no finished episode
+    success = [np.clip(np.linspace(0, 1.2, 130), 0, 1) for _ in range(2)]
+    for seed in (0, 1):
+        n = 130 if seed == 0 else 121  # a partial seed: only the shared rows are drawn
+        curve = tmp_path / "run" / f"seed_{seed}" / "curve.csv"
+        _write_curve(curve, returns[seed][:n], success[seed][:n])
+    image = plot_curves([("ppo", read_curves(tmp_path / "run"))], "Env1", tmp_path / "c.png")
+    with open(image.with_suffix(".csv"), newline="") as f:
+        drawn = list(csv.DictReader(f))
+    logged = [read_curves(tmp_path / "run")[s] for s in (0, 1)]
+    for metric in ("return", "success_20mm"):
+        line = [r for r in drawn if r["metric"] == metric]
+        assert len(line) == 121 and {r["window"] for r in line} == {"11"}  # 121 // 10 -> odd
+        for i, row in enumerate(line):
+            half = min(5, i, 120 - i)
+            windows = [c[metric][i - half : i + half + 1] for c in logged]
+            per_seed = [w[np.isfinite(w)].mean() for w in windows if np.isfinite(w).any()]
+            assert float(row["env_steps"]) == logged[0]["env_steps"][i]
+            assert float(row["mean"]) == pytest.approx(np.mean(per_seed), abs=1e-12), (metric, i)
+            assert float(row["std"]) == pytest.approx(np.std(per_seed), abs=1e-12)
+        last = np.mean([c[metric][120] for c in logged])
+        assert float(line[-1]["mean"]) == pytest.approx(last, abs=1e-12)
+    assert float(drawn[0]["mean"]) == pytest.approx(returns[1][0])  # seed 0's first row is NaN
+    assert [smoothing_window(n) for n in (1, 29, 30, 49, 500, 5000)] == [1, 1, 3, 3, 49, 51]
 
 
 def test_study_numbers():
