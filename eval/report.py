@@ -33,6 +33,7 @@ from eval.study import ENV_LABELS, STUDY, study_name
 from hardware.metrics import THRESHOLDS, over_seeds, threshold_key
 
 ROLLING = 50
+STUDY_RETURN = "study return (−d² per step, whatever reward the run trained on)"
 CURVE_METRICS = (("return", "episode return"), ("success_20mm", "success ratio @ 20 mm"))
 TRANSFER_METRICS = (
     "return",
@@ -462,7 +463,7 @@ def write_eval(result: EvalResult, out_dir) -> tuple[Path, Path]:
         f"# {run.name} on {result.backend}\n",
         f"{env_label(run.env['name'])}, obs {run.env.get('obs')}, dynamics "
         f"{run.env.get('dynamics')}; {result.episodes} deterministic episodes per seed, "
-        f"seeds {run.seeds}.\n",
+        f"seeds {run.seeds}; Return is the {STUDY_RETURN}.\n",
     ]
     lines += [f"\n*{n}*\n" for n in partial_notes([result])]
     if "compile_s" in result.timing:
@@ -521,7 +522,7 @@ def make_report(
         f"Runs: {', '.join(r.name for r in runs)}. {episodes} deterministic episodes per seed "
         f"on MJX (eval seed {eval_seed}); cells are mean ± std over seeds; train s is each "
         f"seed's training wall time; RT is the reach step, averaged over successful "
-        f"episodes.\n\n",
+        f"episodes; Return is the {STUDY_RETURN}.\n\n",
     ]
     lines += [f"*{n}*\n\n" for n in [*notes, *partial_notes(results)]]
     lines += ["## The study's tables\n\n", results_markdown(rows)]

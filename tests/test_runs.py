@@ -4,7 +4,6 @@ finished runs, STEPS rounding and Ctrl-C never leave a mixed or half-made direct
 from __future__ import annotations
 
 import csv
-import io
 import os
 import shutil
 import signal
@@ -13,15 +12,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
-from rich.console import Console
 
 from hardware.policy import load_policy
 from train import loop, runner
 from train.cli import main
-from train.logger import progress_bar, status_text
 
 ROOT = Path(__file__).resolve().parents[1]
 CHUNK = 16 * 8 * 2  # env steps per chunk of TINY
@@ -223,25 +219,6 @@ def test_checkpoints_wait_for_their_interval_but_the_end_is_always_saved(tmp_pat
     every_third = ["--set", "checkpoint_every=3", "--set", "checkpoint_interval_s=0"]
     assert _train(tmp_path, "third", 5 * CHUNK, *every_third) == 0
     assert saved("third") == [3, 5]
-
-
-def test_progress_line_keeps_return_and_success_at_80_columns():
-    buf = io.StringIO()
-    metrics = {
-        "return": np.array([-12.345]),
-        "success_50mm": np.array([0.95]),
-        "success_5mm": np.array([0.12]),
-    }
-    with progress_bar(console=Console(file=buf, width=80)) as bar:
-        bar.add_task(
-            "sac_her random x10",
-            total=2_000_000,
-            completed=1_024_000,
-            status=status_text(metrics, 123_456.0),
-        )
-    line = buf.getvalue().splitlines()[-1]
-    assert len(line.rstrip()) <= 80
-    assert "ret -12.345" in line and "SR@50 0.95" in line and "SR@5 0.12" in line
 
 
 def test_tune_trial_scores_what_training_and_eval_print(tmp_path, monkeypatch):

@@ -145,8 +145,8 @@ def _report(summary: dict, run_dir: Path) -> int:
         + (f" (compile {summary['compile_s']:.1f} s)" if summary.get("compile_s") else "")
     )
     print(
-        "deterministic eval ({:.0f} episodes/seed): return {:.3f}  SR@50 {:.2f}  SR@20 {:.2f}  "
-        "SR@10 {:.2f}  SR@5 {:.2f}".format(
+        "deterministic eval ({:.0f} episodes/seed): study return (−d²) {:.3f}  "
+        "SR@50 {:.2f}  SR@20 {:.2f}  SR@10 {:.2f}  SR@5 {:.2f}".format(
             m["episodes"],
             m["return"],
             m["success_50mm"],

@@ -1,14 +1,16 @@
-"""Per-seed learning curves (CSV + TensorBoard) and a progress bar, written between chunks."""
+"""Per-seed learning curves (CSV + TensorBoard) and the progress line, written between chunks."""
 
 from __future__ import annotations
 
 import csv
 import math
+import time
 from pathlib import Path
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import Progress, ProgressColumn
+from rich.text import Text
 
 CURVE = "curve.csv"
 
@@ -59,16 +61,41 @@ class CurveLogger:
             writer.close()
 
 
-def status_text(metrics: dict, rate: float | None = None) -> str:
-    """The progress figures, return and success first (they must survive 80 columns):
-    means over the rows of a chunk's metrics (NaN-aware: rows with no finished episode)."""
+REWARD_LABELS = {
+    "dense": "−d²",
+    "distance": "−d",
+    "sparse": "−[d>r]",
+    "distance_sparse": "−d−[d>r]",
+    "distance_bonus": "−d+[d≤r]",
+    "action_penalty": "−d²−c|a|²",
+    "progress": "Δd",
+}
+"""Short formula of each ``reward`` option (mjx_reach.task.REWARDS; r the sparse threshold)."""
 
-    def mean(key: str) -> float:
-        values = np.asarray(metrics[key], dtype=float)
-        return float(np.nanmean(values)) if np.isfinite(values).any() else math.nan
 
+def reward_note(reward: str) -> str:
+    """The line that says which return progress shows and which one evaluation scores."""
+    study = "the study's" if reward == "dense" else "not the study's"
+    return (
+        f"progress shows the train reward {REWARD_LABELS[reward]} ({reward}, {study}); "
+        "evaluation scores the study return −d²"
+    )
+
+
+def _mean(metrics: dict, key: str, digits: int) -> str:
+    """NaN-aware mean over a chunk's rows (rows with no finished episode are NaN); ``–``
+    while no episode has finished."""
+    values = np.asarray(metrics.get(key, math.nan), dtype=float)
+    return f"{np.nanmean(values):.{digits}f}" if np.isfinite(values).any() else "–"
+
+
+def status_text(metrics: dict, rate: float | None = None, reward: str | None = None) -> str:
+    """The progress figures, return and success first: means over a chunk's rows; with
+    ``reward``, the return is labelled with its formula (``ret(−d)``)."""
+    ret = "ret" if reward is None else f"ret({REWARD_LABELS[reward]})"
     text = (
-        f"ret {mean('return'):.3f} SR@50 {mean('success_50mm'):.2f} SR@5 {mean('success_5mm'):.2f}"
+        f"{ret} {_mean(metrics, 'return', 3)} SR@50 {_mean(metrics, 'success_50mm', 2)} "
+        f"SR@5 {_mean(metrics, 'success_5mm', 2)}"
     )
     return text if rate is None else f"{text} {_si(rate)}/s"
 
@@ -80,15 +107,128 @@ def _si(value: float) -> str:
     return f"{value:.0f}"
 
 
-def progress_bar(quiet: bool = False, console: Console | None = None) -> Progress:
-    """One line per task: label, figures, a short bar, steps and elapsed time. The figures
-    come before the bar, so a narrow terminal cuts the bar, not them. Quiet: shows nothing."""
-    return Progress(
-        TextColumn("{task.description}"),
-        TextColumn("{task.fields[status]}"),
-        BarColumn(bar_width=10),
-        TextColumn("{task.completed:,.0f}/{task.total:,.0f}"),
-        TimeElapsedColumn(),
-        console=console,
-        disable=quiet,
-    )
+def clock(seconds: float | None) -> str:
+    """``m:ss`` under an hour, ``h:mm:ss`` after, ``?`` when unknown."""
+    if seconds is None or not math.isfinite(seconds):
+        return "?"
+    s = int(round(seconds))
+    h, rest = divmod(s, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{rest // 60}:{rest % 60:02d}"
+
+
+def fit(parts: list[tuple[int, str]], width: int) -> str:
+    """Join ``(priority, text)`` parts with two spaces, dropping the lowest priorities first
+    until the line fits ``width`` columns."""
+    kept = list(parts)
+    while len(kept) > 1 and len("  ".join(t for _, t in kept)) > width:
+        kept.remove(min(kept, key=lambda p: p[0]))
+    return "  ".join(t for _, t in kept)[:width]
+
+
+class TrainingProgress:
+    """Progress of a JAX training run, after each chunk.
+
+    On a terminal: one live line (rich) that fits the console width (80 columns included):
+    label, steps, return (labelled with its reward), SR@50, SR@5, steps/s, elapsed and ETA;
+    the lowest-priority figures go first when it is narrow, elapsed and ETA last. Elsewhere (a
+    log file, CI, nohup): one plain line every ``every_s`` seconds and after the last chunk.
+    ``quiet``: nothing. The ETA extrapolates the steps/s measured since the first chunk
+    (the first includes the compile); it shows ``?`` before the second chunk.
+    """
+
+    def __init__(
+        self,
+        label: str,
+        total: int,
+        completed: int = 0,
+        reward: str | None = None,
+        quiet: bool = False,
+        console: Console | None = None,
+        every_s: float = 30.0,
+        clock_fn=time.monotonic,
+    ):
+        self.label, self.total, self.completed, self.reward = label, total, completed, reward
+        self.quiet, self.every_s, self.now = quiet, every_s, clock_fn
+        self.console = console or Console()
+        self.live = not quiet and self.console.is_terminal
+        self.status: dict | None = None
+        self.rate: float | None = None
+        self.start = self.now()
+        self.first: tuple[float, int] | None = None  # (time, steps) after the first chunk
+        self.printed_at: float | None = None
+        self.pending = False  # a plain line not printed yet
+        self._progress = None
+
+    def __enter__(self):
+        if not self.quiet and self.reward is not None:
+            self.console.print(reward_note(self.reward), highlight=False, soft_wrap=True)
+        if self.live:
+            self._progress = Progress(_LineColumn(self), console=self.console)
+            self._progress.__enter__()
+            self._progress.add_task(self.label, total=self.total)
+        return self
+
+    def __exit__(self, *exc):
+        if self._progress is not None:
+            self._progress.__exit__(*exc)
+        elif self.pending:
+            self._print_plain(force=True)
+
+    def eta(self) -> float | None:
+        """Seconds left at the mean speed since the first chunk (None before the second)."""
+        now = self.now()
+        if self.first is None or now <= self.first[0] or self.completed <= self.first[1]:
+            return None
+        speed = (self.completed - self.first[1]) / (now - self.first[0])
+        return (self.total - self.completed) / speed
+
+    def update(self, completed: int, metrics: dict, rate: float) -> None:
+        """After a chunk: env steps done per seed, the chunk's metrics, its env steps/s (all
+        seeds)."""
+        self.completed, self.rate = completed, rate
+        self.status = metrics
+        if self.first is None:
+            self.first = (self.now(), completed)
+        if self._progress is not None:
+            self._progress.refresh()
+        elif not self.quiet:
+            self.pending = True
+            self._print_plain(force=completed >= self.total)
+
+    def line(self, width: int, plain: bool = False) -> str:
+        """The progress line at ``width`` columns (``plain``: the log-file wording)."""
+        elapsed = self.now() - self.start
+        share = f"{self.completed / self.total:.0%}" if self.total else ""
+        steps = f"{share} {_si(self.completed)}/{_si(self.total)}"
+        if self.status is None:
+            return fit([(9, self.label), (8, steps), (7, "compiling…"), (6, clock(elapsed))], width)
+        ret = "ret" if self.reward is None else f"ret({REWARD_LABELS[self.reward]})"
+        parts = [
+            (3, self.label),
+            (8, steps if not plain else f"{self.completed:,}/{self.total:,} steps ({share})"),
+            (7, f"{ret} {_mean(self.status, 'return', 3)}"),
+            (6, f"SR@50 {_mean(self.status, 'success_50mm', 2)}"),
+            (2, f"SR@5 {_mean(self.status, 'success_5mm', 2)}"),
+            (4, f"{_si(self.rate)} steps/s" if plain else f"{_si(self.rate)}/s"),
+            (9, f"{clock(elapsed)} ETA {clock(self.eta())}"),
+        ]
+        if plain:
+            parts[-1] = (9, f"elapsed {clock(elapsed)} ETA {clock(self.eta())}")
+        return fit(parts, width)
+
+    def _print_plain(self, force: bool) -> None:
+        now = self.now()
+        if force or self.printed_at is None or now - self.printed_at >= self.every_s:
+            self.printed_at, self.pending = now, False
+            print(self.line(10_000, plain=True), file=self.console.file, flush=True)
+
+
+class _LineColumn(ProgressColumn):
+    """Renders ``TrainingProgress.line`` at the console width, refreshed live."""
+
+    def __init__(self, owner: TrainingProgress):
+        super().__init__()
+        self.owner = owner
+
+    def render(self, task) -> Text:
+        return Text(self.owner.line(self.owner.console.width - 1), no_wrap=True)

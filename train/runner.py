@@ -38,7 +38,7 @@ from train.checkpoint import Checkpointer
 from train.common import init_batch, make_env
 from train.config import RunConfig, apply, split, validate
 from train.export import export_policy
-from train.logger import CurveLogger, progress_bar, status_text
+from train.logger import CurveLogger, TrainingProgress
 from train.loop import NonFiniteError
 
 EXIT_OK = 0
@@ -267,7 +267,7 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
             row.update({k: float(np.asarray(v)[i]) for k, v in update.metrics.items()})
             logger.log(seed, row)
         rate = trainer.steps_per_chunk * len(seeds) / max(update.seconds, 1e-9)
-        bar.update(task, completed=update.env_steps, status=status_text(update.metrics, rate))
+        bar.update(update.env_steps, update.metrics, rate)
 
     def checkpoint(index: int, state) -> None:
         """Every ``checkpoint_every`` chunks once ``checkpoint_interval_s`` have passed since
@@ -283,13 +283,7 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
 
     stop = _StopOnSignal(quiet)
     try:
-        with progress_bar(quiet) as bar, stop:
-            task = bar.add_task(
-                _label(run),
-                total=steps,
-                completed=done * trainer.steps_per_chunk,
-                status="compiling…",
-            )
+        with _progress(run, steps, done * trainer.steps_per_chunk, quiet) as bar, stop:
             result = loop.train(
                 trainer,
                 hyper,
@@ -327,6 +321,14 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
     _export(run, trainer, result.state, seeds, run_dir, per_seed, train_wall)
     extra = {"compile_s": result.compile_s, "amortised_wall_s_per_seed": train_wall / len(seeds)}
     return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, steps, extra)
+
+
+def _progress(run: RunConfig, total: int, completed: int, quiet: bool) -> TrainingProgress:
+    """The progress line of a JAX run, its return labelled with the run's training reward."""
+    from mjx_reach.registry import env_config
+
+    reward = env_config(run.env, **run.env_kwargs()).reward
+    return TrainingProgress(_label(run), total, completed, reward=reward, quiet=quiet)
 
 
 def _label(run: RunConfig) -> str:

@@ -295,6 +295,7 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool
     """
     import torch
 
+    from mjx_reach.registry import env_config
     from train.export import export_policy
     from train.logger import CurveLogger, status_text
 
@@ -302,12 +303,13 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool
     cfg = config_class(run.algo)(**algo_cfg)
     seed_dir = Path(run.runs_dir) / run.run / f"seed_{seed}"
     logger = CurveLogger(seed_dir.parent, [seed])
+    reward = env_config(run.env, **run.env_kwargs()).reward  # named on every progress line
 
     def log(row):
         logger.log(seed, row)
         if not quiet:
             done = f"{row['env_steps']:,}/{run.total_steps:,}"
-            print(f"{run.algo} seed {seed} {done} {status_text(row)}", flush=True)
+            print(f"{run.algo} seed {seed} {done} {status_text(row, reward=reward)}", flush=True)
         return sink(row) if sink else True
 
     venv = make_vec_env(run, cfg)
