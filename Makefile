@@ -22,6 +22,12 @@ EPISODES ?= 4
 GRID ?= 16
 ARGS ?=
 
+# RUN / RUNS default to runs/latest, the run `make train` started last (a symlink).
+LAST := latest
+# Ctrl-C: mjx-reach stops cleanly, says what it kept and exits 130; end make there without
+# an "Error 130" line (the message above it already says what happened and what resumes it).
+INTERRUPTED_OK := || [ $$? -eq 130 ]
+
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
@@ -40,19 +46,20 @@ setup: $(STAMP)
 train: $(STAMP)
 	$(VENV)/bin/mjx-reach train $(if $(ALGO),--algo $(ALGO)) $(if $(ENV),--env $(ENV)) $(if $(SEEDS),--seeds $(SEEDS)) \
 	  $(if $(STEPS),--steps $(STEPS)) $(if $(NUM_ENVS),--num-envs $(NUM_ENVS)) \
-	  $(if $(OBS),--obs $(OBS)) $(if $(RUN),--run $(RUN)) $(if $(HPARAMS),--hparams $(HPARAMS)) $(ARGS)
+	  $(if $(OBS),--obs $(OBS)) $(if $(RUN),--run $(RUN)) $(if $(HPARAMS),--hparams $(HPARAMS)) $(ARGS) \
+	  $(INTERRUPTED_OK)
 
 # Optuna study runs/tune/<algo>_<env>_<obs>.db (resumes; --storage URL in ARGS to share one);
 # prints the path of the best-parameters YAML for `make train HPARAMS=...`.
 tune: $(STAMP)
 	$(VENV)/bin/mjx-reach tune $(if $(ALGO),--algo $(ALGO)) $(if $(ENV),--env $(ENV)) --trials $(TRIALS) --workers $(WORKERS) \
-	  --batch $(BATCH) $(if $(STEPS),--steps $(STEPS)) $(if $(OBS),--obs $(OBS)) $(ARGS)
+	  --batch $(BATCH) $(if $(STEPS),--steps $(STEPS)) $(if $(OBS),--obs $(OBS)) $(ARGS) $(INTERRUPTED_OK)
 
 eval: $(STAMP)
-	$(VENV)/bin/mjx-reach eval $(if $(RUN),--run $(RUN)) --backend $(BACKEND) $(ARGS)
+	$(VENV)/bin/mjx-reach eval --run $(or $(RUN),$(LAST)) --backend $(BACKEND) $(ARGS) $(INTERRUPTED_OK)
 
 report: $(STAMP)
-	$(VENV)/bin/mjx-reach report --runs "$(RUNS)" $(ARGS)
+	$(VENV)/bin/mjx-reach report --runs "$(or $(RUNS),$(LAST))" $(ARGS) $(INTERRUPTED_OK)
 
 # Robustness table (runs/report/robustness.md): RUNS trained with and without randomisation on
 # nominal MJX, randomised MJX, PyBullet and the servo emulator.
@@ -76,8 +83,8 @@ osmesa:
 render: $(STAMP)
 	@[ "$${MUJOCO_GL:-osmesa}" != osmesa ] || ldconfig -p | grep -q libOSMesa.so || { \
 	  echo "render: MuJoCo's CPU renderer needs libOSMesa: run 'make osmesa' (apt-get install libosmesa6) or set MUJOCO_GL=egl on a GPU" >&2; exit 1; }
-	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(VENV)/bin/mjx-reach render --run $(RUN) --seed $(SEED) \
-	  --episodes $(EPISODES) --backend $(BACKEND) --grid $(GRID) $(ARGS)
+	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(VENV)/bin/mjx-reach render --run $(or $(RUN),$(LAST)) --seed $(SEED) \
+	  --episodes $(EPISODES) --backend $(BACKEND) --grid $(GRID) $(ARGS) $(INTERRUPTED_OK)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

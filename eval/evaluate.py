@@ -38,6 +38,8 @@ from eval.rollout import (
 from hardware.observation import flatten
 from hardware.policy import Policy, PolicyFileError, load_policy
 from mjx_reach.episodes import jax_policy
+from mjx_reach.extras import missing
+from mjx_reach.invocation import LATEST, command
 from mjx_reach.registry import env_config
 
 BACKENDS = ("mjx", "mujoco", "pybullet")
@@ -108,17 +110,24 @@ def _configured(run_dir: Path) -> tuple[list[int], str | None]:
 def load_run(run_dir, env: str | None = None) -> Run:
     """A run's policy files; missing seeds are listed, not fatal, while one file exists."""
     run_dir = Path(run_dir)
+    if not run_dir.is_dir() and run_dir.name == LATEST:
+        raise EvalError(
+            f"no {run_dir} yet: it points to the newest run once one is trained "
+            f"(`{command('train', '--runs-dir', run_dir.parent)}`), or name a run"
+        )
     if not run_dir.is_dir():
+        train = command("train", "--run", run_dir.name, "--runs-dir", run_dir.parent)
         raise EvalError(
             f"no run directory {run_dir}: check the run name (see {run_dir.parent}/) or pass "
-            f"--runs-dir; train it with `mjx-reach train --run {run_dir.name}`"
+            f"--runs-dir; train it with `{train}`"
         )
     files = sorted(run_dir.glob("seed_*/policy.npz"), key=_seed_of)
     expected, run_env = _configured(run_dir)
     if not files:
         raise EvalError(
             f"{run_dir} has no policy files (seed_<k>/policy.npz): its training did not "
-            f"finish; resume it with `mjx-reach train --resume --run {run_dir.name}`"
+            f"finish; resume it with "
+            f"`{command('train', '--resume', '--run', run_dir.name, '--runs-dir', run_dir.parent)}`"
         )
     policies = [load_policy(f, env=env) for f in files]
     run_env = run_env or policies[0].env.get("name")
@@ -182,16 +191,14 @@ def gym_env(meta_env: dict, backend: str):
     """The Gymnasium env a policy was trained for on ``backend`` (``mujoco`` | ``pybullet``),
     with the study's reward."""
     name, options = scoring_options(meta_env)
-    try:
-        import gymnasium
+    import gymnasium
 
-        if backend == "pybullet":
-            import pybullet  # noqa: F401
-    except ImportError as exc:
+    if backend == "pybullet" and missing("pybullet"):
         raise EvalError(
-            f"the {backend} backend needs Gymnasium and PyBullet ({exc}); install them on a CPU "
-            f"machine (`pip install -e .`) or evaluate with --backend mjx"
-        ) from None
+            "the pybullet backend needs the [pybullet] extra: pip install -e '.[pybullet]' "
+            "from the project root (make setup installs every extra), or evaluate with "
+            "--backend mjx or mujoco"
+        )
     env_id = f"mjx_reach/{name}"
     if env_id not in gymnasium.registry:
         raise EvalError(f"Gymnasium id {env_id} is not registered: mjx_reach.gym_env is missing")

@@ -32,6 +32,7 @@ from hardware import widowx
 from hardware.kinematics import end_effector
 from mjx_reach import task
 from mjx_reach.errors import ConfigError, did_you_mean
+from mjx_reach.extras import require
 from mjx_reach.model import URDF_PATH, load_model
 from mjx_reach.registry import env_config
 from mjx_reach.task import ReachConfig
@@ -135,6 +136,7 @@ class BulletSim:
     VELOCITY_GAIN = 1.0
 
     def __init__(self, config: ReachConfig):
+        require("pybullet", "the Gymnasium env's pybullet backend")
         import pybullet
 
         self.config = config

@@ -9,6 +9,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from mjx_reach.extras import require
 from mjx_reach.reach import ReachEnv, State
 
 
@@ -92,6 +93,7 @@ def brax_env(env: ReachEnv):
 
     Brax wraps it with its own episode, vmap and auto-reset wrappers (``brax.envs.training``).
     """
+    require("brax", "the Brax adapter")
     from brax.envs.base import Env as BraxEnv
     from brax.envs.base import State as BraxState
 

@@ -80,7 +80,8 @@ def test_log_file_gets_one_plain_line_every_interval_and_the_last():
         _chunks(progress, clock_, seconds=7.0)  # 20 chunks, 7 s apart
     lines = buf.getvalue().splitlines()
     assert lines[0].startswith("progress shows the train reward −d² (dense, the study's)")
-    steps = [int(re.search(r" ([\d,]+)/2,000,000 steps", x)[1].replace(",", "")) for x in lines[1:]]
+    assert lines[1].startswith("ppo fixed x2  0/2,000,000 steps (0%)  compiling")
+    steps = [int(re.search(r" ([\d,]+)/2,000,000 steps", x)[1].replace(",", "")) for x in lines[2:]]
     # the first chunk, then every 5th (35 s >= 30 s since the last line), and the last one
     assert steps == [100_000, 600_000, 1_100_000, 1_600_000, 2_000_000]
     last = lines[-1]
@@ -122,3 +123,5 @@ def test_train_to_a_pipe_prints_plain_progress_and_labelled_returns(tmp_path, ca
     last = r"512/512 steps \(100%\)  ret\(−d\) –  SR@50 –.*elapsed \d+:\d\d ETA 0:00"
     assert re.search(last, out)
     assert "study return (−d²)" in out  # the final evaluation's figure is named
+    assert (tmp_path / "latest").resolve() == tmp_path / "p"
+    assert f"run directory: {tmp_path / 'p'} ({tmp_path / 'latest'} points to it: --run" in out

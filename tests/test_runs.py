@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -199,11 +200,18 @@ def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
     assert proc.returncode == runner.EXIT_INTERRUPTED, err
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
-    assert "interrupted at env step" in last and "mjx-reach train --resume --run long" in last
+    assert "interrupted at env step" in last
+    printed = shlex.split(last.split("resume: ", 1)[1])  # runnable from where it was started
+    assert Path(ROOT, printed[0]) == Path(sys.executable)  # python -m train.cli started it
+    assert printed[1:] == ["-m", "train.cli", "train", "--resume", "--run", "long"] + [
+        "--runs-dir",
+        str(tmp_path),
+    ]
     load_policy(run_dir / "seed_0" / "policy.npz")
     done = max(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit())
     assert _steps(run_dir)[-1] == done * CHUNK  # the curve ends where the checkpoint is
-    assert _resume(tmp_path, "long", "--steps", str((done + 1) * CHUNK)) == 0
+    extend = ["--steps", str((done + 1) * CHUNK), "--quiet"]  # the printed command, as printed
+    subprocess.run(printed + extend, cwd=ROOT, env=env, check=True, timeout=600)
     assert _steps(run_dir)[-1] == (done + 1) * CHUNK
     assert (run_dir / "summary.json").is_file()
 

@@ -137,9 +137,21 @@ def _check_resume_flags(args, run: RunConfig, algo_cfg) -> None:
         )
 
 
+def _latest_note(run_dir: Path) -> str:
+    """`` (runs/latest points to it: ...)`` when ``<runs-dir>/latest`` is this run."""
+    from mjx_reach.invocation import LATEST
+
+    latest = run_dir.parent / LATEST
+    if not latest.is_symlink() or latest.resolve() != run_dir.resolve():
+        return ""
+    make = run_dir.parent.resolve() == Path("runs").resolve()  # the Makefile's runs dir
+    uses = "make eval, make render and make report use it" if make else "--run latest names it"
+    return f" ({latest} points to it: {uses})"
+
+
 def _report(summary: dict, run_dir: Path) -> int:
     m = summary["eval_mean"]
-    print(f"run directory: {run_dir}")
+    print(f"run directory: {run_dir}{_latest_note(run_dir)}")
     print(
         f"train wall time: {summary['train_wall_s']:.1f} s for {len(summary['seeds'])} seed(s)"
         + (f" (compile {summary['compile_s']:.1f} s)" if summary.get("compile_s") else "")

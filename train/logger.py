@@ -166,6 +166,8 @@ class TrainingProgress:
             self._progress = Progress(_LineColumn(self), console=self.console)
             self._progress.__enter__()
             self._progress.add_task(self.label, total=self.total)
+        elif not self.quiet:  # the first chunk compiles first: say so rather than nothing
+            print(self.line(10_000, plain=True), file=self.console.file, flush=True)
         return self
 
     def __exit__(self, *exc):
@@ -197,23 +199,27 @@ class TrainingProgress:
 
     def line(self, width: int, plain: bool = False) -> str:
         """The progress line at ``width`` columns (``plain``: the log-file wording)."""
-        elapsed = self.now() - self.start
+        elapsed = clock(self.now() - self.start)
         share = f"{self.completed / self.total:.0%}" if self.total else ""
-        steps = f"{share} {_si(self.completed)}/{_si(self.total)}"
+        if plain:
+            steps = f"{self.completed:,}/{self.total:,} steps ({share})"
+            elapsed = f"elapsed {elapsed}"
+        else:
+            steps = f"{share} {_si(self.completed)}/{_si(self.total)}"
         if self.status is None:
-            return fit([(9, self.label), (8, steps), (7, "compiling…"), (6, clock(elapsed))], width)
+            compiling = "compiling (the first chunk waits for it)…"
+            return fit([(9, self.label), (8, steps), (7, compiling), (6, elapsed)], width)
         ret = "ret" if self.reward is None else f"ret({REWARD_LABELS[self.reward]})"
+        rate = f"{_si(self.rate)} steps/s" if plain else f"{_si(self.rate)}/s"
         parts = [
             (3, self.label),
-            (8, steps if not plain else f"{self.completed:,}/{self.total:,} steps ({share})"),
+            (8, steps),
             (7, f"{ret} {_mean(self.status, 'return', 3)}"),
             (6, f"SR@50 {_mean(self.status, 'success_50mm', 2)}"),
             (2, f"SR@5 {_mean(self.status, 'success_5mm', 2)}"),
-            (4, f"{_si(self.rate)} steps/s" if plain else f"{_si(self.rate)}/s"),
-            (9, f"{clock(elapsed)} ETA {clock(self.eta())}"),
+            (4, rate),
+            (9, f"{elapsed} ETA {clock(self.eta())}"),
         ]
-        if plain:
-            parts[-1] = (9, f"elapsed {clock(elapsed)} ETA {clock(self.eta())}")
         return fit(parts, width)
 
     def _print_plain(self, force: bool) -> None:

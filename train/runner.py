@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import operator
+import os
 import platform
 import shutil
 import signal
@@ -33,6 +34,7 @@ import yaml
 
 from hardware.metrics import over_seeds
 from mjx_reach.errors import ConfigError
+from mjx_reach.invocation import LATEST
 from train import algos, loop, parallel
 from train.checkpoint import Checkpointer
 from train.common import init_batch, make_env
@@ -87,7 +89,10 @@ def run_dir_of(run: RunConfig) -> Path:
 
 
 def resume_command(run: RunConfig) -> str:
-    return f"mjx-reach train --resume --run {run.run} --runs-dir {run.runs_dir}"
+    """The command that continues ``run``, runnable as printed (``mjx_reach.invocation``)."""
+    from mjx_reach.invocation import command
+
+    return command("train", "--resume", "--run", run.run, "--runs-dir", run.runs_dir)
 
 
 def versions() -> dict:
@@ -212,6 +217,25 @@ def train(
         if created and parallel.is_primary() and not _has_checkpoint(run_dir):
             shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing behind
         raise
+    finally:
+        if parallel.is_primary():
+            point_latest(run_dir)
+
+
+def point_latest(run_dir: Path) -> None:
+    """Point ``<runs-dir>/latest`` (a relative symlink) at ``run_dir``, the run trained last,
+    for ``--run latest`` and the make targets' default; a run that left nothing behind, a
+    ``latest`` that is a real directory or a filesystem without symlinks change nothing."""
+    link = run_dir.parent / LATEST
+    if not run_dir.is_dir() or run_dir.name == LATEST or (link.exists() and not link.is_symlink()):
+        return
+    tmp = run_dir.parent / f".{LATEST}.{os.getpid()}"
+    try:
+        tmp.unlink(missing_ok=True)
+        tmp.symlink_to(run_dir.name, target_is_directory=True)
+        os.replace(tmp, link)  # atomic: a reader sees the old run or the new one
+    except OSError:
+        tmp.unlink(missing_ok=True)
 
 
 def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes) -> dict:

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_reach.errors import ConfigError
+from mjx_reach.extras import require
 from train import algos
 from train.config import RunConfig, one_of
 from train.normalization import CLIP, EPS
@@ -92,6 +93,7 @@ def sb3_class(algo: str):
     entry = algos.get(algo)
     if entry.family != algos.SB3:
         raise ConfigError(f"{algo!r} is a JAX trainer, not an SB3 baseline")
+    require("sb3", f"the SB3 baseline {algo!r}")
     return entry.load()
 
 

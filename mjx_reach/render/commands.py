@@ -38,11 +38,10 @@ def render_policy(
     """Episode videos (MP4, and GIF) of a policy file, and a grid video of ``grid`` MJX episodes.
 
     Files are named after the policy's seed directory (``seed_0_episode_1.mp4``, ``..._grid.mp4``).
-    A fixed-goal policy's episodes are all alike: it gets one.
+    A fixed-goal policy's episodes are all alike: it gets one (``distinct_episodes``).
     """
     policy = load_policy(policy_path)
-    if policy.env.get("goal") == "fixed":
-        episodes = 1
+    episodes = distinct_episodes(policy, episodes)
     stem = Path(policy_path).parent.name
     out_dir = Path(out_dir)
     if backend == "mjx":
@@ -63,6 +62,12 @@ def render_policy(
             render_grid(policy, out_dir / f"{stem}_grid.mp4", grid, seed, size, max_steps)
         )
     return written
+
+
+def distinct_episodes(policy: Policy, asked: int) -> int:
+    """How many different episodes ``asked`` deterministic ones give: one on a fixed goal
+    (same start, same goal, same actions every time), ``asked`` on random goals."""
+    return 1 if policy.env.get("goal") == "fixed" else asked
 
 
 def render_grid(
@@ -120,6 +125,13 @@ def cli(args) -> int:
     if args.replay is not None:
         written = render_replay(args.replay, out, policy)
     else:
+        distinct = distinct_episodes(load_policy(policy), args.episodes)
+        if distinct < args.episodes:
+            print(
+                f"note: {policy} is a fixed-goal policy: its {args.episodes} deterministic "
+                f"episodes are one episode {args.episodes} times (same start, goal and actions), "
+                f"so 1 distinct episode is rendered"
+            )
         written = render_policy(
             policy, out, args.episodes, args.goal_seed, args.backend, args.grid, gif=not args.no_gif
         )

@@ -19,6 +19,7 @@ from PIL import Image, ImageDraw
 
 from hardware import widowx
 from mjx_reach.errors import ConfigError
+from mjx_reach.extras import require
 from mjx_reach.model import MODEL_PATH, URDF_PATH
 from mjx_reach.render.camera import Camera
 
@@ -135,6 +136,7 @@ class BulletRenderer:
     """PyBullet TinyRenderer frames of the generated URDF, with a floor and a goal sphere."""
 
     def __init__(self, width: int = 320, height: int = 240, camera: Camera = DEFAULT_CAMERA):
+        require("pybullet", "rendering with --backend pybullet")
         import pybullet
 
         self._pb = pybullet
