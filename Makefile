@@ -22,8 +22,10 @@ EPISODES ?= 4
 GRID ?= 16
 ARGS ?=
 
-# RUN / RUNS default to runs/latest, the run `make train` started last (a symlink).
+# RUN / RUNS default to runs/latest, the run `make train` started last (a symlink), unless
+# ARGS names a --policy file or a --replay log instead.
 LAST := latest
+RUN_ARG = $(if $(RUN),--run $(RUN),$(if $(findstring --policy,$(ARGS))$(findstring --replay,$(ARGS)),,--run $(LAST)))
 # Ctrl-C: mjx-reach stops cleanly, says what it kept and exits 130; end make there without
 # an "Error 130" line (the message above it already says what happened and what resumes it).
 INTERRUPTED_OK := || [ $$? -eq 130 ]
@@ -56,7 +58,7 @@ tune: $(STAMP)
 	  --batch $(BATCH) $(if $(STEPS),--steps $(STEPS)) $(if $(OBS),--obs $(OBS)) $(ARGS) $(INTERRUPTED_OK)
 
 eval: $(STAMP)
-	$(VENV)/bin/mjx-reach eval --run $(or $(RUN),$(LAST)) --backend $(BACKEND) $(ARGS) $(INTERRUPTED_OK)
+	$(VENV)/bin/mjx-reach eval $(RUN_ARG) --backend $(BACKEND) $(ARGS) $(INTERRUPTED_OK)
 
 report: $(STAMP)
 	$(VENV)/bin/mjx-reach report --runs "$(or $(RUNS),$(LAST))" $(ARGS) $(INTERRUPTED_OK)
@@ -83,7 +85,7 @@ osmesa:
 render: $(STAMP)
 	@[ "$${MUJOCO_GL:-osmesa}" != osmesa ] || ldconfig -p | grep -q libOSMesa.so || { \
 	  echo "render: MuJoCo's CPU renderer needs libOSMesa: run 'make osmesa' (apt-get install libosmesa6) or set MUJOCO_GL=egl on a GPU" >&2; exit 1; }
-	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(VENV)/bin/mjx-reach render --run $(or $(RUN),$(LAST)) --seed $(SEED) \
+	MUJOCO_GL=$${MUJOCO_GL:-osmesa} $(VENV)/bin/mjx-reach render $(RUN_ARG) --seed $(SEED) \
 	  --episodes $(EPISODES) --backend $(BACKEND) --grid $(GRID) $(ARGS) $(INTERRUPTED_OK)
 
 test: $(STAMP)

@@ -166,6 +166,9 @@ def test_make_targets_default_to_the_latest_run(tmp_path, target, expected):
     assert f"mjx-reach {expected}" in done.stdout
     named = _make(tmp_path / "named", target, "RUN=mine", "RUNS=mine", "MUJOCO_GL=egl")
     assert "latest" not in named.stdout.splitlines()[-1] and "mine" in named.stdout
+    if target != "report":  # a policy file instead of a run: no --run at all
+        file = _make(tmp_path / "file", target, "ARGS=--policy p.npz", "MUJOCO_GL=egl")
+        assert "--run" not in file.stdout.splitlines()[-1] and "--policy p.npz" in file.stdout
 
 
 def test_make_ends_quietly_after_ctrl_c_and_reports_other_failures(tmp_path):

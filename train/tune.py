@@ -382,11 +382,14 @@ def _device(tuning: Tuning) -> str:
 def write_best(study, tuning: Tuning, path: Path) -> Path:
     """The best trial's values (with the tuned env's obs layout) as an RL-Zoo-style YAML whose
     header comments record the provenance (``provenance``)."""
+    from mjx_reach.invocation import command
+
     best = max(study.best_trials, key=lambda t: t.values[0]) if tuning.multi else study.best_trial
     params = {k: list(v) if isinstance(v, tuple) else v for k, v in best.params.items()}
     lines = ["Tuned by `mjx-reach tune`."]
     lines += [f"{k}: {v}" for k, v in provenance(study, tuning, best).items()]
-    lines.append(f"Use: mjx-reach train --algo {tuning.algo} --env {tuning.env} --hparams {path}")
+    use = command("train", "--algo", tuning.algo, "--env", tuning.env, "--hparams", path)
+    lines.append(f"Use: {use}")
     header = "".join(f"# {line}\n" for line in lines)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(header + yaml.safe_dump({tuning.env: {"obs": tuning.obs, **params}}))
