@@ -373,7 +373,7 @@ def test_scores_use_the_study_reward_whatever_the_training_reward(study, tmp_pat
 
 def test_missing_run_and_run_without_policies(study, tmp_path, capsys):
     runs, _ = study
-    with pytest.raises(EvalError, match="no run directory .*mjx-reach train --run nope"):
+    with pytest.raises(EvalError, match="no run directory .*train --run nope --runs-dir"):
         load_run(tmp_path / "nope")
     empty = tmp_path / "unfinished"
     empty.mkdir()

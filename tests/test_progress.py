@@ -62,11 +62,11 @@ def test_terminal_line_fits_and_keeps_elapsed_and_eta_readable(width):
     assert shown[0].startswith("progress shows the train reward −d (distance, not the study's)")
     assert line in shown  # what the terminal got
     assert len(line) <= width - 1
-    assert "ret(−d) -12.345" in line and "SR@50 0.95" in line
+    assert "ret(−d) -12.345" in line and "SR@50 0.95" in line and "SR@5 0.12" in line
     # 2:02 since the start; 100k steps in 62 s since the first chunk: 900k left take 9:18
     assert line.endswith("2:02 ETA 9:18")
     if width >= 120:
-        assert "sac_her random x10" in line and "SR@5 0.12" in line and "123.5k/s" in line
+        assert "sac_her random x10" in line and "123.5k/s" in line
 
 
 def test_log_file_gets_one_plain_line_every_interval_and_the_last():

@@ -130,8 +130,9 @@ class TrainingProgress:
 
     On a terminal: one live line (rich) that fits the console width (80 columns included):
     label, steps, return (labelled with its reward), SR@50, SR@5, steps/s, elapsed and ETA;
-    the lowest-priority figures go first when it is narrow, elapsed and ETA last. Elsewhere (a
-    log file, CI, nohup): one plain line every ``every_s`` seconds and after the last chunk.
+    when it is narrow the label goes first, then SR@5 and steps/s; elapsed and ETA stay.
+    Elsewhere (a log file, CI, nohup): one plain line every ``every_s`` seconds and after the
+    last chunk.
     ``quiet``: nothing. The ETA extrapolates the steps/s measured since the first chunk
     (the first includes the compile); it shows ``?`` before the second chunk.
     """
@@ -212,11 +213,11 @@ class TrainingProgress:
         ret = "ret" if self.reward is None else f"ret({REWARD_LABELS[self.reward]})"
         rate = f"{_si(self.rate)} steps/s" if plain else f"{_si(self.rate)}/s"
         parts = [
-            (3, self.label),
+            (2, self.label),
             (8, steps),
             (7, f"{ret} {_mean(self.status, 'return', 3)}"),
             (6, f"SR@50 {_mean(self.status, 'success_50mm', 2)}"),
-            (2, f"SR@5 {_mean(self.status, 'success_5mm', 2)}"),
+            (3, f"SR@5 {_mean(self.status, 'success_5mm', 2)}"),
             (4, rate),
             (9, f"{elapsed} ETA {clock(self.eta())}"),
         ]
