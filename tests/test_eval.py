@@ -8,12 +8,21 @@ import json
 import shutil
 
 import bench_scripts
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from numerics import assert_forward_parity, forward_error_bound
 
 from eval.evaluate import EvalError, evaluate_run, load_run, policy_run
-from eval.report import make_report, rolling_mean, write_eval
+from eval.report import (
+    make_report,
+    plot_curves,
+    read_curves,
+    rolling_mean,
+    smoothing_window,
+    write_eval,
+)
 from eval.study import STUDY, study_name
 from hardware.metrics import episode_metrics
 from hardware.observation import flatten
@@ -98,6 +107,47 @@ def test_rolling_mean_skips_nan():
     assert np.allclose(rolling_mean(np.arange(4.0), window=50), [0.0, 0.5, 1.0, 1.5])
 
 
+def _write_curve(path, returns, success):
+    path.parent.mkdir(parents=True)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["env_steps", "return", "success_20mm"])
+        for i, (r, s) in enumerate(zip(returns, success, strict=True)):
+            w.writerow([(i + 1) * 100, "" if np.isnan(r) else r, s])
+
+
+def test_plotted_curve_is_the_logged_curve_smoothed(tmp_path):
+    """The numbers behind a curve image (its .csv) are, row by row, the seed mean of a centred
+    mean over the stated window of each seed's curve.csv, computed here by hand; the last
+    point is the last row both seeds logged, the first the first row."""
+    rng = np.random.default_rng(0)
+    returns = [np.linspace(-5, -1, 130) + rng.normal(0, 0.3, 130) for _ in range(2)]
+    returns[0][[0, 7, 8, 60]] = np.nan  # chunks with no finished episode
+    success = [np.clip(np.linspace(0, 1.2, 130), 0, 1) for _ in range(2)]
+    for seed in (0, 1):
+        n = 130 if seed == 0 else 121  # a partial seed: only the shared rows are drawn
+        curve = tmp_path / "run" / f"seed_{seed}" / "curve.csv"
+        _write_curve(curve, returns[seed][:n], success[seed][:n])
+    image = plot_curves([("ppo", read_curves(tmp_path / "run"))], "Env1", tmp_path / "c.png")
+    with open(image.with_suffix(".csv"), newline="") as f:
+        drawn = list(csv.DictReader(f))
+    logged = [read_curves(tmp_path / "run")[s] for s in (0, 1)]
+    for metric in ("return", "success_20mm"):
+        line = [r for r in drawn if r["metric"] == metric]
+        assert len(line) == 121 and {r["window"] for r in line} == {"11"}  # 121 // 10 -> odd
+        for i, row in enumerate(line):
+            half = min(5, i, 120 - i)
+            windows = [c[metric][i - half : i + half + 1] for c in logged]
+            per_seed = [w[np.isfinite(w)].mean() for w in windows if np.isfinite(w).any()]
+            assert float(row["env_steps"]) == logged[0]["env_steps"][i]
+            assert float(row["mean"]) == pytest.approx(np.mean(per_seed), abs=1e-12), (metric, i)
+            assert float(row["std"]) == pytest.approx(np.std(per_seed), abs=1e-12)
+        last = np.mean([c[metric][120] for c in logged])
+        assert float(line[-1]["mean"]) == pytest.approx(last, abs=1e-12)
+    assert float(drawn[0]["mean"]) == pytest.approx(returns[1][0])  # seed 0's first row is NaN
+    assert [smoothing_window(n) for n in (1, 29, 30, 49, 500, 5000)] == [1, 1, 3, 3, 49, 51]
+
+
 def test_study_numbers():
     assert STUDY[ENV1]["TD3"]["success_10mm"] == 1.0 and STUDY[ENV2]["SAC+HER"]["return"] == -0.27
     assert STUDY[ENV1]["random"]["train_wall_s"] is None and len(STUDY[ENV2]) == 10
@@ -114,18 +164,20 @@ def test_study_numbers():
 
 @pytest.mark.parametrize("layout", ["paper", "goal", "dict"])
 def test_jax_forward_matches_numpy_policy(tmp_path, layout):
-    """Every activation and squash, with and without normalization, to 1e-5."""
+    """Every activation and squash, with and without normalization, eager and jitted, at batch
+    sizes that take different matmul kernels, within the float32 error bound of the forward
+    pass (tests/numerics.py); test_numerics.py re-runs it under other XLA reduction orders."""
     assert set(JNP_ACTIVATIONS) == set(ACTIVATIONS) and set(JNP_SQUASHES) == set(SQUASHES)
     rng = np.random.default_rng(0)
     size = 9 if layout == "paper" else 15
     obs = (
         {
-            "observation": rng.normal(size=(64, 9)),
-            "achieved_goal": rng.normal(size=(64, 3)),
-            "desired_goal": rng.normal(size=(64, 3)),
+            "observation": rng.normal(size=(1000, 9)),
+            "achieved_goal": rng.normal(size=(1000, 3)),
+            "desired_goal": rng.normal(size=(1000, 3)),
         }
         if layout == "dict"
-        else rng.normal(size=(64, size))
+        else rng.normal(size=(1000, size))
     )
     for i, (activation, squash) in enumerate((a, s) for a in ACTIVATIONS for s in SQUASHES):
         layers = [
@@ -147,17 +199,17 @@ def test_jax_forward_matches_numpy_policy(tmp_path, layout):
         )
         policy = load_policy(path)
         params, act = jax_policy(policy)
-        jobs = (
-            {k: jnp.asarray(v, jnp.float32) for k, v in obs.items()}
-            if layout == "dict"
-            else jnp.asarray(obs, jnp.float32)
-        )
-        np.testing.assert_allclose(
-            np.asarray(act(params, jobs)),
-            policy.act(flatten(obs)),
-            atol=1e-5,
-            err_msg=f"{activation}/{squash}",
-        )
+        jitted = jax.jit(act)
+        for batch in (1, 1000):
+            rows = jax.tree.map(lambda v, n=batch: v[:n], obs)
+            bound = forward_error_bound(policy, rows)
+            for how, forward in (("eager", act), ("jit", jitted)):
+                assert_forward_parity(
+                    forward(params, jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), rows)),
+                    policy.act(flatten(rows)),
+                    bound,
+                    err_msg=f"{activation}/{squash}, batch {batch} ({how})",
+                )
 
 
 # --- evaluation of trained runs ----------------------------------------------------------------
@@ -321,7 +373,7 @@ def test_scores_use_the_study_reward_whatever_the_training_reward(study, tmp_pat
 
 def test_missing_run_and_run_without_policies(study, tmp_path, capsys):
     runs, _ = study
-    with pytest.raises(EvalError, match="no run directory .*mjx-reach train --run nope"):
+    with pytest.raises(EvalError, match="no run directory .*train --run nope --runs-dir"):
         load_run(tmp_path / "nope")
     empty = tmp_path / "unfinished"
     empty.mkdir()

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import operator
+import os
 import platform
 import shutil
 import signal
@@ -33,12 +34,13 @@ import yaml
 
 from hardware.metrics import over_seeds
 from mjx_reach.errors import ConfigError
+from mjx_reach.invocation import LATEST
 from train import algos, loop, parallel
 from train.checkpoint import Checkpointer
 from train.common import init_batch, make_env
 from train.config import RunConfig, apply, split, validate
 from train.export import export_policy
-from train.logger import CurveLogger, progress_bar, status_text
+from train.logger import CurveLogger, TrainingProgress
 from train.loop import NonFiniteError
 
 EXIT_OK = 0
@@ -87,7 +89,10 @@ def run_dir_of(run: RunConfig) -> Path:
 
 
 def resume_command(run: RunConfig) -> str:
-    return f"mjx-reach train --resume --run {run.run} --runs-dir {run.runs_dir}"
+    """The command that continues ``run``, runnable as printed (``mjx_reach.invocation``)."""
+    from mjx_reach.invocation import command
+
+    return command("train", "--resume", "--run", run.run, "--runs-dir", run.runs_dir)
 
 
 def versions() -> dict:
@@ -212,6 +217,25 @@ def train(
         if created and parallel.is_primary() and not _has_checkpoint(run_dir):
             shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing behind
         raise
+    finally:
+        if parallel.is_primary():
+            point_latest(run_dir)
+
+
+def point_latest(run_dir: Path) -> None:
+    """Point ``<runs-dir>/latest`` (a relative symlink) at ``run_dir``, the run trained last,
+    for ``--run latest`` and the make targets' default; a run that left nothing behind, a
+    ``latest`` that is a real directory or a filesystem without symlinks change nothing."""
+    link = run_dir.parent / LATEST
+    if not run_dir.is_dir() or run_dir.name == LATEST or (link.exists() and not link.is_symlink()):
+        return
+    tmp = run_dir.parent / f".{LATEST}.{os.getpid()}"
+    try:
+        tmp.unlink(missing_ok=True)
+        tmp.symlink_to(run_dir.name, target_is_directory=True)
+        os.replace(tmp, link)  # atomic: a reader sees the old run or the new one
+    except OSError:
+        tmp.unlink(missing_ok=True)
 
 
 def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes) -> dict:
@@ -267,7 +291,7 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
             row.update({k: float(np.asarray(v)[i]) for k, v in update.metrics.items()})
             logger.log(seed, row)
         rate = trainer.steps_per_chunk * len(seeds) / max(update.seconds, 1e-9)
-        bar.update(task, completed=update.env_steps, status=status_text(update.metrics, rate))
+        bar.update(update.env_steps, update.metrics, rate)
 
     def checkpoint(index: int, state) -> None:
         """Every ``checkpoint_every`` chunks once ``checkpoint_interval_s`` have passed since
@@ -283,13 +307,7 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
 
     stop = _StopOnSignal(quiet)
     try:
-        with progress_bar(quiet) as bar, stop:
-            task = bar.add_task(
-                _label(run),
-                total=steps,
-                completed=done * trainer.steps_per_chunk,
-                status="compiling…",
-            )
+        with _progress(run, steps, done * trainer.steps_per_chunk, quiet) as bar, stop:
             result = loop.train(
                 trainer,
                 hyper,
@@ -327,6 +345,14 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
     _export(run, trainer, result.state, seeds, run_dir, per_seed, train_wall)
     extra = {"compile_s": result.compile_s, "amortised_wall_s_per_seed": train_wall / len(seeds)}
     return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, steps, extra)
+
+
+def _progress(run: RunConfig, total: int, completed: int, quiet: bool) -> TrainingProgress:
+    """The progress line of a JAX run, its return labelled with the run's training reward."""
+    from mjx_reach.registry import env_config
+
+    reward = env_config(run.env, **run.env_kwargs()).reward
+    return TrainingProgress(_label(run), total, completed, reward=reward, quiet=quiet)
 
 
 def _label(run: RunConfig) -> str:

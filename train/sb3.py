@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from mjx_reach.errors import ConfigError
+from mjx_reach.extras import require
 from train import algos
 from train.config import RunConfig, one_of
 from train.normalization import CLIP, EPS
@@ -92,6 +93,7 @@ def sb3_class(algo: str):
     entry = algos.get(algo)
     if entry.family != algos.SB3:
         raise ConfigError(f"{algo!r} is a JAX trainer, not an SB3 baseline")
+    require("sb3", f"the SB3 baseline {algo!r}")
     return entry.load()
 
 
@@ -295,6 +297,7 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool
     """
     import torch
 
+    from mjx_reach.registry import env_config
     from train.export import export_policy
     from train.logger import CurveLogger, status_text
 
@@ -302,12 +305,13 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool
     cfg = config_class(run.algo)(**algo_cfg)
     seed_dir = Path(run.runs_dir) / run.run / f"seed_{seed}"
     logger = CurveLogger(seed_dir.parent, [seed])
+    reward = env_config(run.env, **run.env_kwargs()).reward  # named on every progress line
 
     def log(row):
         logger.log(seed, row)
         if not quiet:
             done = f"{row['env_steps']:,}/{run.total_steps:,}"
-            print(f"{run.algo} seed {seed} {done} {status_text(row)}", flush=True)
+            print(f"{run.algo} seed {seed} {done} {status_text(row, reward=reward)}", flush=True)
         return sink(row) if sink else True
 
     venv = make_vec_env(run, cfg)
