@@ -59,8 +59,10 @@ report: $(STAMP)
 robustness: $(STAMP)
 	$(VENV)/bin/mjx-reach robustness --runs "$(RUNS)" $(ARGS)
 
+# The study's protocol, 18 cells x 10 seeds (train/study.py): raw outputs under docs/results/,
+# the page docs/results.md; ARGS=--tiny is a smoke test under runs/study/ (docs/ needs --out).
 benchmark-study: $(STAMP)
-	$(PY) bench/benchmark_study.py $(ARGS)
+	$(VENV)/bin/mjx-reach study $(ARGS)
 
 # Videos under runs/$(RUN)/render/ (mjx_reach.render); OSMesa renders MuJoCo on CPU, pass
 # MUJOCO_GL=egl on a GPU. BACKEND here: mujoco | pybullet | mjx (rollouts on the JAX env).

@@ -86,11 +86,12 @@ class Evaluator:
     """``evaluator(params) -> Rollouts``: ``episodes`` deterministic episodes of every policy of
     ``params`` (a pytree whose leaves stack the policies on a leading axis) in one compiled
     call, compiled on the first call and reused after (training loops evaluate repeatedly).
-    Every policy plays the same goals, those of ``jax.random.PRNGKey(seed)``. ``act=None``:
+    Every policy plays the same goals, those of ``jax.random.PRNGKey(seed)``. ``noisy``:
+    ``act(params, obs, key)`` samples actions (``rollout_fn``). ``act=None``:
     ``params`` are PRNG keys (``random_keys``) of uniform random actions."""
 
-    def __init__(self, env, act, episodes: int, seed: int = EVAL_SEED):
-        batched = jax.vmap(rollout_fn(env, act, episodes), in_axes=(0, None))
+    def __init__(self, env, act, episodes: int, seed: int = EVAL_SEED, noisy: bool = False):
+        batched = jax.vmap(rollout_fn(env, act, episodes, noisy=noisy), in_axes=(0, None))
         self._jit, self._key, self._compiled = jax.jit(batched), jax.random.PRNGKey(seed), None
 
     def __call__(self, params) -> Rollouts:

@@ -1,16 +1,31 @@
-"""The study's published results (docs/reference.md#study-results), as data.
+"""The study's published results and its protocol's statistics, as data and functions.
 
-``STUDY[env][algorithm]`` holds ``return``, ``success_<X>mm`` at 50/20/10/5 mm and
-``train_wall_s`` (``None`` for the random policy, which is not trained).
+The numbers are the study's Tables 1–2 as printed (``eval/study_tables.csv``: return, train wall
+time per seed, SR and RT at 50/20/10/5 mm, for Env1–Env4, the random policy included).
+``STUDY[env][algorithm]`` holds ``return``, ``success_<X>mm`` and ``train_wall_s`` for Env1/Env2
+(``None`` for the random policy, which is not trained); ``paper_row`` gives a whole printed row,
+reach times and the random row's printed train time included.
+
+``study_reach_times`` is the reach time as the study's scripts computed it, beside ours
+(``hardware.metrics.episode_metrics``); ``bootstrap_ci`` and ``seed_stats`` are the statistics
+over seeds of the study's report.
 """
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
+import numpy as np
+
 ENV1 = "WidowxReach-Fixed-v0"
 ENV2 = "WidowxReach-Random-v0"
 ENV_LABELS = {ENV1: "Env1 (fixed goal)", ENV2: "Env2 (random goal)"}
+TABLES = Path(__file__).with_name("study_tables.csv")
+"""The study's Tables 1–2 as printed (the product's own copy)."""
 
 COLUMNS = ("return", "success_50mm", "success_20mm", "success_10mm", "success_5mm", "train_wall_s")
+RADII = ("50mm", "20mm", "10mm", "5mm")
 
 ALGORITHM_NAMES = {
     "a2c": "A2C",
@@ -25,27 +40,99 @@ ALGORITHM_NAMES = {
     "random": "random",
 }
 """Our algorithm names -> the study's row names."""
+_PRINTED = {"SAC + HER": "SAC+HER", "TD3 + HER": "TD3+HER", "Random policy": "random"}
+_ENVS = {"Env1": ENV1, "Env2": ENV2}
 
-_ROWS = {  # algorithm: (Env1 row, Env2 row), values in COLUMNS order
-    "A2C": ((-0.30, 0.94, 0.26, 0.04, 0.01, 55), (-1.49, 0.03, 0, 0, 0, 72)),
-    "ACKTR": ((-0.13, 1.0, 0.99, 0.73, 0.20, 55), (-1.64, 0.04, 0, 0, 0, 74)),
-    "DDPG": ((-0.29, 0.90, 0.30, 0.20, 0, 635), (-1.94, 0.02, 0, 0, 0, 523)),
-    "PPO": ((-0.14, 1.0, 0.71, 0.41, 0.08, 65), (-2.54, 0.04, 0, 0, 0, 68)),
-    "SAC": ((-0.18, 1.0, 0.60, 0.10, 0.10, 974), (-2.59, 0.02, 0, 0, 0, 1064)),
-    "TD3": ((-0.12, 1.0, 1.0, 1.0, 0.50, 713), (-2.19, 0.03, 0, 0, 0, 784)),
-    "TRPO": ((-0.12, 1.0, 1.0, 0.81, 0.22, 267), (-1.43, 0.05, 0, 0, 0, 192)),
-    "SAC+HER": ((-0.15, 1.0, 0.80, 0.50, 0, 1097), (-0.27, 0.67, 0.10, 0.01, 0, 1286)),
-    "TD3+HER": ((-0.20, 0.80, 0.70, 0.10, 0, 984), (-0.32, 0.64, 0.17, 0.03, 0.01, 981)),
-    "random": ((-2.98, 0, 0, 0, 0, None), (-1.68, 0.05, 0, 0, 0, None)),
-}
+
+def _number(text: str) -> float | None:
+    return None if text.strip() == "N/A" else float(text)
+
+
+def _load() -> dict[str, dict[str, dict]]:
+    """Every printed row, ``{env label: {row name: {our key: value}}}`` (N/A -> None)."""
+    with open(TABLES, newline="") as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    out: dict[str, dict[str, dict]] = {}
+    for r in rows:
+        name = _PRINTED.get(r["algorithm"], r["algorithm"])
+        row = {"return": _number(r["return"]), "train_wall_s": _number(r["train_walltime_s"])}
+        for radius in RADII:
+            mm = radius.removesuffix("mm")
+            row[f"success_{radius}"] = _number(r[f"sr{mm}"])
+            row[f"reach_time_{radius}"] = _number(r[f"rt{mm}"])
+        out.setdefault(r["env"], {})[name] = row
+    return out
+
+
+PAPER = _load()
+"""The printed rows by the study's env label (Env1…Env4) and row name."""
 
 STUDY: dict[str, dict[str, dict]] = {
-    env: {algo: dict(zip(COLUMNS, rows[i], strict=True)) for algo, rows in _ROWS.items()}
-    for i, env in enumerate((ENV1, ENV2))
+    env: {
+        name: {
+            **{k: row[k] for k in COLUMNS},
+            "train_wall_s": None if name == "random" else row["train_wall_s"],
+        }
+        for name, row in PAPER[label].items()
+    }
+    for label, env in _ENVS.items()
 }
+
+
+def paper_row(env: str, algorithm: str) -> dict | None:
+    """The study's printed row for our env name and algorithm name (``None``: no such row)."""
+    label = {v: k for k, v in _ENVS.items()}[env]
+    return PAPER[label].get(study_name(algorithm))
 
 
 def study_name(algorithm: str) -> str:
     """The study's row name for one of our algorithm names, JAX or SB3 (``sb3_td3`` -> TD3);
     the name itself when the study has no such row."""
     return ALGORITHM_NAMES.get(algorithm.removeprefix("sb3_"), algorithm)
+
+
+def study_reach_times(distances, lengths, thresholds=(0.05, 0.02, 0.01, 0.005)) -> dict:
+    """Reach time as the study's evaluation script reported it: the 0-based index of the first
+    step at which the distance is ≤ X in the **last** successful episode only (its loop kept
+    one value, overwritten episode by episode), NaN when none succeeded. Ours
+    (``episode_metrics``) is 1-based and averages every successful episode."""
+    d = np.asarray(distances, dtype=np.float64)
+    lengths = np.asarray(lengths, dtype=int)
+    final = d[np.arange(len(d)), lengths - 1]
+    valid = np.arange(d.shape[1])[None, :] < lengths[:, None]
+    out = {}
+    for t in thresholds:
+        key = f"reach_time_study_{t * 1000:g}mm"
+        hits = np.flatnonzero(final <= t)
+        if not hits.size:
+            out[key] = float("nan")
+            continue
+        last = hits[-1]
+        out[key] = float(np.argmax((d[last] <= t) & valid[last]))
+    return out
+
+
+def bootstrap_ci(values, level: float = 0.95, resamples: int = 10_000, seed: int = 0):
+    """Percentile bootstrap confidence interval of the mean over ``values`` (seeds), NaNs left
+    out; ``(nan, nan)`` for fewer than two values. Seeded: a report rebuilds identically."""
+    x = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=np.float64)
+    if x.size < 2:
+        return float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, x.size, size=(resamples, x.size))].mean(axis=1)
+    tail = (1.0 - level) / 2.0
+    return float(np.quantile(means, tail)), float(np.quantile(means, 1.0 - tail))
+
+
+def seed_stats(values) -> dict:
+    """Mean, sample std (ddof = 1) and 95 % bootstrap CI over seeds (NaNs left out): the
+    statistics of every table cell of the study's report."""
+    x = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=np.float64)
+    low, high = bootstrap_ci(x)
+    return {
+        "n": int(x.size),
+        "mean": float(x.mean()) if x.size else float("nan"),
+        "std": float(x.std(ddof=1)) if x.size > 1 else float("nan"),
+        "ci_low": low,
+        "ci_high": high,
+    }

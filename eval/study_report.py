@@ -1,8 +1,10 @@
-"""The study's report (``make benchmark-study``): both families' Tables 1/2 beside the study's rows.
+"""The study's page (``mjx-reach study``): Tables 1–2 of the study's protocol beside the paper's.
 
-``study_report`` reads each finished cell of ``bench/benchmark_study.py`` (``summary.json``,
-``eval_mjx.json``, ``best.json``, ``tune/<cell>/tune.json``) and writes ``docs/results.md`` with
-the raw ``results.csv`` / ``results.json``, the phase times and the learning curves beside it.
+``study_report(results_dir, out_md)`` reads only the raw files ``mjx-reach study`` leaves per
+cell in ``results_dir/<cell>/`` (``eval.json``, ``config.json``, ``tune.json``,
+``phases.jsonl``, ``curves.csv``) and the study's printed tables (``eval.study``), so the page is
+rebuilt byte for byte from committed files (``mjx-reach study --report-only``). Every number
+over seeds is the mean, the sample std (ddof = 1) and a seeded 95 % bootstrap CI.
 """
 
 from __future__ import annotations
@@ -15,546 +17,439 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.report import (
-    COLUMNS,
-    CURVE_METRICS,
-    ROLLING,
-    _link,
-    _slug,
-    cell,
-    curve_stats,
-    env_label,
-    markdown_table,
-    read_curves,
-    rolling_mean,
-)
-from eval.study import ENV_LABELS, STUDY, study_name
-from hardware.metrics import over_seeds
-
-STUDY_KEYS = ("50mm", "20mm", "10mm", "5mm")
-"""The radii of the study's Tables 1/2."""
-STUDY_TABLE = (
-    [
-        ("return", "Return"),
-        ("train_wall_s", "Train s (batch)"),
-        ("amortised_wall_s", "Train s / seed (amortised)"),
-    ]
-    + [(f"success_{k}", f"SR@{k}") for k in STUDY_KEYS]
-    + [(f"reach_time_{k}", f"RT@{k}") for k in STUDY_KEYS]
-)
-FAMILY_TITLES = {
-    "study": "Study settings (paper observation, −d², {steps:,} steps per seed, Optuna-tuned)",
-    "mjx": "mjx-reach settings (goal-aware layouts, the project's rewards and hyperparameters)",
-    "sb3": "SB3 reference rows (Stable-Baselines3 on the Gymnasium env, MuJoCo C; paper "
-    "observation, −d², 200k steps, bundled SB3 hyperparameters, not tuned; one CPU process per "
-    "seed, in parallel: Train s / seed is each seed's own wall time)",
-}
-PANELS = (
-    ("on-policy", ("ppo", "a2c", "trpo", "acktr")),
-    ("off-policy", ("ddpg", "td3", "sac")),
-    ("HER", ("sac_her", "td3_her")),
-)
-"""Learning-curve panels: a −100-scale sparse return would flatten the others' in one axis."""
-
-
-@dataclass
-class StudyCell:
-    """One finished cell of the study: its files, seed aggregates and best seed."""
-
-    family: str
-    name: str
-    algo: str
-    env: str
-    obs: str
-    summary: dict
-    per_seed: dict[int, dict]
-    random: dict[int, dict]
-    best: dict
-    tune: dict
-    mean: dict
-    std: dict
-    curves: dict
-
-
-def load_study_cell(run_dir: Path, family: str) -> StudyCell:
-    """A cell from its ``summary.json``, ``eval_mjx.json``, ``best.json`` and ``tune.json``."""
-    run_dir = Path(run_dir)
-    summary = json.loads((run_dir / "summary.json").read_text())
-    ev = json.loads((run_dir / "eval_mjx.json").read_text())
-    per_seed = {int(s): m for s, m in ev["per_seed"].items()}
-    best_path = run_dir / "best.json"
-    tune_path = run_dir.parent / "tune" / run_dir.name / "tune.json"
-    mean, std = over_seeds(per_seed)
-    wall = float(summary["train_wall_s"])
-    mean.update(train_wall_s=wall, amortised_wall_s=wall / len(per_seed))
-    own = summary.get("train_wall_s_per_seed")  # SB3: one process per seed, side by side
-    if own:
-        mean["amortised_wall_s"] = float(np.mean(list(own.values())))
-        std["amortised_wall_s"] = float(np.std(list(own.values())))
-    return StudyCell(
-        family,
-        run_dir.name,
-        summary["algo"],
-        summary["env"],
-        summary["obs"],
-        summary,
-        per_seed,
-        {int(s): m for s, m in ev["random"].items()},
-        json.loads(best_path.read_text()) if best_path.is_file() else {},
-        json.loads(tune_path.read_text()) if tune_path.is_file() else {},
-        mean,
-        std,
-        read_curves(run_dir),
-    )
-
-
-def _study_cells(c: StudyCell | None, paper: dict) -> list[str]:
-    if c is None:
-        return [cell_text(paper.get(k), k) for k, _ in STUDY_TABLE]
-    return [cell(c.mean.get(k), c.std.get(k), k) for k, _ in STUDY_TABLE]
-
-
-def cell_text(value, key: str) -> str:
-    """A single value (the study's, or a derived one); ``–`` where the study gave none."""
-    return cell(value, None, key) if value is not None else "–"
-
-
-def study_tables(cells: list[StudyCell], family: str) -> str:
-    """Table 1/2 of one family: ours (mean ± std over seeds) with the study's row under it."""
-    parts = []
-    for i, env in enumerate(ENV_LABELS, start=1):
-        mine = [c for c in cells if c.family == family and c.env == env]
-        if not mine:
-            continue
-        body = []
-        for c in sorted(
-            mine, key=lambda c: list(ALGO_ORDER).index(c.algo) if c.algo in ALGO_ORDER else 99
-        ):
-            name = study_name(c.algo)
-            body.append([f"**{c.algo}** [{c.obs}]", str(len(c.per_seed))] + _study_cells(c, {}))
-            paper = STUDY[env].get(name)
-            if paper:
-                body.append([f"study {name}", "10"] + _study_cells(None, _paper_row(paper)))
-        rnd = over_seeds(mine[0].random)
-        body.append(
-            ["**random**", str(len(mine[0].random))]
-            + [
-                cell(rnd[0].get(k), rnd[1].get(k), k) if k in rnd[0] else "–"
-                for k, _ in STUDY_TABLE
-            ]
-        )
-        body.append(["study random", "–"] + _study_cells(None, _paper_row(STUDY[env]["random"])))
-        parts.append(f"#### Table {i} — {env_label(env)}\n\n")
-        parts.append(markdown_table(["Algorithm", "Seeds"] + [h for _, h in STUDY_TABLE], body))
-        parts.append("\n")
-    return "".join(parts)
-
+from eval.report import markdown_table
+from eval.study import ALGORITHM_NAMES, ENV_LABELS, RADII, paper_row, seed_stats
 
 ALGO_ORDER = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "td3_her")
 """The study's row order."""
+CELLS = 2 * len(ALGO_ORDER)
+OURS = "mjx-reach, study protocol"
+PAPER = "study (paper)"
+METRICS = ["return"] + [f"success_{r}" for r in RADII]
+VERDICTS = ("holds", "contradicted", "explained", "not yet measurable")
+
+DEVIATIONS = (
+    "Simulator: MJX (MuJoCo XLA) with the arm's kinematic mode (joint targets reached within "
+    "the step, as PyBullet's reset-joint teleport in the study), geometry from primitives sized "
+    "from the links, not the study's STL meshes.",
+    "Framework: JAX trainers of this project, not Stable-Baselines 2; seeds of a cell train "
+    "side by side in one compiled program (the study ran one process per seed), and trials of a "
+    "tuning round likewise (at most 10 per round, TPE with constant_liar).",
+    "Actions are normalised to [-1, 1] and scaled to joint increments by the env; the "
+    "observation is the study's (end effector, joints, goal-free for the non-HER agents; HER: "
+    "a goal dict), with the gripper joint included as in the study's layout of this project.",
+    "Tuned fields: the dynamic (batchable) fields of each algorithm with RL-Zoo's ranges "
+    "(train/search/<algo>.yaml); the structural ones RL-Zoo also sampled (n_steps, batch size, "
+    "epochs, buffer size, train frequency, network) stay at the SB2 defaults pinned in "
+    "train/study_cells/<cell>.yaml. SB2's single learning rate is one sampled value for actor "
+    "and critic (and SAC's temperature).",
+    "Pruning: the median pruner sees the return of a short evaluation (see Tuning) reported "
+    "during each trial; the objective is the mean -d² return of the full evaluation at the "
+    "trial's end.",
+    "Observation normalisation (running mean/std) is on for every agent.",
+    "Reach time: ours is 1-based and averages every successful episode (an episode within X "
+    "after its first step counts 1); the study's column (RT study def.) is the 0-based first "
+    "index of the last successful episode only, as its script kept one value.",
+    "Steps per seed are whole training chunks: each cell's count is in the per-cell table "
+    "(within 1 % of 200,000 where it is not exact).",
+)
 
 
-def _paper_row(paper: dict) -> dict:
-    """The study's numbers under our keys: its train time is per seed (one run per seed)."""
-    return {**paper, "train_wall_s": None, "amortised_wall_s": paper.get("train_wall_s")}
+@dataclass
+class Cell:
+    """One finished cell's raw files."""
+
+    name: str
+    algo: str
+    env: str
+    eval: dict
+    config: dict
+    tune: dict
+    phases: list[dict]
+    curves: dict
+
+    @property
+    def primary(self) -> str:
+        return self.eval["primary_mode"]
+
+    @property
+    def other(self) -> str:
+        return "deterministic" if self.primary == "stochastic" else "stochastic"
+
+    def stats(self, mode: str, key: str) -> dict:
+        return seed_stats([m.get(key) for m in self.eval[mode].values()])
 
 
-def best_seed_table(cells: list[StudyCell]) -> str:
-    """The robot's policy per cell (best seed by return) on MJX kinematic, MJX position mode and
-    PyBullet: the transfer rows."""
-    keys = ("return", "success_50mm", "success_20mm", "success_5mm")
-    headers = ["Cell", "Env", "Best seed"] + [
-        f"{dict(COLUMNS).get(k, k)}: kin / pos / PyBullet" for k in keys
-    ]
-    body = []
-    for c in cells:
-        if not c.best:
-            continue
-        kin, pos, pb = (
-            c.best.get("kinematic", {}),
-            c.best.get("position", {}),
-            c.best.get("pybullet", {}),
+def _read_curves(path: Path) -> dict[int, dict[str, np.ndarray]]:
+    if not path.is_file():
+        return {}
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    out: dict[int, dict[str, list]] = {}
+    for r in rows:
+        seed = int(r.pop("seed"))
+        for k, v in r.items():
+            out.setdefault(seed, {}).setdefault(k, []).append(float(v or "nan"))
+    return {s: {k: np.array(v) for k, v in cols.items()} for s, cols in out.items()}
+
+
+def load_cells(results: Path) -> list[Cell]:
+    """Every cell of ``results`` with an ``eval.json``, in the study's order."""
+    cells = []
+    for path in sorted(Path(results).glob("*/eval.json")):
+        d = path.parent
+        ev = json.loads(path.read_text())
+        phases = d / "phases.jsonl"
+        tune = d / "tune.json"
+        cells.append(
+            Cell(
+                d.name,
+                ev["algo"],
+                ev["env"],
+                ev,
+                json.loads((d / "config.json").read_text()),
+                json.loads(tune.read_text()) if tune.is_file() else {},
+                [json.loads(x) for x in phases.read_text().splitlines()]
+                if phases.is_file()
+                else [],
+                _read_curves(d / "curves.csv"),
+            )
         )
+    order = {a: i for i, a in enumerate(ALGO_ORDER)}
+    return sorted(cells, key=lambda c: (list(ENV_LABELS).index(c.env), order.get(c.algo, 99)))
+
+
+def _digits(key: str) -> int:
+    return 3 if key == "return" else 1 if key.startswith(("reach", "train")) else 2
+
+
+def fmt(value, key: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return f"{value:.{_digits(key)}f}"
+
+
+def fmt_stats(s: dict, key: str, ci: bool = False) -> str:
+    if not math.isfinite(s["mean"]):
+        return "–"
+    text = fmt(s["mean"], key)
+    if math.isfinite(s["std"]):
+        text += f" ± {fmt(s['std'], key)}"
+    if ci and math.isfinite(s["ci_low"]):
+        text += f" [{fmt(s['ci_low'], key)}, {fmt(s['ci_high'], key)}]"
+    return text
+
+
+def name_of(algo: str) -> str:
+    return ALGORITHM_NAMES.get(algo, algo)
+
+
+def main_table(cells: list[Cell], env: str) -> str:
+    """Table 1/2: per algorithm the paper's row, then ours in the study's evaluation mode."""
+    headers = ["Row", "Eval", "Seeds", "Return [95 % CI]"]
+    headers += [f"SR@{r}" for r in RADII] + [f"RT@{r} ours / study def." for r in RADII]
+    headers += ["Train s / seed"]
+    body = []
+    mine = {c.algo: c for c in cells if c.env == env}
+    for algo in ALGO_ORDER:
+        paper = paper_row(env, algo)
         body.append(
-            [c.name, env_label(c.env).split(" (")[0], str(c.best["seed"])]
-            + [" / ".join(cell_text(m.get(k), k) for m in (kin, pos, pb)) for k in keys]
+            [f"{PAPER} {name_of(algo)}", "study's", "10", fmt(paper["return"], "return")]
+            + [fmt(paper[f"success_{r}"], "success") for r in RADII]
+            + [f"– / {fmt(paper[f'reach_time_{r}'], 'reach')}" for r in RADII]
+            + [fmt(paper["train_wall_s"], "train")]
         )
-    return markdown_table(headers, body) if body else "*No best seed evaluated yet.*\n"
+        c = mine.get(algo)
+        if c is None:
+            body.append([f"{OURS} {name_of(algo)}", "–", "0", "*not run yet*"] + ["–"] * 9)
+            continue
+        mode = c.primary
+        rts = [
+            f"{fmt(c.stats(mode, f'reach_time_{r}')['mean'], 'reach')} / "
+            f"{fmt(c.stats(mode, f'reach_time_study_{r}')['mean'], 'reach')}"
+            for r in RADII
+        ]
+        wall = c.eval["train_wall_s"] / len(c.eval["seeds"])
+        body.append(
+            [f"**{OURS} {name_of(algo)}**", mode[:5] + ".", str(len(c.eval["seeds"]))]
+            + [fmt_stats(c.stats(mode, "return"), "return", ci=True)]
+            + [fmt_stats(c.stats(mode, f"success_{r}"), "success") for r in RADII]
+            + rts
+            + [f"{fmt(wall, 'train')} (batch {fmt(c.eval['train_wall_s'], 'train')})"]
+        )
+    paper = paper_row(env, "random")
+    body.append(
+        [f"{PAPER} random", "–", "10", fmt(paper["return"], "return")]
+        + [fmt(paper[f"success_{r}"], "success") for r in RADII]
+        + [f"– / {fmt(paper[f'reach_time_{r}'], 'reach')}" for r in RADII]
+        + [fmt(paper["train_wall_s"], "train")]
+    )
+    if mine:
+        c = next(iter(mine.values()))
+        body.append(
+            [f"**{OURS} random**", "uniform", str(len(c.eval["random"]))]
+            + [fmt_stats(c.stats("random", "return"), "return", ci=True)]
+            + [fmt_stats(c.stats("random", f"success_{r}"), "success") for r in RADII]
+            + [
+                f"{fmt(c.stats('random', f'reach_time_{r}')['mean'], 'reach')} / "
+                f"{fmt(c.stats('random', f'reach_time_study_{r}')['mean'], 'reach')}"
+                for r in RADII
+            ]
+            + ["–"]
+        )
+    return markdown_table(headers, body)
 
 
-def tuning_table(cells: list[StudyCell]) -> str:
-    headers = [
-        "Cell",
-        "Trials",
-        "Complete",
-        "Pruned",
-        "Steps/trial",
-        "Trials/program",
-        "Best value (−d² return)",
-        "Wall s",
-        "Device",
-        "Best parameters",
+def other_mode_table(cells: list[Cell]) -> str:
+    headers = ["Cell", "Eval", "Return [95 % CI]"] + [f"SR@{r}" for r in RADII]
+    body = [
+        [c.name, c.other, fmt_stats(c.stats(c.other, "return"), "return", ci=True)]
+        + [fmt_stats(c.stats(c.other, f"success_{r}"), "success") for r in RADII]
+        for c in cells
     ]
+    return markdown_table(headers, body) if body else "*No cell finished yet.*\n"
+
+
+def per_seed_table(cells: list[Cell]) -> str:
+    headers = ["Cell", "Seed", "Eval", "Return"] + [f"SR@{r}" for r in RADII]
+    headers += ["Final distance (m)", "Other mode return"]
     body = []
     for c in cells:
-        t = c.tune
-        if not t:
-            continue
-        params = ", ".join(
-            f"{k}={v:.3g}" if isinstance(v, float) else f"{k}={v}"
-            for k, v in t["best_params"].items()
-        )
+        for seed in c.eval["seeds"]:
+            m, o = c.eval[c.primary][str(seed)], c.eval[c.other][str(seed)]
+            body.append(
+                [c.name, str(seed), c.primary[:5] + ".", fmt(m["return"], "return")]
+                + [fmt(m[f"success_{r}"], "success") for r in RADII]
+                + [f"{m['final_distance']:.4f}", fmt(o["return"], "return")]
+            )
+    return markdown_table(headers, body) if body else "*No cell finished yet.*\n"
+
+
+def config_table(cells: list[Cell], rel: str) -> str:
+    headers = ["Cell", "Steps / seed", "Settings", "Tuned values", "Resolved config"]
+    body = []
+    for c in cells:
+        steps = c.eval["steps_per_seed"]
+        off = 100.0 * (steps - c.eval["steps_asked"]) / c.eval["steps_asked"]
+        tuned = ", ".join(f"{k}={_short(v)}" for k, v in sorted(c.config["tuned"].items()))
         body.append(
             [
                 c.name,
-                str(t["trials"]),
-                str(t["complete"]),
-                str(t["pruned"]),
-                str(t["steps_per_trial"]),
-                str(t["batch"]),
-                f"{t['best_value']:.3f}",
-                f"{t['wall_s']:.0f}",
-                t["device"],
-                params,
+                f"{steps:,} ({off:+.2f} %)",
+                f"`{c.config['settings_file']}`",
+                tuned or "–",
+                f"[config.json]({rel}/{c.name}/config.json)",
             ]
         )
+    return markdown_table(headers, body) if body else "*No cell finished yet.*\n"
+
+
+def _short(v) -> str:
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def tuning_table(cells: list[Cell]) -> str:
+    headers = ["Cell", "Trials", "Complete", "Pruned", "Steps / trial", "Per round"]
+    headers += ["Best value (−d² return)", "Wall s", "Device"]
+    body = [
+        [
+            c.name,
+            str(t["trials"]),
+            str(t["complete"]),
+            str(t["pruned"]),
+            f"{t['steps_per_trial']:,}",
+            str(t["round"]),
+            fmt(t["best_value"], "return"),
+            f"{t['wall_s']:.0f}",
+            t["device"],
+        ]
+        for c in cells
+        if (t := c.tune)
+    ]
     return markdown_table(headers, body) if body else "*No tuning recorded.*\n"
 
 
-def study_curves(cells: list[StudyCell], family: str, out: Path) -> list[Path]:
-    """Per env: return and SR@20 learning curves, one column per algorithm family."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    paths = []
-    for env in ENV_LABELS:
-        mine = {
-            c.algo.removeprefix("sb3_"): c
-            for c in cells  # SB3 rows in the same panels
-            if c.family == family and c.env == env and c.curves
-        }
-        if not mine:
-            continue
-        fig, axes = plt.subplots(len(CURVE_METRICS), len(PANELS), figsize=(14, 7), squeeze=False)
-        for j, (panel, algos) in enumerate(PANELS):
-            for i, (metric, label) in enumerate(CURVE_METRICS):
-                ax = axes[i][j]
-                for algo in algos:
-                    stats = curve_stats(mine[algo].curves, metric) if algo in mine else None
-                    if stats is None:
-                        continue
-                    steps, mean, std = stats
-                    ax.plot(steps, mean, label=algo)
-                    ax.fill_between(steps, mean - std, mean + std, alpha=0.25)
-                ax.set_title(f"{panel}: {label}", fontsize=9)
-                ax.set_xlabel("env steps per seed")
-                ax.grid(alpha=0.3)
-                if ax.lines:
-                    ax.legend(fontsize=8)
-        fig.suptitle(
-            f"{env_label(env)}, {family} settings: training curves "
-            f"(mean ± std over seeds, rolling {ROLLING})"
-        )
-        fig.tight_layout()
-        path = out / f"curves_{family}_{_slug(env_label(env).split(' (')[0])}.png"
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        paths.append(path)
-    return paths
+def phase_table(cells: list[Cell]) -> tuple[str, float]:
+    """Seconds per phase and cell (the last record of each phase) with the device it ran on."""
+    body, total = [], 0.0
+    for c in cells:
+        last = {r["phase"]: r for r in c.phases}
+        for phase in ("tune", "train", "eval"):
+            if phase in last:
+                r = last[phase]
+                total += float(r["seconds"])
+                body.append([c.name, phase, f"{r['seconds']:.0f}", r["device"], r["time"]])
+    table = markdown_table(["Cell", "Phase", "Seconds", "Device", "Finished (UTC)"], body)
+    return (table if body else "*No phase recorded.*\n"), total
 
 
 def steps_to(curves: dict, metric: str, level: float) -> float:
-    """Env steps per seed at which the seed-mean rolling training ``metric`` first reaches
-    ``level`` (NaN if never): the sample-efficiency measure of the findings."""
-    stats = curve_stats(curves, metric)
-    if stats is None:
+    """Env steps per seed at which the seed-mean training ``metric`` (per logged chunk) first
+    reaches ``level``; NaN if never."""
+    usable = [c for c in curves.values() if metric in c]
+    if not usable:
         return float("nan")
-    steps, mean, _ = stats
+    n = min(len(c[metric]) for c in usable)
+    mean = np.nanmean(np.stack([c[metric][:n] for c in usable]), axis=0)
     hit = np.flatnonzero(np.nan_to_num(mean, nan=-np.inf) >= level)
-    return float(steps[hit[0]]) if hit.size else float("nan")
+    return float(usable[0]["env_steps"][hit[0]]) if hit.size else float("nan")
 
 
 def drawdown(curves: dict) -> float:
-    """Mean over seeds of the largest fall of the rolling training return below its running
-    best: how much training loses of what it had learnt (the instability measure)."""
+    """Mean over seeds of the largest fall of the training return below its running best."""
     falls = []
     for c in curves.values():
-        r = rolling_mean(c["return"])
+        r = c.get("return", np.array([]))
         r = r[np.isfinite(r)]
         if r.size:
             falls.append(float(np.max(np.maximum.accumulate(r) - r)))
     return float(np.mean(falls)) if falls else float("nan")
 
 
-def _within(cells: dict, best: str, claimed: tuple[str, ...], key: str) -> str:
-    """Whether each claimed algorithm lies within one seed std of the best: ties explained."""
-    parts = []
-    for a in claimed:
-        if a not in cells or a == best:
-            continue
-        gap = cells[best].mean[key] - cells[a].mean[key]
-        spread = max(cells[best].std.get(key, 0.0), cells[a].std.get(key, 0.0))
-        parts.append(
-            f"{a} trails {best} by {gap:.3g} "
-            + (
-                "(within one seed std: a tie at this seed count)"
-                if gap <= spread
-                else f"(beyond one seed std, {spread:.2g})"
-            )
-        )
-    return ("; ".join(parts) + ".") if parts else ""
+def _overlap(a: dict, b: dict) -> bool:
+    return a["ci_low"] <= b["ci_high"] and b["ci_low"] <= a["ci_high"]
 
 
-def findings(cells: list[StudyCell]) -> str:
-    """The study's findings, one by one, checked against the study-settings numbers."""
+def findings(cells: list[Cell]) -> list[tuple[str, str, str]]:
+    """The study's findings, each ``(claim, verdict, evidence)``, computed from the cells."""
     env1, env2 = list(ENV_LABELS)
-    e1 = {c.algo: c for c in cells if c.family == "study" and c.env == env1}
-    e2 = {c.algo: c for c in cells if c.family == "study" and c.env == env2}
-    lines = []
+    e1 = {c.algo: c for c in cells if c.env == env1}
+    e2 = {c.algo: c for c in cells if c.env == env2}
+    full1, full2 = len(e1) == len(ALGO_ORDER), len(e2) == len(ALGO_ORDER)
+    out = []
 
-    def verdict(ok: bool | None) -> str:
-        return "**holds**" if ok else "**does not hold**" if ok is not None else "**open**"
+    def ret(c):
+        return c.stats(c.primary, "return")
 
-    def rank(cells_, key):
-        return sorted(cells_, key=lambda a: -np.nan_to_num(cells_[a].mean.get(key), nan=-1e9))
-
-    if e1:
-        order = rank(e1, "return")
-        top = order[:2]
-        ok = {"td3", "trpo"} <= set(e1) and set(top) == {"td3", "trpo"}
-        ok = ok if {"td3", "trpo"} <= set(e1) else None
-        lines.append(
-            f"1. *TD3 and TRPO give the best Env1 return* — {verdict(ok)}: our order "
-            + ", ".join(f"{a} {e1[a].mean['return']:.3f}" for a in order)
-            + f". {_within(e1, order[0], ('td3', 'trpo'), 'return')}"
-        )
-        prec = rank(e1, "success_5mm")
-        top = e1[prec[0]].mean["success_5mm"]
-        ok = (e1["td3"].mean["success_5mm"] >= top) if "td3" in e1 and top > 0 else None
-        lines.append(
-            f"2. *TD3 is the most precise (SR@5 mm, Env1)* — {verdict(ok)}: "
-            + ", ".join(f"{a} {e1[a].mean['success_5mm']:.2f}" for a in prec)
-            + (
-                ". No agent ends within 5 mm at this budget."
-                if top == 0
-                else f". {_within(e1, prec[0], ('td3',), 'success_5mm')}"
-            )
-        )
+    claim = "TD3 and TRPO give the best Env1 return"
+    if not full1:
+        out.append((claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"))
+    else:
+        order = sorted(e1, key=lambda a: -ret(e1[a])["mean"])
+        best = ret(e1[order[0]])
+        if set(order[:2]) == {"td3", "trpo"}:
+            verdict = VERDICTS[0]
+        elif all(_overlap(ret(e1[a]), best) for a in ("td3", "trpo")):
+            verdict = VERDICTS[2] + " (their CIs overlap the best's: a tie at 10 seeds)"
+        else:
+            verdict = VERDICTS[1]
+        out.append((claim, verdict, ", ".join(f"{a} {ret(e1[a])['mean']:.3f}" for a in order)))
+    claim = "TD3 is the most precise agent on Env1 (SR@5 mm)"
+    if not full1:
+        out.append((claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"))
+    else:
+        sr = {a: e1[a].stats(e1[a].primary, "success_5mm") for a in e1}
+        order = sorted(sr, key=lambda a: -sr[a]["mean"])
+        if order[0] == "td3":
+            verdict = VERDICTS[0]
+        elif _overlap(sr["td3"], sr[order[0]]):
+            verdict = VERDICTS[2] + " (TD3's CI overlaps the best's)"
+        else:
+            verdict = VERDICTS[1]
+        out.append((claim, verdict, ", ".join(f"{a} {sr[a]['mean']:.2f}" for a in order)))
+    claim = "DDPG, TRPO and SAC are the most sample-efficient (Env1)"
+    if not full1:
+        out.append((claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"))
+    else:
         eff = {a: steps_to(c.curves, "success_50mm", 0.9) for a, c in e1.items()}
         order = sorted(eff, key=lambda a: np.nan_to_num(eff[a], nan=np.inf))
-        claim = {"ddpg", "trpo", "sac"}
-        ok = set(order[:3]) == claim if claim <= set(e1) else None
-        lines.append(
-            f"3. *DDPG, TRPO and SAC are the most sample-efficient* — {verdict(ok)}: env "
-            "steps per seed until the seed-mean rolling training SR@50 mm reaches 0.9 "
-            "on Env1: "
-            + ", ".join(
-                f"{a} {eff[a]:,.0f}" if math.isfinite(eff[a]) else f"{a} never" for a in order
-            )
-            + "."
+        verdict = VERDICTS[0] if set(order[:3]) == {"ddpg", "trpo", "sac"} else VERDICTS[1]
+        text = ", ".join(
+            f"{a} {eff[a]:,.0f}" if math.isfinite(eff[a]) else f"{a} never" for a in order
         )
+        out.append(
+            (claim, verdict, "env steps until the seed-mean training SR@50 reaches 0.9: " + text)
+        )
+    claim = "Only the HER agents beat the random policy on Env2"
     if e2:
-        rnd_mean, rnd_std = over_seeds(next(iter(e2.values())).random)
-        bar = rnd_mean["return"] + 2 * rnd_std["return"]
-        beat = [a for a, c in e2.items() if c.mean["return"] > bar]
-        her = {a for a in e2 if a.endswith("_her")}
-        ok = (set(beat) == her) if her else None
-        lines.append(
-            f"4. *Only the HER agents beat the random policy on Env2* — {verdict(ok)}: "
-            f"random {rnd_mean['return']:.3f} (beating it: return above random + 2 std "
-            f"= {bar:.3f}); above it: {', '.join(beat) or 'none'}. The paper "
-            "observation holds no goal: a non-HER agent can at best aim at the goal "
-            "region's centre, which can lift it a little above random."
-        )
-    pairs = [(b, f"{b}_her") for b in ("sac", "td3")]
-    rows = [
-        (b, h, env) for env, d in ((env1, e1), (env2, e2)) for b, h in pairs if b in d and h in d
-    ]
-    if rows:
-        parts, ok = [], True
-        for b, h, env in rows:
-            d = e1 if env == env1 else e2
-            db, dh = drawdown(d[b].curves), drawdown(d[h].curves)
-            ok &= dh > db
-            parts.append(f"{env_label(env).split(' (')[0]}: {h} {dh:.3f} vs {b} {db:.3f}")
-        lines.append(
-            f"5. *HER destabilises training* — {verdict(ok)}: largest fall of the "
-            "rolling training return below its running best, mean over seeds (−d² "
-            "scale): " + "; ".join(parts) + "."
-        )
-    return "\n".join(lines) + "\n" if lines else "*No study-settings cell finished yet.*\n"
-
-
-def phase_table(rows: list[dict]) -> str:
-    """Seconds per phase and cell (the last record of each), with each phase's total."""
-    per: dict[str, dict[str, float]] = {}
-    device = {}
-    for r in rows:
-        per.setdefault(r["cell"], {})[r["phase"]] = float(r["seconds"])
-        device[r["cell"]] = r.get("device", "")
-    phases = ("tune", "train", "eval", "best")
-    body = [
-        [cell_name, device[cell_name]] + [f"{t[p]:.0f}" if p in t else "–" for p in phases]
-        for cell_name, t in per.items()
-    ]
-    totals = [sum(t.get(p, 0.0) for t in per.values()) for p in phases]
-    body.append(["**total**", ""] + [f"**{x:.0f}**" for x in totals])
-    table = markdown_table(["Cell", "Device", "Tune s", "Train s", "Eval s", "Best seed s"], body)
-    return table + f"\nAll phases: {sum(totals) / 60:.1f} min.\n"
-
-
-def targets(cells: list[StudyCell]) -> str:
-    """Issue 16's targets: the 18 study cells at 10 seeds; Env2 SR@5 mm ≥ 0.9 in the mjx family
-    for the HER agents and the goal-aware on-policy ones."""
-    study = [c for c in cells if c.family == "study"]
-    full = [c for c in study if len(c.per_seed) >= 10]
-    lines = [
-        f"- Study-settings cells filled: {len(study)} of {2 * len(ALGO_ORDER)}, "
-        f"{len(full)} of them with 10 seeds."
-    ]
-    on_policy = dict(PANELS)["on-policy"]
-    goal = [
-        c
-        for c in cells
-        if c.family == "mjx"
-        and c.env == list(ENV_LABELS)[1]
-        and (c.algo.endswith("_her") or c.algo in on_policy)
-    ]
-    for c in goal:
-        sr = c.mean["success_5mm"]
-        lines.append(
-            f"- mjx-reach Env2 {c.name}: SR@5 mm {sr:.2f} "
-            + ("(target ≥ 0.9 met)" if sr >= 0.9 else "(target ≥ 0.9 not met)")
-        )
-    return "\n".join(lines) + "\n"
-
-
-def write_study_csv(path: Path, cells: list[StudyCell]) -> Path:
-    keys = [k for k, _ in STUDY_TABLE] + ["final_distance"]
-    with open(path, "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(
-            ["family", "cell", "algorithm", "env", "obs", "seeds", "best_seed"]
-            + [f"{k}_{s}" for k in keys for s in ("mean", "std")]
-        )
-        for c in cells:
-            writer.writerow(
-                [c.family, c.name, c.algo, c.env, c.obs, len(c.per_seed), c.best.get("seed", "")]
-                + [x for k in keys for x in (c.mean.get(k), c.std.get(k))]
+        rnd = next(iter(e2.values())).stats("random", "return")
+        beat = sorted(a for a, c in e2.items() if ret(c)["ci_low"] > rnd["ci_high"])
+        non_her = [a for a in beat if not a.endswith("_her")]
+        her = {"sac_her", "td3_her"}
+        if non_her:
+            verdict = VERDICTS[1]
+        elif full2:
+            verdict = VERDICTS[0] if set(beat) == her else VERDICTS[1]
+        else:
+            verdict = VERDICTS[3]
+        out.append(
+            (
+                claim,
+                verdict,
+                f"random {rnd['mean']:.3f} (CI high {rnd['ci_high']:.3f}); beating it (return CI "
+                f"above the random CI): {', '.join(beat) or 'none'}; {len(e2)} of 9 Env2 cells",
             )
-    return path
-
-
-def study_report(
-    runs_dir,
-    names: list[tuple[str, str]],
-    out_md,
-    scale: dict,
-    notes: list[str] = (),
-    device: str | None = None,
-    partial: bool = False,
-) -> list[Path]:
-    """``docs/results.md`` for the study: both families' Tables 1/2 beside the study's rows,
-    tuning provenance, best seeds and transfer rows, learning curves and the findings; raw
-    ``results.csv`` / ``results.json`` and per-cell phase times in ``<out_md stem>/``."""
-    runs_dir, out_md = Path(runs_dir), Path(out_md)
-    out = out_md.with_suffix("")
-    out.mkdir(parents=True, exist_ok=True)
-    cells = [load_study_cell(runs_dir / name, family) for family, name in names]
-    logs = [d / name / "phases.jsonl" for _, name in names for d in (runs_dir / "tune", runs_dir)]
-    phase_rows = [line for log in logs if log.is_file() for line in log.read_text().splitlines()]
-    paths = [write_study_csv(out / "results.csv", cells)]
-    raw = [
-        {
-            "family": c.family,
-            "cell": c.name,
-            "algo": c.algo,
-            "env": c.env,
-            "obs": c.obs,
-            "seeds": sorted(c.per_seed),
-            "per_seed": c.per_seed,
-            "mean": c.mean,
-            "std": c.std,
-            "random": c.random,
-            "best": c.best,
-            "tune": c.tune,
-            "train_wall_s": c.summary["train_wall_s"],
-            "compile_s": c.summary.get("compile_s"),
-            "steps_per_seed": c.summary["total_steps_per_seed"],
-            "algo_config": c.summary.get("algo_config"),
-            "env_options": c.summary.get("env_options"),
-        }
-        for c in cells
+        )
+    else:
+        out.append((claim, VERDICTS[3], "no Env2 cell finished"))
+    claim = "HER destabilises training (SAC+HER, TD3+HER vs SAC, TD3)"
+    pairs = [
+        (b, f"{b}_her", d) for d in (e1, e2) for b in ("sac", "td3") if b in d and f"{b}_her" in d
     ]
-    (out / "results.json").write_text(
-        json.dumps({"scale": scale, "device": device, "cells": raw}, indent=2, default=float)
-    )
-    paths.append(out / "results.json")
-    if phase_rows:
-        (out / "phases.jsonl").write_text("\n".join(phase_rows) + "\n")
-        paths.append(out / "phases.jsonl")
-    families = [f for f in FAMILY_TITLES if any(c.family == f for c in cells)]
-    curve_paths = [p for f in families for p in study_curves(cells, f, out)]
-    devices = sorted({str(d) for c in cells for d in [c.tune.get("device")] if d})
-    where = device or ", ".join(devices) or "see phases"
+    if len(pairs) < 4:
+        out.append((claim, VERDICTS[3], f"{len(pairs)} of 4 base/HER pairs finished"))
+    else:
+        worse = [drawdown(d[h].curves) > drawdown(d[b].curves) for b, h, d in pairs]
+        verdict = VERDICTS[0] if all(worse) else VERDICTS[1]
+        text = "; ".join(
+            f"{h} {drawdown(d[h].curves):.3f} vs {b} {drawdown(d[b].curves):.3f}"
+            for b, h, d in pairs
+        )
+        out.append((claim, verdict, "largest fall of the training return: " + text))
+    return out
+
+
+def study_report(results, out_md) -> Path:
+    """Write the page ``out_md`` from the raw files of ``results`` only."""
+    results, out_md = Path(results), Path(out_md)
+    cells = load_cells(results)
+    seeds = sorted({len(c.eval["seeds"]) for c in cells})
+    commits = sorted({c.config["commit"] for c in cells})
+    commands = sorted({c.config["command"] for c in cells})
+    phases, total = phase_table(cells)
+    devices = sorted({r["device"] for c in cells for r in c.phases})
+    n_seeds = "/".join(str(s) for s in seeds) or "0"
+    rel = results.name
     lines = [
-        "<!-- Written by `make benchmark-study` (bench/benchmark_study.py). -->\n",
-        "# Results: the study's Tables 1–2, reproduced and surpassed\n\n",
-        f"> **Scale of this page.** {scale['seeds']} seeds per cell trained in one program; "
-        f"study settings: {scale['steps']:,} env steps per seed, Optuna "
-        f"{scale['tune_trials']} trials × {scale['tune_steps']:,} steps "
-        f"({scale['tune_batch']} trials per compiled program); mjx-reach settings: "
-        f"{f'{m:,} env steps per seed' if (m := scale.get('mjx_steps')) else 'bundled'}"
-        f"; SB3 rows: the study settings' steps; {scale['episodes']} "
-        f"deterministic evaluation episodes per seed on MJX (the fixed evaluation goals, "
-        f"scored with the study's −d²). Device: {where}."
-        + (
-            " **Partial**: the run stopped at its time limit; rerun the command to resume."
-            if partial
-            else ""
-        )
-        + "\n\n",
+        "<!-- Written by `mjx-reach study` from the raw files under "
+        f"{rel}/ (`mjx-reach study --report-only` rebuilds it). -->\n",
+        f"# The study's protocol on mjx-reach: {len(cells)} of {CELLS} cells at "
+        f"{n_seeds} seeds\n\n",
+        f"Rows labelled **{OURS}** are ours; rows labelled *{PAPER}* are the study's printed "
+        "Tables 1–2 (Aumjaud et al. 2020). Ours: mean ± sample std (ddof = 1) over seeds with "
+        "a 95 % percentile bootstrap CI (10,000 resamples, seeded) for the return; the "
+        "study's numbers are 10-seed means. Returns are the study's −d² summed over each "
+        "100-step episode; 100 evaluation episodes per seed on the goals of one evaluation "
+        "seed. *Eval*: the study's rule — on-policy agents (A2C, ACKTR, PPO, TRPO) "
+        "stochastic, off-policy agents deterministic; the other mode is in its own table.\n\n",
+        "## Provenance\n\n",
+        f"- Commit(s): {', '.join(f'`{c}`' for c in commits) or '–'}\n",
+        f"- Command(s): {', '.join(f'`{c}`' for c in commands) or '–'}\n",
+        f"- Device(s) of the phases: {', '.join(devices) or '–'}\n",
+        f"- Total time of the phases on this page: {total / 60:.1f} min\n\n",
     ]
-    lines += [f"*{n}*\n\n" for n in notes]
-    lines.append(
-        "Every cell: mean ± std over seeds. *Train s (batch)* is the wall time of the "
-        "whole batched run (compile included), which every seed of the cell shared; "
-        "*Train s / seed (amortised)* is that over the number of seeds. The study's "
-        "train time (one run per seed, two V100s per node) is in the amortised column "
-        "of its rows. RT is the 1-based step of first reach, averaged over the "
-        "successful episodes; the study's RT values are not in our record (–).\n\n"
-    )
-    for family in families:
-        title = FAMILY_TITLES[family].format(steps=scale["steps"])
-        lines += [f"## {title}\n\n", study_tables(cells, family), "\n"]
-    lines += ["## The study's findings, checked (study settings)\n\n", findings(cells), "\n"]
-    lines += ["## Targets (issue 16)\n\n", targets(cells), "\n"]
-    lines += ["## Tuning (Optuna TPE + median pruner)\n\n", tuning_table(cells), "\n"]
+    for i, env in enumerate(ENV_LABELS, start=1):
+        lines += [f"## Table {i} — {ENV_LABELS[env]}\n\n", main_table(cells, env), "\n"]
     lines += [
-        "## The robot's policy: best seed by return, and its transfer rows\n\n",
-        "MJX kinematic (the study's teleporting arm), MJX position mode (servo-like "
-        "actuators) and PyBullet, on the same evaluation goals.\n\n",
-        best_seed_table(cells),
-        "\n",
+        "*RT@X ours / study def.*: ours is the 1-based step of first reach averaged over the "
+        "successful episodes; *study def.* is the study's (see Deviations). Train s / seed: "
+        "the batched run's wall time over its seeds (the whole run's in brackets); the study "
+        "ran one seed per process on two V100s.\n\n",
+        "## The other evaluation mode\n\n",
+        other_mode_table(cells),
+        "\n## The study's findings, checked\n\n",
     ]
-    if phase_rows:
-        lines += ["## Phase times\n\n", phase_table([json.loads(r) for r in phase_rows]), "\n"]
-    if curve_paths:
-        lines.append("## Learning curves\n\n")
-        lines += [f"![{p.stem}]({_link(p, out_md)})\n\n" for p in curve_paths]
-    lines.append(
-        f"Raw numbers: [{_link(out / 'results.csv', out_md)}]"
-        f"({_link(out / 'results.csv', out_md)}), "
-        f"[{_link(out / 'results.json', out_md)}]({_link(out / 'results.json', out_md)})"
-        + (
-            f", phase times [{_link(out / 'phases.jsonl', out_md)}]"
-            f"({_link(out / 'phases.jsonl', out_md)})"
-            if phase_rows
-            else ""
-        )
-        + ".\n"
-    )
+    verdicts = findings(cells)
+    lines += [f"{i}. *{c}* — **{v}**: {e}.\n" for i, (c, v, e) in enumerate(verdicts, start=1)]
+    lines += ["\n## Deviations from the paper\n\n"]
+    lines += [f"- {d}\n" for d in DEVIATIONS]
+    lines += ["\n## Settings per cell\n\n", config_table(cells, rel)]
+    lines += ["\n## Tuning (Optuna TPE + median pruner)\n\n", tuning_table(cells)]
+    if cells and cells[0].tune:
+        t = cells[0].tune
+        lines.append(f"\nSampler: {t['sampler']}; pruner: {t['pruner']}; {t['objective']}.\n")
+    lines += ["\n## Phase times\n\n", phases]
+    lines += ["\n## Per-seed results\n\n", per_seed_table(cells)]
+    out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("".join(lines))
-    return [out_md, *paths, *curve_paths]
+    return out_md

@@ -84,10 +84,12 @@ def policy_options(meta_env: dict) -> tuple[str, dict]:
     return name, options
 
 
-def rollout_fn(env, act, episodes: int, record: bool = False):
+def rollout_fn(env, act, episodes: int, record: bool = False, noisy: bool = False):
     """A jittable ``(params, key) -> (distances (E, T), lengths (E,), returns (E,))``.
 
-    ``act(params, obs)`` gives deterministic actions for a batch of raw observations; with
+    ``act(params, obs)`` gives deterministic actions for a batch of raw observations
+    (``noisy``: ``act(params, obs, step_key)`` samples them, the key drawn from ``key`` apart
+    from the goals', so both modes play the same goals); with
     ``act=None`` the actions are uniform in [-1, 1] drawn from ``params`` (a PRNG key): the
     random reference policy. Episodes that terminate early (0.5 mm) stop accumulating; their
     later distances repeat the last one. ``record`` adds the first ``PAPER_SIZE`` observation
@@ -97,12 +99,15 @@ def rollout_fn(env, act, episodes: int, record: bool = False):
 
     def run(params, key):
         state = jax.vmap(env.reset)(jax.random.split(key, episodes))
+        noise_key = jax.random.fold_in(key, 0x5EED)
 
         def step(carry, t):
             state, alive, ret, length = carry
             if act is None:
                 shape = (episodes, env.action_size)
                 action = jax.random.uniform(jax.random.fold_in(params, t), shape, minval=-1.0)
+            elif noisy:
+                action = act(params, state.obs, jax.random.fold_in(noise_key, t))
             else:
                 action = act(params, state.obs)
             nxt = jax.vmap(env.step)(state, action)

@@ -7,7 +7,6 @@ import csv
 import json
 import shutil
 
-import bench_scripts
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -25,30 +24,14 @@ from train.export import env_settings
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 
 
-def _bench():
-    return bench_scripts.load("benchmark_study")
-
-
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
-    """The tiny study benchmark (PPO, Env1 and Env2, paper layout, 2 seeds, one chunk), run once:
-    its run directories serve every test below."""
+    """The tiny study (``mjx-reach study --tiny``: PPO, Env1 and Env2, paper layout, 2 seeds, one
+    chunk), run once: its run directories serve every test below."""
     tmp = tmp_path_factory.mktemp("study")
-    out = tmp / "docs" / "results.md"
-    argv = [
-        "--tiny",
-        "--algos",
-        "ppo",
-        "--runs-dir",
-        str(tmp / "runs"),
-        "--out",
-        str(out),
-        "--obs",
-        "paper",
-        "--no-transfer",
-    ]
-    assert _bench().main(argv) == 0
-    return tmp / "runs", out
+    argv = ["study", "--tiny", "--algos", "ppo", "--work", str(tmp / "runs")]
+    assert cli.main([*argv, "--out", str(tmp / "docs" / "results")]) == 0
+    return tmp / "runs", tmp / "docs" / "results.md"
 
 
 def _gym_ready() -> bool:
@@ -163,7 +146,7 @@ def test_jax_forward_matches_numpy_policy(tmp_path, layout):
 # --- evaluation of trained runs ----------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", ["ppo_env1_paper", "ppo_env2_paper"])
+@pytest.mark.parametrize("name", ["ppo_env1", "ppo_env2"])
 def test_make_eval_repeats_the_training_summary(study, name):
     """``mjx-reach eval`` (what ``make eval`` runs) on a run's policy files gives the numbers its
     training summary printed: the same episodes (``EVAL_SEED``'s goals, random ones on Env2),
@@ -180,14 +163,14 @@ def test_make_eval_repeats_the_training_summary(study, name):
         trainer = summary["eval"][row["seed"]]
         for key in ("return", "final_distance", "success_50mm", "success_20mm"):
             assert float(row[key]) == pytest.approx(trainer[key], abs=1e-5), (row["seed"], key)
-    if name == "ppo_env2_paper":  # random goals: the two seeds' episodes are told apart
+    if name == "ppo_env2":  # random goals: the two seeds' episodes are told apart
         assert summary["eval"]["0"]["final_distance"] != summary["eval"]["1"]["final_distance"]
 
 
 def test_random_reference_policy(study):
     """The random policy is one uniform action stream per seed, near the study's Env1 return."""
     runs, _ = study
-    run = load_run(runs / "ppo_env1_paper")
+    run = load_run(runs / "ppo_env1")
     assert run.seeds == [0, 1] and run.missing == [] and run.label == "ppo"
     result = evaluate_run(run, "mjx", episodes=10)
     assert set(result.random) == {0, 1}
@@ -198,9 +181,9 @@ def test_random_reference_policy(study):
 
 def test_cli_eval_writes_csv_and_markdown(study, capsys):
     runs, _ = study
-    argv = ["eval", "--run", "ppo_env2_paper", "--runs-dir", str(runs), "--episodes", "10"]
+    argv = ["eval", "--run", "ppo_env2", "--runs-dir", str(runs), "--episodes", "10"]
     assert cli.main(argv) == 0
-    eval_dir = runs / "ppo_env2_paper" / "eval"
+    eval_dir = runs / "ppo_env2" / "eval"
     with open(eval_dir / "mjx.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert [(r["policy"], r["seed"]) for r in rows] == [
@@ -218,9 +201,7 @@ def test_cli_eval_writes_csv_and_markdown(study, capsys):
 def test_report_from_two_runs(study, tmp_path):
     runs, _ = study
     out = tmp_path / "report"
-    paths = make_report(
-        [runs / "ppo_env1_paper", runs / "ppo_env2_paper"], out, episodes=10, transfer=False
-    )
+    paths = make_report([runs / "ppo_env1", runs / "ppo_env2"], out, episodes=10, transfer=False)
     names = {p.name for p in paths}
     assert {
         "results.md",
@@ -250,14 +231,14 @@ def test_report_from_two_runs(study, tmp_path):
     assert tex.count(r"\begin{tabular}") == 2 and r"SR@50mm" in tex and r"$\pm$" in tex
 
 
-def test_benchmark_study_writes_docs(study):
+def test_study_command_writes_its_page(study):
     """Its run directories and report (the study's own tests: tests/test_study.py)."""
     runs, out = study
-    assert {"ppo_env1_paper", "ppo_env2_paper"} <= {p.name for p in runs.iterdir()}
+    assert {"ppo_env1", "ppo_env2"} <= {p.name for p in runs.iterdir()}
     md = out.read_text()
-    assert "| **ppo** [paper] | 2 |" in md and "| study PPO | 10 | -0.140 |" in md
-    assert "](results/curves_study_env1.png)" in md
-    assert (out.parent / "results" / "curves_study_env2.png").is_file()
+    assert "| **mjx-reach, study protocol PPO** | stoch. | 2 |" in md
+    assert "| study (paper) PPO | study's | 10 | -0.140 |" in md
+    assert (out.parent / "results" / "ppo_env2" / "eval.json").is_file()
 
 
 @pytest.mark.skipif(not _gym_ready(), reason="needs gymnasium, pybullet and mjx_reach.gym_env")
@@ -265,7 +246,7 @@ def test_pybullet_matches_mjx_in_kinematic_mode(study, tmp_path):
     """The same policies on the same goals: < 1 mm apart in mean final distance; the report's
     transfer table holds the differences."""
     runs, _ = study
-    run = load_run(runs / "ppo_env2_paper")
+    run = load_run(runs / "ppo_env2")
     assert run.env["dynamics"] == "kinematic"
     mjx = evaluate_run(run, "mjx", episodes=10, random=False)
     bullet = evaluate_run(run, "pybullet", episodes=10, random=False)
@@ -273,7 +254,7 @@ def test_pybullet_matches_mjx_in_kinematic_mode(study, tmp_path):
         a, b = mjx.per_seed[seed], bullet.per_seed[seed]
         assert abs(a["final_distance"] - b["final_distance"]) < 1e-3
         assert a["return"] == pytest.approx(b["return"], abs=1e-3)
-    paths = make_report([runs / "ppo_env1_paper"], tmp_path, episodes=10)
+    paths = make_report([runs / "ppo_env1"], tmp_path, episodes=10)
     with open(tmp_path / "transfer.csv", newline="") as f:
         (row,) = list(csv.DictReader(f))
     assert abs(float(row["final_distance_diff"])) < 1e-3 and tmp_path / "transfer.csv" in paths
@@ -283,7 +264,7 @@ def test_pybullet_matches_mjx_in_kinematic_mode(study, tmp_path):
 @pytest.mark.skipif(not _gym_ready(), reason="needs gymnasium and mjx_reach.gym_env")
 def test_mujoco_backend_and_single_policy_file(study, tmp_path):
     runs, _ = study
-    run = policy_run(runs / "ppo_env1_paper" / "seed_0" / "policy.npz")
+    run = policy_run(runs / "ppo_env1" / "seed_0" / "policy.npz")
     result = evaluate_run(run, "mujoco", episodes=10, random=False)
     mjx = evaluate_run(run, "mjx", episodes=10, random=False)
     assert result.per_seed[0]["final_distance"] == pytest.approx(
@@ -296,7 +277,7 @@ def test_mujoco_backend_and_single_policy_file(study, tmp_path):
 def test_scores_use_the_study_reward_whatever_the_training_reward(study, tmp_path):
     """A policy trained on −d keeps the paper's −Σd² return on MJX and MuJoCo C alike."""
     runs, _ = study
-    policy = load_policy(runs / "ppo_env1_paper" / "seed_0" / "policy.npz")
+    policy = load_policy(runs / "ppo_env1" / "seed_0" / "policy.npz")
     meta = {**policy.meta, "env": {**policy.meta["env"], "reward": "distance"}}
     path = save_policy(
         tmp_path / "policy.npz",
@@ -306,7 +287,7 @@ def test_scores_use_the_study_reward_whatever_the_training_reward(study, tmp_pat
         {k: v for k, v in meta.items() if k not in ("format", "format_version")},
     )
     base = evaluate_run(
-        policy_run(runs / "ppo_env1_paper" / "seed_0" / "policy.npz"),
+        policy_run(runs / "ppo_env1" / "seed_0" / "policy.npz"),
         "mjx",
         episodes=5,
         random=False,
@@ -325,7 +306,7 @@ def test_missing_run_and_run_without_policies(study, tmp_path, capsys):
         load_run(tmp_path / "nope")
     empty = tmp_path / "unfinished"
     empty.mkdir()
-    shutil.copy(runs / "ppo_env1_paper" / "config.yaml", empty)
+    shutil.copy(runs / "ppo_env1" / "config.yaml", empty)
     with pytest.raises(EvalError, match="no policy files.*--resume --run unfinished"):
         load_run(empty)
     assert cli.main(["eval", "--run", "nope", "--runs-dir", str(tmp_path)]) == 2
@@ -338,7 +319,7 @@ def test_missing_run_and_run_without_policies(study, tmp_path, capsys):
 def test_partial_run_reports_what_it_has(study, tmp_path):
     runs, _ = study
     partial = tmp_path / "partial"
-    shutil.copytree(runs / "ppo_env1_paper", partial, ignore=shutil.ignore_patterns("eval"))
+    shutil.copytree(runs / "ppo_env1", partial, ignore=shutil.ignore_patterns("eval"))
     (partial / "seed_1" / "policy.npz").unlink()
     run = load_run(partial)
     assert run.seeds == [0] and run.missing == [1]
@@ -351,11 +332,11 @@ def test_partial_run_reports_what_it_has(study, tmp_path):
 def test_policy_for_another_env_and_unknown_backend(study, tmp_path):
     runs, _ = study
     mixed = tmp_path / "mixed"
-    shutil.copytree(runs / "ppo_env1_paper", mixed, ignore=shutil.ignore_patterns("eval"))
-    shutil.copy(runs / "ppo_env2_paper" / "seed_1" / "policy.npz", mixed / "seed_1")
+    shutil.copytree(runs / "ppo_env1", mixed, ignore=shutil.ignore_patterns("eval"))
+    shutil.copy(runs / "ppo_env2" / "seed_1" / "policy.npz", mixed / "seed_1")
     with pytest.raises(PolicyFileError, match="trained on 'WidowxReach-Random-v0' but mixed is"):
         load_run(mixed)
     with pytest.raises(PolicyFileError, match="not 'WidowxReach-Random-v0'"):
-        load_run(runs / "ppo_env1_paper", env=ENV2)
+        load_run(runs / "ppo_env1", env=ENV2)
     with pytest.raises(EvalError, match="unknown backend 'isaac'; choose one of mjx, mujoco"):
-        evaluate_run(load_run(runs / "ppo_env1_paper"), "isaac")
+        evaluate_run(load_run(runs / "ppo_env1"), "isaac")

@@ -1,127 +1,178 @@
-"""The study pipeline (bench/benchmark_study.py, eval/study_report.py): tuned cells, the same
-numbers on a rerun with the same seeds, resuming per phase, the report and its findings."""
+"""``mjx-reach study`` (train/study.py, eval/study_report.py): pinned cells that no bundled
+hyperparameter reaches, the tiny pipeline end to end, resuming per cell, the page rebuilt byte for
+byte from the raw files, and the statistics and verdicts it prints."""
 
 from __future__ import annotations
 
-import csv
+import argparse
 import json
+import math
+import shutil
 from pathlib import Path
 
-import bench_scripts
 import numpy as np
 import pytest
 import yaml
 
 from eval import study_report
+from eval.study import PAPER, paper_row, seed_stats, study_reach_times
+from train import cli, config, study
+from train.algos import trainer_class
+from train.common import make_env
+
+ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 
 
-def _bench():
-    return bench_scripts.load("benchmark_study")
+def _resolved(cell):
+    run, cfg = study.resolve_cell(cell, {}, {"seeds": 10, "total_steps": 200_000})
+    return run.to_dict(), cfg.to_dict()
 
 
-def _run(tmp: Path, *extra: str) -> int:
-    out = str(tmp / "docs" / "results.md")
-    argv = [
-        "--tiny",
-        "--algos",
-        "ppo",
-        "--envs",
-        "env1",
-        "--families",
-        "study",
-        "--runs-dir",
-        str(tmp / "runs"),
-        "--out",
-        out,
-        *extra,
-    ]
-    return _bench().main(argv)
+def test_every_cell_is_pinned_with_the_studys_sizes():
+    """18 files; 8 envs for A2C/ACKTR/PPO and one for the rest; the study's observation, −d²,
+    100-step episodes; 200k steps within 1 % and a 10k-step trial of several chunks."""
+    cells = study.all_cells()
+    assert len(cells) == 18 and all(c.settings_path.is_file() for c in cells)
+    for cell in cells:
+        run, cfg = study.resolve_cell(cell, {}, {"total_steps": 200_000})
+        assert cfg.num_envs == (8 if cell.algo in ("a2c", "acktr", "ppo") else 1), cell.name
+        assert run.obs == ("dict" if cell.algo.endswith("_her") else "paper")
+        assert run.env_options["reward"] == "dense" and run.env_options["episode_length"] == 100
+        trainer = trainer_class(cell.algo)(make_env(run.env, run.env_kwargs()), cfg)
+        per_chunk = trainer.steps_per_chunk
+        steps = -(-200_000 // per_chunk) * per_chunk
+        assert abs(steps - 200_000) / 200_000 <= 0.01, (cell.name, steps)
+        assert 10_000 // per_chunk >= 4, (cell.name, per_chunk)  # evaluations during a trial
 
 
-def _phases(run_dir: Path) -> list[str]:
-    return [json.loads(x)["phase"] for x in (run_dir / "phases.jsonl").read_text().splitlines()]
+def test_a_bundled_hparams_edit_changes_no_study_cell(tmp_path, monkeypatch):
+    """Every numeric and string value of every bundled train/hparams file changed: the study
+    cells resolve exactly as before (they read their pinned files only)."""
+    before = {c.name: _resolved(c) for c in study.all_cells()}
+
+    def perturb(node):
+        if isinstance(node, dict):
+            return {k: perturb(v) for k, v in node.items()}
+        if isinstance(node, bool) or not isinstance(node, int | float | str):
+            return node
+        return node * 3 + 1 if not isinstance(node, str) else node + "_changed"
+
+    edited = tmp_path / "hparams"
+    edited.mkdir()
+    for path in config.HPARAMS_DIR.glob("*.yaml"):
+        data = yaml.safe_load(path.read_text()) or {}
+        (edited / path.name).write_text(yaml.safe_dump(perturb(data)))
+    monkeypatch.setattr(config, "HPARAMS_DIR", edited)
+    after = {c.name: _resolved(c) for c in study.all_cells()}
+    assert after == before
+    ppo = yaml.safe_load((study.CELLS_DIR / "ppo_env1.yaml").read_text())["algo_config"]
+    assert before["ppo_env1"][1]["clip_value"] is True and ppo["lr_schedule"] == "constant"
+
+
+def test_tiny_and_reduced_scales_write_under_runs_unless_out_is_given():
+    parser = argparse.ArgumentParser()
+    study.add_study_parser(parser.add_subparsers(dest="command"))
+
+    def out(*argv):
+        args = parser.parse_args(["study", *argv])
+        return study.output_dir(args, study.study_scale(args)[1])
+
+    assert out() == Path("docs/results")
+    assert out("--tiny") == Path("runs/study/results")
+    assert out("--seeds", "3") == Path("runs/study/results")
+    assert out("--tiny", "--out", "docs/results") == Path("docs/results")
+
+
+def test_study_reach_time_is_the_last_successful_episodes_zero_based_index():
+    d = np.array(
+        [
+            [0.06, 0.04, 0.01, 0.01],  # within 50 mm from index 1, 20 mm from index 2
+            [0.04, 0.03, 0.03, 0.03],  # within 50 mm from index 0
+            [0.09, 0.09, 0.09, 0.09],  # never
+        ]
+    )
+    rt = study_reach_times(d, np.array([4, 4, 4]))
+    assert rt["reach_time_study_50mm"] == 0.0  # episode 1, the last that ends within 50 mm
+    assert rt["reach_time_study_20mm"] == 2.0  # episode 0 only
+    assert math.isnan(rt["reach_time_study_5mm"])
+
+
+def test_seed_stats_sample_std_and_bootstrap_ci():
+    x = [1.0, 2.0, 3.0, 4.0]
+    s = seed_stats(x)
+    assert s["std"] == pytest.approx(np.std(x, ddof=1)) and s["mean"] == 2.5
+    assert 1.0 <= s["ci_low"] < 2.5 < s["ci_high"] <= 4.0
+    assert seed_stats(x) == s  # seeded: a page rebuilds identically
+
+
+def test_paper_tables_are_the_printed_ones():
+    assert paper_row(ENV1, "ppo")["reach_time_20mm"] == 14.2
+    assert paper_row(ENV2, "random")["train_wall_s"] == 132.6
+    assert paper_row(ENV1, "ddpg")["reach_time_5mm"] is None  # N/A in the paper
+    assert set(PAPER) == {"Env1", "Env2", "Env3", "Env4"} and len(PAPER["Env3"]) == 10
+
+
+def _cell(algo, env, returns, random_returns=(-1.7, -1.68, -1.66)):
+    modes = {
+        mode: {str(i): {"return": r, "success_5mm": 0.0} for i, r in enumerate(values)}
+        for mode, values in (("deterministic", returns), ("stochastic", returns))
+    }
+    modes["random"] = {str(i): {"return": r} for i, r in enumerate(random_returns)}
+    ev = {"primary_mode": "stochastic" if algo == "ppo" else "deterministic", **modes}
+    return study_report.Cell(f"{algo}_x", algo, env, ev, {}, {}, [], {})
+
+
+def test_a_non_her_agent_above_random_contradicts_finding_4_before_every_cell_is_in():
+    beats = _cell("ppo", ENV2, [-1.0, -1.1, -0.9])
+    verdicts = {c: v for c, v, _ in study_report.findings([beats])}
+    assert verdicts["Only the HER agents beat the random policy on Env2"] == "contradicted"
+    assert verdicts["TD3 and TRPO give the best Env1 return"] == "not yet measurable"
+    tie = _cell("ppo", ENV2, [-1.9, -1.5, -1.7])
+    verdicts = {c: v for c, v, _ in study_report.findings([tie])}
+    assert verdicts["Only the HER agents beat the random policy on Env2"] == "not yet measurable"
 
 
 @pytest.fixture(scope="module")
-def cell(tmp_path_factory):
-    """One tiny study cell (PPO, Env1, 2 tuning trials, 2 seeds), run once."""
-    tmp = tmp_path_factory.mktemp("study_cell")
-    assert _run(tmp) == 0
-    return tmp
+def tiny(tmp_path_factory):
+    """One tiny study cell (PPO, Env1: 2 tuning trials, 2 seeds), run once."""
+    tmp = tmp_path_factory.mktemp("study")
+    argv = ["study", "--tiny", "--algos", "ppo", "--envs", "env1", "--work", str(tmp / "runs")]
+    assert cli.main([*argv, "--out", str(tmp / "results")]) == 0
+    return tmp, argv
 
 
-def test_tuning_provenance_and_training_use_the_best_trial(cell):
-    run_dir = cell / "runs" / "ppo_env1_paper"
-    tune_dir = cell / "runs" / "tune" / "ppo_env1_paper"
-    tune = json.loads((tune_dir / "tune.json").read_text())
-    assert tune["trials"] == 2 and tune["sampler"] == "TPE" and tune["pruner"] == "median"
-    assert tune["fixed"]["reward"] == "dense" and tune["fixed"]["num_envs"] == 16  # tiny sizes
-    best = yaml.safe_load((tune_dir / "best.yaml").read_text())["WidowxReach-Fixed-v0"]
-    summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["algo_config"]["learning_rate"] == pytest.approx(best["learning_rate"])
-    assert summary["env_options"]["reward"] == "dense" and summary["obs"] == "paper"
-    assert _phases(tune_dir) == ["tune"] and _phases(run_dir) == ["train", "eval", "best"]
-
-
-def test_rerun_with_the_same_seeds_gives_the_same_numbers(cell, tmp_path):
-    """Deterministic: the whole cell (tuning included) again in a fresh directory."""
-    assert _run(tmp_path) == 0
-    a, b = (
-        json.loads((d / "runs" / "ppo_env1_paper" / "eval_mjx.json").read_text())
-        for d in (cell, tmp_path)
+def test_tiny_cell_raw_files(tiny):
+    tmp, _ = tiny
+    cell = tmp / "results" / "ppo_env1"
+    names = {"config.json", "tune.json", "trials.csv", "eval.json", "curves.csv"}
+    assert names | {"best_policy.npz", "phases.jsonl"} <= {p.name for p in cell.iterdir()}
+    ev = json.loads((cell / "eval.json").read_text())
+    assert ev["primary_mode"] == "stochastic" and ev["episodes"] == study.TINY.episodes
+    det, sto = ev["deterministic"], ev["stochastic"]
+    assert set(det) == set(sto) == set(ev["random"]) == {"0", "1"}
+    assert det["0"]["return"] != sto["0"]["return"]  # the sampled actions differ
+    assert "reach_time_study_50mm" in det["0"]
+    cfg = json.loads((cell / "config.json").read_text())
+    tune = json.loads((cell / "tune.json").read_text())
+    assert cfg["resolved"]["algo"]["learning_rate"] == pytest.approx(
+        tune["best_params"]["learning_rate"]
     )
-    assert a["per_seed"] == b["per_seed"] and a["random"] == b["random"]
-    ta, tb = (
-        json.loads((d / "runs" / "tune" / "ppo_env1_paper" / "tune.json").read_text())
-        for d in (cell, tmp_path)
-    )
-    assert ta["best_params"] == tb["best_params"] and ta["best_value"] == tb["best_value"]
+    assert cfg["settings_file"] == "train/study_cells/ppo_env1.yaml"
+    assert cfg["command"].startswith("mjx-reach study --algos ppo --envs env1")
+    assert tune["trials"] == 2 and tune["complete"] == 2 and tune["pruned"] == 0  # round 1
 
 
-def test_a_cut_off_cell_resumes_at_the_missing_phase(cell, tmp_path):
-    import shutil
-
-    shutil.copytree(cell / "runs", tmp_path / "runs")
-    run_dir = tmp_path / "runs" / "ppo_env1_paper"
-    before = (run_dir / "summary.json").read_text()
-    (run_dir / "eval_mjx.json").unlink()
-    (run_dir / "best.json").unlink()
-    assert _run(tmp_path) == 0
-    assert _phases(run_dir) == ["train", "eval", "best", "eval", "best"]
-    assert (run_dir / "summary.json").read_text() == before  # training was not repeated
-    assert (run_dir / "best_policy.npz").is_file()
-
-
-def test_time_limit_starts_no_phase(tmp_path, capsys):
-    assert _run(tmp_path, "--time-limit", "0") == 1
-    assert "time limit: stopping before ppo_env1_paper" in capsys.readouterr().out
-
-
-def test_report_tables_csv_and_findings(cell):
-    md = (cell / "docs" / "results.md").read_text()
-    assert "#### Table 1 — Env1 (fixed goal)" in md and "| study PPO | 10 | -0.140 |" in md
-    assert "Train s / seed (amortised)" in md and "RT@5mm" in md and "| **random** | 2 |" in md
-    assert "## The study's findings, checked" in md and "TD3 and TRPO" in md
-    assert "](results/curves_study_env1.png)" in md
-    with open(cell / "docs" / "results" / "results.csv", newline="") as f:
-        (row,) = list(csv.DictReader(f))
-    assert row["family"] == "study" and row["seeds"] == "2"
-    assert float(row["amortised_wall_s_mean"]) == pytest.approx(float(row["train_wall_s_mean"]) / 2)
-    raw = json.loads((cell / "docs" / "results" / "results.json").read_text())
-    assert sorted(raw["cells"][0]["per_seed"]) == ["0", "1"]
-
-
-def test_sample_efficiency_and_drawdown_measures():
-    steps = np.arange(1, 201) * 100.0
-    rising = {"env_steps": steps, "success_50mm": np.linspace(0, 1, 200)}
-    curves = {0: rising, 1: rising}
-    # the rolling-50 mean of a ramp trails it by 24.5 rows: 0.9 is reached at row 204 -> never
-    # within 200 rows of a 0→1 ramp, but within a ramp that ends at 1.2
-    assert np.isnan(study_report.steps_to(curves, "success_50mm", 0.9))
-    steeper = {0: {"env_steps": steps, "success_50mm": np.linspace(0, 1.2, 200)}}
-    hit = study_report.steps_to(steeper, "success_50mm", 0.9)
-    assert 15_000 < hit < 20_000
-    up_down = np.concatenate([np.linspace(-3, -1, 100), np.full(100, -1.0), np.full(100, -2.0)])
-    fall = study_report.drawdown({0: {"return": up_down}})
-    assert fall == pytest.approx(1.0)  # the rolling mean's best, -1, back down to -2
-    assert study_report.drawdown({0: {"return": np.linspace(-3, -1, 200)}}) == 0.0
+def test_rerun_skips_finished_cells_and_report_only_rebuilds_the_page_byte_for_byte(tiny, tmp_path):
+    tmp, argv = tiny
+    phases = (tmp / "results" / "ppo_env1" / "phases.jsonl").read_text()
+    page = (tmp / "results.md").read_bytes()
+    assert cli.main([*argv, "--out", str(tmp / "results")]) == 0
+    assert (tmp / "results" / "ppo_env1" / "phases.jsonl").read_text() == phases
+    fresh = tmp_path / "results"
+    shutil.copytree(tmp / "results", fresh)
+    assert cli.main(["study", "--report-only", "--out", str(fresh)]) == 0
+    assert (tmp_path / "results.md").read_bytes() == page
+    text = page.decode()
+    assert "# The study's protocol on mjx-reach: 1 of 18 cells at 2 seeds" in text
+    assert "| **mjx-reach, study protocol PPO** | stoch. | 2 |" in text
+    assert "| study (paper) PPO | study's | 10 | -0.140 |" in text and "## Deviations" in text

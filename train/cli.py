@@ -8,6 +8,7 @@ from pathlib import Path
 
 from train import platform
 from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
+from train.study import add_study_parser, cmd_study
 from train.tune import add_tune_parser, cmd_tune
 
 TRAIN_EPILOG = """\
@@ -238,6 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_eval_parsers(sub)
     add_render_parsers(sub)
     add_tune_parser(sub)
+    add_study_parser(sub)
     add_best_parser(sub)
     return parser
 
@@ -250,6 +252,7 @@ COMMANDS = {
     "render": cmd_render,
     "view": cmd_view,
     "tune": cmd_tune,
+    "study": cmd_study,
     "best": cmd_best,
 }
 

@@ -1,13 +1,17 @@
 """Optuna tuning for every algorithm (``mjx-reach tune``), as the study: TPE + median pruner.
 
 A trial resolves its config exactly as ``mjx-reach train`` does, with the trial's values from
-the search space (``train/search/<algo>.yaml``) on top, trains one seed and reports the training
-return of every chunk, so the median pruner stops trials that trail the median of finished ones
-at the same chunk. The objective is the return of the deterministic evaluation that training
-and ``mjx-reach eval`` print (``train.loop.evaluate``: the study's −d² whatever the training
-reward, the goals of ``EVAL_SEED``) with the success ratio at 20 mm as tie-break
-(``TIE_BREAK`` × SR@20 added), or both as two objectives (``--objective multi``; Optuna cannot
-prune multi-objective trials). Every trial prints one line.
+the search space (``train/search/<algo>.yaml``) on top, and trains one seed. JAX trials run in
+rounds of at most ``MAX_BATCH`` trials trained in one compiled program; TPE (``constant_liar``)
+sees every finished round before it samples the next. During a JAX trial the evaluation return
+(``--report-episodes`` episodes at ``--evaluations`` points) is reported, so the median pruner
+stops trials that trail the median of finished ones at the same env step (from the second round
+on: no trial of the first has finished when it reports). The objective is the mean return of the
+deterministic evaluation that training and ``mjx-reach eval`` print (``train.loop.evaluate``:
+the study's −d² whatever the training reward, the goals of ``EVAL_SEED``), nothing added, or
+(return, SR@20) as two objectives (``--objective multi``; Optuna cannot prune multi-objective
+trials). SB3 trials report their training return. Every trial prints one line; after the first
+round the study's remaining time is estimated.
 
 Studies live in an RDB storage — SQLite under ``runs/tune/`` by default, any SQLAlchemy URL via
 ``--storage`` — so several worker processes (``--workers`` or separate commands) share one study,
@@ -43,8 +47,8 @@ from train.config import (
     sections,
 )
 
-TIE_BREAK = 1e-4
-"""Weight of SR@20 in the single objective: decides between (nearly) equal returns only."""
+MAX_BATCH = 10
+"""Trials per round at most: TPE samples a round before it sees any of that round's results."""
 
 
 def add_tune_parser(sub) -> None:
@@ -61,12 +65,17 @@ def add_tune_parser(sub) -> None:
         "--storage", default=None, help="RDB URL (default sqlite:///runs/tune/<study>.db)"
     )
     p.add_argument("--workers", type=int, default=1, help="worker processes sharing the study")
-    p.add_argument("--batch", type=int, default=1, help="JAX: trials per compiled program")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        help=f"JAX: trials per round, trained in one compiled program (at most {MAX_BATCH})",
+    )
     p.add_argument(
         "--objective",
         choices=("return", "multi"),
         default="return",
-        help="return (SR@20 tie-break) or multi: (return, SR@20)",
+        help="return (the mean −d² evaluation return) or multi: (return, SR@20)",
     )
     p.add_argument("--search", type=Path, default=None, help="search-space YAML")
     p.add_argument("--hparams", type=Path, default=None, help="fixed hyperparameter YAML")
@@ -77,9 +86,22 @@ def add_tune_parser(sub) -> None:
         metavar="KEY=VALUE",
         help="fix any config key (repeatable)",
     )
-    p.add_argument("--startup-trials", type=int, default=5, help="median pruner: trials before")
-    p.add_argument("--warmup-chunks", type=int, default=1, help="median pruner: chunks before")
+    p.add_argument(
+        "--startup-trials",
+        type=int,
+        default=None,
+        help="median pruner: finished trials before it prunes (default: one round, --batch)",
+    )
+    p.add_argument(
+        "--warmup-chunks", type=int, default=1, help="median pruner: reports before it prunes"
+    )
     p.add_argument("--eval-episodes", type=int, default=100, help="deterministic episodes")
+    p.add_argument(
+        "--evaluations", type=int, default=5, help="JAX: evaluations reported during a trial"
+    )
+    p.add_argument(
+        "--report-episodes", type=int, default=10, help="JAX: episodes of each reported evaluation"
+    )
     p.add_argument("--seed", type=int, default=0, help="training seed of every trial")
     p.add_argument("--out", type=Path, default=None, help="best-parameters YAML path")
     p.add_argument(
@@ -97,19 +119,26 @@ def add_tune_parser(sub) -> None:
 
 
 def load_space(path: Path, env: str, obs: str) -> dict:
-    """A search space: ``name: {low, high[, log, step]}`` or ``name: {choices: [...]}``."""
+    """A search space: ``name: {low, high[, log, step]}``, ``name: {choices: [...]}`` or
+    ``name: {same_as: other}`` (one sampled value for both, as SB2's single learning rate)."""
     space = sections(load_yaml(path), env, obs)
     for name, spec in space.items():
         keys = set(spec) if isinstance(spec, dict) else set()
-        if "choices" not in keys and not {"low", "high"} <= keys:
-            raise ConfigError(f"{path}: {name} needs 'choices' or 'low' and 'high'")
+        if "same_as" in keys:
+            target = spec["same_as"]
+            if target not in space or "same_as" in space[target]:
+                raise ConfigError(f"{path}: {name}: same_as names {target!r}, not a sampled entry")
+        elif "choices" not in keys and not {"low", "high"} <= keys:
+            raise ConfigError(f"{path}: {name} needs 'choices', 'low' and 'high', or 'same_as'")
     return space
 
 
 def suggest(trial, space: dict) -> dict:
-    """The trial's values for every entry of ``space``."""
+    """The trial's values for every entry of ``space`` (``same_as`` entries copy theirs)."""
     out = {}
     for name, spec in space.items():
+        if "same_as" in spec:
+            continue
         if "choices" in spec:
             out[name] = trial.suggest_categorical(name, spec["choices"])
         elif isinstance(spec["low"], int) and isinstance(spec["high"], int):
@@ -124,6 +153,9 @@ def suggest(trial, space: dict) -> dict:
             out[name] = trial.suggest_float(
                 name, float(spec["low"]), float(spec["high"]), log=spec.get("log", False)
             )
+    for name, spec in space.items():
+        if "same_as" in spec:
+            out[name] = out[spec["same_as"]]
     return out
 
 
@@ -144,6 +176,9 @@ class Tuning:
     startup_trials: int
     warmup_chunks: int
     seed: int
+    evaluations: int = 5
+    report_episodes: int = 10
+    resolver: object = None  # picklable ``(values, run_name) -> (run, cfg)``: the study's cells
 
     def is_sb3(self) -> bool:
         return not algos.get(self.algo).is_jax
@@ -152,6 +187,8 @@ class Tuning:
         return algos.get(self.algo).config_class()
 
     def resolve(self, values: dict, run_name: str = ""):
+        if self.resolver is not None:
+            return self.resolver(values, run_name)
         run = RunConfig(algo=self.algo, env=self.env, runs_dir=str(Path("runs") / "tune"))
         flags = {
             "run": f"{self.study}/{run_name}" if run_name else "",
@@ -164,7 +201,8 @@ class Tuning:
     def open(self):
         import optuna
 
-        sampler = optuna.samplers.TPESampler(seed=self.seed)  # a rerun suggests the same trials
+        # seeded: a rerun suggests the same trials; constant_liar: a round's trials spread out
+        sampler = optuna.samplers.TPESampler(seed=self.seed, constant_liar=True)
         pruner = optuna.pruners.MedianPruner(
             n_startup_trials=self.startup_trials, n_warmup_steps=self.warmup_chunks
         )
@@ -183,11 +221,11 @@ def _started(study) -> int:
 def _values(tuning: Tuning, metrics: dict):
     if tuning.multi:
         return [metrics["return"], metrics["success_20mm"]]
-    return metrics["return"] + TIE_BREAK * metrics["success_20mm"]
+    return metrics["return"]
 
 
 def _report(tuning: Tuning, trial, chunk: int, value: float) -> bool:
-    """Report a chunk's training return; True when the pruner says stop."""
+    """Report a return at ``chunk`` (a step index); True when the pruner says stop."""
     if tuning.multi or not math.isfinite(value):
         return False
     trial.report(value, chunk)
@@ -261,15 +299,24 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
     trainer = algos.get(run.algo).load()(make_env(run.env, run.env_kwargs()), cfg)
     keys = jnp.stack([jax.random.PRNGKey(run.seed)] * len(trials))
     alive = list(range(len(trials)))
+    chunks = loop.num_chunks(trainer, run.total_steps)
+    due = report_chunks(chunks, tuning.evaluations)
+    reporter = (
+        None
+        if tuning.multi or not due
+        else loop.evaluator(trainer, run.env, run.env_kwargs(), tuning.report_episodes)
+    )
 
     def prune(update) -> None:
-        returns = np.asarray(update.metrics["return"])
+        if reporter is None or update.index not in due:
+            return
+        # every row, pruned ones included: one compiled shape for the whole trial
+        returns = [m["return"] for m in reporter(update.state).metrics()]
         for i in list(alive):
-            if _report(tuning, trials[i], update.index, float(returns[i])):
+            if _report(tuning, trials[i], update.env_steps, float(returns[i])):
                 _finish(study, tuning, trials[i], None, pruned=True)
                 alive.remove(i)
 
-    chunks = loop.num_chunks(trainer, run.total_steps)
     result = loop.train(
         trainer,
         hyper,
@@ -288,6 +335,15 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
         _finish(study, tuning, trials[i], metrics, pruned=False)
 
 
+def report_chunks(chunks: int, evaluations: int) -> set[int]:
+    """The chunks (1-based) after which a trial of ``chunks`` chunks reports its evaluation
+    return: ``evaluations`` of them spread evenly, the last one before the final evaluation."""
+    if evaluations < 1 or chunks < 2:
+        return set()
+    n = min(evaluations, chunks - 1)
+    return {max(1, round(k * (chunks - 1) / n)) for k in range(1, n + 1)}
+
+
 def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
     """Run trials until the study holds ``tuning.trials`` (finished, pruned or running).
 
@@ -297,6 +353,7 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
     """
     study = tuning.open()
     lock = ask_lock or contextlib.nullcontext()
+    eta = _Eta(tuning.trials, _started(study))
     while True:
         with lock:
             if (left := tuning.trials - _started(study)) <= 0:
@@ -308,6 +365,28 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
             sb3_trial(study, tuning, trials[0], eval_episodes)
         else:
             jax_trials(study, tuning, trials, eval_episodes)
+        eta.round_done(len(trials))
+
+
+class _Eta:
+    """Prints, once the first round of this session is done, how long the study's remaining
+    trials should take at that round's pace (one worker's view: workers share the trials)."""
+
+    def __init__(self, total: int, started: int):
+        self.total, self.done, self.t0, self.printed = total, started, time.perf_counter(), False
+
+    def round_done(self, trials: int) -> None:
+        self.done += trials
+        left = self.total - self.done
+        if self.printed or left <= 0:
+            return
+        per_trial = (time.perf_counter() - self.t0) / trials
+        self.printed = True
+        print(
+            f"ETA: {left} trials left, about {left * per_trial / 60:.1f} min at "
+            f"{per_trial:.1f} s per trial (first round; later ones may be pruned early)",
+            flush=True,
+        )
 
 
 def _within_budget(study, tuning: Tuning, trials: list) -> list:
@@ -365,7 +444,7 @@ def provenance(study, tuning: Tuning, best) -> dict:
         "pruned": states.count("PRUNED"),
         "best_trial": best.number,
         "best_value": best.values if tuning.multi else best.value,
-        "objective": "return, SR@20" if tuning.multi else f"return + {TIE_BREAK:g} x SR@20",
+        "objective": "return, SR@20" if tuning.multi else "mean -d^2 evaluation return",
         "date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()),
         "device": _device(tuning),
     }
@@ -401,9 +480,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
     obs = args.obs or sections(user, args.env, "paper").get("obs") or algo.default_obs(args.env)
     short = args.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
     name = args.study or f"{args.algo}_{short}_{obs}"
-    counts = ("trials", "workers", "batch", "steps", "eval_episodes")
-    offsets = ("startup_trials", "warmup_chunks", "seed")
+    counts = ("trials", "workers", "batch", "steps", "eval_episodes", "report_episodes")
+    offsets = ("startup_trials", "warmup_chunks", "seed", "evaluations")
     check_flags(args, {**dict.fromkeys(counts, at_least(1)), **dict.fromkeys(offsets, at_least(0))})
+    if args.batch > MAX_BATCH:
+        raise ConfigError(
+            f"--batch {args.batch}: at most {MAX_BATCH} trials per round, so TPE sees the "
+            f"results of one round before it samples the next; use --batch {MAX_BATCH}"
+        )
     default_storage = f"sqlite:///{Path('runs') / 'tune' / name}.db"
     storage = default_storage if args.storage is None else check_storage(args.storage)
     if storage.startswith("sqlite:///"):
@@ -424,9 +508,11 @@ def cmd_tune(args: argparse.Namespace) -> int:
         args.objective == "multi",
         space,
         fixed,
-        args.startup_trials,
+        args.batch if args.startup_trials is None else args.startup_trials,
         args.warmup_chunks,
         args.seed,
+        args.evaluations,
+        args.report_episodes,
     )
     tuning.resolve({})  # fail early on bad keys
     directions = ["maximize", "maximize"] if tuning.multi else ["maximize"]

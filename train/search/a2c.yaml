@@ -1,9 +1,10 @@
-# JAX A2C search space (mjx-reach tune). Dynamic A2CConfig fields only, so `--batch N` trials
-# train in one compiled program. `name: {low, high[, log]}` or `name: {choices: [...]}`.
-learning_rate: {low: 1.0e-5, high: 1.0e-2, log: true}
-gamma: {choices: [0.9, 0.95, 0.98, 0.99, 0.995]}
-gae_lambda: {choices: [0.8, 0.9, 0.95, 1.0]}
-ent_coef: {low: 1.0e-8, high: 0.01, log: true}
-vf_coef: {low: 0.1, high: 1.0}
-max_grad_norm: {choices: [0.3, 0.5, 1.0, 2.0, 5.0]}
-init_log_std: {low: -3.0, high: 0.0}
+# JAX A2C search space (mjx-reach tune and the study): RL-Zoo's sample_a2c_params ranges for the
+# dynamic A2CConfig fields, so `--batch N` trials train in one compiled program (n_steps,
+# optimizer, normalize_advantage, net_arch stay at the cell's values).
+learning_rate: {low: 1.0e-5, high: 1.0, log: true}
+gamma: {choices: [0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999]}
+gae_lambda: {choices: [0.8, 0.9, 0.92, 0.95, 0.98, 0.99, 1.0]}
+ent_coef: {low: 1.0e-8, high: 0.1, log: true}
+vf_coef: {low: 0.0, high: 1.0}
+max_grad_norm: {choices: [0.3, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 2.0, 5.0]}
+init_log_std: {low: -4.0, high: 1.0}

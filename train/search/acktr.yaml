@@ -1,10 +1,6 @@
-# JAX ACKTR search space (mjx-reach tune). Dynamic ACKTRConfig fields only, so `--batch N`
-# trials train in one compiled program. `name: {low, high[, log]}` or `name: {choices: [...]}`.
-learning_rate: {low: 0.01, high: 1.0, log: true}
-gamma: {choices: [0.9, 0.95, 0.98, 0.99, 0.995]}
-gae_lambda: {choices: [0.8, 0.9, 0.95, 1.0]}
-max_kl: {choices: [0.03, 0.01, 0.003, 0.001, 0.0003]}
-damping: {choices: [0.1, 0.03, 0.01, 0.003, 0.001]}
-vf_coef: {low: 0.1, high: 1.0}
-ent_coef: {low: 1.0e-8, high: 0.01, log: true}
-init_log_std: {low: -3.0, high: 0.0}
+# JAX ACKTR search space (mjx-reach tune and the study): RL-Zoo's (SB2) sample_acktr_params
+# ranges for the dynamic ACKTRConfig fields (n_steps and lr_schedule stay at the cell's values).
+learning_rate: {low: 1.0e-5, high: 1.0, log: true}
+gamma: {choices: [0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999]}
+ent_coef: {low: 1.0e-8, high: 0.1, log: true}
+vf_coef: {low: 0.0, high: 1.0}

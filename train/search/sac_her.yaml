@@ -1,7 +1,9 @@
-# JAX sac_her search space (mjx-reach tune): dynamic OffPolicyConfig fields only (batchable).
-actor_lr: {low: 1.0e-5, high: 3.0e-3, log: true}
-critic_lr: {low: 1.0e-5, high: 3.0e-3, log: true}
-gamma: {choices: [0.9, 0.95, 0.98, 0.99]}
-tau: {choices: [0.001, 0.005, 0.01, 0.02]}
-init_alpha: {low: 0.01, high: 1.0, log: true}
-noise_correlation: {choices: [0.0, 0.5, 0.9]}
+# JAX SAC+HER search space (mjx-reach tune and the study): RL-Zoo's sample_sac_params ranges for the
+# dynamic fields (n_sampled_goal 4 and the future strategy fixed; one learning rate for actor, critic and temperature, as SB2's; batch_size,
+# buffer_size, learning_starts, train_freq and net_arch stay at the cell's values; the entropy
+# coefficient is learnt from 1.0, SB2's 'auto').
+actor_lr: {low: 1.0e-5, high: 1.0, log: true}
+critic_lr: {same_as: actor_lr}
+alpha_lr: {same_as: actor_lr}
+gamma: {choices: [0.9, 0.95, 0.98, 0.99, 0.995, 0.999, 0.9999]}
+tau: {choices: [0.001, 0.005, 0.01, 0.02, 0.05, 0.08]}

@@ -1,0 +1,638 @@
+"""The study's protocol end to end (``mjx-reach study``): tune, train, evaluate, report.
+
+Eighteen cells, each one algorithm of the study on Env1 or Env2. A cell's settings come from its
+pinned file ``train/study_cells/<algo>_<env>.yaml`` and nothing else (not ``train/hparams``): the
+study's sizes (8 envs for A2C/ACKTR/PPO, one for the others), its observation (``paper``; the HER
+agents ``dict``), its −d² reward, 100-step episodes, and every algorithm field. Per cell:
+
+* ``tune``: Optuna TPE (``constant_liar``) + median pruner, ``tune_trials`` × ``tune_steps``,
+  in rounds of at most 10 trials trained in one compiled program; the pruner sees the
+  evaluation return reported during each trial; objective: the mean −d² evaluation return
+  (``train.tune``). Search ranges: ``train/search/<algo>.yaml`` (RL-Zoo's).
+* ``train``: the tuned values on the pinned settings, ``seeds`` seeds in one program, resuming
+  a checkpointed run (``train.runner``).
+* ``eval``: ``episodes`` episodes per seed on MJX from the final training state, deterministic
+  and stochastic (the study's rule: on-policy agents stochastic, off-policy deterministic; the
+  other mode reported beside it), the random policy on the same goals.
+
+Raw outputs of a finished cell land in ``<out>/<cell>/`` (``config.json``, ``tune.json``,
+``trials.csv``, ``eval.json``, ``curves.csv``, ``best_policy.npz``, ``phases.jsonl``); a cell
+whose ``eval.json`` exists is skipped, and a cell whose ``tune.json`` exists trains without
+tuning again, so a study restarted on another machine resumes from what is committed.
+``eval.study_report`` writes the page from those files alone (``--report-only``).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from eval.study import ENV1, ENV2
+from train import algos
+from train.config import ConfigError, RunConfig, apply, load_yaml, validate
+
+ENVS = {"env1": ENV1, "env2": ENV2}
+ALGOS = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "td3_her")
+"""The study's algorithms, in its row order."""
+ON_POLICY = ("a2c", "acktr", "ppo", "trpo")
+"""Evaluated stochastically, as the study's scripts did; the others deterministically."""
+CELLS_DIR = Path(__file__).with_name("study_cells")
+SEARCH_DIR = Path(__file__).with_name("search")
+FULL_RESULTS = Path("docs/results")
+"""Where the full-scale study writes by default."""
+REDUCED_RESULTS = Path("runs/study/results")
+"""Where ``--tiny`` and reduced scales write unless ``--out`` says otherwise."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Scale:
+    """How big the study is: seeds, steps, evaluation episodes and the Optuna budget."""
+
+    seeds: int = 10
+    steps: int = 200_000
+    episodes: int = 100
+    tune_trials: int = 100
+    tune_steps: int = 10_000
+    tune_batch: int = 10
+    evaluations: int = 5  # evaluation returns reported to the pruner during a trial
+    report_episodes: int = 10  # episodes of each reported evaluation
+
+
+FULL = Scale()
+"""The study's protocol."""
+TINY = Scale(
+    seeds=2,
+    steps=1,
+    episodes=5,
+    tune_trials=2,
+    tune_steps=1,
+    tune_batch=2,
+    evaluations=1,
+    report_episodes=2,
+)
+"""``--tiny``: one chunk per run and per trial, with ``TINY_SIZES``: the pipeline end to end."""
+TINY_SIZES = dict(
+    rollout_len=8,
+    updates_per_chunk=2,
+    minibatches=2,
+    epochs=1,
+    inverse_every=1,
+    hidden=(16, 16),
+    iterations_per_chunk=16,
+    batch_size=16,
+    learning_starts=8,
+    buffer_size=512,
+)
+"""Tiny sizes, each applied where the cell's config has the field (recorded in config.json)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    """One algorithm of the study on one env."""
+
+    algo: str
+    env_short: str
+
+    @property
+    def env(self) -> str:
+        return ENVS[self.env_short]
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}_{self.env_short}"
+
+    @property
+    def settings_path(self) -> Path:
+        return CELLS_DIR / f"{self.name}.yaml"
+
+    @property
+    def on_policy(self) -> bool:
+        return self.algo in ON_POLICY
+
+
+def all_cells(chosen_algos=None, chosen_envs=None) -> list[Cell]:
+    """The cells to run, on-policy ones first (minutes each), in the study's row order."""
+    for name in chosen_algos or ():
+        if name not in ALGOS:
+            raise ConfigError(f"unknown study algorithm {name!r}; the study's: {', '.join(ALGOS)}")
+    picked = [a for a in ALGOS if not chosen_algos or a in chosen_algos]
+    envs = [e for e in ENVS if not chosen_envs or e in chosen_envs]
+    order = sorted(picked, key=lambda a: a not in ON_POLICY)
+    return [Cell(a, e) for a in order for e in envs]
+
+
+def load_settings(cell: Cell) -> dict:
+    """The cell's pinned settings: algo, env, obs, env_options and every algorithm field."""
+    data = load_yaml(cell.settings_path)
+    if data.get("algo") != cell.algo or data.get("env") != cell.env:
+        raise ConfigError(f"{cell.settings_path} is not the {cell.name} cell (algo/env differ)")
+    return data
+
+
+def resolve_cell(cell: Cell, tuned: dict, run_values: dict, sizes: dict | None = None):
+    """``(run, algo_cfg)`` of a cell from its pinned file, ``tuned`` values and ``sizes``
+    (``--tiny``) only: neither the bundled ``train/hparams`` nor the platform take part."""
+    settings = load_settings(cell)
+    where = str(cell.settings_path)
+    run = RunConfig(algo=cell.algo, env=cell.env, platform="cpu")
+    run = dataclasses.replace(run, obs=settings["obs"], env_options=dict(settings["env_options"]))
+    run = apply(run, run_values, "the study's run settings")
+    cls = algos.get(cell.algo).config_class()
+    cfg = apply(cls(), settings["algo_config"], where)
+    cfg = apply(cfg, tuned, "the tuned values")
+    if sizes:
+        names = {f.name for f in dataclasses.fields(cfg)}
+        cfg = apply(cfg, {k: v for k, v in sizes.items() if k in names}, "--tiny")
+    validate(run, {}, "run config")
+    validate(cfg, {}, f"{cell.algo} config")
+    return run, cfg
+
+
+@dataclasses.dataclass(frozen=True)
+class CellResolver:
+    """``train.tune``'s trial configs for a study cell (picklable)."""
+
+    cell: Cell
+    steps: int
+    runs_dir: str
+    sizes: tuple = ()
+
+    def __call__(self, values: dict, run_name: str = ""):
+        flags = {"seeds": 1, "seed": 0, "total_steps": self.steps, "runs_dir": self.runs_dir}
+        flags["run"] = f"{self.cell.name}/{run_name}" if run_name else ""
+        return resolve_cell(self.cell, values, flags, dict(self.sizes))
+
+
+@dataclasses.dataclass
+class Study:
+    """One invocation: its scale, where runs and raw outputs go, and what it records."""
+
+    scale: Scale
+    work: Path  # run directories and Optuna storages (not committed)
+    out: Path  # raw outputs per cell (docs/results at full scale)
+    command: str
+    tiny: bool = False
+    commit: bool = False
+    time_limit: float | None = None
+    t0: float = dataclasses.field(default_factory=time.perf_counter)
+
+    @property
+    def sizes(self) -> dict:
+        return TINY_SIZES if self.tiny else {}
+
+    def time_left(self) -> bool:
+        return self.time_limit is None or time.perf_counter() - self.t0 < self.time_limit
+
+
+def device() -> str:
+    """What the phases ran on: the JAX device and, on the CPU, the cores this process may use."""
+    import jax
+
+    kind = jax.devices()[0].device_kind
+    if jax.devices()[0].platform == "cpu":
+        return f"cpu ({len(os.sched_getaffinity(0))} core(s) of {os.cpu_count()})"
+    return kind
+
+
+def git_commit() -> str:
+    """The checkout's commit (``+dirty`` when tracked files outside the results differ)."""
+    try:
+        head = subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!docs/results*"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown (not a git checkout)"
+    return head + ("+dirty" if dirty else "")
+
+
+def log_phase(out: Path, cell: Cell, phase: str, seconds: float, **extra) -> None:
+    row = {
+        "cell": cell.name,
+        "phase": phase,
+        "seconds": round(seconds, 1),
+        "device": device(),
+        "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **extra,
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "phases.jsonl", "a") as f:
+        f.write(json.dumps(row) + "\n")
+    print(f"{cell.name}: {phase} {seconds:.1f} s", flush=True)
+
+
+def tune_cell(study: Study, cell: Cell) -> dict:
+    """The cell's Optuna study (resumed from its storage), its provenance in ``tune.json`` and
+    every trial in ``trials.csv``."""
+    import optuna
+
+    from train import tune
+
+    scale = study.scale
+    tune_dir = study.work / "tune" / cell.name
+    tune_dir.mkdir(parents=True, exist_ok=True)
+    storage = f"sqlite:///{tune_dir / 'optuna.db'}"
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    opt = optuna.create_study(
+        study_name=cell.name, storage=storage, direction="maximize", load_if_exists=True
+    )
+    for t in opt.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        opt._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
+    search = SEARCH_DIR / f"{cell.algo}.yaml"
+    settings = load_settings(cell)
+    resolver = CellResolver(
+        cell, scale.tune_steps, str(tune_dir / "trials"), tuple(study.sizes.items())
+    )
+    tuning = tune.Tuning(
+        algo=cell.algo,
+        env=cell.env,
+        obs=settings["obs"],
+        study=cell.name,
+        storage=storage,
+        trials=scale.tune_trials,
+        batch=scale.tune_batch,
+        multi=False,
+        space=tune.load_space(search, cell.env, settings["obs"]),
+        fixed=[],
+        startup_trials=scale.tune_batch,  # pruning from the second round on
+        warmup_chunks=1,
+        seed=0,
+        evaluations=scale.evaluations,
+        report_episodes=scale.report_episodes,
+        resolver=resolver,
+    )
+    t0 = time.perf_counter()
+    tune.worker(tuning, scale.episodes)
+    opt = tuning.open()
+    trials = opt.get_trials(deepcopy=False)
+    states = [t.state.name for t in trials]
+    best = opt.best_trial
+    prov = {
+        "cell": cell.name,
+        "sampler": "TPE (constant_liar, seed 0)",
+        "pruner": f"median (from round 2: {scale.tune_batch} finished trials; "
+        f"{scale.evaluations} evaluations of {scale.report_episodes} episodes per trial)",
+        "objective": f"mean -d^2 return over {scale.episodes} deterministic evaluation episodes",
+        "search_space": tuning.space,
+        "trials": len(trials),
+        "complete": states.count("COMPLETE"),
+        "pruned": states.count("PRUNED"),
+        "failed": states.count("FAIL"),
+        "steps_per_trial": scale.tune_steps,
+        "round": scale.tune_batch,
+        "best_trial": best.number,
+        "best_value": best.value,
+        "best_params": _best_values(best, tuning),
+        "device": device(),
+        "wall_s": round(time.perf_counter() - t0, 1),
+    }
+    cell_out = study.out / cell.name
+    cell_out.mkdir(parents=True, exist_ok=True)
+    (cell_out / "tune.json").write_text(json.dumps(prov, indent=2) + "\n")
+    with open(cell_out / "trials.csv", "w", newline="") as f:
+        names = sorted({k for t in trials for k in t.params})
+        writer = csv.writer(f)
+        writer.writerow(["number", "state", "value", *names])
+        for t in trials:
+            writer.writerow([t.number, t.state.name, t.value, *(t.params.get(k) for k in names)])
+    return prov
+
+
+def _best_values(best, tuning) -> dict:
+    """The best trial's config values (``same_as`` entries filled in)."""
+    out = dict(best.params)
+    for name, spec in tuning.space.items():
+        if "same_as" in spec:
+            out[name] = out[spec["same_as"]]
+    return out
+
+
+def train_cell(study: Study, cell: Cell, tuned: dict):
+    """The cell's seeds trained in one program (a checkpointed, unfinished run resumes)."""
+    from train.runner import load_config, train
+
+    run_dir = study.work / cell.name
+    if (run_dir / "summary.json").is_file():
+        return load_config(run_dir)
+    if (run_dir / "checkpoints").is_dir() and (run_dir / "config.yaml").is_file():
+        run, cfg = load_config(run_dir)
+        train(run, cfg, resume=True, quiet=True)
+        return run, cfg
+    shutil.rmtree(run_dir, ignore_errors=True)  # cut off before its first checkpoint
+    flags = {
+        "seeds": study.scale.seeds,
+        "seed": 0,
+        "total_steps": study.scale.steps,
+        "run": cell.name,
+        "runs_dir": str(study.work),
+        "eval_episodes": study.scale.episodes,
+        "checkpoint_every": 10,
+        "checkpoint_interval_s": 60.0,
+    }
+    run, cfg = resolve_cell(cell, tuned, flags, study.sizes)
+    train(run, cfg, quiet=True)
+    return run, cfg
+
+
+def final_state(run_dir: Path, run, cfg):
+    """The trainer and the last checkpointed state of a finished run (every seed's row)."""
+    import jax
+
+    from train.checkpoint import Checkpointer
+    from train.common import init_batch, make_env
+
+    if hasattr(cfg, "with_budget"):
+        cfg = cfg.with_budget(run.total_steps)
+    trainer = algos.get(run.algo).load()(make_env(run.env, run.env_kwargs()), cfg)
+    keys = jax.numpy.stack([jax.random.PRNGKey(run.seed + i) for i in range(run.seeds)])
+    hyper = jax.tree.map(lambda x: jax.numpy.broadcast_to(x, (run.seeds,)), cfg.hyper())
+    like = jax.eval_shape(lambda k, h: init_batch(trainer, k, h), keys, hyper)
+    ckpt = Checkpointer(run_dir / "checkpoints")
+    try:
+        _, state = ckpt.restore(like)
+    finally:
+        ckpt.close()
+    return trainer, state, cfg
+
+
+def sampling_act(trainer, cfg):
+    """``act(params, obs, key)`` of a stochastic evaluation, ``params`` = (state, seed key):
+    the on-policy agents' Gaussian (clipped to [-1, 1], as the env clips); SAC's squashed
+    Gaussian; TD3/DDPG's deterministic action plus their Gaussian exploration noise."""
+    import jax
+    import jax.numpy as jnp
+
+    from train.common import flatten_obs
+
+    hyper = cfg.hyper()
+
+    def act(params, obs, key):
+        state, own = params
+        key = jax.random.fold_in(own, jax.random.bits(key))
+        x = trainer._normalize(state.obs_stats, flatten_obs(obs))
+        if hasattr(state, "log_std"):
+            mean = trainer.policy_net.apply(state.policy, x)
+            noise = jax.random.normal(key, mean.shape)
+            return jnp.clip(mean + jnp.exp(state.log_std) * noise, -1.0, 1.0)
+        noise = jax.random.normal(key, x.shape[:-1] + (trainer.act_dim,))
+        return trainer._explore(state, x, noise, hyper)
+
+    return act
+
+
+def evaluate_cell(run_dir: Path, run, cfg, episodes: int) -> dict:
+    """Every seed's metrics in both modes and the random policy's, on the same goals (the study's
+    −d², ``EVAL_SEED``), with the study's reach times beside ours."""
+    import jax
+
+    from eval.rollout import Evaluator, random_keys, study_env
+    from eval.study import study_reach_times
+
+    trainer, state, cfg = final_state(run_dir, run, cfg)
+    env = study_env(run.env, run.env_kwargs())
+    seeds = [run.seed + i for i in range(run.seeds)]
+    own = jax.numpy.stack([jax.random.PRNGKey(1000 + s) for s in seeds])
+    rollouts = {
+        "deterministic": Evaluator(env, trainer.act, episodes)(state),
+        "stochastic": Evaluator(env, sampling_act(trainer, cfg), episodes, noisy=True)(
+            (state, own)
+        ),
+        "random": Evaluator(env, None, episodes)(random_keys(seeds)),
+    }
+    out = {}
+    for mode, r in rollouts.items():
+        rows = {}
+        for i, (metrics, seed) in enumerate(zip(r.metrics(), seeds, strict=True)):
+            rows[str(seed)] = {**metrics, **study_reach_times(r.distances[i], r.lengths[i])}
+        out[mode] = rows
+    return out
+
+
+def _copy_curves(run_dir: Path, dest: Path) -> None:
+    """Every seed's ``curve.csv`` in one file with a leading ``seed`` column."""
+    rows, header = [], None
+    for path in sorted(run_dir.glob("seed_*/curve.csv"), key=lambda p: int(p.parent.name[5:])):
+        seed = path.parent.name.removeprefix("seed_")
+        with open(path, newline="") as f:
+            reader = csv.reader(f)
+            header = next(reader)
+            rows += [[seed, *r] for r in reader]
+    with open(dest, "w", newline="") as f:
+        writer = csv.writer(f)
+        if header:
+            writer.writerow(["seed", *header])
+        writer.writerows(rows)
+
+
+def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> Path:
+    """The cell's raw outputs (besides tune.json/trials.csv/phases.jsonl) under ``out``."""
+    run_dir = study.work / cell.name
+    dest = study.out / cell.name
+    dest.mkdir(parents=True, exist_ok=True)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    primary = "stochastic" if cell.on_policy else "deterministic"
+    steps = summary["total_steps_per_seed"]
+    config = {
+        "cell": cell.name,
+        "settings_file": f"train/study_cells/{cell.settings_path.name}",
+        "settings": load_settings(cell),
+        "tuned": tuned,
+        "tiny_sizes": study.sizes,
+        "resolved": {"run": _plain(run.to_dict()), "algo": _plain(cfg.to_dict())},
+        "scale": dataclasses.asdict(study.scale),
+        "commit": git_commit(),
+        "command": study.command,
+        "versions": json.loads((run_dir / "versions.json").read_text()),
+    }
+    (dest / "config.json").write_text(json.dumps(config, indent=2, default=str) + "\n")
+    record = {
+        "cell": cell.name,
+        "algo": cell.algo,
+        "env": cell.env,
+        "obs": run.obs,
+        "episodes": study.scale.episodes,
+        "steps_per_seed": steps,
+        "steps_asked": study.scale.steps,
+        "primary_mode": primary,
+        "train_wall_s": summary["train_wall_s"],
+        "compile_s": summary.get("compile_s"),
+        "seeds": sorted(int(s) for s in evals["deterministic"]),
+        **evals,
+    }
+    (dest / "eval.json").write_text(json.dumps(record, indent=2, default=float) + "\n")
+    _copy_curves(run_dir, dest / "curves.csv")
+    best = max(evals[primary], key=lambda s: evals[primary][s]["return"])
+    shutil.copyfile(run_dir / f"seed_{best}" / "policy.npz", dest / "best_policy.npz")
+    return dest
+
+
+def _plain(d: dict) -> dict:
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+def run_cell(study: Study, cell: Cell) -> bool:
+    """The phases of one cell that are not done yet; False once the time limit stops it."""
+    dest = study.out / cell.name
+    if (dest / "eval.json").is_file():
+        print(f"{cell.name}: done ({dest / 'eval.json'})", flush=True)
+        return True
+    if not (dest / "tune.json").is_file():
+        if not study.time_left():
+            return False
+        t0 = time.perf_counter()
+        prov = tune_cell(study, cell)
+        log_phase(dest, cell, "tune", time.perf_counter() - t0, trials=prov["trials"])
+    tuned = json.loads((dest / "tune.json").read_text())["best_params"]
+    if not study.time_left():
+        return False
+    t0 = time.perf_counter()
+    run, cfg = train_cell(study, cell, tuned)
+    log_phase(dest, cell, "train", time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    evals = evaluate_cell(study.work / cell.name, run, cfg, study.scale.episodes)
+    write_cell(study, cell, run, cfg, evals, tuned)
+    log_phase(dest, cell, "eval", time.perf_counter() - t0)
+    return True
+
+
+def commit_cell(study: Study, cell: Cell, report: Path) -> None:
+    """``git add`` the cell's raw outputs and the page and commit them (``--commit``); a busy
+    index (another git command at the same moment) is retried, a failure only warned about:
+    the files stay on disk and the next cell's commit takes them."""
+    paths = [str(study.out / cell.name), str(report)]
+    message = f"study: {cell.name} at {study.scale.seeds} seeds ({device()})"
+    for attempt in range(5):
+        add = subprocess.run(["git", "add", "--", *paths], capture_output=True, text=True)
+        done = add.returncode == 0 and (
+            subprocess.run(
+                ["git", "commit", "-q", "-m", message, "--", *paths],
+                capture_output=True,
+                text=True,
+            ).returncode
+            == 0
+        )
+        if done:
+            print(f"{cell.name}: committed", flush=True)
+            return
+        time.sleep(5.0 * (attempt + 1))
+    print(f"warning: could not commit {cell.name}'s outputs; they are in {paths[0]}", flush=True)
+
+
+def add_study_parser(sub) -> None:
+    p = sub.add_parser(
+        "study",
+        help="the study's protocol: tune, train and evaluate its 18 cells, write the page",
+        description=__doc__.split("\n\n")[0],
+    )
+    p.add_argument("--algos", nargs="+", help=f"only these ({', '.join(ALGOS)})")
+    p.add_argument("--envs", nargs="+", choices=list(ENVS), help="only these envs")
+    p.add_argument("--seeds", type=int, help="seeds per cell (default: the scale's)")
+    p.add_argument("--steps", type=int, help="env steps per seed")
+    p.add_argument("--trials", type=int, help="Optuna trials per cell")
+    p.add_argument("--episodes", type=int, help="evaluation episodes per seed")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="raw outputs per cell (default: docs/results at full scale, runs/study/results "
+        "with --tiny or any reduced setting); the page is written beside it as <out>.md",
+    )
+    p.add_argument("--work", type=Path, default=Path("runs/study"), help="run directories")
+    p.add_argument("--tiny", action="store_true", help="CPU smoke test (tiny sizes, 2 seeds)")
+    p.add_argument("--report-only", action="store_true", help="rewrite the page from --out")
+    p.add_argument("--time-limit", type=float, help="start no phase after this many seconds")
+    p.add_argument(
+        "--commit", action="store_true", help="git-commit each finished cell's outputs and page"
+    )
+
+
+def study_scale(args) -> tuple[Scale, bool]:
+    """The scale the flags ask for, and whether it is the study's full protocol."""
+    base = TINY if args.tiny else FULL
+    given = {
+        "seeds": args.seeds,
+        "steps": args.steps,
+        "tune_trials": args.trials,
+        "episodes": args.episodes,
+    }
+    for key, value in given.items():
+        if value is not None and value < 1:
+            raise ConfigError(f"--{key.removeprefix('tune_').replace('_', '-')} must be ≥ 1")
+    scale = dataclasses.replace(base, **{k: v for k, v in given.items() if v is not None})
+    return scale, scale == FULL
+
+
+def output_dir(args, full: bool) -> Path:
+    """``--out``, else ``docs/results`` for the full protocol and ``runs/study/results`` for
+    ``--tiny`` or any reduced setting: only an explicit ``--out`` writes reduced numbers into
+    tracked files."""
+    if args.out is not None:
+        return args.out
+    return FULL_RESULTS if full and not args.tiny else REDUCED_RESULTS
+
+
+def command_of(args) -> str:
+    """The ``mjx-reach study`` command line that the parsed ``args`` came from (page record)."""
+    parts = ["mjx-reach", "study"]
+    for flag in ("algos", "envs"):
+        if getattr(args, flag):
+            parts += [f"--{flag}", *getattr(args, flag)]
+    for flag in ("seeds", "steps", "trials", "episodes", "out", "time_limit"):
+        if getattr(args, flag) is not None:
+            parts += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
+    if args.work != Path("runs/study"):
+        parts += ["--work", str(args.work)]
+    parts += [f"--{flag}" for flag in ("tiny", "commit") if getattr(args, flag)]
+    return shlex.join(parts)
+
+
+def cmd_study(args) -> int:
+    from eval.study_report import study_report
+
+    scale, full = study_scale(args)
+    out = output_dir(args, full)
+    page = out.with_suffix(".md")
+    if args.report_only:
+        if not out.is_dir():
+            raise ConfigError(f"--report-only: no results directory {out}; give --out")
+        study_report(out, page)
+        print(f"wrote {page}")
+        return 0
+    if args.tiny:
+        import jax
+
+        jax.config.update("jax_platforms", "cpu")
+    study = Study(scale, args.work, out, command_of(args), args.tiny, args.commit, args.time_limit)
+    failed, stopped = [], False
+    for cell in all_cells(args.algos, args.envs):
+        try:
+            if not run_cell(study, cell):
+                stopped = True
+                print(f"time limit: stopping before {cell.name}; rerun to resume", flush=True)
+                break
+        except (ConfigError, RuntimeError, ValueError) as exc:  # keep the other cells
+            failed.append(cell.name)
+            print(f"{cell.name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            continue
+        study_report(out, page)
+        if study.commit and (out / cell.name / "eval.json").is_file():
+            commit_cell(study, cell, page)
+    if any(out.glob("*/eval.json")):
+        study_report(out, page)
+        print(f"wrote {page} from {out}")
+    if failed:
+        print(f"failed cells: {', '.join(failed)}", file=sys.stderr)
+    return 1 if failed or stopped else 0
