@@ -83,6 +83,7 @@ TINY_SIZES = dict(
     rollout_len=8,
     updates_per_chunk=2,
     minibatches=2,
+    vf_minibatches=2,
     epochs=1,
     inverse_every=1,
     hidden=(16, 16),
@@ -284,7 +285,8 @@ def tune_cell(study: Study, cell: Cell) -> dict:
         "cell": cell.name,
         "sampler": "TPE (constant_liar, seed 0)",
         "pruner": f"median (from round 2: {scale.tune_batch} finished trials; "
-        f"{scale.evaluations} evaluations of {scale.report_episodes} episodes per trial)",
+        f"up to {scale.evaluations} evaluations of {scale.report_episodes} deterministic "
+        "episodes reported per trial, spread over its chunks before the last)",
         "objective": f"mean -d^2 return over {scale.episodes} deterministic evaluation episodes",
         "search_space": tuning.space,
         "trials": len(trials),

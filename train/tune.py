@@ -256,7 +256,7 @@ def _finish(study, tuning: Tuning, trial, metrics: dict | None, pruned: bool) ->
 
 
 def _short(value) -> str:
-    return f"{value:.3g}" if isinstance(value, float) else str(value)
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def sb3_trial(study, tuning: Tuning, trial, eval_episodes: int) -> None:
