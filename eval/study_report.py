@@ -419,14 +419,16 @@ def study_report(results, out_md) -> Path:
         "Tables 1–2 (Aumjaud et al. 2020). Ours: mean ± sample std (ddof = 1) over seeds with "
         "a 95 % percentile bootstrap CI (10,000 resamples, seeded) for the return; the "
         "study's numbers are 10-seed means. Returns are the study's −d² summed over each "
-        "100-step episode; 100 evaluation episodes per seed on the goals of one evaluation "
+        "100-step episode (never ended early, as the study's code); 100 evaluation episodes "
+        "per seed on the goals of one evaluation "
         "seed. *Eval*: the study's rule — on-policy agents (A2C, ACKTR, PPO, TRPO) "
         "stochastic, off-policy agents deterministic; the other mode is in its own table.\n\n",
         "## Provenance\n\n",
         f"- Commit(s): {', '.join(f'`{c}`' for c in commits) or '–'}\n",
         f"- Command(s): {', '.join(f'`{c}`' for c in commands) or '–'}\n",
         f"- Device(s) of the phases: {', '.join(devices) or '–'}\n",
-        f"- Total time of the phases on this page: {total / 60:.1f} min\n\n",
+        f"- Total wall time of the phases on this page, each on the device named: "
+        f"{total / 60:.1f} min\n\n",
     ]
     for i, env in enumerate(ENV_LABELS, start=1):
         lines += [f"## Table {i} — {ENV_LABELS[env]}\n\n", main_table(cells, env), "\n"]

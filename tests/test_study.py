@@ -37,7 +37,9 @@ def test_every_cell_is_pinned_with_the_studys_sizes():
         run, cfg = study.resolve_cell(cell, {}, {"total_steps": 200_000})
         assert cfg.num_envs == (8 if cell.algo in ("a2c", "acktr", "ppo") else 1), cell.name
         assert run.obs == ("dict" if cell.algo.endswith("_her") else "paper")
-        assert run.env_options["reward"] == "dense" and run.env_options["episode_length"] == 100
+        options = run.env_options
+        assert options["reward"] == "dense" and options["episode_length"] == 100
+        assert options["termination"] is False  # the study's code never ended an episode early
         trainer = trainer_class(cell.algo)(make_env(run.env, run.env_kwargs()), cfg)
         per_chunk = trainer.steps_per_chunk
         steps = -(-200_000 // per_chunk) * per_chunk

@@ -1,4 +1,5 @@
 # Study cell a2c_env1: pinned, resolved from this file alone (not train/hparams).
+# Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
 # Untuned values: SB2 A2C defaults: 8 envs x 5 steps, RMSprop, constant lr 7e-4, ent 0.01, no GAE.
 # The tuned fields (train/search/a2c.yaml) replace theirs per cell.
 algo: a2c
@@ -8,7 +9,7 @@ env_options:
   reward: dense
   episode_length: 100
   dynamics: kinematic
-  termination: true
+  termination: false
   action_scale: 1.0
   ctrl_dt: 0.1
 algo_config:

@@ -1,4 +1,5 @@
 # Study cell acktr_env1: pinned, resolved from this file alone (not train/hparams).
+# Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
 # Untuned values: SB2 ACKTR defaults: 8 envs x 20 steps, lr 0.25 linear, kfac clip 0.001, vf 0.25, ent 0.01.
 # The tuned fields (train/search/acktr.yaml) replace theirs per cell.
 algo: acktr
@@ -8,7 +9,7 @@ env_options:
   reward: dense
   episode_length: 100
   dynamics: kinematic
-  termination: true
+  termination: false
   action_scale: 1.0
   ctrl_dt: 0.1
 algo_config:

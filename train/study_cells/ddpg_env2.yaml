@@ -1,4 +1,5 @@
 # Study cell ddpg_env2: pinned, resolved from this file alone (not train/hparams).
+# Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
 # Untuned values: SB2 DDPG-like: 1 env, one gradient step per env step, batch 128, actor lr 1e-4, critic lr 1e-3, tau 0.001.
 # The tuned fields (train/search/ddpg.yaml) replace theirs per cell.
 algo: ddpg
@@ -8,7 +9,7 @@ env_options:
   reward: dense
   episode_length: 100
   dynamics: kinematic
-  termination: true
+  termination: false
   action_scale: 1.0
   ctrl_dt: 0.1
 algo_config:

@@ -1,4 +1,5 @@
 # Study cell ppo_env1: pinned, resolved from this file alone (not train/hparams).
+# Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
 # Untuned values: SB2 PPO2 defaults: 8 envs x 128 steps, 4 minibatches x 4 epochs, lr 2.5e-4 constant, clip 0.2 (value clipped too), ent 0.01.
 # The tuned fields (train/search/ppo.yaml) replace theirs per cell.
 algo: ppo
@@ -8,7 +9,7 @@ env_options:
   reward: dense
   episode_length: 100
   dynamics: kinematic
-  termination: true
+  termination: false
   action_scale: 1.0
   ctrl_dt: 0.1
 algo_config:

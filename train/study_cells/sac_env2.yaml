@@ -1,4 +1,5 @@
 # Study cell sac_env2: pinned, resolved from this file alone (not train/hparams).
+# Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
 # Untuned values: SB2 SAC defaults: 1 env, one gradient step per env step, batch 64, lr 3e-4, auto entropy.
 # The tuned fields (train/search/sac.yaml) replace theirs per cell.
 algo: sac
@@ -8,7 +9,7 @@ env_options:
   reward: dense
   episode_length: 100
   dynamics: kinematic
-  termination: true
+  termination: false
   action_scale: 1.0
   ctrl_dt: 0.1
 algo_config:

@@ -1,4 +1,5 @@
 # Study cell td3_her_env2: pinned, resolved from this file alone (not train/hparams).
+# Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
 # Untuned values: SB2 HER around TD3: future strategy, 4 sampled goals; TD3 defaults.
 # The tuned fields (train/search/td3_her.yaml) replace theirs per cell.
 algo: td3_her
@@ -8,7 +9,7 @@ env_options:
   reward: dense
   episode_length: 100
   dynamics: kinematic
-  termination: true
+  termination: false
   action_scale: 1.0
   ctrl_dt: 0.1
 algo_config:

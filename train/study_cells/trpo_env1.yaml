@@ -1,4 +1,5 @@
 # Study cell trpo_env1: pinned, resolved from this file alone (not train/hparams).
+# Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
 # Untuned values: SB2 TRPO defaults: 1 env x 1024 steps, max_kl 0.01, cg 10 iters damping 0.01, lam 0.98, vf 3 epochs lr 3e-4.
 # The tuned fields (train/search/trpo.yaml) replace theirs per cell.
 algo: trpo
@@ -8,7 +9,7 @@ env_options:
   reward: dense
   episode_length: 100
   dynamics: kinematic
-  termination: true
+  termination: false
   action_scale: 1.0
   ctrl_dt: 0.1
 algo_config:
