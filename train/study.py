@@ -184,6 +184,7 @@ class Study:
     commit: bool = False
     time_limit: float | None = None
     t0: float = dataclasses.field(default_factory=time.perf_counter)
+    code: str = dataclasses.field(default_factory=lambda: git_commit())  # at start: the code run
 
     @property
     def sizes(self) -> dict:
@@ -455,7 +456,7 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
         "tiny_sizes": study.sizes,
         "resolved": {"run": _plain(run.to_dict()), "algo": _plain(cfg.to_dict())},
         "scale": dataclasses.asdict(study.scale),
-        "commit": git_commit(),
+        "commit": study.code,
         "command": study.command,
         "versions": json.loads((run_dir / "versions.json").read_text()),
     }
