@@ -178,3 +178,19 @@ def test_rerun_skips_finished_cells_and_report_only_rebuilds_the_page_byte_for_b
     assert "# The study's protocol on mjx-reach: 1 of 18 cells at 2 seeds" in text
     assert "| **mjx-reach, study protocol PPO** | stoch. | 2 |" in text
     assert "| study (paper) PPO | study's | 10 | -0.140 |" in text and "## Deviations" in text
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--algos", "ppo2"], ["unknown study algorithm 'ppo2'", "td3_her"]),
+        (["--seeds", "0"], ["--seeds must be ≥ 1"]),
+        (["--report-only", "--out", "{tmp}/none"], ["no results directory", "--out"]),
+    ],
+)
+def test_study_refuses_bad_input(tmp_path, capsys, args, words):
+    argv = ["study", "--work", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]
+    code = cli.main([*argv, *(a.replace("{tmp}", str(tmp_path)) for a in args)])
+    err = capsys.readouterr().err
+    assert code != 0 and all(w in err for w in words), err
+    assert not (tmp_path / "out").exists() and not (tmp_path / "runs").exists()
