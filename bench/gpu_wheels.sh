@@ -4,7 +4,7 @@
 # The GPU image already holds jax, jaxlib, flax, optax, numpy, scipy, absl-py, etils, orbax-checkpoint,
 # tensorstore, pillow, jinja2, pyyaml, protobuf and packaging; absl-py and etils are carried anyway,
 # pinned to the versions the CPU venv tests with, because mujoco-mjx 3.17 needs recent ones.
-# optuna and its needs tune the study (bench/benchmark_study.py); gymnasium and SB3 give its SB3
+# optuna and its needs tune the study (mjx-reach study); gymnasium and SB3 give its SB3
 # rows (the image's torch runs them). Left out on purpose: pybullet (a 100 MiB wheel: the study's
 # PyBullet transfer rows are evaluated on the CPU machine from the policy files that come back),
 # mujoco-studio and pyopengl (rendering only; mujoco imports without them), flask/flask-cors
