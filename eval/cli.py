@@ -6,6 +6,7 @@ This module imports nothing heavy at load time, so building the parser stays fas
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from mjx_reach.errors import ConfigError
@@ -69,15 +70,18 @@ def add_robustness_parser(sub) -> None:
 def cmd_eval(args) -> int:
     from eval.evaluate import evaluate_run, load_run, policy_run
     from eval.report import write_eval
+    from train.rundir import run_path, writer
 
-    if args.run:
-        run = load_run(args.runs_dir / args.run, env=args.env)
-        out = args.runs_dir / args.run / "eval"
+    if args.run is not None:  # it writes into the run: as its one writer (train.rundir)
+        run_dir = run_path(args.runs_dir, args.run)
+        run = load_run(run_dir, env=args.env)
+        out, lock = run_dir / "eval", writer(run_dir)
     else:
         run = policy_run(args.policy, env=args.env)
-        out = args.policy.parent / "eval"
-    result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=_eval_seed(args))
-    _print_table(*write_eval(result, out))
+        out, lock = args.policy.parent / "eval", contextlib.nullcontext()
+    with lock:
+        result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=_eval_seed(args))
+        _print_table(*write_eval(result, out))
     return 0
 
 

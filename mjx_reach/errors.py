@@ -3,13 +3,27 @@
 Every option a user can type (CLI flags, ``--set``, hyperparameter YAML, ``mjx_reach.make`` and
 ``gymnasium.make`` keywords) is checked when it is read; a bad one raises :class:`ConfigError`
 whose message is one line naming the key, the value, what is allowed and where it came from.
-CLIs print ``error: <message>`` and exit 2 for it instead of a traceback.
+CLIs print ``error: <message>`` and exit 2 for it (and for the few other input errors of
+``BAD_INPUT_TYPES``) instead of a traceback; ``io_error_line`` is the one line for a failed
+write (disk full, I/O error), naming the path and the free space left there.
 """
 
 from __future__ import annotations
 
 import difflib
+import errno
+import shutil
+import sys
 from collections.abc import Iterable
+from pathlib import Path
+
+BAD_INPUT_TYPES = (
+    ("hardware.policy", "PolicyFileError"),
+    ("hardware.config", "ConfigError"),
+    ("eval.robot", "RobotLogError"),
+)
+"""The project's other exception types for bad user input (``module``, ``class``): modules that
+cannot import ``mjx_reach`` (``hardware/``) or raise them for files a user names."""
 
 
 class ConfigError(ValueError):
@@ -25,6 +39,8 @@ class ConfigError(ValueError):
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
     """``" (did you mean 'gamma'?)"`` for the closest of ``choices``, or ``""`` if none is close."""
+    if len(str(word)) > 100:
+        return ""
     close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
@@ -34,6 +50,48 @@ def unknown_key(key: str, choices: Iterable[str], where: str, what: str = "key")
     choices = sorted(str(c) for c in choices)
     hint = did_you_mean(key, choices)
     return ConfigError(
-        f"unknown {what} {key!r} in {where}{hint}; valid {what}s: {', '.join(choices)}",
+        f"unknown {what} {shorten(key)} in {where}{hint}; valid {what}s: {', '.join(choices)}",
         key=str(key),
     )
+
+
+def is_bad_input(exc: BaseException) -> bool:
+    """True for a ``ConfigError`` or another of the project's bad-input types, whose message
+    names the problem; anything else is a bug or an environment failure, not the user's."""
+    if isinstance(exc, ConfigError):
+        return True
+    for module, name in BAD_INPUT_TYPES:  # raised only once their module is imported
+        cls = getattr(sys.modules.get(module), name, None)
+        if cls is not None and isinstance(exc, cls):
+            return True
+    return False
+
+
+def shorten(value, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters: messages quote a prefix of long input."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[:limit]}… ({len(text):,} characters)"
+
+
+def free_space(path) -> str:
+    """Free space on the filesystem of ``path`` (its nearest existing parent), e.g. ``"12 MiB"``."""
+    folder = Path(path).absolute()
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        return "unknown"
+    for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if free >= scale:
+            return f"{free / scale:.1f} {unit}"
+    return f"{free} bytes"
+
+
+def io_error_line(exc: OSError) -> str:
+    """One line for a failed read or write: the path, the reason and the free space there."""
+    path = exc.filename or "(unknown path)"
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    name = errno.errorcode.get(exc.errno or 0)
+    code = f" [{name}]" if name else ""
+    return f"{path}: {reason}{code}; {free_space(path)} free on its filesystem"

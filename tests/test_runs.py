@@ -84,12 +84,19 @@ def test_existing_name_is_refused_and_overwrite_starts_clean(finished, tmp_path,
 
 
 def test_failed_start_removes_what_it_created(tmp_path, monkeypatch, capsys):
+    """A bug (any exception but the project's input errors) is no bad input: exit 70, one
+    line naming the saved traceback, and the half-made run is gone."""
+
     def broken(*args, **kwargs):
         raise ValueError("the trainer could not start")
 
     monkeypatch.setattr(loop, "train", broken)
-    assert _train(tmp_path, "broken") == 2
-    assert "could not start" in capsys.readouterr().err
+    assert _train(tmp_path, "broken") == runner.EXIT_INTERNAL
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "internal error (ValueError: the trainer could not start)" in err[0]
+    saved = Path(err[0].rsplit("the traceback is in ", 1)[1])
+    assert "raise ValueError" in saved.read_text() and "Traceback" in saved.read_text()
+    saved.unlink()
     assert not (tmp_path / "broken").exists()
 
 

@@ -6,13 +6,17 @@ fails (a truncated, deleted, rewritten or bit-flipped file, an emptied directory
 digest) is moved to ``checkpoints/corrupt/<step>`` with a one-line warning, so ``latest()`` and
 ``restore()`` use the newest intact step and a later save of that step number starts clean.
 In a multi-process run every process writes its shards and the primary alone the digests and
-the moves (``train.parallel``).
+the moves (``train.parallel``). A save that fails for want of space or an I/O error removes what
+it wrote of its step and raises an ``OSError`` naming that step's directory; the steps saved
+before it stay intact.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -20,13 +24,21 @@ from pathlib import Path
 import jax
 import orbax.checkpoint as ocp
 
+from mjx_reach.errors import ConfigError
 from train import parallel
 
 DIGEST = "mjx_reach_digest.json"
 CORRUPT = "corrupt"
+IO_FAILURES = {
+    "No space left": errno.ENOSPC,
+    "Disk quota exceeded": errno.EDQUOT,
+    "Read-only file system": errno.EROFS,
+    "Input/output error": errno.EIO,
+}
+"""Words of a storage failure in an error Orbax or TensorStore raises as another type."""
 
 
-class CheckpointError(ValueError):
+class CheckpointError(ConfigError):
     """No usable checkpoint: the message says which steps were bad and why, in one line."""
 
 
@@ -115,6 +127,29 @@ class Checkpointer:
         return bad
 
     def save(self, step: int, state) -> None:
+        """Save ``state`` as ``step``, with its digest; an ``OSError`` naming the step's
+        directory if storage fails (what was written of the step is removed)."""
+        try:
+            self._save(step, state)
+        except Exception as exc:
+            code = exc.errno if isinstance(exc, OSError) else None
+            code = code or next((c for w, c in IO_FAILURES.items() if w in str(exc)), None)
+            if code is None:
+                raise
+            if parallel.is_primary():
+                self._discard(step)
+            where = self.directory / str(step)
+            raise OSError(code, os.strerror(code), str(where)) from exc
+
+    def _discard(self, step: int) -> None:
+        """Remove the parts of an unfinished save of ``step`` (it has no digest yet)."""
+        parts = [p for p in self.directory.glob(f"{step}.*") if "tmp" in p.name]
+        if not (self.directory / str(step) / DIGEST).exists():
+            parts.append(self.directory / str(step))
+        for part in parts:
+            shutil.rmtree(part, ignore_errors=True)
+
+    def _save(self, step: int, state) -> None:
         if step in self.manager.all_steps():  # a step of a run resumed from before it
             self.manager.delete(step)
         self.manager.save(step, args=ocp.args.StandardSave(state), force=True)

@@ -6,12 +6,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from mjx_reach.errors import io_error_line, is_bad_input
 from train import platform
 from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
+from train.rundir import check_name, run_path
 from train.tune import add_tune_parser, cmd_tune
 
 TRAIN_EPILOG = """\
-a run name that exists is refused unless --resume continues it or --overwrite starts it again.
+a run name is one path component (letters, digits, '.', '_', '-'); one that exists is refused
+unless --resume continues it or --overwrite starts it again (--overwrite deletes only a run
+made by mjx-reach). One process writes a run at a time: a second is refused, naming the first.
 Ctrl-C stops after the running chunk (twice: at once), keeps the last checkpoint, exports its
 policies and prints the command that resumes the run.
 
@@ -76,12 +80,14 @@ def cmd_train(args) -> int:
         from train.parallel import initialize_distributed
 
         initialize_distributed()
+    if args.run is not None:
+        check_name(args.run)
     if args.resume:
         if not args.run:
             raise ConfigError("--resume needs --run NAME of the run to continue")
         if args.overwrite:
             raise ConfigError("--resume and --overwrite exclude each other: pick one")
-        run_dir = Path(args.runs_dir or "runs") / args.run
+        run_dir = run_path(args.runs_dir or "runs", args.run)
         overrides = parse_set(args.set)
         if args.steps is not None:
             overrides["total_steps"] = args.steps
@@ -208,6 +214,8 @@ def add_render_parsers(sub) -> None:
 def cmd_render(args) -> int:
     from mjx_reach.render import cli
 
+    if args.run is not None:  # it writes runs/<RUN>/render/
+        run_path(args.runs_dir, args.run)
     return cli(args)
 
 
@@ -255,20 +263,49 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    from train.runner import EXIT_BAD_INPUT, EXIT_INTERRUPTED, RunStopped
+    """Run one subcommand; its exit code (``train.runner.EXIT_CODES``): every failure ends in
+    one line on stderr, never a traceback (a bug's is saved to a file the line names)."""
+    from train.runner import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_IO, RunStopped
 
     args = build_parser().parse_args(argv)
+    name = f"mjx-reach {args.command}"
     try:
         return COMMANDS[args.command](args)
     except RunStopped as exc:
-        print(f"mjx-reach {args.command}: {exc}", file=sys.stderr)
+        print(f"{name}: {exc}", file=sys.stderr)
         return exc.code
     except KeyboardInterrupt:  # train and tune say what they kept (RunStopped); others stop
-        print(f"mjx-reach {args.command}: interrupted", file=sys.stderr)
+        print(f"{name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ConfigError, ValueError, FileNotFoundError) as exc:
-        print(f"mjx-reach {args.command}: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+    except Exception as exc:
+        if is_bad_input(exc):
+            print(f"{name}: error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        if isinstance(exc, OSError):
+            print(f"{name}: error: {io_error_line(exc)}", file=sys.stderr)
+            return EXIT_IO
+        saved = _save_traceback(args.command)
+        what = (str(exc).strip().splitlines() or [""])[0][:200]
+        print(
+            f"{name}: internal error ({type(exc).__name__}: {what}); this is a bug in mjx-reach, "
+            f"not in your input: the traceback is in {saved}",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+
+
+def _save_traceback(command: str) -> str:
+    """Write the traceback being handled to a temporary file; its path (or why not)."""
+    import tempfile
+    import traceback
+
+    try:
+        fd, path = tempfile.mkstemp(prefix=f"mjx-reach-{command}-", suffix=".traceback.txt")
+        with open(fd, "w") as f:
+            f.write(f"mjx-reach {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+    except OSError as exc:
+        return f"(nowhere: it could not be saved: {exc.strerror or exc})"
+    return path
 
 
 if __name__ == "__main__":

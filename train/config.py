@@ -18,7 +18,7 @@ from pathlib import Path
 
 import yaml
 
-from mjx_reach.errors import ConfigError, did_you_mean, unknown_key
+from mjx_reach.errors import ConfigError, did_you_mean, shorten, unknown_key
 from mjx_reach.registry import ENVS, env_config
 from mjx_reach.task import OBS_LAYOUTS, ReachConfig
 from train import her, platform
@@ -238,7 +238,8 @@ def _check_field(obj, f: dataclasses.Field, origin: dict, what: str) -> None:
     if check is None:
         if isinstance(value, float) and not math.isfinite(value):
             raise ConfigError(
-                f"{f.name}={value!r} in the {what} must be a finite number{where}", key=f.name
+                f"{f.name}={shorten(value)} in the {what} must be a finite number{where}",
+                key=f.name,
             )
         return
     if not check.accepts(value):
@@ -248,7 +249,7 @@ def _check_field(obj, f: dataclasses.Field, origin: dict, what: str) -> None:
         if isinstance(value, tuple):
             rule = f"a {'non-empty ' if check.nonempty else ''}list of values {rule}"
         raise ConfigError(
-            f"{f.name}={shown!r} in the {what} is not allowed: {f.name} must be "
+            f"{f.name}={shorten(shown)} in the {what} is not allowed: {f.name} must be "
             f"{rule}{hint}{where}",
             key=f.name,
         )
@@ -333,7 +334,8 @@ def _coerce(name: str, value, annotation, where: str):
         kind = getattr(annotation, "__name__", str(annotation))
         kind = "list of whole numbers" if tuple in (origin, annotation) else kind
         kind = {"int": "whole number", "float": "number", "bool": "true/false"}.get(kind, kind)
-        raise ConfigError(f"{name}={value!r} is not a {kind} (from {where})", key=name) from None
+        message = f"{name}={shorten(value)} is not a {kind} (from {where})"
+        raise ConfigError(message, key=name) from None
     return value
 
 
@@ -359,16 +361,52 @@ def apply(obj, values: dict, where: str, origin: dict | None = None):
     return new
 
 
-def load_yaml(path: Path) -> dict:
+MAX_YAML_CHARS = 1 << 20
+"""The most characters of YAML read from one file or ``--set`` value."""
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """PyYAML's safe loader without aliases (``*name``, ``<<: *name``): what a document builds
+    is then bounded by its length (an alias bomb of a few hundred characters is refused)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(
+                None, None, f"YAML aliases (*{event.anchor}) are not accepted", event.start_mark
+            )
+        return super().compose_node(parent, index)
+
+
+def parse_yaml(text: str, where: str):
+    """``text`` (read from ``where``) parsed as YAML, bounded: at most ``MAX_YAML_CHARS``
+    characters, no aliases, safe tags only; a ``ConfigError`` quoting a short part otherwise."""
+    if len(text) > MAX_YAML_CHARS:
+        raise ConfigError(f"{where} is longer than {MAX_YAML_CHARS:,} characters: not read")
     try:
-        data = yaml.safe_load(Path(path).read_text()) or {}
+        return yaml.load(text, Loader=_NoAliasLoader)
     except yaml.YAMLError as exc:
-        first = str(exc).strip().splitlines()
-        raise ConfigError(f"{path} is not valid YAML: {' '.join(first[:3])}") from None
+        reason = " ".join(str(exc).strip().splitlines()[:3])[:200]
+        raise ConfigError(f"{where} is not valid YAML: {reason}") from None
+    except RecursionError:
+        raise ConfigError(f"{where} nests too deeply to be a configuration") from None
+
+
+def read_text(path: Path, what: str = "file") -> str:
+    """The text of ``path``, at most ``MAX_YAML_CHARS`` characters, or a ``ConfigError``."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            text = f.read(MAX_YAML_CHARS + 1)
     except FileNotFoundError:
-        raise ConfigError(f"no hyperparameter file at {path}") from None
+        raise ConfigError(f"no {what} at {path}") from None
     except (IsADirectoryError, UnicodeDecodeError, PermissionError) as exc:
-        raise ConfigError(f"cannot read hyperparameter file {path}: {exc}") from None
+        raise ConfigError(f"cannot read {what} {path}: {shorten(str(exc), 200)}") from None
+    return text
+
+
+def load_yaml(path: Path, what: str = "hyperparameter file") -> dict:
+    """The mapping in the YAML file ``path`` (bounded: ``parse_yaml``)."""
+    data = parse_yaml(read_text(path, what), str(path)) or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path} must hold a mapping of keys to values")
     return data
@@ -483,18 +521,15 @@ def parse_set(items: list[str]) -> dict:
     out = {}
     for item in items:
         if "=" not in item:
-            raise ConfigError(f"--set expects key=value, got {item!r}")
+            raise ConfigError(f"--set expects key=value, got {shorten(item)}")
         key, value = item.split("=", 1)
         if not key.strip() or not value.strip():
-            raise ConfigError(f"--set expects key=value with both parts, got {item!r}")
+            raise ConfigError(f"--set expects key=value with both parts, got {shorten(item)}")
         try:
-            out[key.strip()] = yaml.safe_load(value)
-        except yaml.YAMLError as exc:
-            problem = getattr(exc, "problem", None) or "not a YAML value"
+            out[key.strip()] = parse_yaml(value, f"--set {shorten(item)}")
+        except ConfigError as exc:
             raise ConfigError(
-                f"--set {item!r}: the value is not valid YAML ({problem}); quote strings, "
-                "write lists as [64, 64]",
-                key=key.strip(),
+                f"{exc}; quote strings, write lists as [64, 64]", key=key.strip()
             ) from None
     return out
 

@@ -10,11 +10,14 @@ import numpy as np
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from train.rundir import naming
+
 CURVE = "curve.csv"
 
 
 class CurveLogger:
-    """Appends one row per chunk to ``seed_<k>/curve.csv`` and to TensorBoard event files."""
+    """Appends one row per chunk to ``seed_<k>/curve.csv`` and to TensorBoard event files
+    (flushed with each row, so a failed write surfaces here, naming its path)."""
 
     def __init__(self, run_dir: Path, seeds: list[int], resume_step: int | None = None):
         from tensorboardX import SummaryWriter
@@ -35,7 +38,7 @@ class CurveLogger:
             rows = list(csv.DictReader(f))
         if not rows:
             return
-        keep = [r for r in rows if float(r["env_steps"]) <= step]
+        keep = [r for r in rows if _step_of(r) <= step]  # a row cut short by a full disk: dropped
         with open(path, "w", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(rows[0]))
             writer.writeheader()
@@ -44,19 +47,29 @@ class CurveLogger:
     def log(self, seed: int, row: dict) -> None:
         path = self.paths[seed]
         new = not path.exists() or path.stat().st_size == 0
-        with open(path, "a", newline="") as f:
+        with naming(path), open(path, "a", newline="") as f:
             writer = csv.DictWriter(f, fieldnames=list(row))
             if new:
                 writer.writeheader()
             writer.writerow(row)
         step = int(row["env_steps"])
-        for key, value in row.items():
-            if key != "env_steps" and isinstance(value, float) and math.isfinite(value):
-                self.writers[seed].add_scalar(key, value, step)
+        with naming(path.parent / "tb"):
+            for key, value in row.items():
+                if key != "env_steps" and isinstance(value, float) and math.isfinite(value):
+                    self.writers[seed].add_scalar(key, value, step)
+            self.writers[seed].flush()
 
     def close(self) -> None:
         for writer in self.writers.values():
             writer.close()
+
+
+def _step_of(row: dict) -> float:
+    """A curve row's env step, or infinity for a row that is not whole."""
+    try:
+        return float(row["env_steps"]) if None not in row.values() else math.inf
+    except (TypeError, ValueError):
+        return math.inf
 
 
 def status_text(metrics: dict, rate: float | None = None) -> str:

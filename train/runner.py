@@ -8,12 +8,15 @@ in the same evaluation (the study's −d², ``EVAL_SEED``'s goals), policy files
 
 A run directory holds one run only: an existing one is refused unless resumed (``resume``) or
 started again (``overwrite``), and a start that fails before anything is worth keeping removes
-what it created. Ctrl-C and non-finite values end the run with ``RunStopped``: the last good
-checkpoint is kept, its policies are exported and the message says how to resume.
+what it created. Its name stays a name inside the runs root, one process writes it at a time
+and ``--overwrite`` deletes only a marked run (``train.rundir``). Ctrl-C, non-finite values and
+a failed write (disk full) end the run with ``RunStopped``: the last good checkpoint is kept,
+(but for a failed write) its policies are exported, and the message says how to resume.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import operator
@@ -32,23 +35,28 @@ import numpy as np
 import yaml
 
 from hardware.metrics import over_seeds
-from mjx_reach.errors import ConfigError
-from train import algos, loop, parallel
-from train.checkpoint import Checkpointer
+from mjx_reach.errors import ConfigError, io_error_line
+from train import algos, loop, parallel, rundir
+from train.checkpoint import DIGEST, Checkpointer
 from train.common import init_batch, make_env
-from train.config import RunConfig, apply, split, validate
+from train.config import RunConfig, apply, parse_yaml, read_text, split, validate
 from train.export import export_policy
 from train.logger import CurveLogger, progress_bar, status_text
 from train.loop import NonFiniteError
 
 EXIT_OK = 0
-EXIT_BAD_INPUT = 2  # a ConfigError: bad flag, key, value or file
+EXIT_BAD_INPUT = 2  # a ConfigError: bad flag, key, value or file, or a run another process writes
 EXIT_NON_FINITE = 3  # the NaN guard stopped training (last good checkpoint kept)
+EXIT_INTERNAL = 70  # a bug: any other exception (traceback saved to a file)
+EXIT_IO = 74  # a read or write failed (disk full, I/O error): last good checkpoint kept
 EXIT_INTERRUPTED = 130  # Ctrl-C (last checkpoint kept)
 EXIT_CODES = {
     EXIT_OK: "success (or a finished run: nothing to do)",
-    EXIT_BAD_INPUT: "bad input: the one-line message names it and the fix",
+    EXIT_BAD_INPUT: "bad input: the one-line message names it and the fix (also: the run is "
+    "being written by another process, named)",
     EXIT_NON_FINITE: "training produced NaN/inf: last good checkpoint kept, policies exported",
+    EXIT_INTERNAL: "internal error (a bug): one line and the path of the saved traceback",
+    EXIT_IO: "disk full or I/O error: the path and its free space; last good checkpoint kept",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C): last checkpoint kept, policies exported",
 }
 
@@ -82,8 +90,9 @@ def default_run_name(run: RunConfig) -> str:
 
 def run_dir_of(run: RunConfig) -> Path:
     """Where ``run`` lives: one directory for all processes of a multi-process run (on a
-    filesystem they share); the primary writes its files, each process its checkpoint shards."""
-    return Path(run.runs_dir) / run.run
+    filesystem they share); the primary writes its files, each process its checkpoint shards.
+    A ``ConfigError`` for a name that is not one or a directory linked out of the runs root."""
+    return rundir.run_path(run.runs_dir, run.run)
 
 
 def resume_command(run: RunConfig) -> str:
@@ -105,7 +114,16 @@ def save_config(run_dir: Path, run: RunConfig, algo_cfg, changes: list | None = 
     data = {"run": run.to_dict(), "algo": _plain(algo_cfg.to_dict())}
     if changes:
         data["changes"] = changes
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    text = yaml.dump(data, Dumper=_NoAliasDumper, sort_keys=False)
+    rundir.write_text(run_dir / "config.yaml", text)
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """Writes a value seen twice in full: a run's config.yaml holds no aliases, which the
+    bounded loader (``train.config.parse_yaml``) refuses."""
+
+    def ignore_aliases(self, data) -> bool:
+        return True
 
 
 def load_config(run_dir: Path):
@@ -130,10 +148,9 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
     if not path.is_file():
         raise ConfigError(f"{run_dir} has no config.yaml: not a run directory to resume")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        first = str(exc).strip().splitlines()[0]
-        raise ConfigError(f"{path} is not valid YAML ({first}): start the run again") from None
+        data = parse_yaml(read_text(path, "run config"), str(path))
+    except ConfigError as exc:
+        raise ConfigError(f"{exc}: start the run again with --overwrite") from None
     if not isinstance(data, dict) or not isinstance(data.get("run"), dict):
         raise ConfigError(
             f"{path} is empty or not a run config: start the run again with --overwrite"
@@ -182,10 +199,36 @@ def train(
     """
     algo = algos.get(run.algo)
     run_dir = run_dir_of(run)
-    created, remove = not resume, False
     if resume and not run_dir.is_dir():
         raise ConfigError(f"no run directory {run_dir} to resume: check --run and --runs-dir")
-    if not resume and run_dir.exists() and any(run_dir.iterdir()):
+    run_dir.mkdir(parents=True, exist_ok=True)
+    primary = parallel.is_primary()  # writes for the run's other processes too
+    with rundir.writer(run_dir) if primary else contextlib.nullcontext():
+        _claim(run_dir, resume, overwrite)
+        try:
+            if algo.is_jax:
+                return _train_jax(run, algo_cfg, run_dir, resume, quiet, changes)
+            if resume:
+                raise ConfigError(
+                    f"{run_dir} is an SB3 baseline run; --resume covers the JAX trainers only: "
+                    "start it again with --overwrite"
+                )
+            return _train_sb3(run, algo_cfg, run_dir, quiet)
+        except RunStopped:
+            raise
+        except BaseException as exc:
+            if not resume and primary and not _has_checkpoint(run_dir):
+                shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing
+            if isinstance(exc, OSError):
+                raise _write_failed(run, run_dir, exc) from None
+            raise
+
+
+def _claim(run_dir: Path, resume: bool, overwrite: bool) -> None:
+    """Make ``run_dir`` (locked by the primary) this run's: refuse a run that exists unless
+    resumed or overwritten, clear it for ``overwrite``, mark it as a run."""
+    remove = False
+    if not resume and rundir.occupied(run_dir):
         if not overwrite:
             raise ConfigError(
                 f"run directory {run_dir} already exists: --resume continues it, --overwrite "
@@ -193,25 +236,26 @@ def train(
             )
         remove = True
     parallel.sync("run directory checked")  # by every process, before the primary changes it
-    if remove and parallel.is_primary():
-        shutil.rmtree(run_dir)
+    if parallel.is_primary():
+        if remove:
+            rundir.clear(run_dir)
+        rundir.mark(run_dir)
     parallel.sync("run directory cleared")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    try:
-        if algo.is_jax:
-            return _train_jax(run, algo_cfg, run_dir, resume, quiet, changes)
-        if resume:
-            raise ConfigError(
-                f"{run_dir} is an SB3 baseline run; --resume covers the JAX trainers only: "
-                "start it again with --overwrite"
-            )
-        return _train_sb3(run, algo_cfg, run_dir, quiet)
-    except RunStopped:
-        raise
-    except BaseException:
-        if created and parallel.is_primary() and not _has_checkpoint(run_dir):
-            shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing behind
-        raise
+
+
+def _write_failed(run: RunConfig, run_dir: Path, exc: OSError) -> RunStopped:
+    """The one line for a write that failed (disk full, I/O error): where, the free space
+    there, and what was kept."""
+    steps = [
+        int(p.parent.name)
+        for p in (run_dir / "checkpoints").glob(f"*/{DIGEST}")
+        if p.parent.name.isdigit()
+    ]
+    if steps:
+        kept = f"checkpoint {max(steps)} is intact: free space, then {resume_command(run)}"
+    else:
+        kept = "no checkpoint was kept: free space and start the run again"
+    return RunStopped(f"error: {io_error_line(exc)}; {kept}", EXIT_IO)
 
 
 def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes) -> dict:
@@ -246,7 +290,7 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
     if primary and (not resume or changes):
         save_config(run_dir, run, algo_cfg, changes)
     if primary and not resume:
-        (run_dir / "versions.json").write_text(json.dumps(versions(), indent=2))
+        rundir.write_text(run_dir / "versions.json", json.dumps(versions(), indent=2))
 
     hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (len(seeds),)), algo_cfg.hyper())
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
@@ -386,22 +430,23 @@ def _export(run, trainer, state, seeds, run_dir, per_seed: dict, train_wall=None
         metrics = dict(per_seed.get(seed, {}))
         if train_wall is not None:
             metrics["train_wall_s"] = train_wall
-        export_policy(
-            run_dir / f"seed_{seed}" / "policy.npz",
-            trainer.export(jax.tree.map(operator.itemgetter(i), state)),
-            algorithm=run.algo,
-            seed=seed,
-            env_name=run.env,
-            env_kwargs=run.env_kwargs(),
-            metrics=metrics,
-        )
+        with rundir.naming(run_dir / f"seed_{seed}" / "policy.npz") as path:
+            export_policy(
+                path,
+                trainer.export(jax.tree.map(operator.itemgetter(i), state)),
+                algorithm=run.algo,
+                seed=seed,
+                env_name=run.env,
+                env_kwargs=run.env_kwargs(),
+                metrics=metrics,
+            )
 
 
 def _train_sb3(run, algo_cfg, run_dir: Path, quiet: bool) -> dict:
     from train import sb3
 
     save_config(run_dir, run, algo_cfg)
-    (run_dir / "versions.json").write_text(json.dumps(sb3.versions(), indent=2))
+    rundir.write_text(run_dir / "versions.json", json.dumps(sb3.versions(), indent=2))
     planned = sb3.planned_steps(run.algo, algo_cfg, run.total_steps)
     if planned != run.total_steps:
         print(
@@ -450,7 +495,7 @@ def write_summary(run, algo_cfg, run_dir: Path, per_seed: dict, train_wall, step
         "algo_config": _plain(dataclasses.asdict(algo_cfg)),
     }
     if parallel.is_primary():
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+        rundir.write_text(run_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     return summary
 
 
@@ -460,7 +505,7 @@ def _has_checkpoint(run_dir: Path) -> bool:
 
 def _write_wall(run_dir: Path, wall: float) -> None:
     if parallel.is_primary():
-        (run_dir / "wall_time.json").write_text(json.dumps({"train_wall_s": wall}))
+        rundir.write_text(run_dir / "wall_time.json", json.dumps({"train_wall_s": wall}))
 
 
 def _prior_wall(run_dir: Path) -> float:

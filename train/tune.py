@@ -15,6 +15,12 @@ and a rerun resumes it: ``--trials`` is the study's total (running trials count,
 overshoot it). JAX algorithms train ``--batch`` trials in one compiled program (the config's
 dynamic fields vmapped; the search space may then hold dynamic fields only). The best values are
 written as a hyperparameter YAML for ``mjx-reach train --hparams``.
+
+Trials never strand: a worker records a heartbeat for each of its trials every ``--heartbeat``
+seconds (Optuna's RDB heartbeat); a running trial whose heartbeat is ``GRACE`` intervals old
+belongs to a killed worker, and the living ones fail it and run it again (Optuna's retry
+callback), so a killed worker costs its trial's work, nothing more. Workers end once the study
+holds ``--trials`` finished ones and none is running.
 """
 
 from __future__ import annotations
@@ -23,7 +29,12 @@ import argparse
 import contextlib
 import dataclasses
 import math
+import os
+import socket
+import threading
 import time
+import warnings
+from datetime import datetime, timedelta
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -42,9 +53,16 @@ from train.config import (
     resolve,
     sections,
 )
+from train.rundir import check_name
 
 TIE_BREAK = 1e-4
 """Weight of SR@20 in the single objective: decides between (nearly) equal returns only."""
+HEARTBEAT_S = 10
+"""Default seconds between a running trial's heartbeats (``--heartbeat``)."""
+GRACE = 3
+"""Heartbeat intervals after which a running trial's worker counts as dead."""
+MAX_RETRY = 3
+"""Times a trial whose worker died is run again."""
 
 
 def add_tune_parser(sub) -> None:
@@ -85,7 +103,15 @@ def add_tune_parser(sub) -> None:
     p.add_argument(
         "--fail-stale",
         action="store_true",
-        help="mark trials left running by a killed session as failed",
+        help="also fail (and retry) running trials of sessions without heartbeats, "
+        f"{GRACE} heartbeats old",
+    )
+    p.add_argument(
+        "--heartbeat",
+        type=int,
+        default=HEARTBEAT_S,
+        metavar="S",
+        help=f"seconds between heartbeats; a trial silent for {GRACE}x this is retried",
     )
     p.add_argument(
         "--enqueue",
@@ -144,6 +170,7 @@ class Tuning:
     startup_trials: int
     warmup_chunks: int
     seed: int
+    heartbeat: int = HEARTBEAT_S
 
     def is_sb3(self) -> bool:
         return not algos.get(self.algo).is_jax
@@ -169,8 +196,23 @@ class Tuning:
             n_startup_trials=self.startup_trials, n_warmup_steps=self.warmup_chunks
         )
         return optuna.load_study(
-            study_name=self.study, storage=self.storage, sampler=sampler, pruner=pruner
+            study_name=self.study, storage=self.rdb(), sampler=sampler, pruner=pruner
         )
+
+    def rdb(self):
+        """The study's storage with heartbeats on: trials of dead workers are retried."""
+        import optuna
+
+        with warnings.catch_warnings():  # heartbeats are "experimental" in Optuna
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            return optuna.storages.RDBStorage(
+                self.storage,
+                heartbeat_interval=self.heartbeat,
+                grace_period=GRACE * self.heartbeat,
+                heartbeat_stale_trial_callback=optuna.storages.RetryHeartbeatStaleTrialCallback(
+                    max_retry=MAX_RETRY
+                ),
+            )
 
 
 def _started(study) -> int:
@@ -190,11 +232,30 @@ def _report(tuning: Tuning, trial, chunk: int, value: float) -> bool:
     """Report a chunk's training return; True when the pruner says stop."""
     if tuning.multi or not math.isfinite(value):
         return False
-    trial.report(value, chunk)
+    from optuna.exceptions import UpdateFinishedTrialError
+
+    try:
+        trial.report(value, chunk)
+    except UpdateFinishedTrialError:  # failed by another worker: its result would be dropped
+        return True
     return trial.should_prune()
 
 
 def _finish(study, tuning: Tuning, trial, metrics: dict | None, pruned: bool) -> None:
+    """Tell the study how ``trial`` ended, and print its line."""
+    from optuna.exceptions import UpdateFinishedTrialError
+
+    try:
+        _tell(study, tuning, trial, metrics, pruned)
+    except UpdateFinishedTrialError:
+        print(
+            f"trial {trial.number}: dropped: another worker failed it (no heartbeat for "
+            f"{GRACE * tuning.heartbeat} s) and runs it again",
+            flush=True,
+        )
+
+
+def _tell(study, tuning: Tuning, trial, metrics: dict | None, pruned: bool) -> None:
     from optuna.trial import TrialState
 
     params = " ".join(f"{k}={_short(v)}" for k, v in trial.params.items())
@@ -232,7 +293,8 @@ def sb3_trial(study, tuning: Tuning, trial, eval_episodes: int) -> None:
     def sink(row: dict) -> bool:
         return not _report(tuning, trial, next(chunks), row["return"])
 
-    result = sb3.train_seed(run, cfg.to_dict(), run.seed, sink=sink)
+    with heartbeats(study, [trial], tuning.heartbeat):
+        result = sb3.train_seed(run, cfg.to_dict(), run.seed, sink=sink)
     _finish(study, tuning, trial, result.get("metrics"), result["stopped"])
 
 
@@ -270,20 +332,21 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
                 alive.remove(i)
 
     chunks = loop.num_chunks(trainer, run.total_steps)
-    result = loop.train(
-        trainer,
-        hyper,
-        keys,
-        chunks,
-        progress_fn=prune,
-        should_stop=lambda _: not alive,
-        check=False,
-    )
-    if not alive:
-        return
-    # every surviving trial's evaluation episodes in one program too
-    survivors = jax.tree.map(lambda x: x[np.asarray(alive)], result.state)
-    scores = loop.evaluate(trainer, survivors, run.env, run.env_kwargs(), eval_episodes)
+    with heartbeats(study, trials, tuning.heartbeat):
+        result = loop.train(
+            trainer,
+            hyper,
+            keys,
+            chunks,
+            progress_fn=prune,
+            should_stop=lambda _: not alive,
+            check=False,
+        )
+        if not alive:
+            return
+        # every surviving trial's evaluation episodes in one program too
+        survivors = jax.tree.map(lambda x: x[np.asarray(alive)], result.state)
+        scores = loop.evaluate(trainer, survivors, run.env, run.env_kwargs(), eval_episodes)
     for i, metrics in zip(alive, scores, strict=True):
         _finish(study, tuning, trials[i], metrics, pruned=False)
 
@@ -299,15 +362,80 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
     lock = ask_lock or contextlib.nullcontext()
     while True:
         with lock:
+            fail_stale(study, tuning.heartbeat)
             if (left := tuning.trials - _started(study)) <= 0:
-                return
-            trials = [study.ask() for _ in range(1 if tuning.is_sb3() else min(tuning.batch, left))]
+                if not _running(study):
+                    return
+                trials = []  # wait: a running trial may belong to a worker that died
+            else:
+                trials = [
+                    study.ask() for _ in range(1 if tuning.is_sb3() else min(tuning.batch, left))
+                ]
+        if not trials:
+            time.sleep(tuning.heartbeat)
+            continue
         if not (trials := _within_budget(study, tuning, trials)):
             return
         if tuning.is_sb3():
             sb3_trial(study, tuning, trials[0], eval_episodes)
         else:
             jax_trials(study, tuning, trials, eval_episodes)
+
+
+def _running(study) -> list:
+    from optuna.trial import TrialState
+
+    return study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+
+
+@contextlib.contextmanager
+def heartbeats(study, trials: list, interval: int):
+    """While the body runs ``trials``, record their heartbeats every ``interval`` seconds (a
+    thread; the first at once) and name this worker in their ``worker`` user attribute."""
+    worker_id = f"{socket.gethostname()} pid {os.getpid()}"
+    for trial in trials:
+        trial.set_user_attr("worker", worker_id)
+    storage, stop = study._storage, threading.Event()
+
+    def beat() -> None:
+        while True:
+            for trial in trials:
+                storage.record_heartbeat(trial._trial_id)
+            if stop.wait(interval):
+                return
+
+    thread = threading.Thread(target=beat, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
+
+
+def fail_stale(study, interval: int, silent: bool = False) -> list[int]:
+    """Fail the running trials whose heartbeat is ``GRACE`` intervals old (their worker died)
+    and queue each again (the storage's retry callback); with ``silent`` also those with no
+    heartbeat at all that started as long ago (left by a session that recorded none). A live
+    worker's trials are never touched. Returns the numbers of the trials failed."""
+    import optuna
+    from optuna.trial import TrialState
+
+    def failed() -> set[int]:
+        return {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.FAIL,))}
+
+    before = failed()
+    optuna.storages.fail_stale_trials(study)
+    if silent:
+        cutoff = datetime.now() - timedelta(seconds=GRACE * interval)
+        callback = study._storage.get_heartbeat_stale_trial_callback()
+        for t in _running(study):
+            if "worker" in t.user_attrs or (t.datetime_start or datetime.now()) > cutoff:
+                continue
+            with contextlib.suppress(optuna.exceptions.UpdateFinishedTrialError):
+                if study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL):
+                    callback(study, study._storage.get_trial(t._trial_id))
+    return sorted(failed() - before)
 
 
 def _within_budget(study, tuning: Tuning, trials: list) -> list:
@@ -343,8 +471,12 @@ def run_workers(tuning: Tuning, workers: int, eval_episodes: int) -> None:
         p.start()
     for p in procs:
         p.join()
-    if any(p.exitcode for p in procs):
-        raise RuntimeError(f"a tuning worker failed (exit codes {[p.exitcode for p in procs]})")
+    codes = [p.exitcode for p in procs]
+    if any(code and code > 0 for code in codes) or all(codes):
+        raise RuntimeError(f"a tuning worker failed (exit codes {codes})")
+    if any(codes):  # killed by a signal: the others ran its trial again
+        killed = [f"pid {p.pid} (signal {-p.exitcode})" for p in procs if p.exitcode]
+        print(f"note: worker {', '.join(killed)} was killed; its trial was run again")
 
 
 def _parse_enqueue(item: str) -> dict:
@@ -393,6 +525,30 @@ def write_best(study, tuning: Tuning, path: Path) -> Path:
     return path
 
 
+def open_study(tuning: Tuning, directions: list[str]):
+    """Create or load the study and write to it once: a database that cannot be read or
+    written (read-only, locked by another program, not a database) is refused in one line."""
+    import optuna
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        study = optuna.create_study(
+            study_name=tuning.study,
+            storage=tuning.rdb(),
+            directions=directions,
+            load_if_exists=True,
+        )
+        study.set_user_attr("last_session", time.strftime("%Y-%m-%d %H:%M:%S"))
+    except SQLAlchemyError as exc:
+        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+        raise ConfigError(
+            f"--storage {tuning.storage!r}: cannot open the study database for writing "
+            f"({reason}): make it writable, wait for the program that locks it, or choose "
+            "another --storage"
+        ) from None
+    return study
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     import optuna
 
@@ -400,8 +556,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
     user = load_yaml(args.hparams) if args.hparams else {}
     obs = args.obs or sections(user, args.env, "paper").get("obs") or algo.default_obs(args.env)
     short = args.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
-    name = args.study or f"{args.algo}_{short}_{obs}"
-    counts = ("trials", "workers", "batch", "steps", "eval_episodes")
+    name = f"{args.algo}_{short}_{obs}" if args.study is None else check_name(args.study, "--study")
+    counts = ("trials", "workers", "batch", "steps", "eval_episodes", "heartbeat")
     offsets = ("startup_trials", "warmup_chunks", "seed")
     check_flags(args, {**dict.fromkeys(counts, at_least(1)), **dict.fromkeys(offsets, at_least(0))})
     default_storage = f"sqlite:///{Path('runs') / 'tune' / name}.db"
@@ -427,27 +583,17 @@ def cmd_tune(args: argparse.Namespace) -> int:
         args.startup_trials,
         args.warmup_chunks,
         args.seed,
+        args.heartbeat,
     )
     tuning.resolve({})  # fail early on bad keys
     directions = ["maximize", "maximize"] if tuning.multi else ["maximize"]
-    from sqlalchemy.exc import SQLAlchemyError
-
-    try:
-        study = optuna.create_study(
-            study_name=name, storage=storage, directions=directions, load_if_exists=True
-        )
-    except SQLAlchemyError as exc:
-        reason = str(exc).strip().splitlines()[0]
-        message = f"--storage {storage!r}: cannot open the study database: {reason}"
-        raise ConfigError(message) from None
-    running = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,))
-    if running and args.fail_stale:
-        for t in running:
-            study._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
-    elif running:
+    study = open_study(tuning, directions)
+    if stale := fail_stale(study, tuning.heartbeat, silent=args.fail_stale):
+        print(f"note: trial(s) {stale} of {name} had no live worker: failed, to be run again")
+    if running := _running(study):
         print(
-            f"note: {len(running)} trial(s) of {name} are running (other workers, or a killed "
-            "session: --fail-stale frees their places)"
+            f"note: {len(running)} trial(s) of {name} are running (other workers; a killed "
+            f"one's trial is run again after {GRACE * tuning.heartbeat} s without heartbeat)"
         )
     for item in args.enqueue:
         study.enqueue_trial(_parse_enqueue(item))
@@ -471,7 +617,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
         f"{states.count('PRUNED')} pruned; {wall:.1f} s this session"
     )
     if not states.count("COMPLETE"):
-        raise ValueError(f"study {name} has no complete trial yet: nothing to write")
+        raise ConfigError(
+            f"study {name} has no complete trial yet, so no best-parameters file: run it "
+            "again with a larger --trials (or a later --startup-trials)"
+        )
     path = write_best(study, tuning, args.out or Path("runs") / "tune" / name / "best.yaml")
     print(f"best hyperparameters: {path}")
     return 0

@@ -21,6 +21,7 @@ from mjx_reach.episodes import (
     policy_options,
     rollout_fn,
 )
+from mjx_reach.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -89,10 +90,10 @@ def read_log(path) -> Trace:
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:
-        raise ValueError(f"{path} has no rows")
+        raise ConfigError(f"{path} has no rows")
     episodes = {row["episode"] for row in rows}
     if len(episodes) > 1:
-        raise ValueError(f"{path} holds episodes {sorted(episodes)}; pass one episode's file")
+        raise ConfigError(f"{path} holds episodes {sorted(episodes)}; pass one episode's file")
 
     def columns(names):
         return np.array([[float(row[n]) for n in names] for row in rows])

@@ -12,6 +12,7 @@ import numpy as np
 from hardware import widowx
 from hardware.policy import Policy, load_policy
 from mjx_reach.episodes import EVAL_SEED
+from mjx_reach.errors import ConfigError
 from mjx_reach.render.capture import gym_traces, mjx_traces, policy_goals, read_log
 from mjx_reach.render.renderers import (
     BACKENDS,
@@ -105,12 +106,12 @@ def render_replay(log_path, out_dir, policy_path=None, size=(320, 240)) -> list[
 def cli(args) -> int:
     """``mjx-reach render``: episode videos of a run's policy (or a file's), or a log replay."""
     if args.backend not in BACKENDS:
-        raise ValueError(f"unknown backend {args.backend!r}; choose one of {BACKENDS}")
+        raise ConfigError(f"unknown backend {args.backend!r}; choose one of {BACKENDS}")
     policy = args.policy
     if policy is None and args.run:
         policy = args.runs_dir / args.run / f"seed_{args.seed}" / "policy.npz"
     if policy is None and args.replay is None:
-        raise ValueError("pass --run NAME, --policy FILE or --replay LOG.csv")
+        raise ConfigError("pass --run NAME, --policy FILE or --replay LOG.csv")
     if args.out is not None:
         out = args.out
     elif args.run:
