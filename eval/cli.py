@@ -72,14 +72,14 @@ def cmd_eval(args) -> int:
     from eval.report import write_eval
     from train.rundir import run_path, writer
 
-    if args.run is not None:  # it writes into the run: as its one writer (train.rundir)
-        run_dir = run_path(args.runs_dir, args.run)
-        run = load_run(run_dir, env=args.env)
-        out, lock = run_dir / "eval", writer(run_dir)
-    else:
-        run = policy_run(args.policy, env=args.env)
-        out, lock = args.policy.parent / "eval", contextlib.nullcontext()
+    run_dir = None if args.run is None else run_path(args.runs_dir, args.run)
+    # an evaluation of a run writes into it: as its one writer (train.rundir)
+    lock = writer(run_dir) if run_dir and run_dir.is_dir() else contextlib.nullcontext()
     with lock:
+        if run_dir is not None:
+            run, out = load_run(run_dir, env=args.env), run_dir / "eval"
+        else:
+            run, out = policy_run(args.policy, env=args.env), args.policy.parent / "eval"
         result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=_eval_seed(args))
         _print_table(*write_eval(result, out))
     return 0

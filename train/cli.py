@@ -9,7 +9,7 @@ from pathlib import Path
 from mjx_reach.errors import io_error_line, is_bad_input
 from train import platform
 from train.config import ConfigError, RunConfig, load_yaml, parse_set, resolve, sections
-from train.rundir import check_name, run_path
+from train.rundir import check_name, ensure_free, run_path
 from train.tune import add_tune_parser, cmd_tune
 
 TRAIN_EPILOG = """\
@@ -88,6 +88,8 @@ def cmd_train(args) -> int:
         if args.overwrite:
             raise ConfigError("--resume and --overwrite exclude each other: pick one")
         run_dir = run_path(args.runs_dir or "runs", args.run)
+        if run_dir.is_dir():
+            ensure_free(run_dir)
         overrides = parse_set(args.set)
         if args.steps is not None:
             overrides["total_steps"] = args.steps

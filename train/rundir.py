@@ -152,3 +152,9 @@ def write_text(path, text: str) -> None:
         except OSError:
             tmp.unlink(missing_ok=True)
             raise
+
+
+def ensure_free(run_dir: Path) -> None:
+    """A ``RunBusyError`` now if another process writes ``run_dir`` (before it is read)."""
+    with writer(run_dir):
+        pass

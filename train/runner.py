@@ -273,9 +273,8 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
         raise ConfigError(
             f"{run_dir} has no intact checkpoint to resume from: start it again with --overwrite"
         )
-    if resume and done >= chunks and (run_dir / "summary.json").is_file():
+    if resume and done >= chunks and (summary := _finished(run_dir, steps)):
         ckpt.close()
-        summary = json.loads((run_dir / "summary.json").read_text())
         print(
             f"{run_dir} finished at {summary['total_steps_per_seed']:,} env steps per seed: "
             "nothing to do (--steps N with a larger N extends it)"
@@ -497,6 +496,16 @@ def write_summary(run, algo_cfg, run_dir: Path, per_seed: dict, train_wall, step
     if parallel.is_primary():
         rundir.write_text(run_dir / "summary.json", json.dumps(summary, indent=2, default=float))
     return summary
+
+
+def _finished(run_dir: Path, steps: int) -> dict | None:
+    """The summary of a run finished at ``steps`` env steps per seed, or None (no summary, or
+    one of a shorter run whose extension stopped before its own summary was written)."""
+    try:
+        summary = json.loads((run_dir / "summary.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return summary if summary.get("total_steps_per_seed") == steps else None
 
 
 def _has_checkpoint(run_dir: Path) -> bool:
