@@ -3,6 +3,9 @@ writes a hyperparameter YAML that ``mjx-reach train`` accepts."""
 
 from __future__ import annotations
 
+import sqlite3
+import time
+
 import optuna
 import pytest
 import yaml
@@ -136,3 +139,67 @@ def test_jax_trials_train_batched(tmp_path, monkeypatch):
     assert trials[0].params["learning_rate"] != trials[1].params["learning_rate"]
     assert all(t.state == optuna.trial.TrialState.COMPLETE for t in trials)
     assert all(t.user_attrs["episodes"] == 4 for t in trials)
+
+
+def _tuning(tmp_path, heartbeat=1):
+    from train.tune import Tuning
+
+    storage = f"sqlite:///{tmp_path / 'beats.db'}"
+    return Tuning("sb3_a2c", "WidowxReach-Fixed-v0", "paper", "beats", storage, 3, 1, False,
+                  {}, [], 1, 0, 0, heartbeat)  # fmt: skip
+
+
+def test_fail_stale_fails_only_trials_whose_worker_is_gone(tmp_path):
+    """A live worker's trial (heartbeat recorded) is never failed, also with --fail-stale; a
+    trial whose heartbeats stopped is failed and queued again with its values; a trial of a
+    session without heartbeats only with --fail-stale (``silent``)."""
+    from optuna.distributions import FloatDistribution
+    from optuna.storages import RetryHeartbeatStaleTrialCallback
+    from optuna.trial import TrialState
+
+    from train.tune import GRACE, fail_stale, heartbeats
+
+    tuning = _tuning(tmp_path)
+    study = optuna.create_study(study_name="beats", storage=tuning.rdb())
+    space = {"x": FloatDistribution(0, 1)}
+    live, dead, silent = study.ask(space), study.ask(space), study.ask(space)
+    with heartbeats(study, [live], tuning.heartbeat):
+        with heartbeats(study, [dead], tuning.heartbeat):
+            pass  # one heartbeat, then its worker is gone
+        time.sleep(GRACE * tuning.heartbeat + 2)
+        assert fail_stale(study, tuning.heartbeat) == [dead.number]
+        assert fail_stale(study, tuning.heartbeat, silent=True) == [silent.number]
+        study.tell(live, 1.0)  # the live worker finishes as usual
+    trials = {t.number: t for t in study.get_trials()}
+    assert trials[live.number].state == TrialState.COMPLETE
+    assert trials[dead.number].state == trials[silent.number].state == TrialState.FAIL
+    retries = [t for t in trials.values() if t.state == TrialState.WAITING]
+    retried = {RetryHeartbeatStaleTrialCallback.retried_trial_number(t): t for t in retries}
+    assert sorted(retried) == [dead.number, silent.number]
+    for number, retry in retried.items():
+        assert retry.params == trials[number].params
+
+
+def test_read_only_or_locked_storage_is_refused_in_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "space.yaml").write_text(SPACE)
+    db = tmp_path / "study.db"
+    optuna.create_study(study_name="tiny", storage=f"sqlite:///{db}")
+    before = db.read_bytes()
+    args = ["tune", "--algo", "sb3_a2c", "--trials", "1", "--study", "tiny"]
+    args += ["--search", str(tmp_path / "space.yaml")]
+    for storage, reason in (
+        (f"sqlite:///file:{db}?mode=ro&uri=true", "readonly database"),
+        (f"sqlite:///{db}", "database is locked"),
+    ):
+        lock = sqlite3.connect(db)
+        if reason == "database is locked":
+            lock.execute("BEGIN EXCLUSIVE")  # another program writing the database
+        try:
+            assert main([*args, "--storage", storage]) == 2
+        finally:
+            lock.close()
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "cannot open the study database for writing" in err[0], err
+        assert reason in err[0] and "Traceback" not in err[0]
+    assert db.read_bytes() == before

@@ -243,3 +243,107 @@ def test_surplus_trials_are_not_run(tmp_path):
     states = {t.number: (t.state, t.user_attrs) for t in study.get_trials()}
     assert states[2] == (optuna.trial.TrialState.FAIL, {"surplus": True})
     assert states[1] == (optuna.trial.TrialState.RUNNING, {})
+
+
+KILL_SPACE = "learning_rate: {low: 1.0e-4, high: 1.0e-3, log: true}\n"
+
+
+def _kill_command(storage: str, space: Path, workers: int) -> list[str]:
+    return [
+        sys.executable,
+        "-m",
+        "train.cli",
+        "tune",
+        "--algo",
+        "sb3_a2c",
+        "--trials",
+        "4",
+        "--workers",
+        str(workers),
+        "--heartbeat",
+        "1",
+        "--steps",
+        "3000",
+        "--search",
+        str(space),
+        "--set",
+        "log_every=500",
+        "--set",
+        "num_envs=2",
+        "--storage",
+        storage,
+        "--study",
+        "killed",
+        "--eval-episodes",
+        "2",
+        "--startup-trials",
+        "10",  # no pruning: every trial that runs to its end is complete
+    ]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("database", ["sqlite", "postgresql"])
+def test_a_worker_killed_mid_trial_costs_one_retried_trial(database, request, tmp_path):
+    """Three workers (SQLite: one command's --workers 3; PostgreSQL: three commands, as on
+    three machines), one SIGKILLed mid-trial: the living ones fail its trial once its
+    heartbeat is stale and run it again with the same values; --trials is reached exactly,
+    nothing is left running or waiting, and the living commands exit 0."""
+    from optuna.storages import RetryHeartbeatStaleTrialCallback
+    from optuna.trial import TrialState
+
+    space = tmp_path / "space.yaml"
+    space.write_text(KILL_SPACE)
+    if database == "sqlite":
+        storage, commands, workers = f"sqlite:///{tmp_path / 'killed.db'}", 1, 3
+    else:
+        storage, commands, workers = request.getfixturevalue("postgres_url"), 3, 1
+    optuna.create_study(study_name="killed", storage=storage, direction="maximize")
+    env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
+    procs = []
+    try:
+        for k in range(commands):
+            cwd = tmp_path / f"machine_{k}"
+            cwd.mkdir()
+            procs.append(
+                subprocess.Popen(
+                    _kill_command(storage, space, workers),
+                    cwd=cwd,
+                    env=env,
+                    stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT,
+                    text=True,
+                )
+            )
+        deadline = time.monotonic() + TIMEOUT_S
+        victim = None
+        while victim is None:
+            assert time.monotonic() < deadline, "no trial started"
+            assert all(p.poll() is None for p in procs), [p.poll() for p in procs]
+            study = optuna.load_study(study_name="killed", storage=storage)
+            for trial in study.get_trials(states=(TrialState.RUNNING,)):
+                if "worker" in trial.user_attrs:  # its heartbeats have begun: mid-trial
+                    os.kill(int(trial.user_attrs["worker"].rsplit(" ", 1)[1]), signal.SIGKILL)
+                    victim = trial
+                    break
+            time.sleep(0.2)
+        outputs = [p.communicate(timeout=TIMEOUT_S)[0] for p in procs]
+    finally:
+        for p in procs:
+            with contextlib.suppress(ProcessLookupError):
+                p.kill()
+    killed_pid = int(victim.user_attrs["worker"].rsplit(" ", 1)[1])
+    for p, out in zip(procs, outputs, strict=True):
+        assert p.returncode == (-signal.SIGKILL if p.pid == killed_pid else 0), out[-3000:]
+    if database == "sqlite":
+        assert "was killed; its trial was run again" in outputs[0]
+
+    trials = optuna.load_study(study_name="killed", storage=storage).get_trials()
+    trials = [t for t in trials if not t.user_attrs.get("surplus")]  # see the test above
+    by_state = {s: [t.number for t in trials if t.state == s] for s in TrialState}
+    assert len(by_state[TrialState.COMPLETE]) == 4, by_state  # --trials, exactly
+    assert by_state[TrialState.FAIL] == [victim.number], by_state  # only the killed one
+    assert not by_state[TrialState.RUNNING] and not by_state[TrialState.WAITING], by_state
+    retried = RetryHeartbeatStaleTrialCallback.retried_trial_number
+    retries = [t for t in trials if retried(t) == victim.number]
+    assert len(retries) == 1 and retries[0].state == TrialState.COMPLETE
+    assert retries[0].params == victim.params

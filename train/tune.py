@@ -539,8 +539,9 @@ def open_study(tuning: Tuning, directions: list[str]):
             load_if_exists=True,
         )
         study.set_user_attr("last_session", time.strftime("%Y-%m-%d %H:%M:%S"))
-    except SQLAlchemyError as exc:
-        reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+    except (SQLAlchemyError, optuna.exceptions.StorageInternalError) as exc:
+        cause = exc.__cause__ if isinstance(exc.__cause__, SQLAlchemyError) else exc
+        reason = (str(cause).strip().splitlines() or [type(cause).__name__])[0][:200]
         raise ConfigError(
             f"--storage {tuning.storage!r}: cannot open the study database for writing "
             f"({reason}): make it writable, wait for the program that locks it, or choose "
