@@ -280,3 +280,69 @@ def test_gymnasium_make_refuses_bad_options(options, words):
     with pytest.raises(ConfigError) as error:
         gymnasium.make(f"mjx_reach/{ENV1}", **options)
     _check(str(error.value), words)
+
+
+def _alias_bomb(levels: int = 9) -> str:
+    """A YAML list of a few hundred characters that expands to 9**levels elements."""
+    names = "abcdefghijklmnop"[:levels]
+    items = [f"&{names[0]} [1,1,1,1,1,1,1,1,1]"]
+    pairs = zip(names[:-1], names[1:], strict=True)
+    items += [f"&{n} [" + ",".join([f"*{p}"] * 9) + "]" for p, n in pairs]
+    return "[" + ",".join(items) + "]"
+
+
+# (where the YAML goes, its text, words of the one-line error)
+YAML = [
+    ("set", _alias_bomb(), ["--set", "aliases (*a) are not accepted"]),
+    ("hparams", f"default: {{hidden: {_alias_bomb()}}}\n", ["my.yaml", "aliases"]),
+    ("config", f"run: {{seeds: {_alias_bomb()}}}\n", ["config.yaml", "aliases", "--overwrite"]),
+    ("search", f"hidden: {{choices: {_alias_bomb()}}}\n", ["my.yaml", "aliases"]),
+    ("hparams", "base: &b {gamma: 0.9}\ndefault: {<<: *b}\n", ["aliases (*b)"]),
+    ("hparams", "default: {gamma: 0.9}\n" + "#" * (1 << 20), ["longer than 1,048,576"]),
+    ("hparams", "[" * 5000 + "]" * 5000, ["my.yaml"]),
+    ("hparams", "!!python/object/apply:os.system ['echo pwned']\n", ["not valid YAML"]),
+    ("set", "!!python/name:os.system", ["not valid YAML"]),
+    ("config", "run: !!python/object/apply:os.system ['echo pwned']\n", ["not valid YAML"]),
+]
+
+
+@pytest.mark.parametrize(("where", "text", "words"), YAML, ids=[f"{w}-{t[:9]}" for w, t, _ in YAML])
+def test_user_yaml_is_bounded(run_cli, tmp_path, monkeypatch, where, text, words):
+    """Aliases (an alias bomb of ~300 characters), oversized and deeply nested documents and
+    Python tags end in one short line, wherever the YAML comes from."""
+    monkeypatch.chdir(tmp_path)
+    assert len(_alias_bomb()) < 320
+    path = _hparams(tmp_path, text)
+    args = {
+        "set": ["train", "--set", f"hidden={text}", "--runs-dir", str(tmp_path / "runs")],
+        "hparams": ["train", "--hparams", path, "--runs-dir", str(tmp_path / "runs")],
+        "search": ["tune", "--algo", "sb3_a2c", "--search", path, "--trials", "1"],
+        "config": ["train", "--resume", "--run", "r", "--runs-dir", str(tmp_path / "runs")],
+    }[where]
+    if where == "config":
+        (tmp_path / "runs" / "r").mkdir(parents=True)
+        (tmp_path / "runs" / "r" / "config.yaml").write_text(text)
+    message = run_cli(args)
+    _check(message, words)
+    assert len(message) < 500  # a short prefix of the input at most
+
+
+def test_a_long_value_is_quoted_by_its_prefix(run_cli):
+    message = run_cli(["train", "--set", "learning_rate=" + "9" * 100 + "x" * 100_000])
+    _check(message, ["learning_rate='999", "characters)", "not a number"])
+    assert len(message) < 300
+
+
+def test_help_and_readme_list_every_exit_code(capsys):
+    from pathlib import Path
+
+    from train.runner import EXIT_CODES
+
+    with pytest.raises(SystemExit):
+        cli.main(["train", "--help"])
+    epilog = capsys.readouterr().out.split("exit codes:")[1]
+    listed = [int(line.split()[0]) for line in epilog.splitlines() if line.strip()[:1].isdigit()]
+    assert listed == sorted(EXIT_CODES) and {0, 2, 3, 70, 74, 130} <= set(listed)
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    for code in EXIT_CODES:
+        assert f"\n| {code} | " in readme, code
