@@ -43,7 +43,7 @@ def test_off_policy_cpu_profile_is_the_cpu_scale(algo, env):
     assert cpu.gamma == gpu.gamma  # the profile changes scale, not the algorithm's settings
 
 
-class _Stop(Exception):
+class _Stop(BaseException):  # passes through main, which turns any Exception into exit 70
     pass
 
 

@@ -79,6 +79,7 @@ def test_existing_name_is_refused_and_overwrite_starts_clean(finished, tmp_path,
     assert (run_dir / "summary.json").read_text() == before and _steps(run_dir) == [256, 512]
 
     assert _train(tmp_path, "run", 3 * CHUNK, "--overwrite") == 0
+    assert f"--overwrite: deleting the run in {run_dir} (" in capsys.readouterr().out
     assert _steps(run_dir) == [256, 512, 768]  # the new run's rows only
     assert not (run_dir / "eval").exists()
 

@@ -74,6 +74,7 @@ RESUME_FLAGS = ("algo", "env", "obs", "seeds", "seed", "num_envs", "hparams", "p
 
 def cmd_train(args) -> int:
     from train import algos
+    from train.parallel import is_primary
     from train.runner import default_run_name, resume_config, train
 
     if args.distributed:
@@ -88,7 +89,7 @@ def cmd_train(args) -> int:
         if args.overwrite:
             raise ConfigError("--resume and --overwrite exclude each other: pick one")
         run_dir = run_path(args.runs_dir or "runs", args.run)
-        if run_dir.is_dir():
+        if run_dir.is_dir() and is_primary():  # the primary alone locks a multi-process run
             ensure_free(run_dir)
         overrides = parse_set(args.set)
         if args.steps is not None:

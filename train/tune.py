@@ -293,8 +293,7 @@ def sb3_trial(study, tuning: Tuning, trial, eval_episodes: int) -> None:
     def sink(row: dict) -> bool:
         return not _report(tuning, trial, next(chunks), row["return"])
 
-    with heartbeats(study, [trial], tuning.heartbeat):
-        result = sb3.train_seed(run, cfg.to_dict(), run.seed, sink=sink)
+    result = sb3.train_seed(run, cfg.to_dict(), run.seed, sink=sink)
     _finish(study, tuning, trial, result.get("metrics"), result["stopped"])
 
 
@@ -332,27 +331,27 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
                 alive.remove(i)
 
     chunks = loop.num_chunks(trainer, run.total_steps)
-    with heartbeats(study, trials, tuning.heartbeat):
-        result = loop.train(
-            trainer,
-            hyper,
-            keys,
-            chunks,
-            progress_fn=prune,
-            should_stop=lambda _: not alive,
-            check=False,
-        )
-        if not alive:
-            return
-        # every surviving trial's evaluation episodes in one program too
-        survivors = jax.tree.map(lambda x: x[np.asarray(alive)], result.state)
-        scores = loop.evaluate(trainer, survivors, run.env, run.env_kwargs(), eval_episodes)
+    result = loop.train(
+        trainer,
+        hyper,
+        keys,
+        chunks,
+        progress_fn=prune,
+        should_stop=lambda _: not alive,
+        check=False,
+    )
+    if not alive:
+        return
+    # every surviving trial's evaluation episodes in one program too
+    survivors = jax.tree.map(lambda x: x[np.asarray(alive)], result.state)
+    scores = loop.evaluate(trainer, survivors, run.env, run.env_kwargs(), eval_episodes)
     for i, metrics in zip(alive, scores, strict=True):
         _finish(study, tuning, trials[i], metrics, pruned=False)
 
 
 def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
-    """Run trials until the study holds ``tuning.trials`` (finished, pruned or running).
+    """Run trials until the study holds ``tuning.trials`` (finished, pruned or running), then
+    wait while any of them runs (``heartbeats``): a dead worker's trial is failed and run again.
 
     ``ask_lock`` (shared by this machine's workers) serialises the count and ``study.ask``: on
     SQLite two processes can otherwise pop the same enqueued trial and both run it
@@ -364,9 +363,9 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
         with lock:
             fail_stale(study, tuning.heartbeat)
             if (left := tuning.trials - _started(study)) <= 0:
-                if not _running(study):
+                if not [t for t in _running(study) if "worker" in t.user_attrs]:
                     return
-                trials = []  # wait: a running trial may belong to a worker that died
+                trials = []  # wait: a running trial's worker may die (then it is run again)
             else:
                 trials = [
                     study.ask() for _ in range(1 if tuning.is_sb3() else min(tuning.batch, left))
@@ -376,10 +375,11 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
             continue
         if not (trials := _within_budget(study, tuning, trials)):
             return
-        if tuning.is_sb3():
-            sb3_trial(study, tuning, trials[0], eval_episodes)
-        else:
-            jax_trials(study, tuning, trials, eval_episodes)
+        with heartbeats(study, trials, tuning.heartbeat):
+            if tuning.is_sb3():
+                sb3_trial(study, tuning, trials[0], eval_episodes)
+            else:
+                jax_trials(study, tuning, trials, eval_episodes)
 
 
 def _running(study) -> list:
