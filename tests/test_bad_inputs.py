@@ -338,11 +338,12 @@ def test_help_and_readme_list_every_exit_code(capsys):
 
     from train.runner import EXIT_CODES
 
-    with pytest.raises(SystemExit):
-        cli.main(["train", "--help"])
-    epilog = capsys.readouterr().out.split("exit codes:")[1]
-    listed = [int(line.split()[0]) for line in epilog.splitlines() if line.strip()[:1].isdigit()]
-    assert listed == sorted(EXIT_CODES) and {0, 2, 3, 70, 74, 130} <= set(listed)
+    for command in (["--help"], ["train", "--help"]):
+        with pytest.raises(SystemExit):
+            cli.main(command)
+        epilog = capsys.readouterr().out.split("exit codes:")[1].splitlines()
+        listed = [int(line.split()[0]) for line in epilog if line.strip()[:1].isdigit()]
+        assert listed == sorted(EXIT_CODES) and {0, 2, 3, 70, 74, 130} <= set(listed)
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
     for code in EXIT_CODES:
         assert f"\n| {code} | " in readme, code

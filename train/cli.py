@@ -23,14 +23,18 @@ exit codes:
 {codes}"""
 
 
-def add_train_parser(sub) -> None:
+def exit_codes() -> str:
+    """The exit codes of every ``mjx-reach`` command, for ``--help``."""
     from train.runner import EXIT_CODES
 
-    codes = "\n".join(f"  {code:<4} {what}" for code, what in EXIT_CODES.items())
+    return "\n".join(f"  {code:<4} {what}" for code, what in EXIT_CODES.items())
+
+
+def add_train_parser(sub) -> None:
     p = sub.add_parser(
         "train",
         help="train an agent (many seeds in one run)",
-        epilog=TRAIN_EPILOG.format(codes=codes),
+        epilog=TRAIN_EPILOG.format(codes=exit_codes()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--algo", default=None, help="algorithm (default ppo; see train/algos.py)")
@@ -243,7 +247,12 @@ def cmd_best(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mjx-reach", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="mjx-reach",
+        description=__doc__,
+        epilog=f"exit codes:\n{exit_codes()}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     add_train_parser(sub)
     add_eval_parsers(sub)

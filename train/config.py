@@ -475,7 +475,7 @@ def resolve(
         for key in ("algo", "env"):
             if key in values and values[key] != getattr(run, key):
                 raise ConfigError(
-                    f"{key}={values[key]!r} in {where} differs from the run's "
+                    f"{key}={shorten(values[key])} in {where} differs from the run's "
                     f"{getattr(run, key)!r}: choose it with --{key} instead",
                     key=key,
                 )

@@ -52,8 +52,7 @@ EXIT_IO = 74  # a read or write failed (disk full, I/O error): last good checkpo
 EXIT_INTERRUPTED = 130  # Ctrl-C (last checkpoint kept)
 EXIT_CODES = {
     EXIT_OK: "success (or a finished run: nothing to do)",
-    EXIT_BAD_INPUT: "bad input: the one-line message names it and the fix (also: the run is "
-    "being written by another process, named)",
+    EXIT_BAD_INPUT: "bad input, or a run another process writes: one line naming it, the fix",
     EXIT_NON_FINITE: "training produced NaN/inf: last good checkpoint kept, policies exported",
     EXIT_INTERNAL: "internal error (a bug): one line and the path of the saved traceback",
     EXIT_IO: "disk full or I/O error: the path and its free space; last good checkpoint kept",
