@@ -9,9 +9,10 @@ in the same evaluation (the study's −d², ``EVAL_SEED``'s goals), policy files
 A run directory holds one run only: an existing one is refused unless resumed (``resume``) or
 started again (``overwrite``), and a start that fails before anything is worth keeping removes
 what it created. Its name stays a name inside the runs root, one process writes it at a time
-and ``--overwrite`` deletes only a marked run (``train.rundir``). Ctrl-C, non-finite values and
-a failed write (disk full) end the run with ``RunStopped``: the last good checkpoint is kept,
-(but for a failed write) its policies are exported, and the message says how to resume.
+and ``--overwrite`` deletes only a marked run (``train.rundir``). Ctrl-C and non-finite values
+end the run with ``RunStopped``: the last good checkpoint is kept, its policies are exported and
+the message says how to resume; a failed write (disk full, I/O error) ends it the same way,
+keeping the last good checkpoint, with the path and its free space (exit ``EXIT_IO``).
 """
 
 from __future__ import annotations
