@@ -63,6 +63,8 @@ GRACE = 3
 """Heartbeat intervals after which a running trial's worker counts as dead."""
 MAX_RETRY = 3
 """Times a trial whose worker died is run again."""
+WAIT_S = 2
+"""Seconds between looks at the study of a worker waiting for the running trials to end."""
 
 
 def add_tune_parser(sub) -> None:
@@ -371,7 +373,7 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
                     study.ask() for _ in range(1 if tuning.is_sb3() else min(tuning.batch, left))
                 ]
         if not trials:
-            time.sleep(tuning.heartbeat)
+            time.sleep(min(tuning.heartbeat, WAIT_S))
             continue
         if not (trials := _within_budget(study, tuning, trials)):
             return
