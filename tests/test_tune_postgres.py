@@ -321,7 +321,7 @@ def test_a_worker_killed_mid_trial_costs_one_retried_trial(database, request, tm
             assert all(p.poll() is None for p in procs), [p.poll() for p in procs]
             study = optuna.load_study(study_name="killed", storage=storage)
             for trial in study.get_trials(states=(TrialState.RUNNING,)):
-                if "worker" in trial.user_attrs:  # its heartbeats have begun: mid-trial
+                if "worker" in trial.user_attrs and trial.params:  # training with its values
                     os.kill(int(trial.user_attrs["worker"].rsplit(" ", 1)[1]), signal.SIGKILL)
                     victim = trial
                     break
@@ -346,4 +346,4 @@ def test_a_worker_killed_mid_trial_costs_one_retried_trial(database, request, tm
     retried = RetryHeartbeatStaleTrialCallback.retried_trial_number
     retries = [t for t in trials if retried(t) == victim.number]
     assert len(retries) == 1 and retries[0].state == TrialState.COMPLETE
-    assert retries[0].params == victim.params
+    assert retries[0].params == victim.params  # the values it was killed training with
