@@ -6,6 +6,7 @@ This module imports nothing heavy at load time, so building the parser stays fas
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 from mjx_reach.errors import ConfigError
@@ -69,15 +70,18 @@ def add_robustness_parser(sub) -> None:
 def cmd_eval(args) -> int:
     from eval.evaluate import evaluate_run, load_run, policy_run
     from eval.report import write_eval
+    from train.rundir import run_path, writer
 
-    if args.run:
-        run = load_run(args.runs_dir / args.run, env=args.env)
-        out = args.runs_dir / args.run / "eval"
-    else:
-        run = policy_run(args.policy, env=args.env)
-        out = args.policy.parent / "eval"
-    result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=_eval_seed(args))
-    _print_table(*write_eval(result, out))
+    run_dir = None if args.run is None else run_path(args.runs_dir, args.run)
+    # an evaluation of a run writes into it: as its one writer (train.rundir)
+    lock = writer(run_dir) if run_dir and run_dir.is_dir() else contextlib.nullcontext()
+    with lock:
+        if run_dir is not None:
+            run, out = load_run(run_dir, env=args.env), run_dir / "eval"
+        else:
+            run, out = policy_run(args.policy, env=args.env), args.policy.parent / "eval"
+        result = evaluate_run(run, args.backend, episodes=args.episodes, eval_seed=_eval_seed(args))
+        _print_table(*write_eval(result, out))
     return 0
 
 

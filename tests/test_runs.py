@@ -76,17 +76,25 @@ def test_existing_name_is_refused_and_overwrite_starts_clean(finished, tmp_path,
     assert (run_dir / "summary.json").read_text() == before and _steps(run_dir) == [256, 512]
 
     assert _train(tmp_path, "run", 3 * CHUNK, "--overwrite") == 0
+    assert f"--overwrite: deleting the run in {run_dir} (" in capsys.readouterr().out
     assert _steps(run_dir) == [256, 512, 768]  # the new run's rows only
     assert not (run_dir / "eval").exists()
 
 
 def test_failed_start_removes_what_it_created(tmp_path, monkeypatch, capsys):
+    """A bug (any exception but the project's input errors) is no bad input: exit 70, one
+    line naming the saved traceback, and the half-made run is gone."""
+
     def broken(*args, **kwargs):
         raise ValueError("the trainer could not start")
 
     monkeypatch.setattr(loop, "train", broken)
-    assert _train(tmp_path, "broken") == 2
-    assert "could not start" in capsys.readouterr().err
+    assert _train(tmp_path, "broken") == runner.EXIT_INTERNAL
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "internal error (ValueError: the trainer could not start)" in err[0]
+    saved = Path(err[0].rsplit("the traceback is in ", 1)[1])
+    assert "raise ValueError" in saved.read_text() and "Traceback" in saved.read_text()
+    saved.unlink()
     assert not (tmp_path / "broken").exists()
 
 
