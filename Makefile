@@ -66,12 +66,12 @@ report: $(STAMP)
 # Robustness table (runs/report/robustness.md): RUNS trained with and without randomisation on
 # nominal MJX, randomised MJX, PyBullet and the servo emulator.
 robustness: $(STAMP)
-	$(VENV)/bin/mjx-reach robustness --runs "$(RUNS)" $(ARGS)
+	$(VENV)/bin/mjx-reach robustness --runs "$(RUNS)" $(ARGS) $(INTERRUPTED_OK)
 
 # The study's protocol, 18 cells x 10 seeds (train/study.py): raw outputs under docs/results/,
 # the page docs/results.md; ARGS=--tiny is a smoke test under runs/study/ (docs/ needs --out).
 benchmark-study: $(STAMP)
-	$(VENV)/bin/mjx-reach study $(ARGS)
+	$(VENV)/bin/mjx-reach study $(ARGS) $(INTERRUPTED_OK)
 
 # Videos under runs/$(RUN)/render/ (mjx_reach.render); OSMesa renders MuJoCo on CPU, pass
 # MUJOCO_GL=egl on a GPU. BACKEND here: mujoco | pybullet | mjx (rollouts on the JAX env).

@@ -235,7 +235,7 @@ def distance(achieved, desired, xp):
 def goal_reward(kind: str, achieved, desired, xp, sparse_threshold: float):
     """Reward that depends on the goals alone: what HER recomputes after relabelling."""
     if kind not in GOAL_ONLY_REWARDS:
-        raise ValueError(
+        raise ConfigError(
             f"reward {kind!r} depends on more than the goals; HER relabelling needs one of "
             f"{GOAL_ONLY_REWARDS}"
         )

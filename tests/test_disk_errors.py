@@ -108,7 +108,7 @@ def test_a_full_disk_ends_in_one_line_and_the_run_resumes(
     assert line.startswith("mjx-reach train: error: ") and "Traceback" not in line
     assert f"{run_dir / path}: No space left on device [ENOSPC]" in line
     assert "free on its filesystem" in line
-    assert f"checkpoint {kept} is intact" in line and "mjx-reach train --resume --run run" in line
+    assert f"checkpoint {kept} is intact" in line and " train --resume --run run" in line
     digits = sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit())
     assert digits[-1] == kept and not list((run_dir / "checkpoints").glob("*tmp*"))
     assert (run_dir / "summary.json").read_text() == summary_before  # whole, if stale

@@ -92,7 +92,7 @@ def test_resume_while_training_is_refused_and_works_after_sigkill(tmp_path, caps
     )
     try:
         deadline = time.monotonic() + 600
-        while not runner._has_checkpoint(run_dir):
+        while not runner.has_checkpoint(run_dir):
             assert proc.poll() is None, proc.stderr.read()
             assert time.monotonic() < deadline, "no checkpoint within 10 minutes"
             time.sleep(0.2)

@@ -130,3 +130,21 @@ def test_clear_says_what_it_deletes_and_keeps_the_lock(world, capsys):
 @pytest.mark.parametrize("name", ["ppo_env1", "run-2.v3", "A", "x" * rundir.MAX_NAME, "_a"])
 def test_good_names_pass(name):
     assert rundir.check_name(name) == name
+
+
+def test_latest_resolves_to_the_run_it_links_and_is_no_name_for_a_new_run(tmp_path, capsys):
+    """``--run latest`` (eval, render, resume) is the run the link names, inside the root; a
+    link to a path out of the root is refused, and a new run may not be called ``latest``."""
+    runs = tmp_path / "runs"
+    (runs / "a").mkdir(parents=True)
+    (runs / "latest").symlink_to("a", target_is_directory=True)
+    assert rundir.run_path(runs, "latest") == runs / "a"
+    (runs / "latest").unlink()
+    (runs / "latest").symlink_to(tmp_path, target_is_directory=True)
+    with pytest.raises(rundir.ConfigError, match="not a name"):
+        rundir.run_path(runs, "latest")
+    before = _tree(tmp_path)
+    argv = ["train", "--algo", "ppo", "--run", "latest", "--runs-dir", str(runs), "--steps", "1"]
+    assert main(argv) == 2
+    assert "--run latest names the run trained last" in capsys.readouterr().err
+    assert _tree(tmp_path) == before

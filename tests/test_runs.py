@@ -200,7 +200,7 @@ def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
         cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     deadline = time.monotonic() + 600
-    while not runner._has_checkpoint(run_dir) and proc.poll() is None:
+    while not runner.has_checkpoint(run_dir) and proc.poll() is None:
         assert time.monotonic() < deadline, "no checkpoint within 10 minutes"
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)

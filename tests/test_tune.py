@@ -146,7 +146,7 @@ def _tuning(tmp_path, heartbeat=1):
 
     storage = f"sqlite:///{tmp_path / 'beats.db'}"
     return Tuning("sb3_a2c", "WidowxReach-Fixed-v0", "paper", "beats", storage, 3, 1, False,
-                  {}, [], 1, 0, 0, heartbeat)  # fmt: skip
+                  {}, [], 1, 0, 0, heartbeat=heartbeat)  # fmt: skip
 
 
 def test_fail_stale_fails_only_trials_whose_worker_is_gone(tmp_path):

@@ -27,6 +27,7 @@ import optax
 from flax import struct
 
 from hardware import widowx
+from mjx_reach.errors import ConfigError
 from train import her, replay
 from train.common import (
     AlgoConfig,
@@ -256,13 +257,13 @@ class OffPolicy:
         self.obs_dim = obs_size(env)
         self.act_dim = env.action_size
         if self.use_her and env.config.obs != "dict":
-            raise ValueError(
+            raise ConfigError(
                 f"{self.name} relabels goals: train it with obs='dict', not {env.config.obs!r}"
             )
         if self.use_her and config.her_strategy not in her.STRATEGIES:
-            raise ValueError(f"her_strategy must be one of {her.STRATEGIES}")
+            raise ConfigError(f"her_strategy must be one of {her.STRATEGIES}")
         if config.grad_steps % config.policy_delay:
-            raise ValueError(
+            raise ConfigError(
                 f"grad_steps={config.grad_steps} must divide by policy_delay={config.policy_delay}"
             )
         self.rows = max(1, config.buffer_size // config.num_envs)

@@ -120,7 +120,7 @@ def state_shardings(state, num_envs: int, mesh: Mesh):
     size is ``num_envs``; ``num_envs`` must divide by the device count.
     """
     if num_envs % mesh.size:
-        raise ValueError(
+        raise ConfigError(
             f"num_envs={num_envs} must divide by the {mesh.size} devices: pick a multiple"
         )
 

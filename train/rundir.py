@@ -24,6 +24,7 @@ import time
 from pathlib import Path
 
 from mjx_reach.errors import ConfigError, shorten
+from mjx_reach.invocation import LATEST
 
 MAX_NAME = 100
 NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9._-]*")
@@ -51,8 +52,11 @@ def check_name(name: str, flag: str = "--run") -> str:
 
 
 def run_path(runs_dir, name: str, flag: str = "--run") -> Path:
-    """``runs_dir/name`` once ``name`` is a name and that path is no link out of ``runs_dir``."""
+    """``runs_dir/name`` once ``name`` is a name and that path is no link out of ``runs_dir``;
+    ``latest`` (the link to the run trained last) gives the run it points to."""
     path = Path(runs_dir) / check_name(name, flag)
+    if name == LATEST and path.is_symlink():
+        path = Path(runs_dir) / check_name(os.readlink(path), f"{flag} {LATEST} ->")
     if path.is_symlink() or (path.exists() and path.resolve().parent != Path(runs_dir).resolve()):
         raise ConfigError(
             f"{path} is a symbolic link (to {path.resolve()}): a run directory must be a real "

@@ -203,12 +203,12 @@ def train(
     ``overwrite``) or is missing (with ``resume``), ``RunStopped`` when stopped early.
     """
     algo = algos.get(run.algo)
-    run_dir = run_dir_of(run)
-    if run_dir.name == LATEST and not resume:
+    if run.run == LATEST and not resume:
         raise ConfigError(
             f"--run {LATEST} names the run trained last (a link in the runs directory): "
             "pick another --run name, or add --resume to continue that run"
         )
+    run_dir = run_dir_of(run)
     if resume and not run_dir.is_dir():
         raise ConfigError(f"no run directory {run_dir} to resume: check --run and --runs-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -227,7 +227,7 @@ def train(
         except RunStopped:
             raise
         except BaseException as exc:
-            if not resume and primary and not _has_checkpoint(run_dir):
+            if not resume and primary and not has_checkpoint(run_dir):
                 shutil.rmtree(run_dir, ignore_errors=True)  # a failed start leaves nothing
             if isinstance(exc, OSError):
                 raise _write_failed(run, run_dir, exc) from None
@@ -539,7 +539,8 @@ def _finished(run_dir: Path, steps: int) -> dict | None:
     return summary if summary.get("total_steps_per_seed") == steps else None
 
 
-def _has_checkpoint(run_dir: Path) -> bool:
+def has_checkpoint(run_dir: Path) -> bool:
+    """True once a checkpoint step is saved in ``run_dir`` (Orbax makes the folder first)."""
     return any(p.name.isdigit() for p in (run_dir / "checkpoints").glob("*"))
 
 

@@ -251,8 +251,6 @@ def tune_cell(study: Study, cell: Cell) -> dict:
     opt = optuna.create_study(
         study_name=cell.name, storage=storage, direction="maximize", load_if_exists=True
     )
-    for t in opt.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        opt._storage.set_trial_state_values(t._trial_id, optuna.trial.TrialState.FAIL)
     search = SEARCH_DIR / f"{cell.algo}.yaml"
     settings = load_settings(cell)
     resolver = CellResolver(
@@ -276,6 +274,8 @@ def tune_cell(study: Study, cell: Cell) -> dict:
         report_episodes=scale.report_episodes,
         resolver=resolver,
     )
+    # trials a killed study left running (no live heartbeat): failed and queued again
+    tune.fail_stale(tuning.open(), tuning.heartbeat, silent=True)
     t0 = time.perf_counter()
     tune.worker(tuning, scale.episodes)
     opt = tuning.open()
@@ -325,16 +325,15 @@ def _best_values(best, tuning) -> dict:
 
 def train_cell(study: Study, cell: Cell, tuned: dict):
     """The cell's seeds trained in one program (a checkpointed, unfinished run resumes)."""
-    from train.runner import load_config, train
+    from train.runner import has_checkpoint, load_config, train
 
     run_dir = study.work / cell.name
     if (run_dir / "summary.json").is_file():
         return load_config(run_dir)
-    if (run_dir / "checkpoints").is_dir() and (run_dir / "config.yaml").is_file():
+    if has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file():
         run, cfg = load_config(run_dir)
         train(run, cfg, resume=True, quiet=True)
         return run, cfg
-    shutil.rmtree(run_dir, ignore_errors=True)  # cut off before its first checkpoint
     flags = {
         "seeds": study.scale.seeds,
         "seed": 0,
@@ -346,7 +345,8 @@ def train_cell(study: Study, cell: Cell, tuned: dict):
         "checkpoint_interval_s": 60.0,
     }
     run, cfg = resolve_cell(cell, tuned, flags, study.sizes)
-    train(run, cfg, quiet=True)
+    # a run cut off before its first checkpoint starts again (under the run's lock)
+    train(run, cfg, overwrite=run_dir.exists(), quiet=True)
     return run, cfg
 
 

@@ -474,16 +474,18 @@ def heartbeats(study, trials: list, interval: int):
     """While the body runs ``trials``, record their heartbeats every ``interval`` seconds (a
     thread; the first at once) and name this worker in their ``worker`` user attribute."""
     worker_id = f"{socket.gethostname()} pid {os.getpid()}"
-    for trial in trials:
-        trial.set_user_attr("worker", worker_id)
     storage, stop = study._storage, threading.Event()
+    for trial in trials:  # a heartbeat first: a trial that names its worker always has one
+        storage.record_heartbeat(trial._trial_id)
+        trial.set_user_attr("worker", worker_id)
 
     def beat() -> None:
-        while True:
+        while not stop.wait(interval):
             for trial in trials:
-                storage.record_heartbeat(trial._trial_id)
-            if stop.wait(interval):
-                return
+                try:
+                    storage.record_heartbeat(trial._trial_id)
+                except Exception:  # noqa: BLE001 - a locked database: the next beat retries
+                    pass  # (a trial counts as dead only after GRACE missed beats)
 
     thread = threading.Thread(target=beat, daemon=True)
     thread.start()
@@ -699,7 +701,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
         raise RunStopped(
             f"interrupted; finished trials are saved in {storage}: the same command continues "
-            "the study (add --fail-stale to free the places of the trials it stopped)",
+            "the study (the trials it stopped are failed and run again once their heartbeats "
+            f"are {GRACE} beats old)",
             EXIT_INTERRUPTED,
         ) from None
     study = tuning.open()
