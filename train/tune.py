@@ -426,9 +426,10 @@ def worker(tuning: Tuning, eval_episodes: int, ask_lock=None) -> None:
                     return
                 trials = []  # wait: a running trial's worker may die (then it is run again)
             else:
-                trials = [
-                    study.ask() for _ in range(1 if tuning.is_sb3() else min(tuning.batch, left))
-                ]
+                count = 1 if tuning.is_sb3() else min(tuning.batch, left)
+                with warnings.catch_warnings():  # ``heartbeats`` beats, not Study.optimize
+                    warnings.filterwarnings("ignore", "Heartbeat of storage", UserWarning)
+                    trials = [study.ask() for _ in range(count)]
         if not trials:
             time.sleep(min(tuning.heartbeat, WAIT_S))
             continue
@@ -508,7 +509,9 @@ def fail_stale(study, interval: int, silent: bool = False) -> list[int]:
         return {t.number for t in study.get_trials(deepcopy=False, states=(TrialState.FAIL,))}
 
     before = failed()
-    optuna.storages.fail_stale_trials(study)
+    with warnings.catch_warnings():  # "experimental" in Optuna
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
     if silent:
         cutoff = datetime.now() - timedelta(seconds=GRACE * interval)
         callback = study._storage.get_heartbeat_stale_trial_callback()
