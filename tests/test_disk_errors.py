@@ -13,22 +13,12 @@ from pathlib import Path
 import orbax.checkpoint as ocp
 import pytest
 import tensorboardX
+from tiny import CHUNK, TINY
 
 from train import runner
 from train.cli import main
 
-CHUNK = 16 * 8 * 2  # env steps per chunk of TINY
-TINY = [
-    "num_envs=16",
-    "rollout_len=8",
-    "minibatches=2",
-    "epochs=2",
-    "updates_per_chunk=2",
-    "hidden=16,16",
-    "eval_episodes=4",
-    "lr_schedule=constant",
-    "checkpoint_interval_s=0",
-]
+TINY = [*TINY, "checkpoint_interval_s=0"]
 
 
 def _full(*_args, **_kwargs):

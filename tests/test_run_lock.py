@@ -14,22 +14,12 @@ import time
 from pathlib import Path
 
 import pytest
+from tiny import CHUNK, TINY
 
 from train import rundir, runner
 from train.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-CHUNK = 16 * 8 * 2
-TINY = [
-    "num_envs=16",
-    "rollout_len=8",
-    "minibatches=2",
-    "epochs=2",
-    "updates_per_chunk=2",
-    "hidden=16,16",
-    "eval_episodes=4",
-    "lr_schedule=constant",
-]
 
 HOLD = """
 import sys, time

@@ -15,23 +15,13 @@ from pathlib import Path
 
 import pytest
 import yaml
+from tiny import CHUNK, TINY
 
 from hardware.policy import load_policy
 from train import loop, runner
 from train.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-CHUNK = 16 * 8 * 2  # env steps per chunk of TINY
-TINY = [
-    "num_envs=16",
-    "rollout_len=8",
-    "minibatches=2",
-    "epochs=2",
-    "updates_per_chunk=2",
-    "hidden=16,16",
-    "eval_episodes=4",
-    "lr_schedule=constant",
-]
 
 
 def _train(runs_dir, name, steps=2 * CHUNK, *extra) -> int:
