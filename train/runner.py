@@ -48,6 +48,7 @@ from train.logger import CurveLogger, TrainingProgress
 from train.loop import NonFiniteError
 
 EXIT_OK = 0
+EXIT_UNFINISHED = 1  # mjx-reach study: a cell failed or its time limit stopped it
 EXIT_BAD_INPUT = 2  # a ConfigError: bad flag, key, value or file, or a run another process writes
 EXIT_NON_FINITE = 3  # the NaN guard stopped training (last good checkpoint kept)
 EXIT_INTERNAL = 70  # a bug: any other exception (traceback saved to a file)
@@ -55,6 +56,7 @@ EXIT_IO = 74  # a read or write failed (disk full, I/O error): last good checkpo
 EXIT_INTERRUPTED = 130  # Ctrl-C (last checkpoint kept)
 EXIT_CODES = {
     EXIT_OK: "success (or a finished run: nothing to do)",
+    EXIT_UNFINISHED: "study: a cell failed or the time limit stopped it (rerun to resume)",
     EXIT_BAD_INPUT: "bad input, or a run another process writes: one line naming it, the fix",
     EXIT_NON_FINITE: "training produced NaN/inf: last good checkpoint kept, policies exported",
     EXIT_INTERNAL: "internal error (a bug): one line and the path of the saved traceback",

@@ -638,4 +638,6 @@ def cmd_study(args) -> int:
         print(f"wrote {page} from {out}")
     if failed:
         print(f"failed cells: {', '.join(failed)}", file=sys.stderr)
-    return 1 if failed or stopped else 0
+    from train.runner import EXIT_UNFINISHED
+
+    return EXIT_UNFINISHED if failed or stopped else 0
