@@ -18,6 +18,7 @@ import numpy as np
 
 from hardware import widowx
 from hardware.kinematics import end_effector
+from hardware.ticks import TickMap
 
 DEFAULT_PATH = Path(__file__).with_name("widowx_mk2.toml")
 BAUD_RATES = (
@@ -435,8 +436,6 @@ def speed_units(rad_per_s: float, model: str) -> int:
 
 def _check_ticks(c: RobotConfig) -> None:
     """Joint limits must map inside each servo's tick range; a step must exceed one tick."""
-    from hardware.driver import TickMap  # the conversion lives with the driver
-
     tm = TickMap(c)
     for i, s in enumerate(c.servos):
         ticks = widowx.SERVO_MODELS[s.model].ticks

@@ -227,7 +227,7 @@ class Emulator:
     @classmethod
     def for_config(cls, config, at: str = "reset", transport: str = "pty") -> Emulator:
         """The servos of a RobotConfig, at the reset pose or (``at="center"``) centre ticks."""
-        from hardware.driver import TickMap  # the emulator itself knows only ticks
+        from hardware.ticks import TickMap  # the emulator itself knows only ticks
 
         if at not in ("reset", "center"):
             raise ValueError(f"at must be 'reset' or 'center', not {at!r}")

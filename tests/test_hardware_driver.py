@@ -10,8 +10,9 @@ import pytest
 
 from hardware import widowx
 from hardware.config import RobotConfig, speed_units
-from hardware.driver import CommError, Driver, DriverError, ServoAlarm, TickMap
+from hardware.driver import CommError, Driver, DriverError, ServoAlarm
 from hardware.emulator import Emulator, packet
+from hardware.ticks import TickMap
 
 FAST = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0)
 

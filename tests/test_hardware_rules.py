@@ -8,7 +8,7 @@ import numpy as np
 
 from hardware import rules, widowx
 from hardware.config import RobotConfig
-from hardware.driver import TickMap
+from hardware.ticks import TickMap
 from mjx_reach import task
 
 BOUNDS = np.asarray(widowx.ACTION_BOUNDS)

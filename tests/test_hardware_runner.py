@@ -12,11 +12,11 @@ import pytest
 
 from hardware import widowx
 from hardware.config import RobotConfig
-from hardware.driver import TickMap
 from hardware.emulator import Emulator
 from hardware.exits import SIGNALS
 from hardware.policy import PolicyFileError, load_policy, save_policy
 from hardware.runner import Episode, RunFailed, Runner, SafetyStop, Stopped, metrics
+from hardware.ticks import TickMap
 
 FAST = RobotConfig(
     latency_timer_ms=100.0, rate_hz=1.0, moving_speed=10.0, shutdown_timeout=1.5, rate_tolerance=3.0
@@ -391,14 +391,17 @@ def test_signals_end_with_torque_off(emu, tmp_path, sig):
 
 AT_10_HZ = RobotConfig(moving_speed=5.0, latency_timer_ms=45.0, retries=0)
 """The shipped 10 Hz on the real clock, with the longest packet timeout it allows (92 ms)."""
-IDLE = pytest.mark.skipif(
-    os.getloadavg()[0] > (os.cpu_count() or 1),
-    reason="real-time 10 Hz timing needs a CPU that is not oversubscribed (load > cores)",
-)
 
 
-@IDLE
-def test_holds_10_hz_within_5_percent(tmp_path):
+@pytest.fixture
+def idle():
+    """Real-time 10 Hz timing needs a CPU that is not oversubscribed: checked when the test
+    starts (not when the module is collected, maybe many minutes earlier)."""
+    if os.getloadavg()[0] > (os.cpu_count() or 1):
+        pytest.skip("real-time 10 Hz timing needs a CPU that is not oversubscribed (load > cores)")
+
+
+def test_holds_10_hz_within_5_percent(tmp_path, idle):
     config = AT_10_HZ
     with Emulator.for_config(config, transport="socket") as emu:
         runner = Runner(
@@ -412,8 +415,7 @@ def test_holds_10_hz_within_5_percent(tmp_path):
     assert not any(ep_emu.torque().values()) or wait_torque_off(ep_emu) is None
 
 
-@IDLE
-def test_fault_at_10_hz_turns_torque_off_within_one_period(tmp_path):
+def test_fault_at_10_hz_turns_torque_off_within_one_period(tmp_path, idle):
     """The 92 ms timeout fits the period; 0.1 s more is a loaded machine's scheduling slack."""
     config = AT_10_HZ
     with Emulator.for_config(config, transport="socket") as emu:

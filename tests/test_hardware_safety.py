@@ -4,10 +4,11 @@ import numpy as np
 import pytest
 
 from hardware.config import RobotConfig
-from hardware.driver import Driver, TickMap
+from hardware.driver import Driver
 from hardware.emulator import Emulator
 from hardware.kinematics import end_effector
 from hardware.safety import Safety, SafetyError
+from hardware.ticks import TickMap
 
 CONFIG = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0)
 BOUNDS = np.asarray(CONFIG.action_bounds)

@@ -26,16 +26,14 @@ def resolve(choice: str) -> str:
     return detect() if choice == "auto" else choice
 
 
-def banner(chosen: str, requested: str, algo: str) -> str:
-    """The first line a training run prints: its platform profile and how to change it."""
-    from train.config import HPARAMS_DIR, load_yaml
-
+def banner(chosen: str, requested: str, algo: str, cpu_file: str | None) -> str:
+    """The first line a training run prints: its platform profile and how to change it
+    (``cpu_file``: the bundled hyperparameter file's name when it has a ``cpu`` section)."""
     how = "detected" if requested == "auto" else "forced by --platform"
     if chosen == "gpu":
         return f"platform: gpu ({how}): bundled settings at GPU scale; --platform cpu for CPU scale"
-    path = HPARAMS_DIR / f"{algo}.yaml"
-    if path.is_file() and load_yaml(path).get(CPU_SECTION):
-        scale = f"{algo}'s bundled settings at CPU scale (the {CPU_SECTION} section of {path.name})"
+    if cpu_file:
+        scale = f"{algo}'s bundled settings at CPU scale (the {CPU_SECTION} section of {cpu_file})"
     else:
         scale = f"{algo}'s bundled settings are CPU-sized already"
     return f"platform: cpu ({how}): {scale}; --platform gpu for the GPU scale"
