@@ -140,37 +140,19 @@ def postgres_url():
         shutil.rmtree(root, ignore_errors=True)
 
 
-def _command(url: str, space: Path, out: Path) -> list[str]:
+def _tune(storage: str, space: Path, study: str, steps: int, log_every: int, *more: str):
+    """A tiny SB3 A2C ``mjx-reach tune`` command of 4 trials on ``storage``."""
     return [
-        sys.executable,
-        "-m",
-        "train.cli",
-        "tune",
-        "--algo",
-        "sb3_a2c",
-        "--trials",
-        "4",
-        "--steps",
-        "400",
-        "--search",
-        str(space),
-        "--set",
-        "log_every=100",
-        "--set",
-        "num_envs=2",
-        "--storage",
-        url,
-        "--study",
-        STUDY,
-        "--eval-episodes",
-        "2",
-        "--startup-trials",
-        "1",
-        "--warmup-chunks",
-        "0",
-        "--out",
-        str(out),
+        *(sys.executable, "-m", "train.cli", "tune", "--algo", "sb3_a2c", "--trials", "4"),
+        *("--steps", str(steps), "--search", str(space), "--set", f"log_every={log_every}"),
+        *("--set", "num_envs=2", "--storage", storage, "--study", study, "--eval-episodes", "2"),
+        *more,
     ]
+
+
+def _command(url: str, space: Path, out: Path) -> list[str]:
+    return _tune(url, space, STUDY, 400, 100, "--startup-trials", "1", "--warmup-chunks", "0",
+                 "--out", str(out))  # fmt: skip
 
 
 @pytest.mark.slow
@@ -249,36 +231,9 @@ KILL_SPACE = "learning_rate: {low: 1.0e-4, high: 1.0e-3, log: true}\n"
 
 
 def _kill_command(storage: str, space: Path, workers: int) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "train.cli",
-        "tune",
-        "--algo",
-        "sb3_a2c",
-        "--trials",
-        "4",
-        "--workers",
-        str(workers),
-        "--heartbeat",
-        "1",
-        "--steps",
-        "3000",
-        "--search",
-        str(space),
-        "--set",
-        "log_every=500",
-        "--set",
-        "num_envs=2",
-        "--storage",
-        storage,
-        "--study",
-        "killed",
-        "--eval-episodes",
-        "2",
-        "--startup-trials",
-        "10",  # no pruning: every trial that runs to its end is complete
-    ]
+    # --startup-trials 10: no pruning, so every trial that runs to its end is complete
+    return _tune(storage, space, "killed", 3000, 500, "--workers", str(workers), "--heartbeat", "1",
+                 "--startup-trials", "10")  # fmt: skip
 
 
 @pytest.mark.slow
