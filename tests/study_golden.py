@@ -1,0 +1,113 @@
+"""Digest of a tiny study cell's raw outputs, and the committed digests the refactors must keep.
+
+``digest(cell_dir)`` reduces a cell's numbers (per-seed evaluation in both modes, the trials'
+values, the tuned values, every array of the best seed's policy file) to plain floats. The
+committed file was written before the front-door/validation/forward-pass refactors by
+``python -m tests.study_golden`` and records the CPU and jaxlib it ran on: on the same CPU
+model and jaxlib the digest must match bit for bit; elsewhere XLA's code generation (AVX-512
+vs AVX2 kernels) may change the last bits, so the comparison allows 1e-4 relative there.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+
+GOLDEN = Path(__file__).with_name("data") / "study_golden.json"
+CELLS = {
+    "ppo_env1": ["--algos", "ppo", "--envs", "env1"],
+    "td3_her_env2": ["--algos", "td3_her", "--envs", "env2"],
+}
+"""One on-policy cell (stochastic evaluation, Env1) and one HER cell (dict observation, Env2)."""
+
+
+def machine() -> dict:
+    """What decides the last bits: the CPU model and the jaxlib version."""
+    import jaxlib
+
+    model = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    return {"cpu": model, "jaxlib": jaxlib.__version__}
+
+
+def digest(cell_dir: Path) -> dict:
+    """The cell's numbers as plain floats (NaN as None), keyed by where they come from."""
+    ev = json.loads((cell_dir / "eval.json").read_text())
+    out = {}
+    for mode in ("deterministic", "stochastic", "random"):
+        for seed, metrics in sorted(ev[mode].items()):
+            for name, value in sorted(metrics.items()):
+                out[f"eval/{mode}/{seed}/{name}"] = _num(value)
+    tune = json.loads((cell_dir / "tune.json").read_text())
+    out["tune/best_value"] = _num(tune["best_value"])
+    for name, value in sorted(tune["best_params"].items()):
+        out[f"tune/best/{name}"] = _num(value)
+    with open(cell_dir / "trials.csv", newline="") as f:
+        for row in csv.DictReader(f):
+            for name, value in row.items():
+                if name not in ("number", "state"):
+                    out[f"trial/{row['number']}/{name}"] = _num(float(value) if value else None)
+    with np.load(cell_dir / "best_policy.npz") as npz:
+        for name in sorted(npz.files):
+            if npz[name].dtype.kind == "f":
+                arr = np.ascontiguousarray(npz[name])
+                out[f"policy/{name}/sha256"] = hashlib.sha256(arr.tobytes()).hexdigest()
+                out[f"policy/{name}/sum"] = float(arr.astype(np.float64).sum())
+    return out
+
+
+def _num(value):
+    if value is None:
+        return None
+    value = float(value)
+    return None if value != value else value
+
+
+def run_cells(tmp: Path) -> dict:
+    """Run every golden cell at ``--tiny`` scale under ``tmp``; return their digests."""
+    from train import cli
+
+    digests = {}
+    for name, args in CELLS.items():
+        argv = ["study", "--tiny", *args, "--work", str(tmp / "runs"), "--out", str(tmp / "out")]
+        if cli.main(argv) != 0:
+            raise RuntimeError(f"tiny study cell {name} failed")
+        digests[name] = digest(tmp / "out" / name)
+    return digests
+
+
+def compare(expected: dict, got: dict, exact: bool) -> list[str]:
+    """The keys whose values differ (bit for bit when ``exact``, else beyond 1e-4 relative)."""
+    bad = []
+    for key in sorted(set(expected) | set(got)):
+        a, b = expected.get(key, "missing"), got.get(key, "missing")
+        if a == b:
+            continue
+        if not exact and isinstance(a, float) and isinstance(b, float):
+            if abs(a - b) <= 1e-4 * max(abs(a), abs(b), 1e-6):
+                continue
+        if not exact and key.endswith("/sha256"):
+            continue  # the sums beside them are compared to the tolerance
+        bad.append(f"{key}: expected {a}, got {b}")
+    return bad
+
+
+if __name__ == "__main__":
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cells = run_cells(Path(tmp))
+    GOLDEN.parent.mkdir(exist_ok=True)
+    GOLDEN.write_text(json.dumps({"machine": machine(), "cells": cells}, indent=1) + "\n")
+    print(f"wrote {GOLDEN} ({sum(map(len, cells.values()))} numbers)", file=sys.stderr)
