@@ -16,6 +16,7 @@ the transfer table), then writes to ``out``:
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -26,11 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.evaluate import EvalError, EvalResult, evaluate_run, load_run
+from eval.evaluate import EvalError, EvalResult, evaluate_run, load_run, policy_run
 from eval.rollout import EVAL_SEED
 from eval.study import COLUMNS as STUDY_COLUMNS
 from eval.study import ENV_LABELS, STUDY, study_name
 from hardware.metrics import THRESHOLDS, over_seeds, threshold_key
+from mjx_reach.rundir import run_path, writer
 
 ROLLING = 50
 STUDY_RETURN = "study return (−d² per step, whatever reward the run trained on)"
@@ -474,6 +476,30 @@ def write_eval(result: EvalResult, out_dir) -> tuple[Path, Path]:
     lines.append("\n" + results_markdown(rows))
     md_path.write_text("".join(lines))
     return csv_path, md_path
+
+
+def evaluate_to_files(
+    *,
+    run: str | None = None,
+    policy: Path | None = None,
+    runs_dir: Path = Path("runs"),
+    backend: str = "mjx",
+    episodes: int = 100,
+    env: str | None = None,
+    eval_seed: int = EVAL_SEED,
+) -> tuple[Path, Path]:
+    """``mjx-reach eval``: evaluate run ``run``'s policy files (or the one file ``policy``) and
+    write ``write_eval``'s files to its ``eval/`` folder; into a run as its one writer
+    (``mjx_reach.rundir``). ``env`` refuses policies trained for another env."""
+    run_dir = None if run is None else run_path(runs_dir, run)
+    lock = writer(run_dir) if run_dir and run_dir.is_dir() else contextlib.nullcontext()
+    with lock:
+        if run_dir is not None:
+            loaded, out = load_run(run_dir, env=env), run_dir / "eval"
+        else:
+            loaded, out = policy_run(policy, env=env), policy.parent / "eval"
+        result = evaluate_run(loaded, backend, episodes=episodes, eval_seed=eval_seed)
+        return write_eval(result, out)
 
 
 def timing_markdown(results: list[EvalResult]) -> str:

@@ -103,10 +103,3 @@ def append_robot_tables(results_md, log_dirs) -> Path:
     text = path.read_text() if path.is_file() else ""
     path.write_text(text + "\n## The real arm\n\n" + robot_markdown(log_dirs))
     return path
-
-
-def cmd_best(args) -> int:
-    """``mjx-reach best RUN`` (its parser is in ``train.cli``): prints seed, return, file."""
-    best = best_seed(args.runs_dir / args.run)
-    print(f"seed {best['seed']} (return {best['return']:.4f}): {best['policy']}")
-    return 0

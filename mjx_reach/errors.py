@@ -3,9 +3,9 @@
 Every option a user can type (CLI flags, ``--set``, hyperparameter YAML, ``mjx_reach.make`` and
 ``gymnasium.make`` keywords) is checked when it is read; a bad one raises :class:`ConfigError`
 whose message is one line naming the key, the value, what is allowed and where it came from.
-CLIs print ``error: <message>`` and exit 2 for it (and for the few other input errors of
-``BAD_INPUT_TYPES``) instead of a traceback; ``io_error_line`` is the one line for a failed
-write (disk full, I/O error), naming the path and the free space left there.
+CLIs print ``error: <message>`` and exit 2 for it (``train.cli`` also for the few other input
+errors of its ``BAD_INPUT_TYPES``) instead of a traceback; ``io_error_line`` is the one line for
+a failed write (disk full, I/O error), naming the path and the free space left there.
 """
 
 from __future__ import annotations
@@ -13,17 +13,8 @@ from __future__ import annotations
 import difflib
 import errno
 import shutil
-import sys
 from collections.abc import Iterable
 from pathlib import Path
-
-BAD_INPUT_TYPES = (
-    ("hardware.policy", "PolicyFileError"),
-    ("hardware.config", "ConfigError"),
-    ("eval.robot", "RobotLogError"),
-)
-"""The project's other exception types for bad user input (``module``, ``class``): modules that
-cannot import ``mjx_reach`` (``hardware/``) or raise them for files a user names."""
 
 
 class ConfigError(ValueError):
@@ -53,18 +44,6 @@ def unknown_key(key: str, choices: Iterable[str], where: str, what: str = "key")
         f"unknown {what} {shorten(key)} in {where}{hint}; valid {what}s: {', '.join(choices)}",
         key=str(key),
     )
-
-
-def is_bad_input(exc: BaseException) -> bool:
-    """True for a ``ConfigError`` or another of the project's bad-input types, whose message
-    names the problem; anything else is a bug or an environment failure, not the user's."""
-    if isinstance(exc, ConfigError):
-        return True
-    for module, name in BAD_INPUT_TYPES:  # raised only once their module is imported
-        cls = getattr(sys.modules.get(module), name, None)
-        if cls is not None and isinstance(exc, cls):
-            return True
-    return False
 
 
 def shorten(value, limit: int = 60) -> str:

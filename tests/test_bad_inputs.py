@@ -336,14 +336,12 @@ def test_a_long_value_is_quoted_by_its_prefix(run_cli):
 def test_help_and_readme_list_every_exit_code(capsys):
     from pathlib import Path
 
-    from train.runner import EXIT_CODES
-
     for command in (["--help"], ["train", "--help"]):
         with pytest.raises(SystemExit):
             cli.main(command)
         epilog = capsys.readouterr().out.split("exit codes:")[1].splitlines()
         listed = [int(line.split()[0]) for line in epilog if line.strip()[:1].isdigit()]
-        assert listed == sorted(EXIT_CODES) and {0, 2, 3, 70, 74, 130} <= set(listed)
+        assert listed == sorted(cli.EXIT_CODES) and {0, 2, 3, 70, 74, 130} <= set(listed)
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    for code in EXIT_CODES:
+    for code in cli.EXIT_CODES:
         assert f"\n| {code} | " in readme, code

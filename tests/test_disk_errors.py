@@ -15,7 +15,7 @@ import pytest
 import tensorboardX
 from tiny import CHUNK, TINY
 
-from train import runner
+from train import cli, runner
 from train.cli import main
 
 TINY = [*TINY, "checkpoint_interval_s=0"]
@@ -91,7 +91,7 @@ def test_a_full_disk_ends_in_one_line_and_the_run_resumes(
     summary_before = (run_dir / "summary.json").read_text()
     with monkeypatch.context() as mp:
         fail(mp)
-        assert _resume(tmp_path, 3 * CHUNK) == runner.EXIT_IO
+        assert _resume(tmp_path, 3 * CHUNK) == cli.EXIT_IO
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     line = err[0]

@@ -17,7 +17,7 @@ from hardware.policy import save_policy
 from mjx_reach import invocation
 from mjx_reach.errors import ConfigError
 from train import runner
-from train.cli import build_parser, main
+from train.cli import main
 from train.export import env_settings
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -122,10 +122,7 @@ def test_render_says_how_many_distinct_episodes_a_fixed_goal_gives(
         return []
 
     monkeypatch.setattr(commands, "render_policy", fake_render)
-    args = build_parser().parse_args(
-        ["render", "--run", "r", "--runs-dir", str(tmp_path), "--episodes", "4"]
-    )
-    assert commands.cli(args) == 0
+    assert main(["render", "--run", "r", "--runs-dir", str(tmp_path), "--episodes", "4"]) == 0
     out = capsys.readouterr().out
     assert rendered["episodes"] == distinct
     note = "is a fixed-goal policy: its 4 deterministic episodes are one episode 4 times"

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from argparse import Namespace
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ from eval.robot import (
     RobotLogError,
     append_robot_tables,
     best_seed,
-    cmd_best,
     robot_markdown,
     robot_rows,
 )
@@ -35,14 +33,12 @@ def test_best_seed_is_the_highest_return(tmp_path, capsys):
     best = best_seed(tmp_path / "r")
     assert best["seed"] == 1 and best["return"] == -0.21
     assert best["policy"].endswith("seed_1/policy.npz")
-    assert cmd_best(Namespace(run="r", runs_dir=tmp_path)) == 0
-    assert capsys.readouterr().out.startswith("seed 1 (return -0.2100): ")
     with pytest.raises(RobotLogError, match="no summary.json"):
         best_seed(tmp_path / "nothing")
     from train.cli import main  # `mjx-reach best RUN`
 
     assert main(["best", "r", "--runs-dir", str(tmp_path)]) == 0
-    assert "seed 1 (return -0.2100)" in capsys.readouterr().out
+    assert capsys.readouterr().out.startswith("seed 1 (return -0.2100): ")
     assert main(["best", "nothing", "--runs-dir", str(tmp_path)]) == 2
     assert "error: no summary.json" in capsys.readouterr().err
 

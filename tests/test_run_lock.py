@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 from tiny import CHUNK, TINY
 
-from train import rundir, runner
+from mjx_reach import rundir
+from train import runner
 from train.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 HOLD = """
 import sys, time
 from pathlib import Path
-from train import rundir
+from mjx_reach import rundir
 with rundir.writer(Path(sys.argv[1])):
     print("locked", flush=True)
     time.sleep(600)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from train import rundir
+from mjx_reach import rundir
 from train.cli import main
 
 BAD_NAMES = [

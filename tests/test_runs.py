@@ -18,7 +18,7 @@ import yaml
 from tiny import CHUNK, TINY
 
 from hardware.policy import load_policy
-from train import loop, runner
+from train import cli, loop, runner
 from train.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -79,7 +79,7 @@ def test_failed_start_removes_what_it_created(tmp_path, monkeypatch, capsys):
         raise ValueError("the trainer could not start")
 
     monkeypatch.setattr(loop, "train", broken)
-    assert _train(tmp_path, "broken") == runner.EXIT_INTERNAL
+    assert _train(tmp_path, "broken") == cli.EXIT_INTERNAL
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "internal error (ValueError: the trainer could not start)" in err[0]
     saved = Path(err[0].rsplit("the traceback is in ", 1)[1])
@@ -195,7 +195,7 @@ def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=600)
-    assert proc.returncode == runner.EXIT_INTERRUPTED, err
+    assert proc.returncode == cli.EXIT_INTERRUPTED, err
     assert "Traceback" not in err
     last = err.strip().splitlines()[-1]
     assert "interrupted at env step" in last

@@ -4,7 +4,6 @@ byte from the raw files, and the statistics and verdicts it prints."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import shutil
@@ -72,17 +71,13 @@ def test_a_bundled_hparams_edit_changes_no_study_cell(tmp_path, monkeypatch):
 
 
 def test_tiny_and_reduced_scales_write_under_runs_unless_out_is_given():
-    parser = argparse.ArgumentParser()
-    study.add_study_parser(parser.add_subparsers(dest="command"))
-
-    def out(*argv):
-        args = parser.parse_args(["study", *argv])
-        return study.output_dir(args, study.study_scale(args)[1])
+    def out(out=None, tiny=False, **sizes):
+        return study.output_dir(out, study.study_scale(tiny=tiny, **sizes)[1], tiny)
 
     assert out() == Path("docs/results")
-    assert out("--tiny") == Path("runs/study/results")
-    assert out("--seeds", "3") == Path("runs/study/results")
-    assert out("--tiny", "--out", "docs/results") == Path("docs/results")
+    assert out(tiny=True) == Path("runs/study/results")
+    assert out(seeds=3) == Path("runs/study/results")
+    assert out(Path("docs/results"), tiny=True) == Path("docs/results")
 
 
 def test_study_reach_time_is_the_last_successful_episodes_zero_based_index():

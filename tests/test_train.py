@@ -18,7 +18,7 @@ from train.common import flatten_obs, init_batch, make_env
 from train.config import ConfigError, RunConfig, resolve
 from train.loop import NonFiniteError, check_finite
 from train.ppo import PPO, PPOConfig, gae
-from train.runner import EXIT_NON_FINITE, RunStopped, load_config, train
+from train.runner import NotFinite, load_config, train
 
 TINY = dict(
     num_envs=16, rollout_len=8, minibatches=2, epochs=2, updates_per_chunk=2, hidden=(16, 16)
@@ -171,9 +171,8 @@ def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
     run, algo = load_config(tmp_path / "nan")
     policy = tmp_path / "nan" / "seed_0" / "policy.npz"
     policy.unlink()
-    with pytest.raises(RunStopped, match=r"seed 0: .* is not finite at env step 768") as stop:
+    with pytest.raises(NotFinite, match=r"seed 0: .* is not finite at env step 768") as stop:
         train(run, algo, resume=True, quiet=True)
-    assert stop.value.code == EXIT_NON_FINITE
     assert "checkpoint at env step 512 kept" in str(stop.value) and "--resume" in str(stop.value)
     from train.checkpoint import Checkpointer
 

@@ -68,7 +68,5 @@ def test_rounds_larger_than_ten_are_refused(tmp_path):
     from train.cli import main
 
     with pytest.raises(ConfigError, match="at most 10 trials per round"):
-        from train.cli import build_parser
-
-        tune.cmd_tune(build_parser().parse_args(["tune", "--batch", "50"]))
+        tune.tune(batch=50)
     assert main(["tune", "--batch", "11"]) != 0

@@ -1,9 +1,10 @@
 """The one registry of training algorithms, JAX and Stable-Baselines3 alike.
 
 An entry names the algorithm's family and the class behind it (imported on demand, so listing
-the algorithms imports neither torch nor a trainer). Everything else — the config class, the
-bundled hyperparameters and the Optuna search space — follows from the entry. Adding an
-algorithm is one ``Algo(...)`` line in ``ALGOS``.
+the algorithms imports neither torch nor a trainer). Everything else follows from the entry:
+the config class (``train.runner.config_class``), the bundled hyperparameters
+(``train.config.bundled_hparams``) and the Optuna search space. Adding an algorithm is one
+``Algo(...)`` line in ``ALGOS``.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ JAX_ONPOLICY = "jax_onpolicy"
 JAX_OFFPOLICY = "jax_offpolicy"
 SB3 = "sb3"
 FAMILIES = (JAX_ONPOLICY, JAX_OFFPOLICY, SB3)
-HPARAMS_DIR = Path(__file__).resolve().parent / "hparams"
 SEARCH_DIR = Path(__file__).resolve().parent / "search"
 
 
@@ -35,34 +35,14 @@ class Algo:
         return self.family != SB3
 
     @property
-    def hparams(self) -> Path:
-        """The bundled RL-Zoo-style hyperparameter file (may be absent: defaults only)."""
-        return HPARAMS_DIR / f"{self.name}.yaml"
-
-    @property
     def search_space(self) -> Path:
         """The bundled Optuna search space of ``mjx-reach tune``."""
         return SEARCH_DIR / f"{self.name}.yaml"
-
-    def default_obs(self, env: str) -> str:
-        """The observation layout the bundled hyperparameters pick for ``env`` (else paper)."""
-        from train.config import load_yaml, sections
-
-        data = load_yaml(self.hparams) if self.hparams.exists() else {}
-        return sections(data, env, "paper", str(self.hparams)).get("obs", "paper")
 
     def load(self):
         """The class ``target`` names: a JAX trainer class or an SB3 algorithm class."""
         module, attr = self.target.split(":")
         return getattr(importlib.import_module(module), attr)
-
-    def config_class(self) -> type:
-        """The typed config dataclass that ``train.config.resolve`` fills for this algorithm."""
-        if self.is_jax:
-            return self.load().Config
-        from train.sb3 import config_class
-
-        return config_class(self.name)
 
 
 ALGOS: dict[str, Algo] = {

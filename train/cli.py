@@ -1,4 +1,9 @@
-"""``mjx-reach`` command line: train, tune, eval, report, robustness, render and view."""
+"""``mjx-reach`` command line: train, tune, eval, report, robustness, render, view, best, study.
+
+The one front door: every subcommand's options, the library function each one calls, and the
+exit code of each way a command ends. Nothing in the package imports this module; the
+libraries it calls take plain keyword arguments.
+"""
 
 from __future__ import annotations
 
@@ -6,21 +11,35 @@ import argparse
 import sys
 from pathlib import Path
 
-from mjx_reach.errors import io_error_line, is_bad_input
-from train import platform
-from train.config import (
-    HPARAMS_DIR,
-    ConfigError,
-    RunConfig,
-    load_yaml,
-    parse_set,
-    resolve,
-    sections,
+from mjx_reach.errors import ConfigError, io_error_line
+from mjx_reach.rundir import check_name
+from train import study, tune
+
+EXIT_OK = 0
+EXIT_UNFINISHED = 1  # mjx-reach study: a cell failed or its time limit stopped it
+EXIT_BAD_INPUT = 2  # a ConfigError: bad flag, key, value or file, or a run another process writes
+EXIT_NON_FINITE = 3  # the NaN guard stopped training (last good checkpoint kept)
+EXIT_INTERNAL = 70  # a bug: any other exception (traceback saved to a file)
+EXIT_IO = 74  # a read or write failed (disk full, I/O error): last good checkpoint kept
+EXIT_INTERRUPTED = 130  # Ctrl-C (last checkpoint kept)
+EXIT_CODES = {
+    EXIT_OK: "success (or a finished run: nothing to do)",
+    EXIT_UNFINISHED: "study: a cell failed or the time limit stopped it (rerun to resume)",
+    EXIT_BAD_INPUT: "bad input, or a run another process writes: one line naming it, the fix",
+    EXIT_NON_FINITE: "training produced NaN/inf: last good checkpoint kept, policies exported",
+    EXIT_INTERNAL: "internal error (a bug): one line and the path of the saved traceback",
+    EXIT_IO: "disk full or I/O error: the path and its free space; last good checkpoint kept",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C): last checkpoint kept, policies exported",
+}
+
+BAD_INPUT_TYPES = (
+    ("hardware.policy", "PolicyFileError"),
+    ("hardware.config", "ConfigError"),
+    ("eval.robot", "RobotLogError"),
 )
-from train.platform import CPU_SECTION
-from train.rundir import check_name, ensure_free, run_path
-from train.study import add_study_parser, cmd_study
-from train.tune import add_tune_parser, cmd_tune
+"""The project's other exception types for bad user input (``module``, ``class``), beside
+``ConfigError``: modules that cannot import ``mjx_reach`` (``hardware/``) or raise them for
+files a user names. Looked up once their module is imported (none is, to build the parser)."""
 
 TRAIN_EPILOG = """\
 a run name is one path component (letters, digits, '.', '_', '-'); one that exists is refused
@@ -32,11 +51,11 @@ policies and prints the command that resumes the run.
 exit codes:
 {codes}"""
 
+EVAL_SEED_HELP = "seed of the episodes' goals (default: eval.rollout.EVAL_SEED, as training's)"
+
 
 def exit_codes() -> str:
     """The exit codes of every ``mjx-reach`` command, for ``--help``."""
-    from train.runner import EXIT_CODES
-
     return "\n".join(f"  {code:<4} {what}" for code, what in EXIT_CODES.items())
 
 
@@ -82,14 +101,8 @@ def add_train_parser(sub) -> None:
     )
 
 
-RESUME_FLAGS = ("algo", "env", "obs", "seeds", "seed", "num_envs", "hparams", "platform")
-"""Flags that describe a new run: with ``--resume`` they may only repeat the saved values."""
-
-
 def cmd_train(args) -> int:
-    from train import algos
-    from train.parallel import is_primary
-    from train.runner import default_run_name, resume_config, train
+    from train import runner
 
     if args.distributed:
         from train.parallel import initialize_distributed
@@ -102,64 +115,40 @@ def cmd_train(args) -> int:
             raise ConfigError("--resume needs --run NAME of the run to continue")
         if args.overwrite:
             raise ConfigError("--resume and --overwrite exclude each other: pick one")
-        run_dir = run_path(args.runs_dir or "runs", args.run)
-        if run_dir.is_dir() and is_primary():  # the primary alone locks a multi-process run
-            ensure_free(run_dir)
-        overrides = parse_set(args.set)
-        if args.steps is not None:
-            overrides["total_steps"] = args.steps
-        run, algo_cfg, changes = resume_config(run_dir, overrides)
-        _check_resume_flags(args, run, algo_cfg)
-        summary = train(run, algo_cfg, resume=True, quiet=args.quiet, changes=changes)
-        return _report(summary, run_dir)
-
-    algo_name = args.algo or "ppo"
-    env = args.env or "WidowxReach-Fixed-v0"
-    algo = algos.get(algo_name)
-    user = load_yaml(args.hparams) if args.hparams else {}
-    where = str(args.hparams)
-    obs = args.obs or sections(user, env, "paper", where).get("obs") or algo.default_obs(env)
-    flags = {
-        "seeds": args.seeds,
-        "seed": args.seed,
-        "total_steps": args.steps,
-        "num_envs": args.num_envs,
-        "run": args.run,
-        "runs_dir": args.runs_dir,
-        "obs": obs,
-        "platform": args.platform,
-    }
-    flags = {k: v for k, v in flags.items() if v is not None}
-    overrides = [
-        (where, sections(user, env, obs, where)),
-        ("the command line", flags),
-        ("--set", parse_set(args.set)),
-    ]
-    run, algo_cfg = resolve(algo.config_class(), RunConfig(algo_name, env), overrides, env, obs)
-    if not run.run:
-        run = RunConfig(**{**run.to_dict(), "run": default_run_name(run)})
-    bundled = HPARAMS_DIR / f"{run.algo}.yaml"
-    cpu_file = bundled.name if bundled.is_file() and load_yaml(bundled).get(CPU_SECTION) else None
-    print(platform.banner(run.platform, args.platform or "auto", run.algo, cpu_file))
-    summary = train(run, algo_cfg, overwrite=args.overwrite, quiet=args.quiet)
-    return _report(summary, Path(run.runs_dir) / run.run)
-
-
-def _check_resume_flags(args, run: RunConfig, algo_cfg) -> None:
-    """Refuse run-describing flags that differ from the resumed run's saved config."""
-    saved = {**run.to_dict(), "num_envs": getattr(algo_cfg, "num_envs", None), "hparams": None}
-    differ = []
-    for key in RESUME_FLAGS:
-        value = getattr(args, key)
-        if value is None or (key == "platform" and value == "auto"):
-            continue
-        if value != saved[key]:
-            differ.append(f"--{key.replace('_', '-')} {value} (saved: {saved[key]})")
-    if differ:
-        raise ConfigError(
-            f"--resume continues {run.run}'s saved config: drop {', '.join(differ)}; "
-            "--steps and --set change a resumed run"
+        summary, run_dir = runner.resume_run(
+            args.run,
+            runs_dir=args.runs_dir,
+            steps=args.steps,
+            sets=args.set,
+            quiet=args.quiet,
+            algo=args.algo,
+            env=args.env,
+            obs=args.obs,
+            seeds=args.seeds,
+            seed=args.seed,
+            num_envs=args.num_envs,
+            hparams=args.hparams,
+            platform=args.platform,
         )
+    else:
+        summary, run_dir = runner.start_run(
+            algo=args.algo,
+            env=args.env,
+            obs=args.obs,
+            hparams=args.hparams,
+            seeds=args.seeds,
+            seed=args.seed,
+            steps=args.steps,
+            num_envs=args.num_envs,
+            run=args.run,
+            runs_dir=args.runs_dir,
+            platform=args.platform,
+            sets=args.set,
+            overwrite=args.overwrite,
+            quiet=args.quiet,
+        )
+    _report(summary, run_dir)
+    return EXIT_OK
 
 
 def _latest_note(run_dir: Path) -> str:
@@ -174,7 +163,7 @@ def _latest_note(run_dir: Path) -> str:
     return f" ({latest} points to it: {uses})"
 
 
-def _report(summary: dict, run_dir: Path) -> int:
+def _report(summary: dict, run_dir: Path) -> None:
     m = summary["eval_mean"]
     print(f"run directory: {run_dir}{_latest_note(run_dir)}")
     print(
@@ -192,34 +181,205 @@ def _report(summary: dict, run_dir: Path) -> int:
             m["success_5mm"],
         )
     )
-    return 0
+
+
+def add_tune_parser(sub) -> None:
+    p = sub.add_parser("tune", help="tune hyperparameters with Optuna (TPE + median pruner)")
+    p.add_argument("--algo", default="ppo", help="algorithm (JAX or SB3 name)")
+    p.add_argument("--env", default="WidowxReach-Fixed-v0", help="registered env name")
+    p.add_argument(
+        "--obs", default=None, help="observation layout: paper | goal | goal_base | dict"
+    )
+    p.add_argument("--trials", type=int, default=100, help="trials in the study, in all")
+    p.add_argument("--steps", type=int, default=None, help="env steps per trial")
+    p.add_argument("--study", default=None, help="study name (default <algo>_<env>_<obs>)")
+    p.add_argument(
+        "--storage", default=None, help="RDB URL (default sqlite:///runs/tune/<study>.db)"
+    )
+    p.add_argument("--workers", type=int, default=1, help="worker processes sharing the study")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        help=f"JAX: trials per round, trained in one compiled program (at most {tune.MAX_BATCH})",
+    )
+    p.add_argument(
+        "--objective",
+        choices=("return", "multi"),
+        default="return",
+        help="return (the mean −d² evaluation return) or multi: (return, SR@20)",
+    )
+    p.add_argument("--search", type=Path, default=None, help="search-space YAML")
+    p.add_argument("--hparams", type=Path, default=None, help="fixed hyperparameter YAML")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="fix any config key (repeatable)",
+    )
+    p.add_argument(
+        "--startup-trials",
+        type=int,
+        default=None,
+        help="median pruner: finished trials before it prunes (default: one round, --batch)",
+    )
+    p.add_argument(
+        "--warmup-chunks", type=int, default=1, help="median pruner: reports before it prunes"
+    )
+    p.add_argument("--eval-episodes", type=int, default=100, help="deterministic episodes")
+    p.add_argument(
+        "--evaluations", type=int, default=5, help="JAX: evaluations reported during a trial"
+    )
+    p.add_argument(
+        "--report-episodes", type=int, default=10, help="JAX: episodes of each reported evaluation"
+    )
+    p.add_argument("--seed", type=int, default=0, help="training seed of every trial")
+    p.add_argument("--out", type=Path, default=None, help="best-parameters YAML path")
+    p.add_argument(
+        "--fail-stale",
+        action="store_true",
+        help="also fail (and retry) running trials of sessions without heartbeats, "
+        f"{tune.GRACE} heartbeats old",
+    )
+    p.add_argument(
+        "--heartbeat",
+        type=int,
+        default=tune.HEARTBEAT_S,
+        metavar="S",
+        help=f"seconds between heartbeats; a trial silent for {tune.GRACE}x this is retried",
+    )
+    p.add_argument(
+        "--enqueue",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE,...",
+        help="evaluate these values first (repeatable, one trial each)",
+    )
+
+
+def cmd_tune(args) -> int:
+    path = tune.tune(
+        algo=args.algo,
+        env=args.env,
+        obs=args.obs,
+        trials=args.trials,
+        steps=args.steps,
+        study=args.study,
+        storage=args.storage,
+        workers=args.workers,
+        batch=args.batch,
+        objective=args.objective,
+        search=args.search,
+        hparams=args.hparams,
+        sets=args.set,
+        startup_trials=args.startup_trials,
+        warmup_chunks=args.warmup_chunks,
+        eval_episodes=args.eval_episodes,
+        evaluations=args.evaluations,
+        report_episodes=args.report_episodes,
+        seed=args.seed,
+        out=args.out,
+        fail_silent=args.fail_stale,
+        heartbeat=args.heartbeat,
+        enqueue=args.enqueue,
+    )
+    print(f"best hyperparameters: {path}")
+    return EXIT_OK
 
 
 def add_eval_parsers(sub) -> None:
-    """``eval``, ``report`` and ``robustness``: their options and commands live in ``eval.cli``."""
-    from eval.cli import add_eval_parser, add_report_parser, add_robustness_parser
+    """``eval``, ``report`` and ``robustness`` (``eval/``)."""
+    p = sub.add_parser("eval", help="evaluate a run's policy files (deterministic episodes)")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--run", help="run name (directory under --runs-dir)")
+    what.add_argument("--policy", type=Path, help="one exported policy file instead of a run")
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+    p.add_argument("--backend", default="mjx", help="mjx | mujoco | pybullet")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per seed")
+    p.add_argument("--env", default=None, help="refuse policies trained for another env")
+    p.add_argument("--eval-seed", type=int, default=None, help=EVAL_SEED_HELP)
 
-    add_eval_parser(sub)
-    add_report_parser(sub)
-    add_robustness_parser(sub)
+    p = sub.add_parser("report", help="the study's tables, learning curves and transfer table")
+    p.add_argument("--runs", required=True, help='run names, space separated: "A B C"')
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+    p.add_argument("--out", type=Path, default=Path("runs/report"), help="output directory")
+    p.add_argument("--episodes", type=int, default=100, help="episodes per seed")
+    p.add_argument("--no-transfer", action="store_true", help="skip the PyBullet transfer table")
+    p.add_argument("--eval-seed", type=int, default=None, help=EVAL_SEED_HELP)
+    p.add_argument("--robot-logs", default="", help="mjx-reach-robot run --log dirs: Env3/Env4")
+
+    p = sub.add_parser("robustness", help="runs on nominal/randomised MJX, PyBullet, emulator")
+    p.add_argument("--runs", required=True, help='run names, space separated: "A B"')
+    p.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs are")
+    p.add_argument("--out", type=Path, default=Path("runs/report"), help="output directory")
+    p.add_argument("--episodes", type=int, default=100, help="simulator episodes per seed")
+    p.add_argument("--emulator-episodes", type=int, default=5, help="emulator episodes per seed")
+    p.add_argument("--latency", type=int, default=1, help="emulator action delay (steps)")
+    p.add_argument("--eval-seed", type=int, default=None, help=EVAL_SEED_HELP)
+
+
+def _eval_seed(args) -> int:
+    from eval.rollout import EVAL_SEED
+
+    return EVAL_SEED if args.eval_seed is None else args.eval_seed
+
+
+def _run_dirs(args) -> list[Path]:
+    """The run directories named by ``--runs "A B"`` under ``--runs-dir``."""
+    names = args.runs.split()
+    if not names:
+        raise ConfigError('--runs needs at least one run name, e.g. --runs "ppo_env1 ppo_env2"')
+    return [args.runs_dir / n for n in names]
+
+
+def _print_table(csv_path: Path, md_path: Path) -> None:
+    print(md_path.read_text(), end="")
+    print(f"wrote {csv_path} and {md_path}")
 
 
 def cmd_eval(args) -> int:
-    from eval.cli import cmd_eval as run
+    from eval.report import evaluate_to_files
 
-    return run(args)
+    written = evaluate_to_files(
+        run=args.run,
+        policy=args.policy,
+        runs_dir=args.runs_dir,
+        backend=args.backend,
+        episodes=args.episodes,
+        env=args.env,
+        eval_seed=_eval_seed(args),
+    )
+    _print_table(*written)
+    return EXIT_OK
 
 
 def cmd_report(args) -> int:
-    from eval.cli import cmd_report as run
+    from eval.report import make_report
 
-    return run(args)
+    paths = make_report(
+        _run_dirs(args),
+        args.out,
+        episodes=args.episodes,
+        transfer=not args.no_transfer,
+        eval_seed=_eval_seed(args),
+    )
+    if args.robot_logs.split():  # Tables 3/4 (eval.robot) after Tables 1/2
+        from eval.robot import append_robot_tables
+
+        append_robot_tables(args.out / "results.md", args.robot_logs.split())
+    print(f"wrote {len(paths)} files to {args.out}: {', '.join(p.name for p in paths)}")
+    return EXIT_OK
 
 
 def cmd_robustness(args) -> int:
-    from eval.cli import cmd_robustness as run
+    from eval.robustness import robustness, write_robustness
 
-    return run(args)
+    rows = robustness(
+        _run_dirs(args), args.episodes, args.emulator_episodes, args.latency, _eval_seed(args)
+    )
+    _print_table(*write_robustness(rows, args.out, args.latency))
+    return EXIT_OK
 
 
 def add_render_parsers(sub) -> None:
@@ -243,18 +403,30 @@ def add_render_parsers(sub) -> None:
 
 
 def cmd_render(args) -> int:
-    from mjx_reach.render import cli
+    from mjx_reach.render import render
 
-    if args.run is not None:  # it writes runs/<RUN>/render/
-        run_path(args.runs_dir, args.run)
-    return cli(args)
+    written = render(
+        run=args.run,
+        policy=args.policy,
+        runs_dir=args.runs_dir,
+        seed=args.seed,
+        episodes=args.episodes,
+        goal_seed=args.goal_seed,
+        backend=args.backend,
+        grid=args.grid,
+        replay=args.replay,
+        out=args.out,
+        gif=not args.no_gif,
+    )
+    print("\n".join(map(str, written)))
+    return EXIT_OK
 
 
 def cmd_view(args) -> int:
     from mjx_reach.render import view
 
     view(args.policy, args.episodes, args.goal_seed)
-    return 0
+    return EXIT_OK
 
 
 def add_best_parser(sub) -> None:
@@ -265,15 +437,63 @@ def add_best_parser(sub) -> None:
 
 
 def cmd_best(args) -> int:
-    from eval.robot import cmd_best as run
+    from eval.robot import best_seed
 
-    return run(args)
+    best = best_seed(args.runs_dir / args.run)
+    print(f"seed {best['seed']} (return {best['return']:.4f}): {best['policy']}")
+    return EXIT_OK
+
+
+def add_study_parser(sub) -> None:
+    p = sub.add_parser(
+        "study",
+        help="the study's protocol: tune, train and evaluate its 18 cells, write the page",
+        description=study.__doc__.split("\n\n")[0],
+    )
+    p.add_argument("--algos", nargs="+", help=f"only these ({', '.join(study.ALGOS)})")
+    p.add_argument("--envs", nargs="+", choices=list(study.ENVS), help="only these envs")
+    p.add_argument("--seeds", type=int, help="seeds per cell (default: the scale's)")
+    p.add_argument("--steps", type=int, help="env steps per seed")
+    p.add_argument("--trials", type=int, help="Optuna trials per cell")
+    p.add_argument("--episodes", type=int, help="evaluation episodes per seed")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="raw outputs per cell (default: docs/results at full scale, runs/study/results "
+        "with --tiny or any reduced setting); the page is written beside it as <out>.md",
+    )
+    p.add_argument("--work", type=Path, default=study.WORK, help="run directories")
+    p.add_argument("--tiny", action="store_true", help="CPU smoke test (tiny sizes, 2 seeds)")
+    p.add_argument("--report-only", action="store_true", help="rewrite the page from --out")
+    p.add_argument("--time-limit", type=float, help="start no phase after this many seconds")
+    p.add_argument(
+        "--commit", action="store_true", help="git-commit each finished cell's outputs and page"
+    )
+
+
+def cmd_study(args) -> int:
+    finished = study.run_study(
+        algo_names=args.algos,
+        env_names=args.envs,
+        seeds=args.seeds,
+        steps=args.steps,
+        trials=args.trials,
+        episodes=args.episodes,
+        out=args.out,
+        work=args.work,
+        tiny=args.tiny,
+        report_only=args.report_only,
+        time_limit=args.time_limit,
+        commit=args.commit,
+    )
+    return EXIT_OK if finished else EXIT_UNFINISHED
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="mjx-reach",
-        description=__doc__,
+        description=__doc__.split("\n\n")[0],
         epilog=f"exit codes:\n{exit_codes()}",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -300,18 +520,31 @@ COMMANDS = {
 }
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run one subcommand; its exit code (``train.runner.EXIT_CODES``): every failure ends in
-    one line on stderr, never a traceback (a bug's is saved to a file the line names)."""
-    from train.runner import EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED, EXIT_IO, RunStopped
+def is_bad_input(exc: BaseException) -> bool:
+    """True for a ``ConfigError`` or another of the project's bad-input types, whose message
+    names the problem; anything else is a bug or an environment failure, not the user's."""
+    if isinstance(exc, ConfigError):
+        return True
+    for module, name in BAD_INPUT_TYPES:  # raised only once their module is imported
+        cls = getattr(sys.modules.get(module), name, None)
+        if cls is not None and isinstance(exc, cls):
+            return True
+    return False
 
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one subcommand; its exit code (``EXIT_CODES``): every failure ends in one line on
+    stderr, never a traceback (a bug's is saved to a file the line names)."""
+    from train.runner import Interrupted, NotFinite, RunStopped, WriteFailed
+
+    stopped = {Interrupted: EXIT_INTERRUPTED, NotFinite: EXIT_NON_FINITE, WriteFailed: EXIT_IO}
     args = build_parser().parse_args(argv)
     name = f"mjx-reach {args.command}"
     try:
         return COMMANDS[args.command](args)
     except RunStopped as exc:
         print(f"{name}: {exc}", file=sys.stderr)
-        return exc.code
+        return stopped[type(exc)]
     except KeyboardInterrupt:  # train and tune say what they kept (RunStopped); others stop
         print(f"{name}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED

@@ -435,6 +435,18 @@ def sections(data: dict, env: str, obs: str, where: str = "the hyperparameter fi
     return merged
 
 
+def bundled_hparams(algo: str) -> Path:
+    """The bundled RL-Zoo-style hyperparameter file of ``algo`` (may be absent: defaults only)."""
+    return HPARAMS_DIR / f"{algo}.yaml"
+
+
+def bundled_obs(algo: str, env: str) -> str:
+    """The observation layout ``algo``'s bundled hyperparameters pick for ``env`` (else paper)."""
+    path = bundled_hparams(algo)
+    data = load_yaml(path) if path.exists() else {}
+    return sections(data, env, "paper", str(path)).get("obs", "paper")
+
+
 def split(values: dict, algo_config, where: str = "the overrides") -> tuple[dict, dict, dict]:
     """Split flat keys into run-config, env-option and algorithm-config values."""
     run_keys = {f.name for f in dataclasses.fields(RunConfig)}
@@ -485,7 +497,7 @@ def resolve(
             chosen = _coerce("platform", values["platform"], str, where)
             validate(dataclasses.replace(run, platform=chosen), {"platform": where}, "run config")
     resolved_platform = platform.resolve(chosen)
-    bundled = HPARAMS_DIR / f"{run.algo}.yaml"
+    bundled = bundled_hparams(run.algo)
     label = f"train/hparams/{bundled.name}"
     data = load_yaml(bundled) if bundled.exists() else {}
     first = [(label, sections(data, env_name, obs, label))] if data else []
@@ -598,10 +610,10 @@ def check_storage(url: str) -> str:
     return url
 
 
-def check_flags(args, checks: dict[str, Check]) -> None:
-    """Check parsed command-line flags (``args.<name>``) that bypass the configs."""
+def check_flags(values: dict, checks: dict[str, Check]) -> None:
+    """Check command-line values (``values[name]``, None: not given) that bypass the configs."""
     for name, check in checks.items():
-        value = getattr(args, name, None)
+        value = values.get(name)
         if value is not None and not check.accepts(value):
             flag = "--" + name.replace("_", "-")
             raise ConfigError(f"{flag} {value} is not allowed: {flag} must be {check.allowed()}")

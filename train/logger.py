@@ -12,7 +12,7 @@ from rich.console import Console
 from rich.progress import Progress, ProgressColumn
 from rich.text import Text
 
-from train.rundir import naming
+from mjx_reach.rundir import naming
 
 CURVE = "curve.csv"
 

@@ -9,10 +9,10 @@ in the same evaluation (the study's −d², ``EVAL_SEED``'s goals), policy files
 A run directory holds one run only: an existing one is refused unless resumed (``resume``) or
 started again (``overwrite``), and a start that fails before anything is worth keeping removes
 what it created. Its name stays a name inside the runs root, one process writes it at a time
-and ``--overwrite`` deletes only a marked run (``train.rundir``). Ctrl-C and non-finite values
+and ``--overwrite`` deletes only a marked run (``mjx_reach.rundir``). Ctrl-C and non-finite values
 end the run with ``RunStopped``: the last good checkpoint is kept, its policies are exported and
 the message says how to resume; a failed write (disk full, I/O error) ends it the same way,
-keeping the last good checkpoint, with the path and its free space (exit ``EXIT_IO``).
+keeping the last good checkpoint, with the path and its free space (``WriteFailed``).
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
 
@@ -37,32 +38,30 @@ import numpy as np
 import yaml
 
 from hardware.metrics import over_seeds
+from mjx_reach import rundir
 from mjx_reach.errors import ConfigError, io_error_line
 from mjx_reach.invocation import LATEST
-from train import algos, loop, parallel, rundir
+from train import algos, loop, parallel
 from train.checkpoint import DIGEST, Checkpointer
 from train.common import init_batch, make_env
-from train.config import RunConfig, apply, parse_yaml, read_text, split, validate
+from train.config import (
+    RunConfig,
+    apply,
+    bundled_hparams,
+    bundled_obs,
+    load_yaml,
+    parse_set,
+    parse_yaml,
+    read_text,
+    resolve,
+    sections,
+    split,
+    validate,
+)
 from train.export import export_policy
 from train.logger import CurveLogger, TrainingProgress
 from train.loop import NonFiniteError
-
-EXIT_OK = 0
-EXIT_UNFINISHED = 1  # mjx-reach study: a cell failed or its time limit stopped it
-EXIT_BAD_INPUT = 2  # a ConfigError: bad flag, key, value or file, or a run another process writes
-EXIT_NON_FINITE = 3  # the NaN guard stopped training (last good checkpoint kept)
-EXIT_INTERNAL = 70  # a bug: any other exception (traceback saved to a file)
-EXIT_IO = 74  # a read or write failed (disk full, I/O error): last good checkpoint kept
-EXIT_INTERRUPTED = 130  # Ctrl-C (last checkpoint kept)
-EXIT_CODES = {
-    EXIT_OK: "success (or a finished run: nothing to do)",
-    EXIT_UNFINISHED: "study: a cell failed or the time limit stopped it (rerun to resume)",
-    EXIT_BAD_INPUT: "bad input, or a run another process writes: one line naming it, the fix",
-    EXIT_NON_FINITE: "training produced NaN/inf: last good checkpoint kept, policies exported",
-    EXIT_INTERNAL: "internal error (a bug): one line and the path of the saved traceback",
-    EXIT_IO: "disk full or I/O error: the path and its free space; last good checkpoint kept",
-    EXIT_INTERRUPTED: "interrupted (Ctrl-C): last checkpoint kept, policies exported",
-}
+from train.platform import CPU_SECTION, banner
 
 PACKAGES = (
     "jax",
@@ -80,11 +79,19 @@ PACKAGES = (
 
 class RunStopped(Exception):
     """Training ended early; ``str()`` is one line (what happened, what was kept, how to
-    resume) and ``code`` the process exit code."""
+    resume). Its subclass says why (the CLI gives each its exit code)."""
 
-    def __init__(self, message: str, code: int):
-        super().__init__(message)
-        self.code = code
+
+class Interrupted(RunStopped):
+    """Ctrl-C stopped the run (or the tuning study): the last checkpoint is kept."""
+
+
+class NotFinite(RunStopped):
+    """The NaN guard stopped training: the last good checkpoint is kept."""
+
+
+class WriteFailed(RunStopped):
+    """A read or write failed (disk full, I/O error): the last good checkpoint is kept."""
 
 
 def default_run_name(run: RunConfig) -> str:
@@ -106,15 +113,34 @@ def resume_command(run: RunConfig) -> str:
     return command("train", "--resume", "--run", run.run, "--runs-dir", run.runs_dir)
 
 
-def versions() -> dict:
+def versions(extra: tuple[str, ...] = ()) -> dict:
+    """``versions.json``: Python, the platform, ``PACKAGES``, the JAX devices, then ``extra``
+    packages (an SB3 run's, ``train.sb3.PACKAGES``)."""
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
     for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
+        out[name] = _version(name)
     out["devices"] = [str(d) for d in jax.devices()]
+    for name in extra:
+        out[name] = _version(name)
     return out
+
+
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def config_class(name: str) -> type:
+    """The typed config dataclass that ``train.config.resolve`` fills for algorithm ``name``:
+    a JAX trainer's ``Config``, or the one ``train.sb3`` makes from the SB3 class."""
+    algo = algos.get(name)
+    if algo.is_jax:
+        return algo.load().Config
+    from train import sb3
+
+    return sb3.config_class(name)
 
 
 def save_config(run_dir: Path, run: RunConfig, algo_cfg, changes: list | None = None) -> None:
@@ -166,7 +192,7 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
     saved = {k: v for k, v in data["run"].items() if k in fields}
     run = apply(RunConfig(), saved, f"{path} (run)")
     run = dataclasses.replace(run, runs_dir=str(run_dir.parent), run=run_dir.name)
-    cls = algos.get(run.algo).config_class()
+    cls = config_class(run.algo)
     algo_cfg = apply(cls(), data.get("algo") or {}, f"{path} (algo)")
     changes = list(data.get("changes") or [])
     if overrides:
@@ -286,7 +312,7 @@ def _write_failed(run: RunConfig, run_dir: Path, exc: OSError) -> RunStopped:
         kept = f"checkpoint {max(steps)} is intact: free space, then {resume_command(run)}"
     else:
         kept = "no checkpoint was kept: free space and start the run again"
-    return RunStopped(f"error: {io_error_line(exc)}; {kept}", EXIT_IO)
+    return WriteFailed(f"error: {io_error_line(exc)}; {kept}")
 
 
 def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes) -> dict:
@@ -373,8 +399,8 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
         logger.close()
         interrupted = isinstance(exc, KeyboardInterrupt)
         what = "interrupted" if interrupted else f"stopped: {exc}"
-        code = EXIT_INTERRUPTED if interrupted else EXIT_NON_FINITE
-        _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what, code, saved[0])
+        stopped = Interrupted if interrupted else NotFinite
+        _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what, stopped, saved[0])
     logger.close()
     if result.chunks < chunks:  # a Ctrl-C asked to stop after the chunk that was running
         if saved[0] != result.chunks:
@@ -383,10 +409,9 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
         _export(run, trainer, result.state, seeds, run_dir, {})
         ckpt.close()
         _write_wall(run_dir, prior_wall + result.wall_s)
-        raise RunStopped(
+        raise Interrupted(
             f"interrupted at env step {result.chunks * trainer.steps_per_chunk:,} of {steps:,}: "
-            f"checkpoint kept, policies exported; resume: {resume_command(run)}",
-            EXIT_INTERRUPTED,
+            f"checkpoint kept, policies exported; resume: {resume_command(run)}"
         )
     ckpt.close()
     train_wall = prior_wall + result.wall_s
@@ -435,22 +460,21 @@ class _StopOnSignal:
             signal.signal(signal.SIGINT, self.previous)
 
 
-def _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what: str, code: int, saved: int):
+def _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what: str, stopped, saved: int):
     """End a JAX run that stopped mid-chunk: export the last checkpoint's policies, or remove
-    the run if nothing was saved yet; raise ``RunStopped``."""
+    the run if nothing was saved yet; raise ``stopped`` (a ``RunStopped`` class)."""
     if not saved:
         ckpt.close()
         if parallel.is_primary():
             shutil.rmtree(run_dir, ignore_errors=True)
-        raise RunStopped(f"{what} before the first checkpoint: nothing kept", code)
+        raise stopped(f"{what} before the first checkpoint: nothing kept")
     like = jax.eval_shape(lambda: init_batch(trainer, keys, hyper))
     step, state = ckpt.restore(like)
     ckpt.close()
     _export(run, trainer, state, seeds, run_dir, {})
-    raise RunStopped(
+    raise stopped(
         f"{what}; checkpoint at env step {step * trainer.steps_per_chunk:,} kept, its "
-        f"policies exported; resume: {resume_command(run)}",
-        code,
+        f"policies exported; resume: {resume_command(run)}"
     )
 
 
@@ -478,7 +502,7 @@ def _train_sb3(run, algo_cfg, run_dir: Path, quiet: bool) -> dict:
     from train import sb3
 
     save_config(run_dir, run, algo_cfg)
-    rundir.write_text(run_dir / "versions.json", json.dumps(sb3.versions(), indent=2))
+    rundir.write_text(run_dir / "versions.json", json.dumps(versions(sb3.PACKAGES), indent=2))
     planned = sb3.planned_steps(run.algo, algo_cfg, run.total_steps)
     if planned != run.total_steps:
         print(
@@ -489,9 +513,8 @@ def _train_sb3(run, algo_cfg, run_dir: Path, quiet: bool) -> dict:
         results, run_wall, workers = sb3.train_seeds(run, algo_cfg, quiet)
     except KeyboardInterrupt:
         shutil.rmtree(run_dir, ignore_errors=True)
-        raise RunStopped(
-            "interrupted; SB3 runs do not resume and nothing was kept: start it again",
-            EXIT_INTERRUPTED,
+        raise Interrupted(
+            "interrupted; SB3 runs do not resume and nothing was kept: start it again"
         ) from None
     train_wall = max(r["train_wall_s"] for r in results)
     per_seed = {r["seed"]: r["metrics"] for r in results}
@@ -554,3 +577,117 @@ def _write_wall(run_dir: Path, wall: float) -> None:
 def _prior_wall(run_dir: Path) -> float:
     path = run_dir / "wall_time.json"
     return json.loads(path.read_text())["train_wall_s"] if path.exists() else 0.0
+
+
+def start_run(
+    *,
+    algo: str | None = None,
+    env: str | None = None,
+    obs: str | None = None,
+    hparams: Path | None = None,
+    seeds: int | None = None,
+    seed: int | None = None,
+    steps: int | None = None,
+    num_envs: int | None = None,
+    run: str | None = None,
+    runs_dir: str | None = None,
+    platform: str | None = None,
+    sets: Sequence[str] = (),
+    overwrite: bool = False,
+    quiet: bool = False,
+) -> tuple[dict, Path]:
+    """``mjx-reach train``: resolve a new run's configs (bundled settings < ``hparams`` < the
+    given values < ``sets``, ``KEY=VALUE`` strings; None: not given), print the platform banner
+    and train it. ``(summary, run directory)``."""
+    algo = algo or "ppo"
+    env = env or "WidowxReach-Fixed-v0"
+    algos.get(algo)  # an unknown name is refused before any file is read
+    user = load_yaml(hparams) if hparams else {}
+    where = str(hparams)
+    obs = obs or sections(user, env, "paper", where).get("obs") or bundled_obs(algo, env)
+    flags = {
+        "seeds": seeds,
+        "seed": seed,
+        "total_steps": steps,
+        "num_envs": num_envs,
+        "run": run,
+        "runs_dir": runs_dir,
+        "obs": obs,
+        "platform": platform,
+    }
+    flags = {k: v for k, v in flags.items() if v is not None}
+    overrides = [
+        (where, sections(user, env, obs, where)),
+        ("the command line", flags),
+        ("--set", parse_set(list(sets))),
+    ]
+    config, algo_cfg = resolve(config_class(algo), RunConfig(algo, env), overrides, env, obs)
+    if not config.run:
+        config = RunConfig(**{**config.to_dict(), "run": default_run_name(config)})
+    bundled = bundled_hparams(config.algo)
+    cpu_file = bundled.name if bundled.is_file() and load_yaml(bundled).get(CPU_SECTION) else None
+    print(banner(config.platform, platform or "auto", config.algo, cpu_file))
+    summary = train(config, algo_cfg, overwrite=overwrite, quiet=quiet)
+    return summary, Path(config.runs_dir) / config.run
+
+
+def resume_run(
+    run: str,
+    *,
+    runs_dir: str | None = None,
+    steps: int | None = None,
+    sets: Sequence[str] = (),
+    quiet: bool = False,
+    algo: str | None = None,
+    env: str | None = None,
+    obs: str | None = None,
+    seeds: int | None = None,
+    seed: int | None = None,
+    num_envs: int | None = None,
+    hparams: Path | None = None,
+    platform: str | None = None,
+) -> tuple[dict, Path]:
+    """``mjx-reach train --resume``: continue run ``run`` (to ``steps`` env steps per seed, with
+    the resumable ``sets``). The values that describe a run (``RESUME_FLAGS``, None: not given)
+    may only repeat the saved config. ``(summary, run directory)``."""
+    given = {
+        "algo": algo,
+        "env": env,
+        "obs": obs,
+        "seeds": seeds,
+        "seed": seed,
+        "num_envs": num_envs,
+        "hparams": hparams,
+        "platform": platform,
+    }
+    run_dir = rundir.run_path(runs_dir or "runs", run)
+    if run_dir.is_dir() and parallel.is_primary():  # the primary alone locks a multi-process run
+        rundir.ensure_free(run_dir)
+    overrides = parse_set(list(sets))
+    if steps is not None:
+        overrides["total_steps"] = steps
+    config, algo_cfg, changes = resume_config(run_dir, overrides)
+    _check_resume_flags(given, config, algo_cfg)
+    summary = train(config, algo_cfg, resume=True, quiet=quiet, changes=changes)
+    return summary, run_dir
+
+
+RESUME_FLAGS = ("algo", "env", "obs", "seeds", "seed", "num_envs", "hparams", "platform")
+"""Values that describe a new run: with ``--resume`` they may only repeat the saved ones."""
+
+
+def _check_resume_flags(given: dict, run: RunConfig, algo_cfg) -> None:
+    """Refuse run-describing values that differ from the resumed run's saved config."""
+    saved = {**run.to_dict(), "num_envs": getattr(algo_cfg, "num_envs", None), "hparams": None}
+    differ = []
+    for key in RESUME_FLAGS:
+        value = given[key]
+        if value is None or (key == "platform" and value == "auto"):
+            continue
+        if value != saved[key]:
+            differ.append(f"--{key.replace('_', '-')} {value} (saved: {saved[key]})")
+    if differ:
+        raise ConfigError(
+            f"--resume continues {run.run}'s saved config: drop {', '.join(differ)}; "
+            "--steps and --set change a resumed run"
+        )

@@ -352,20 +352,6 @@ def _worker(args):
     return train_seed(*args)
 
 
-def versions() -> dict:
-    from importlib import metadata
-
-    from train.runner import versions as jax_versions
-
-    out = jax_versions()
-    for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
-
-
 def train_seeds(run: RunConfig, algo_cfg: SB3Config, quiet: bool = False):
     """Train ``run.seeds`` seeds (parallel processes up to the core count), each evaluated and
     exported; ``(per-seed results, wall time of it all, processes)``. ``train.runner`` owns

@@ -33,6 +33,7 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 from eval.study import ENV1, ENV2
@@ -45,7 +46,6 @@ ALGOS = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "td3_he
 ON_POLICY = ("a2c", "acktr", "ppo", "trpo")
 """Evaluated stochastically, as the study's scripts did; the others deterministically."""
 CELLS_DIR = Path(__file__).with_name("study_cells")
-SEARCH_DIR = Path(__file__).with_name("search")
 FULL_RESULTS = Path("docs/results")
 """Where the full-scale study writes by default."""
 REDUCED_RESULTS = Path("runs/study/results")
@@ -146,8 +146,9 @@ def resolve_cell(cell: Cell, tuned: dict, run_values: dict, sizes: dict | None =
     run = RunConfig(algo=cell.algo, env=cell.env, platform="cpu")
     run = dataclasses.replace(run, obs=settings["obs"], env_options=dict(settings["env_options"]))
     run = apply(run, run_values, "the study's run settings")
-    cls = algos.get(cell.algo).config_class()
-    cfg = apply(cls(), settings["algo_config"], where)
+    from train.runner import config_class
+
+    cfg = apply(config_class(cell.algo)(), settings["algo_config"], where)
     cfg = apply(cfg, tuned, "the tuned values")
     if sizes:
         names = {f.name for f in dataclasses.fields(cfg)}
@@ -251,7 +252,7 @@ def tune_cell(study: Study, cell: Cell) -> dict:
     opt = optuna.create_study(
         study_name=cell.name, storage=storage, direction="maximize", load_if_exists=True
     )
-    search = SEARCH_DIR / f"{cell.algo}.yaml"
+    search = algos.get(cell.algo).search_space
     settings = load_settings(cell)
     resolver = CellResolver(
         cell, scale.tune_steps, str(tune_dir / "trials"), tuple(study.sizes.items())
@@ -534,43 +535,18 @@ def commit_cell(study: Study, cell: Cell, report: Path) -> None:
     print(f"warning: could not commit {cell.name}'s outputs; they are in {paths[0]}", flush=True)
 
 
-def add_study_parser(sub) -> None:
-    p = sub.add_parser(
-        "study",
-        help="the study's protocol: tune, train and evaluate its 18 cells, write the page",
-        description=__doc__.split("\n\n")[0],
-    )
-    p.add_argument("--algos", nargs="+", help=f"only these ({', '.join(ALGOS)})")
-    p.add_argument("--envs", nargs="+", choices=list(ENVS), help="only these envs")
-    p.add_argument("--seeds", type=int, help="seeds per cell (default: the scale's)")
-    p.add_argument("--steps", type=int, help="env steps per seed")
-    p.add_argument("--trials", type=int, help="Optuna trials per cell")
-    p.add_argument("--episodes", type=int, help="evaluation episodes per seed")
-    p.add_argument(
-        "--out",
-        type=Path,
-        default=None,
-        help="raw outputs per cell (default: docs/results at full scale, runs/study/results "
-        "with --tiny or any reduced setting); the page is written beside it as <out>.md",
-    )
-    p.add_argument("--work", type=Path, default=Path("runs/study"), help="run directories")
-    p.add_argument("--tiny", action="store_true", help="CPU smoke test (tiny sizes, 2 seeds)")
-    p.add_argument("--report-only", action="store_true", help="rewrite the page from --out")
-    p.add_argument("--time-limit", type=float, help="start no phase after this many seconds")
-    p.add_argument(
-        "--commit", action="store_true", help="git-commit each finished cell's outputs and page"
-    )
-
-
-def study_scale(args) -> tuple[Scale, bool]:
-    """The scale the flags ask for, and whether it is the study's full protocol."""
-    base = TINY if args.tiny else FULL
-    given = {
-        "seeds": args.seeds,
-        "steps": args.steps,
-        "tune_trials": args.trials,
-        "episodes": args.episodes,
-    }
+def study_scale(
+    *,
+    tiny: bool = False,
+    seeds: int | None = None,
+    steps: int | None = None,
+    trials: int | None = None,
+    episodes: int | None = None,
+) -> tuple[Scale, bool]:
+    """The scale asked for (``TINY`` or ``FULL`` with the given sizes on top), and whether it is
+    the study's full protocol."""
+    base = TINY if tiny else FULL
+    given = {"seeds": seeds, "steps": steps, "tune_trials": trials, "episodes": episodes}
     for key, value in given.items():
         if value is not None and value < 1:
             raise ConfigError(f"--{key.removeprefix('tune_').replace('_', '-')} must be ≥ 1")
@@ -578,49 +554,98 @@ def study_scale(args) -> tuple[Scale, bool]:
     return scale, scale == FULL
 
 
-def output_dir(args, full: bool) -> Path:
-    """``--out``, else ``docs/results`` for the full protocol and ``runs/study/results`` for
-    ``--tiny`` or any reduced setting: only an explicit ``--out`` writes reduced numbers into
+def output_dir(out: Path | None, full: bool, tiny: bool = False) -> Path:
+    """``out``, else ``docs/results`` for the full protocol and ``runs/study/results`` for
+    ``tiny`` or any reduced setting: only an explicit ``out`` writes reduced numbers into
     tracked files."""
-    if args.out is not None:
-        return args.out
-    return FULL_RESULTS if full and not args.tiny else REDUCED_RESULTS
+    if out is not None:
+        return out
+    return FULL_RESULTS if full and not tiny else REDUCED_RESULTS
 
 
-def command_of(args) -> str:
-    """The ``mjx-reach study`` command line that the parsed ``args`` came from (page record)."""
+WORK = Path("runs/study")
+"""Where the study's run directories go by default (``--work``)."""
+
+
+def command_of(
+    *,
+    algo_names=None,
+    env_names=None,
+    seeds=None,
+    steps=None,
+    trials=None,
+    episodes=None,
+    out=None,
+    time_limit=None,
+    work: Path = WORK,
+    tiny: bool = False,
+    commit: bool = False,
+) -> str:
+    """The ``mjx-reach study`` command line of these options (the page records it)."""
     parts = ["mjx-reach", "study"]
-    for flag in ("algos", "envs"):
-        if getattr(args, flag):
-            parts += [f"--{flag}", *getattr(args, flag)]
-    for flag in ("seeds", "steps", "trials", "episodes", "out", "time_limit"):
-        if getattr(args, flag) is not None:
-            parts += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
-    if args.work != Path("runs/study"):
-        parts += ["--work", str(args.work)]
-    parts += [f"--{flag}" for flag in ("tiny", "commit") if getattr(args, flag)]
+    for flag, names in (("algos", algo_names), ("envs", env_names)):
+        if names:
+            parts += [f"--{flag}", *names]
+    sizes = {"seeds": seeds, "steps": steps, "trials": trials, "episodes": episodes}
+    for flag, value in {**sizes, "out": out, "time_limit": time_limit}.items():
+        if value is not None:
+            parts += [f"--{flag.replace('_', '-')}", str(value)]
+    if work != WORK:
+        parts += ["--work", str(work)]
+    parts += [f"--{flag}" for flag, on in (("tiny", tiny), ("commit", commit)) if on]
     return shlex.join(parts)
 
 
-def cmd_study(args) -> int:
+def run_study(
+    *,
+    algo_names: Sequence[str] | None = None,
+    env_names: Sequence[str] | None = None,
+    seeds: int | None = None,
+    steps: int | None = None,
+    trials: int | None = None,
+    episodes: int | None = None,
+    out: Path | None = None,
+    work: Path = WORK,
+    tiny: bool = False,
+    report_only: bool = False,
+    time_limit: float | None = None,
+    commit: bool = False,
+) -> bool:
+    """``mjx-reach study``: run the cells not done yet (``algo_names`` x ``env_names``, default
+    all) and write the page beside the results; with ``report_only`` only the page. True when
+    every cell ran; False when one failed or ``time_limit`` stopped the study (rerun it to
+    resume)."""
     from eval.study_report import study_report
 
-    scale, full = study_scale(args)
-    out = output_dir(args, full)
-    page = out.with_suffix(".md")
-    if args.report_only:
-        if not out.is_dir():
-            raise ConfigError(f"--report-only: no results directory {out}; give --out")
-        study_report(out, page)
+    scale, full = study_scale(tiny=tiny, seeds=seeds, steps=steps, trials=trials, episodes=episodes)
+    results = output_dir(out, full, tiny)
+    page = results.with_suffix(".md")
+    if report_only:
+        if not results.is_dir():
+            raise ConfigError(f"--report-only: no results directory {results}; give --out")
+        study_report(results, page)
         print(f"wrote {page}")
-        return 0
-    if args.tiny:
+        return True
+    if tiny:
         import jax
 
         jax.config.update("jax_platforms", "cpu")
-    study = Study(scale, args.work, out, command_of(args), args.tiny, args.commit, args.time_limit)
+    command = command_of(
+        algo_names=algo_names,
+        env_names=env_names,
+        seeds=seeds,
+        steps=steps,
+        trials=trials,
+        episodes=episodes,
+        out=out,
+        time_limit=time_limit,
+        work=work,
+        tiny=tiny,
+        commit=commit,
+    )
+    study = Study(scale, work, results, command, tiny, commit, time_limit)
     failed, stopped = [], False
-    for cell in all_cells(args.algos, args.envs):
+    for cell in all_cells(algo_names, env_names):
         try:
             if not run_cell(study, cell):
                 stopped = True
@@ -630,14 +655,12 @@ def cmd_study(args) -> int:
             failed.append(cell.name)
             print(f"{cell.name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
             continue
-        study_report(out, page)
-        if study.commit and (out / cell.name / "eval.json").is_file():
+        study_report(results, page)
+        if study.commit and (results / cell.name / "eval.json").is_file():
             commit_cell(study, cell, page)
-    if any(out.glob("*/eval.json")):
-        study_report(out, page)
-        print(f"wrote {page} from {out}")
+    if any(results.glob("*/eval.json")):
+        study_report(results, page)
+        print(f"wrote {page} from {results}")
     if failed:
         print(f"failed cells: {', '.join(failed)}", file=sys.stderr)
-    from train.runner import EXIT_UNFINISHED
-
-    return EXIT_UNFINISHED if failed or stopped else 0
+    return not (failed or stopped)

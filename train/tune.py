@@ -29,7 +29,6 @@ holds ``--trials`` finished ones and none is running.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import dataclasses
 import math
@@ -38,6 +37,7 @@ import socket
 import threading
 import time
 import warnings
+from collections.abc import Sequence
 from datetime import datetime, timedelta
 from multiprocessing import get_context
 from pathlib import Path
@@ -45,11 +45,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from mjx_reach.rundir import check_name
 from train import algos
 from train.config import (
     ConfigError,
     RunConfig,
     at_least,
+    bundled_obs,
     check_flags,
     check_storage,
     load_yaml,
@@ -57,7 +59,6 @@ from train.config import (
     resolve,
     sections,
 )
-from train.rundir import check_name
 
 MAX_BATCH = 10
 """Trials per round at most: TPE samples a round before it sees any of that round's results."""
@@ -69,81 +70,6 @@ MAX_RETRY = 3
 """Times a trial whose worker died is run again."""
 WAIT_S = 2
 """Seconds between looks at the study of a worker waiting for the running trials to end."""
-
-
-def add_tune_parser(sub) -> None:
-    p = sub.add_parser("tune", help="tune hyperparameters with Optuna (TPE + median pruner)")
-    p.add_argument("--algo", default="ppo", help="algorithm (JAX or SB3 name)")
-    p.add_argument("--env", default="WidowxReach-Fixed-v0", help="registered env name")
-    p.add_argument(
-        "--obs", default=None, help="observation layout: paper | goal | goal_base | dict"
-    )
-    p.add_argument("--trials", type=int, default=100, help="trials in the study, in all")
-    p.add_argument("--steps", type=int, default=None, help="env steps per trial")
-    p.add_argument("--study", default=None, help="study name (default <algo>_<env>_<obs>)")
-    p.add_argument(
-        "--storage", default=None, help="RDB URL (default sqlite:///runs/tune/<study>.db)"
-    )
-    p.add_argument("--workers", type=int, default=1, help="worker processes sharing the study")
-    p.add_argument(
-        "--batch",
-        type=int,
-        default=1,
-        help=f"JAX: trials per round, trained in one compiled program (at most {MAX_BATCH})",
-    )
-    p.add_argument(
-        "--objective",
-        choices=("return", "multi"),
-        default="return",
-        help="return (the mean −d² evaluation return) or multi: (return, SR@20)",
-    )
-    p.add_argument("--search", type=Path, default=None, help="search-space YAML")
-    p.add_argument("--hparams", type=Path, default=None, help="fixed hyperparameter YAML")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="fix any config key (repeatable)",
-    )
-    p.add_argument(
-        "--startup-trials",
-        type=int,
-        default=None,
-        help="median pruner: finished trials before it prunes (default: one round, --batch)",
-    )
-    p.add_argument(
-        "--warmup-chunks", type=int, default=1, help="median pruner: reports before it prunes"
-    )
-    p.add_argument("--eval-episodes", type=int, default=100, help="deterministic episodes")
-    p.add_argument(
-        "--evaluations", type=int, default=5, help="JAX: evaluations reported during a trial"
-    )
-    p.add_argument(
-        "--report-episodes", type=int, default=10, help="JAX: episodes of each reported evaluation"
-    )
-    p.add_argument("--seed", type=int, default=0, help="training seed of every trial")
-    p.add_argument("--out", type=Path, default=None, help="best-parameters YAML path")
-    p.add_argument(
-        "--fail-stale",
-        action="store_true",
-        help="also fail (and retry) running trials of sessions without heartbeats, "
-        f"{GRACE} heartbeats old",
-    )
-    p.add_argument(
-        "--heartbeat",
-        type=int,
-        default=HEARTBEAT_S,
-        metavar="S",
-        help=f"seconds between heartbeats; a trial silent for {GRACE}x this is retried",
-    )
-    p.add_argument(
-        "--enqueue",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE,...",
-        help="evaluate these values first (repeatable, one trial each)",
-    )
 
 
 def load_space(path: Path, env: str, obs: str) -> dict:
@@ -213,7 +139,9 @@ class Tuning:
         return not algos.get(self.algo).is_jax
 
     def config_class(self):
-        return algos.get(self.algo).config_class()
+        from train.runner import config_class
+
+        return config_class(self.algo)
 
     def resolve(self, values: dict, run_name: str = ""):
         if self.resolver is not None:
@@ -639,77 +567,119 @@ def open_study(tuning: Tuning, directions: list[str]):
     return study
 
 
-def cmd_tune(args: argparse.Namespace) -> int:
+def tune(
+    *,
+    algo: str = "ppo",
+    env: str = "WidowxReach-Fixed-v0",
+    obs: str | None = None,
+    trials: int = 100,
+    steps: int | None = None,
+    study: str | None = None,
+    storage: str | None = None,
+    workers: int = 1,
+    batch: int = 1,
+    objective: str = "return",
+    search: Path | None = None,
+    hparams: Path | None = None,
+    sets: Sequence[str] = (),
+    startup_trials: int | None = None,
+    warmup_chunks: int = 1,
+    eval_episodes: int = 100,
+    evaluations: int = 5,
+    report_episodes: int = 10,
+    seed: int = 0,
+    out: Path | None = None,
+    fail_silent: bool = False,
+    heartbeat: int = HEARTBEAT_S,
+    enqueue: Sequence[str] = (),
+) -> Path:
+    """``mjx-reach tune``: create or resume the study, run ``workers`` worker processes until it
+    holds ``trials`` finished trials, write the best values as a hyperparameter YAML (``out``,
+    default ``runs/tune/<study>/best.yaml``) and return its path. ``sets`` and ``enqueue`` are
+    ``KEY=VALUE`` strings (``enqueue``: comma-separated, one trial each); ``fail_silent`` also
+    fails running trials that never sent a heartbeat (sessions without heartbeats)."""
     import optuna
 
-    algo = algos.get(args.algo)
-    user = load_yaml(args.hparams) if args.hparams else {}
-    obs = args.obs or sections(user, args.env, "paper").get("obs") or algo.default_obs(args.env)
-    short = args.env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
-    name = f"{args.algo}_{short}_{obs}" if args.study is None else check_name(args.study, "--study")
-    counts = ("trials", "workers", "batch", "steps", "eval_episodes", "report_episodes")
-    counts += ("heartbeat",)
-    offsets = ("startup_trials", "warmup_chunks", "seed", "evaluations")
-    check_flags(args, {**dict.fromkeys(counts, at_least(1)), **dict.fromkeys(offsets, at_least(0))})
-    if args.batch > MAX_BATCH:
+    entry = algos.get(algo)
+    user = load_yaml(hparams) if hparams else {}
+    obs = obs or sections(user, env, "paper").get("obs") or bundled_obs(algo, env)
+    short = env.removeprefix("WidowxReach-").removesuffix("-v0").lower()
+    name = f"{algo}_{short}_{obs}" if study is None else check_name(study, "--study")
+    given = {
+        "trials": trials,
+        "workers": workers,
+        "batch": batch,
+        "steps": steps,
+        "eval_episodes": eval_episodes,
+        "report_episodes": report_episodes,
+        "heartbeat": heartbeat,
+    }
+    offsets = {
+        "startup_trials": startup_trials,
+        "warmup_chunks": warmup_chunks,
+        "seed": seed,
+        "evaluations": evaluations,
+    }
+    checks = {**dict.fromkeys(given, at_least(1)), **dict.fromkeys(offsets, at_least(0))}
+    check_flags({**given, **offsets}, checks)
+    if batch > MAX_BATCH:
         raise ConfigError(
-            f"--batch {args.batch}: at most {MAX_BATCH} trials per round, so TPE sees the "
+            f"--batch {batch}: at most {MAX_BATCH} trials per round, so TPE sees the "
             f"results of one round before it samples the next; use --batch {MAX_BATCH}"
         )
     default_storage = f"sqlite:///{Path('runs') / 'tune' / name}.db"
-    storage = default_storage if args.storage is None else check_storage(args.storage)
+    storage = default_storage if storage is None else check_storage(storage)
     if storage.startswith("sqlite:///"):
         Path(storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-    where = str(args.hparams)
-    fixed = [(where, sections(user, args.env, obs, where)), ("--set", parse_set(args.set))]
-    if args.steps is not None:
-        fixed.append(("--steps", {"total_steps": args.steps}))
-    space = load_space(args.search or algo.search_space, args.env, obs)
+    where = str(hparams)
+    fixed = [(where, sections(user, env, obs, where)), ("--set", parse_set(list(sets)))]
+    if steps is not None:
+        fixed.append(("--steps", {"total_steps": steps}))
+    space = load_space(search or entry.search_space, env, obs)
     tuning = Tuning(
-        args.algo,
-        args.env,
+        algo,
+        env,
         obs,
         name,
         storage,
-        args.trials,
-        args.batch,
-        args.objective == "multi",
+        trials,
+        batch,
+        objective == "multi",
         space,
         fixed,
-        args.batch if args.startup_trials is None else args.startup_trials,
-        args.warmup_chunks,
-        args.seed,
-        args.evaluations,
-        args.report_episodes,
-        heartbeat=args.heartbeat,
+        batch if startup_trials is None else startup_trials,
+        warmup_chunks,
+        seed,
+        evaluations,
+        report_episodes,
+        heartbeat=heartbeat,
     )
     tuning.resolve({})  # fail early on bad keys
     directions = ["maximize", "maximize"] if tuning.multi else ["maximize"]
-    study = open_study(tuning, directions)
-    if stale := fail_stale(study, tuning.heartbeat, silent=args.fail_stale):
+    opened = open_study(tuning, directions)
+    if stale := fail_stale(opened, tuning.heartbeat, silent=fail_silent):
         print(f"note: trial(s) {stale} of {name} had no live worker: failed, to be run again")
-    if running := _running(study):
+    if running := _running(opened):
         print(
             f"note: {len(running)} trial(s) of {name} are running (other workers; a killed "
             f"one's trial is run again after {GRACE * tuning.heartbeat} s without heartbeat)"
         )
-    for item in args.enqueue:
-        study.enqueue_trial(_parse_enqueue(item))
+    for item in enqueue:
+        opened.enqueue_trial(_parse_enqueue(item))
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     t0 = time.perf_counter()
     try:
-        run_workers(tuning, args.workers, args.eval_episodes)
+        run_workers(tuning, workers, eval_episodes)
     except KeyboardInterrupt:
-        from train.runner import EXIT_INTERRUPTED, RunStopped
+        from train.runner import Interrupted
 
-        raise RunStopped(
+        raise Interrupted(
             f"interrupted; finished trials are saved in {storage}: the same command continues "
             "the study (the trials it stopped are failed and run again once their heartbeats "
-            f"are {GRACE} beats old)",
-            EXIT_INTERRUPTED,
+            f"are {GRACE} beats old)"
         ) from None
-    study = tuning.open()
-    states = [t.state.name for t in study.get_trials(deepcopy=False)]
+    opened = tuning.open()
+    states = [t.state.name for t in opened.get_trials(deepcopy=False)]
     wall = time.perf_counter() - t0
     print(
         f"study {name} ({storage}): {len(states)} trials, {states.count('COMPLETE')} complete, "
@@ -720,6 +690,4 @@ def cmd_tune(args: argparse.Namespace) -> int:
             f"study {name} has no complete trial yet, so no best-parameters file: run it "
             "again with a larger --trials (or a later --startup-trials)"
         )
-    path = write_best(study, tuning, args.out or Path("runs") / "tune" / name / "best.yaml")
-    print(f"best hyperparameters: {path}")
-    return 0
+    return write_best(opened, tuning, out or Path("runs") / "tune" / name / "best.yaml")

@@ -19,7 +19,7 @@ Importing the package sets no environment variable: ``MUJOCO_GL`` is chosen when
 
 from mjx_reach.render.camera import Camera, project
 from mjx_reach.render.capture import Trace, gym_traces, mjx_traces, policy_goals, read_log
-from mjx_reach.render.commands import cli, render_grid, render_policy, render_replay, view
+from mjx_reach.render.commands import render, render_grid, render_policy, render_replay, view
 from mjx_reach.render.renderers import BulletRenderer, MujocoRenderer, choose_gl, make_renderer
 from mjx_reach.render.video import overlay, render_trace, tile, write_video
 
@@ -29,7 +29,6 @@ __all__ = [
     "MujocoRenderer",
     "Trace",
     "choose_gl",
-    "cli",
     "gym_traces",
     "make_renderer",
     "mjx_traces",
@@ -37,6 +36,7 @@ __all__ = [
     "policy_goals",
     "project",
     "read_log",
+    "render",
     "render_grid",
     "render_policy",
     "render_replay",

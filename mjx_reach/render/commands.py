@@ -23,6 +23,7 @@ from mjx_reach.render.renderers import (
     set_pose,
 )
 from mjx_reach.render.video import render_trace, tile, write_video
+from mjx_reach.rundir import run_path
 
 
 def render_policy(
@@ -108,36 +109,43 @@ def render_replay(log_path, out_dir, policy_path=None, size=(320, 240)) -> list[
     return [write_video(Path(out_dir) / f"{stem}{suffix}", frames) for suffix in (".mp4", ".gif")]
 
 
-def cli(args) -> int:
-    """``mjx-reach render``: episode videos of a run's policy (or a file's), or a log replay."""
-    if args.backend not in BACKENDS:
-        raise ConfigError(f"unknown backend {args.backend!r}; choose one of {BACKENDS}")
-    policy = args.policy
-    if policy is None and args.run:
-        policy = args.runs_dir / args.run / f"seed_{args.seed}" / "policy.npz"
-    if policy is None and args.replay is None:
+def render(
+    *,
+    run: str | None = None,
+    policy: Path | None = None,
+    runs_dir: Path = Path("runs"),
+    seed: int = 0,
+    episodes: int = 4,
+    goal_seed: int = 0,
+    backend: str = "mujoco",
+    grid: int = 0,
+    replay: Path | None = None,
+    out: Path | None = None,
+    gif: bool = True,
+) -> list[Path]:
+    """``mjx-reach render``: episode videos of run ``run``'s seed ``seed`` policy (or of the file
+    ``policy``), or a replay of a robot log; written to ``out`` (default ``render/`` in the run,
+    else beside the file); the paths written."""
+    if run is not None:  # it writes runs/<RUN>/render/
+        run_path(runs_dir, run)
+    if backend not in BACKENDS:
+        raise ConfigError(f"unknown backend {backend!r}; choose one of {BACKENDS}")
+    if policy is None and run:
+        policy = runs_dir / run / f"seed_{seed}" / "policy.npz"
+    if policy is None and replay is None:
         raise ConfigError("pass --run NAME, --policy FILE or --replay LOG.csv")
-    if args.out is not None:
-        out = args.out
-    elif args.run:
-        out = args.runs_dir / args.run / "render"
-    else:
-        out = Path(args.replay or policy).parent / "render"
-    if args.replay is not None:
-        written = render_replay(args.replay, out, policy)
-    else:
-        distinct = distinct_episodes(load_policy(policy), args.episodes)
-        if distinct < args.episodes:
-            print(
-                f"note: {policy} is a fixed-goal policy: its {args.episodes} deterministic "
-                f"episodes are one episode {args.episodes} times (same start, goal and actions), "
-                f"so 1 distinct episode is rendered"
-            )
-        written = render_policy(
-            policy, out, args.episodes, args.goal_seed, args.backend, args.grid, gif=not args.no_gif
+    if out is None:
+        out = runs_dir / run / "render" if run else Path(replay or policy).parent / "render"
+    if replay is not None:
+        return render_replay(replay, out, policy)
+    distinct = distinct_episodes(load_policy(policy), episodes)
+    if distinct < episodes:
+        print(
+            f"note: {policy} is a fixed-goal policy: its {episodes} deterministic "
+            f"episodes are one episode {episodes} times (same start, goal and actions), "
+            f"so 1 distinct episode is rendered"
         )
-    print("\n".join(map(str, written)))
-    return 0
+    return render_policy(policy, out, episodes, goal_seed, backend, grid, gif=gif)
 
 
 def view(policy_path, episodes: int = 10, seed: int = EVAL_SEED) -> None:
