@@ -8,7 +8,7 @@ import pytest
 
 from train import cli, platform, runner
 from train.algos import trainer_class
-from train.config import HPARAMS_DIR, RunConfig, load_yaml, resolve
+from train.config import RunConfig, bundled_hparams, load_yaml, resolve
 from train.offpolicy import CPU_SCALE, OffPolicyConfig
 
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
@@ -46,7 +46,7 @@ def test_off_policy_cpu_profile_is_the_cpu_scale(algo, env):
     cpu_run, cpu = _resolve(algo, env, "cpu")
     gpu_run, gpu = _resolve(algo, env, "gpu")
     assert isinstance(cpu, OffPolicyConfig)
-    tuned = load_yaml(HPARAMS_DIR / f"{algo}.yaml")[platform.CPU_SECTION].get(env, {})
+    tuned = load_yaml(bundled_hparams(algo))[platform.CPU_SECTION].get(env, {})
     for key, value in CPU_SCALE.items():  # an env's own cpu entry may retune a size, never up
         expected = tuned.get(key, value)
         assert getattr(cpu, key) == (tuple(expected) if isinstance(expected, list) else expected)

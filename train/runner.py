@@ -9,10 +9,11 @@ in the same evaluation (the study's −d², ``EVAL_SEED``'s goals), policy files
 A run directory holds one run only: an existing one is refused unless resumed (``resume``) or
 started again (``overwrite``), and a start that fails before anything is worth keeping removes
 what it created. Its name stays a name inside the runs root, one process writes it at a time
-and ``--overwrite`` deletes only a marked run (``mjx_reach.rundir``). Ctrl-C and non-finite values
-end the run with ``RunStopped``: the last good checkpoint is kept, its policies are exported and
-the message says how to resume; a failed write (disk full, I/O error) ends it the same way,
-keeping the last good checkpoint, with the path and its free space (``WriteFailed``).
+and ``--overwrite`` deletes only a marked run (``mjx_reach.rundir``). Ctrl-C and non-finite
+values end the run with ``RunStopped`` (``Interrupted``, ``NotFinite``): the last good checkpoint
+is kept, its policies are exported and the message says how to resume; a failed write (disk
+full, I/O error) ends it the same way (``WriteFailed``), keeping the last good checkpoint, with
+the path and its free space.
 """
 
 from __future__ import annotations
@@ -83,15 +84,15 @@ class RunStopped(Exception):
 
 
 class Interrupted(RunStopped):
-    """Ctrl-C stopped the run (or the tuning study): the last checkpoint is kept."""
+    """Ctrl-C stopped the run (or the tuning study); the message says what was kept."""
 
 
 class NotFinite(RunStopped):
-    """The NaN guard stopped training: the last good checkpoint is kept."""
+    """The NaN guard stopped training; the message says what was kept."""
 
 
 class WriteFailed(RunStopped):
-    """A read or write failed (disk full, I/O error): the last good checkpoint is kept."""
+    """A read or write failed (disk full, I/O error); the message says what was kept."""
 
 
 def default_run_name(run: RunConfig) -> str:
