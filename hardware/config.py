@@ -3,12 +3,13 @@
 ``load_config(path)`` reads ``ROBOT.toml`` (see ``hardware/widowx_mk2.toml`` for every key),
 fills what it leaves out from the WidowX constants and checks everything up front, so a typo
 fails with the key's name and the fix before the serial port is opened, not mid-episode.
-Every number must be finite and inside the range ``RANGES`` gives its key (NaN compares false
-with everything, so a check written as ``m < 0`` would let it through).
+Every number must be finite and inside the range its field declares (NaN compares false with
+everything, so a check written as ``m < 0`` would let it through).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, replace
@@ -19,6 +20,10 @@ import numpy as np
 from hardware import widowx
 from hardware.kinematics import end_effector
 from hardware.ticks import TickMap
+from hardware.validation import ConfigError, Rule, between, one_of, option, rule_for
+from hardware.validation import validate as check
+
+__all__ = ["ConfigError", "RobotConfig", "load_config", "parse", "validate"]
 
 DEFAULT_PATH = Path(__file__).with_name("widowx_mk2.toml")
 BAUD_RATES = (
@@ -50,48 +55,74 @@ RPM_PER_SPEED_UNIT = {"AX-12A": 0.111, "MX-28": 0.114, "MX-64": 0.114}
 """Protocol 1.0 moving-speed unit of each model (e-Manual), used to cap joint speed."""
 
 
-class ConfigError(ValueError):
-    """A robot config that cannot drive the arm safely; the message names the key and fix."""
+METRES = between(-1.0, 1.0)
+"""A box corner or goal (m): anything the end effector can reach lies within a metre of the base."""
+RADIANS = between(-math.pi, math.pi)
+
+
+def _vector(rule: Rule, size: int) -> Rule:
+    return dataclasses.replace(rule, size=size)
 
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """Everything the robot PC needs besides the policy file. Vectors are in ACTUATED order."""
+    """Everything the robot PC needs besides the policy file. Vectors are in ACTUATED order.
 
-    port: str = "/dev/ttyUSB0"
-    baud: int = 1000000
-    latency_timer_ms: float = 16.0  # USB adapter latency; sets the SDK's packet timeout
-    retries: int = 1  # extra tries of a failed packet before it counts as a comm fault
-    shutdown_timeout: float = 3.0  # s to turn torque off and read it back (reopening the port)
-    rate_hz: float = 1.0 / widowx.CONTROL_DT
-    max_temperature: int = 70  # °C, read every step with the positions; at or above it: stop
-    torque_limit: int = widowx.TORQUE_LIMIT
-    moving_speed: float = 1.0  # rad/s cap on every joint
-    reset_timeout: float = 10.0  # s allowed to reach the reset pose
-    reset_tolerance: float = 0.05  # rad: an arm joint this close counts as at the reset pose
-    gripper_reset_tolerance: float = 0.001  # m of gripper opening, likewise
-    step_reference: str = "command"  # what an action is added to: "command" | "measured"
-    rate_tolerance: float = 0.1  # largest relative error of the mean control period ...
-    rate_window: int = 20  # ... over this many periods in a row before the run stops
-    policy_budget: float = 0.25  # share of the control period a forward pass may take
-    clip_actions: bool = True
-    clip_joints: bool = True
-    check_workspace: bool = True
-    position_margin: tuple[float, ...] = (0.05, 0.05, 0.05, 0.05, 0.05, 0.002)
-    tracking_error: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2, 0.005)
-    tracking_steps: int = 5
-    action_bounds: tuple[float, ...] = widowx.ACTION_BOUNDS
-    target_low: tuple[float, ...] = widowx.TARGET_LOW
-    target_high: tuple[float, ...] = widowx.TARGET_HIGH
-    workspace_low: tuple[float, ...] = widowx.WORKSPACE_LOW
-    workspace_high: tuple[float, ...] = widowx.WORKSPACE_HIGH
-    reset_pose: tuple[float, ...] = widowx.RESET_POSE
-    fixed_goal: tuple[float, ...] = widowx.FIXED_GOAL
-    goal_low: tuple[float, ...] = widowx.GOAL_LOW
-    goal_high: tuple[float, ...] = widowx.GOAL_HIGH
-    gripper_opening: tuple[float, ...] = widowx.GRIPPER_OPENING
-    gripper_ticks: tuple[int, ...] = (512, 812)  # ticks at closed and fully open: calibrate
-    servos: tuple[widowx.Servo, ...] = widowx.SERVOS
+    Each field declares what it accepts (``hardware.validation``); units as in widowx_mk2.toml.
+    """
+
+    port: str = option("/dev/ttyUSB0", Rule(nonempty=True))  # a device path or URL
+    baud: int = option(1000000, one_of(*BAUD_RATES))
+    # USB adapter latency; sets the SDK's packet timeout
+    latency_timer_ms: float = option(16.0, between(0, 1000, low_open=True))
+    # extra tries of a failed packet before it counts as a comm fault
+    retries: int = option(1, between(0, 10))
+    # s to turn torque off and read it back (reopening the port)
+    shutdown_timeout: float = option(3.0, between(0, 60, low_open=True))
+    rate_hz: float = option(1.0 / widowx.CONTROL_DT, between(0, 1000, low_open=True))
+    # °C, read every step with the positions; at or above it: stop
+    max_temperature: int = option(70, between(1, 99))
+    torque_limit: int = option(widowx.TORQUE_LIMIT, between(1, 1023))
+    moving_speed: float = option(1.0, between(0, 12.5, low_open=True))  # rad/s cap, every joint
+    reset_timeout: float = option(10.0, between(0, 600, low_open=True))  # s to reach the pose
+    # rad: an arm joint this close counts as at the reset pose
+    reset_tolerance: float = option(0.05, between(0, 0.2, low_open=True))
+    # m of gripper opening, likewise
+    gripper_reset_tolerance: float = option(0.001, between(0, 0.1, low_open=True))
+    # what an action is added to: "command" | "measured"
+    step_reference: str = option("command", one_of(*STEP_REFERENCES))
+    # largest relative error of the mean control period ...
+    rate_tolerance: float = option(0.1, between(0, 5, low_open=True))
+    rate_window: int = option(20, between(2, 10_000))  # ... over this many periods in a row
+    # share of the control period a forward pass may take
+    policy_budget: float = option(0.25, between(0, 0.9, low_open=True))
+    clip_actions: bool = option(True)
+    clip_joints: bool = option(True)
+    check_workspace: bool = option(True)
+    position_margin: tuple[float, ...] = option(
+        (0.05, 0.05, 0.05, 0.05, 0.05, 0.002), _vector(between(0, 0.5), 6)
+    )
+    tracking_error: tuple[float, ...] = option(
+        (0.2, 0.2, 0.2, 0.2, 0.2, 0.005), _vector(between(0, 1, low_open=True), 6)
+    )
+    tracking_steps: int = option(5, between(1, 1000))
+    action_bounds: tuple[float, ...] = option(
+        widowx.ACTION_BOUNDS, _vector(between(0, 0.5, low_open=True), 6)
+    )
+    target_low: tuple[float, ...] = option(widowx.TARGET_LOW, _vector(RADIANS, 6))
+    target_high: tuple[float, ...] = option(widowx.TARGET_HIGH, _vector(RADIANS, 6))
+    workspace_low: tuple[float, ...] = option(widowx.WORKSPACE_LOW, _vector(METRES, 3))
+    workspace_high: tuple[float, ...] = option(widowx.WORKSPACE_HIGH, _vector(METRES, 3))
+    reset_pose: tuple[float, ...] = option(widowx.RESET_POSE, _vector(RADIANS, 6))
+    fixed_goal: tuple[float, ...] = option(widowx.FIXED_GOAL, _vector(METRES, 3))
+    goal_low: tuple[float, ...] = option(widowx.GOAL_LOW, _vector(METRES, 3))
+    goal_high: tuple[float, ...] = option(widowx.GOAL_HIGH, _vector(METRES, 3))
+    gripper_opening: tuple[float, ...] = option(
+        widowx.GRIPPER_OPENING, _vector(between(0, 0.1), 2)
+    )
+    # ticks at closed and fully open: calibrate
+    gripper_ticks: tuple[int, ...] = option((512, 812), _vector(between(0, 4095), 2))
+    servos: tuple[widowx.Servo, ...] = option(widowx.SERVOS)  # checked by ``validate``
 
     @property
     def control_dt(self) -> float:
@@ -156,69 +187,8 @@ _KEYS = {
     ("gripper", "opening"): "gripper_opening",
     ("gripper", "ticks"): "gripper_ticks",
 }
-_VECTOR_SIZES = {
-    "action_bounds": 6,
-    "target_low": 6,
-    "target_high": 6,
-    "reset_pose": 6,
-    "position_margin": 6,
-    "tracking_error": 6,
-    "workspace_low": 3,
-    "workspace_high": 3,
-    "fixed_goal": 3,
-    "goal_low": 3,
-    "goal_high": 3,
-    "gripper_opening": 2,
-    "gripper_ticks": 2,
-}
 _SERVO_KEYS = ("dof", "id", "model", "inverted", "offset")
 _NAMES = {attr: f"{section}.{key}" for (section, key), attr in _KEYS.items()}
-METRES = (-1.0, 1.0)  # anything the end effector can reach lies within a metre of the base
-RANGES = {
-    "latency_timer_ms": (0.0, 1000.0),
-    "retries": (0, 10),
-    "shutdown_timeout": (0.0, 60.0),
-    "rate_hz": (0.0, 1000.0),
-    "max_temperature": (1, 99),
-    "torque_limit": (1, 1023),
-    "moving_speed": (0.0, 12.5),
-    "reset_timeout": (0.0, 600.0),
-    "reset_tolerance": (0.0, 0.2),
-    "gripper_reset_tolerance": (0.0, 0.1),
-    "rate_tolerance": (0.0, 5.0),
-    "rate_window": (2, 10_000),
-    "policy_budget": (0.0, 0.9),
-    "position_margin": (0.0, 0.5),
-    "tracking_error": (0.0, 1.0),
-    "tracking_steps": (1, 1000),
-    "action_bounds": (0.0, 0.5),
-    "target_low": (-math.pi, math.pi),
-    "target_high": (-math.pi, math.pi),
-    "workspace_low": METRES,
-    "workspace_high": METRES,
-    "reset_pose": (-math.pi, math.pi),
-    "fixed_goal": METRES,
-    "goal_low": METRES,
-    "goal_high": METRES,
-    "gripper_opening": (0.0, 0.1),
-    "gripper_ticks": (0, 4095),
-}
-"""Every number's range [low, high]; a float range's low end is exclusive where the key must
-be positive (rates, timeouts, tolerances, bounds), inclusive for position_margin, poses,
-limits and boxes. Units as in widowx_mk2.toml."""
-_OPEN_LOW = {
-    "latency_timer_ms",
-    "shutdown_timeout",
-    "rate_hz",
-    "moving_speed",
-    "reset_timeout",
-    "reset_tolerance",
-    "gripper_reset_tolerance",
-    "rate_tolerance",
-    "policy_budget",
-    "tracking_error",
-    "action_bounds",
-}
 
 
 def _typed(name: str, value, kind):
@@ -242,7 +212,7 @@ def _typed(name: str, value, kind):
     return value
 
 
-def _vector(name: str, value, size: int, kind) -> tuple:
+def _list(name: str, value, size: int, kind) -> tuple:
     if not isinstance(value, list) or len(value) != size:
         raise ConfigError(f"{name} must be a list of {size} numbers, not {value!r}")
     return tuple(_typed(f"{name}[{i}]", v, kind) for i, v in enumerate(value))
@@ -289,9 +259,10 @@ def parse(data: dict, source: str = "config") -> RobotConfig:
                 raise ConfigError(f"{source}: unknown key '{name}'; [{section}] knows {known}")
             attr = _KEYS[(section, key)]
             default = getattr(defaults, attr)
-            if attr in _VECTOR_SIZES:
+            size = rule_for(RobotConfig, attr).size
+            if size:
                 kind = int if attr == "gripper_ticks" else float
-                values[attr] = _vector(name, value, _VECTOR_SIZES[attr], kind)
+                values[attr] = _list(name, value, size, kind)
             else:
                 values[attr] = _typed(name, value, type(default))
     try:
@@ -322,38 +293,10 @@ def load_config(path=None) -> RobotConfig:
     return parse(data, str(path))
 
 
-def _check_ranges(c: RobotConfig) -> None:
-    """Every number of ``c`` of the right type, finite and inside ``RANGES`` (whatever built
-    it: a file, ``with_overrides`` or code)."""
-    if not isinstance(c.port, str) or not c.port:
-        raise ConfigError(f"bus.port must be a device path or URL in quotes, not {c.port!r}")
-    for attr, (low, high) in RANGES.items():
-        name = _NAMES[attr]
-        value = getattr(c, attr)
-        kind = int if isinstance(low, int) else float
-        values = (
-            _vector(name, list(value), _VECTOR_SIZES[attr], kind)
-            if attr in _VECTOR_SIZES
-            else (_typed(name, value, kind),)
-        )
-        for i, v in enumerate(values):
-            where = f"{name}[{i}]" if attr in _VECTOR_SIZES else name
-            below = v <= low if attr in _OPEN_LOW else v < low
-            if below or v > high:
-                bracket = "(" if attr in _OPEN_LOW else "["
-                raise ConfigError(f"{where} = {v!r} must lie in {bracket}{low:g}, {high:g}]")
-
-
 def validate(c: RobotConfig) -> RobotConfig:
-    """Types and ranges of every number, then the cross-checks that single keys cannot
-    express; returns ``c`` or raises ConfigError."""
-    if not isinstance(c.baud, int) or c.baud not in BAUD_RATES:
-        raise ConfigError(f"bus.baud = {c.baud} is not a rate dynamixel-sdk supports: {BAUD_RATES}")
-    _check_ranges(c)
-    if c.step_reference not in STEP_REFERENCES:
-        raise ConfigError(
-            f"control.step_reference = {c.step_reference!r}; choose one of {STEP_REFERENCES}"
-        )
+    """Every field's type and declared rule (``hardware.validation``), then the cross-checks
+    that single keys cannot express; returns ``c`` or raises ConfigError."""
+    check(c, names=_NAMES)
     span = c.gripper_opening[1] - c.gripper_opening[0]
     if not 0 < c.gripper_reset_tolerance <= 0.1 * span:
         raise ConfigError(

@@ -1,4 +1,5 @@
-"""The one exception for bad user input, and helpers that make its message useful.
+"""Bad user input: the one exception (``hardware.validation.ConfigError``) and helpers that
+make its message useful.
 
 Every option a user can type (CLI flags, ``--set``, hyperparameter YAML, ``mjx_reach.make`` and
 ``gymnasium.make`` keywords) is checked when it is read; a bad one raises :class:`ConfigError`
@@ -10,39 +11,22 @@ write (disk full, I/O error), naming the path and the free space left there.
 
 from __future__ import annotations
 
-import difflib
 import errno
 import shutil
 import sys
 from collections.abc import Iterable
 from pathlib import Path
 
+from hardware.validation import ConfigError, did_you_mean, shorten
+
+__all__ = ["ConfigError", "did_you_mean", "shorten"]
+
 BAD_INPUT_TYPES = (
     ("hardware.policy", "PolicyFileError"),
-    ("hardware.config", "ConfigError"),
     ("eval.robot", "RobotLogError"),
 )
 """The project's other exception types for bad user input (``module``, ``class``): modules that
 cannot import ``mjx_reach`` (``hardware/``) or raise them for files a user names."""
-
-
-class ConfigError(ValueError):
-    """A bad option value or key; the message is one line that names the key and the fix.
-
-    ``key`` is the option at fault (when there is one), so a caller can add where it was read.
-    """
-
-    def __init__(self, message: str, key: str | None = None):
-        super().__init__(message)
-        self.key = key
-
-
-def did_you_mean(word: str, choices: Iterable[str]) -> str:
-    """``" (did you mean 'gamma'?)"`` for the closest of ``choices``, or ``""`` if none is close."""
-    if len(str(word)) > 100:
-        return ""
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def unknown_key(key: str, choices: Iterable[str], where: str, what: str = "key") -> ConfigError:
@@ -65,12 +49,6 @@ def is_bad_input(exc: BaseException) -> bool:
         if cls is not None and isinstance(exc, cls):
             return True
     return False
-
-
-def shorten(value, limit: int = 60) -> str:
-    """``repr(value)`` cut to ``limit`` characters: messages quote a prefix of long input."""
-    text = repr(value)
-    return text if len(text) <= limit else f"{text[:limit]}… ({len(text):,} characters)"
 
 
 def free_space(path) -> str:

@@ -6,8 +6,8 @@ Gymnasium backends and the robot PC apply exactly the same arithmetic.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
-from numbers import Integral, Real
+from dataclasses import dataclass, fields, replace
+from numbers import Real
 
 import numpy as np
 
@@ -15,7 +15,17 @@ from hardware import rules, widowx
 from hardware.config import RobotConfig
 from hardware.metrics import threshold_key
 from hardware.observation import assemble
-from mjx_reach.errors import ConfigError, did_you_mean
+from hardware.validation import (
+    Rule,
+    Together,
+    at_least,
+    between,
+    one_of,
+    option,
+    positive,
+    validate,
+)
+from mjx_reach.errors import ConfigError
 
 ACTION_BOUNDS = np.asarray(widowx.ACTION_BOUNDS, dtype=np.float32)
 TARGET_LOW = np.asarray(widowx.TARGET_LOW, dtype=np.float32)
@@ -50,58 +60,17 @@ RANDOMIZATION = PHYSICS_RANDOMIZATION + SENSOR_RANDOMIZATION
 """Domain-randomisation options of ``ReachConfig``; every one is off by default."""
 TASK_VARIANTS = ("orientation", "goal_speed", "obstacle")
 """Task-variant options the JAX env implements (the Gymnasium backends refuse them)."""
+POINT = Rule(size=3)
+"""A point or direction: 3 finite numbers (x, y, z in m)."""
+RELATIVE = between(0, 1, high_open=True)
+"""A relative randomisation range: each value scaled by U(1 - r, 1 + r)."""
 
 
-CHOICES = {"goal": GOALS, "obs": OBS_LAYOUTS, "reward": REWARDS, "dynamics": DYNAMICS}
-FLAG_OPTIONS = ("termination", "quantize", "orientation", "obstacle")
-VECTOR_OPTIONS = ("fixed_goal", "target_axis", "obstacle_pos")
-RANGES: dict[str, tuple[tuple[float, bool] | None, tuple[float, bool] | None, bool]] = {
-    # name: ((low, inclusive) or None, (high, inclusive) or None, whole number)
-    "episode_length": ((1, True), None, True),
-    "latency": ((0, True), None, True),
-    "sparse_threshold": ((0, False), None, False),
-    "action_penalty": ((0, True), None, False),
-    "action_scale": ((0, False), (1, True), False),
-    "ctrl_dt": ((0, False), None, False),
-    "sim_dt": ((0, False), None, False),
-    "rand_kp": ((0, True), (1, False), False),
-    "rand_kv": ((0, True), (1, False), False),
-    "rand_friction": ((0, True), None, False),
-    "rand_armature": ((0, True), (1, False), False),
-    "rand_mass": ((0, True), (1, False), False),
-    "obs_noise": ((0, True), None, False),
-    "joint_offset": ((0, True), None, False),
-    "backlash": ((0, True), None, False),
-    "orientation_weight": ((0, True), None, False),
-    "goal_speed": ((0, True), None, False),
-    "obstacle_radius": ((0, False), None, False),
-    "collision_penalty": ((0, True), None, False),
-}
-"""What each numeric option of ``ReachConfig`` accepts; every value must also be finite."""
-
-
-def _is_real(value) -> bool:
-    return isinstance(value, Real) and not isinstance(value, bool)
-
-
-def _within(value, low, high) -> bool:
-    if low is not None and not (value >= low[0] if low[1] else value > low[0]):
-        return False
-    return high is None or (value <= high[0] if high[1] else value < high[0])
-
-
-def _range_text(low, high) -> str:
-    parts = [f"{'>=' if low[1] else '>'} {low[0]:g}"] if low else []
-    parts += [f"{'<=' if high[1] else '<'} {high[0]:g}"] if high else []
-    return " and ".join(parts) if parts else "finite"
-
-
-def _bad(name: str, value, allowed: str, choices=()) -> ConfigError:
-    """The error for env option ``name``: its value and what it accepts (one line)."""
-    shown = list(value) if isinstance(value, tuple) else value
-    hint = did_you_mean(value, choices) if choices and isinstance(value, str) else ""
-    message = f"env option {name}={shown!r} is not allowed: {name} must be {allowed}{hint}"
-    return ConfigError(message, key=name)
+def _physics_in_kinematic_mode(c) -> tuple[str, str] | None:
+    on = [n for n in PHYSICS_RANDOMIZATION if getattr(c, n)]
+    if c.dynamics == "kinematic" and on:
+        return f"{', '.join(on)} randomise the physics: use dynamics='position'", on[0]
+    return None
 
 
 def _tick_grid() -> tuple[np.ndarray, np.ndarray]:
@@ -119,80 +88,79 @@ TICK_BASE, TICK_SIZE = _tick_grid()
 class ReachConfig:
     """Settings of one reaching env. Every field is a keyword of ``mjx_reach.make``."""
 
-    goal: str = "fixed"
-    obs: str = "paper"
-    reward: str = "dense"
-    dynamics: str = "kinematic"
-    termination: bool = True  # end an episode below 0.5 mm (the study's text; its code: never)
-    episode_length: int = widowx.EPISODE_STEPS
-    sparse_threshold: float = 0.02
-    action_penalty: float = 0.01
-    action_scale: float = 1.0  # < 1 restricts the per-step joint move (study's future work)
-    ctrl_dt: float = widowx.CONTROL_DT
-    sim_dt: float = 0.002
-    fixed_goal: tuple[float, float, float] = field(default=widowx.FIXED_GOAL)
+    goal: str = option("fixed", one_of(*GOALS))
+    obs: str = option("paper", one_of(*OBS_LAYOUTS))
+    reward: str = option("dense", one_of(*REWARDS))
+    dynamics: str = option("kinematic", one_of(*DYNAMICS))
+    # end an episode below 0.5 mm (the study's text; its code: never)
+    termination: bool = option(True)
+    episode_length: int = option(widowx.EPISODE_STEPS, at_least(1))
+    sparse_threshold: float = option(0.02, positive())
+    action_penalty: float = option(0.01, at_least(0))
+    # < 1 restricts the per-step joint move (study's future work)
+    action_scale: float = option(1.0, between(0, 1, low_open=True))
+    ctrl_dt: float = option(widowx.CONTROL_DT, positive())
+    sim_dt: float = option(0.002, positive())
+    fixed_goal: tuple[float, float, float] = option(widowx.FIXED_GOAL, POINT)
     # Domain randomisation (JAX env only), drawn per env and per episode from the reset key.
     # Physics mode: relative ranges (0.2 = each value scaled by U(0.8, 1.2)) and a friction cap.
-    rand_kp: float = 0.0  # actuator position gain
-    rand_kv: float = 0.0  # actuator damping
-    rand_friction: float = 0.0  # joint friction loss U(0, value) N·m
-    rand_armature: float = 0.0  # joint armature
-    rand_mass: float = 0.0  # link masses (and inertias)
+    rand_kp: float = option(0.0, RELATIVE)  # actuator position gain
+    rand_kv: float = option(0.0, RELATIVE)  # actuator damping
+    rand_friction: float = option(0.0, at_least(0))  # joint friction loss U(0, value) N·m
+    rand_armature: float = option(0.0, RELATIVE)  # joint armature
+    rand_mass: float = option(0.0, RELATIVE)  # link masses (and inertias)
     # Both modes: what the servos and their bus do to observations and commands.
-    quantize: bool = False  # observed joints rounded to servo ticks (docs/reference.md#servos)
-    latency: int = 0  # actions take effect U{0..latency} control steps late
-    obs_noise: float = 0.0  # std (rad, m for the gripper) of Gaussian noise on observed joints
-    joint_offset: float = 0.0  # calibration error: observed = true + U(-value, value) rad
-    backlash: float = 0.0  # dead band U(0, value) rad between commanded and achieved joints
+    # observed joints rounded to servo ticks (docs/reference.md#servos)
+    quantize: bool = option(False)
+    latency: int = option(0, at_least(0))  # actions take effect U{0..latency} control steps late
+    # std (rad, m for the gripper) of Gaussian noise on observed joints
+    obs_noise: float = option(0.0, at_least(0))
+    # calibration error: observed = true + U(-value, value) rad
+    joint_offset: float = option(0.0, at_least(0))
+    # dead band U(0, value) rad between commanded and achieved joints
+    backlash: float = option(0.0, at_least(0))
     # Task variants (the study's future work).
-    orientation: bool = False  # gripper approach axis in obs and reward
-    target_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
-    orientation_weight: float = 0.05  # reward term -weight * (1 - axis · target_axis)
-    goal_speed: float = (
-        0.0  # > 0: the goal drifts at up to this speed (m/s), bouncing in the region
+    orientation: bool = option(False)  # gripper approach axis in obs and reward
+    target_axis: tuple[float, float, float] = option((1.0, 0.0, 0.0), POINT)
+    # reward term -weight * (1 - axis · target_axis)
+    orientation_weight: float = option(0.05, at_least(0))
+    # > 0: the goal drifts at up to this speed (m/s), bouncing in the region
+    goal_speed: float = option(0.0, at_least(0))
+    obstacle: bool = option(False)  # a sphere the arm must not touch
+    obstacle_pos: tuple[float, float, float] = option((0.08, 0.0, 0.33), POINT)
+    obstacle_radius: float = option(0.025, positive())
+    # subtracted from the reward on every step in contact
+    collision_penalty: float = option(1.0, at_least(0))
+
+    TOGETHER = (
+        Together(
+            ("ctrl_dt", "sim_dt"),
+            lambda c: f"ctrl_dt={c.ctrl_dt} must be at least sim_dt={c.sim_dt} in position mode"
+            if c.dynamics == "position" and c.ctrl_dt < c.sim_dt
+            else None,
+        ),
+        Together(PHYSICS_RANDOMIZATION, _physics_in_kinematic_mode),
+        Together(
+            ("orientation", "obs"),
+            lambda c: "orientation needs obs='paper' or 'goal': HER relabels positions only"
+            if c.orientation and c.obs == "dict"
+            else None,
+        ),
+        Together(
+            ("target_axis", "orientation"),
+            lambda c: "target_axis must be a non-zero vector"
+            if c.orientation and not np.linalg.norm(c.target_axis) > 0
+            else None,
+        ),
     )
-    obstacle: bool = False  # a sphere the arm must not touch
-    obstacle_pos: tuple[float, float, float] = (0.08, 0.0, 0.33)
-    obstacle_radius: float = 0.025
-    collision_penalty: float = 1.0  # subtracted from the reward on every step in contact
 
     def __post_init__(self):
-        for name in VECTOR_OPTIONS:  # lists from YAML/JSON
-            value = getattr(self, name)
-            ok = isinstance(value, list | tuple | np.ndarray) and len(value) == 3
-            if not ok or not all(_is_real(v) and np.isfinite(v) for v in value):
-                raise _bad(name, value, "a list of 3 finite numbers (x, y, z in m)")
-            object.__setattr__(self, name, tuple(float(v) for v in value))
-        for name, allowed in CHOICES.items():
-            value = getattr(self, name)
-            if not isinstance(value, str) or value not in allowed:
-                raise _bad(name, value, f"one of {', '.join(allowed)}", allowed)
-        for name in FLAG_OPTIONS:
-            if not isinstance(getattr(self, name), bool | np.bool_):
-                raise _bad(name, getattr(self, name), "True or False")
-        for name, (low, high, integer) in RANGES.items():
-            value = getattr(self, name)
-            if integer and not (isinstance(value, Integral) and not isinstance(value, bool)):
-                raise _bad(name, value, "a whole number " + _range_text(low, high))
-            if not (_is_real(value) and np.isfinite(value) and _within(value, low, high)):
-                raise _bad(name, value, _range_text(low, high))
-        if self.dynamics == "position" and self.ctrl_dt < self.sim_dt:
-            raise ConfigError(
-                f"ctrl_dt={self.ctrl_dt} must be at least sim_dt={self.sim_dt} in position mode",
-                key="ctrl_dt",
-            )
-        if self.dynamics == "kinematic" and any(getattr(self, n) for n in PHYSICS_RANDOMIZATION):
-            on = [n for n in PHYSICS_RANDOMIZATION if getattr(self, n)]
-            raise ConfigError(
-                f"{', '.join(on)} randomise the physics: use dynamics='position'", key=on[0]
-            )
-        if self.orientation and self.obs == "dict":
-            raise ConfigError(
-                "orientation needs obs='paper' or 'goal': HER relabels positions only",
-                key="orientation",
-            )
-        if self.orientation and not np.linalg.norm(self.target_axis) > 0:
-            raise ConfigError("target_axis must be a non-zero vector", key="target_axis")
+        for f in fields(self):  # vectors from YAML/JSON lists or arrays, as tuples of floats
+            value = getattr(self, f.name)
+            if isinstance(f.default, tuple) and isinstance(value, list | tuple | np.ndarray):
+                entries = (float(v) if isinstance(v, Real) and not isinstance(v, bool) else v for v in value)
+                object.__setattr__(self, f.name, tuple(entries))
+        validate(self, what="env options")
 
     @classmethod
     def option_names(cls) -> tuple[str, ...]:

@@ -8,12 +8,12 @@ from hardware import widowx
 from hardware.config import (
     _KEYS,
     DEFAULT_PATH,
-    RANGES,
     ConfigError,
     RobotConfig,
     load_config,
     parse,
 )
+from hardware.validation import ANY, rule_for
 
 
 def test_shipped_file_is_the_defaults():
@@ -46,7 +46,7 @@ def test_partial_file_keeps_defaults(tmp_path):
         ({"safety": {"action_bounds": [0.1, 0.1]}}, ["safety.action_bounds", "6 numbers"]),
         ({"safety": {"clip_joints": "yes"}}, ["safety.clip_joints", "true or false"]),
         ({"bus": {"retries": 5}}, ["bus.retries", "control period"]),
-        ({"control": {"torque_limit": 2000}}, ["torque_limit", "[1, 1023]"]),
+        ({"control": {"torque_limit": 2000}}, ["torque_limit=2000", ">= 1 and <= 1023"]),
         ({"task": {"reset_pose": [0, 0, 0, 0, 0, 0.01]}}, ["task.reset_pose", "workspace"]),
         ({"safety": {"target_low": [0.1] * 6}}, ["target_low", "below"]),
     ],
@@ -94,10 +94,10 @@ def test_unreadable_files(tmp_path):
     "section, key, value, words",
     [
         ("control", "gripper_reset_tolerance", 0.05, "(0, 0.0029]"),  # the old joint value
-        ("control", "reset_tolerance", 0.5, "(0, 0.2]"),
-        ("control", "step_reference", "joints", "'command', 'measured'"),
-        ("safety", "tracking_steps", 0, "[1, 1000]"),
-        ("safety", "tracking_error", [0.2] * 5 + [0.0], "tracking_error[5] = 0.0 must lie in (0"),
+        ("control", "reset_tolerance", 0.5, "> 0 and <= 0.2"),
+        ("control", "step_reference", "joints", "one of command, measured"),
+        ("safety", "tracking_steps", 0, ">= 1 and <= 1000"),
+        ("safety", "tracking_error", [0.2] * 5 + [0.0], "> 0 and <= 1 (entry 5 is 0.0)"),
         ("safety", "position_margin", [0.1] * 5, "list of 6 numbers"),
     ],
 )
@@ -156,13 +156,20 @@ def test_every_key_refuses_nan_inf_huge_negative_and_wrong_types(section, key, v
 
 
 def test_every_number_has_a_range():
-    numbers = {
-        attr
-        for attr in _KEYS.values()
-        if isinstance(getattr(RobotConfig(), attr), int | float | tuple)
-        and not isinstance(getattr(RobotConfig(), attr), bool)
-    }
-    assert numbers - {"baud"} == set(RANGES)  # baud: one of the SDK's rates
+    """Each number (and list of numbers) declares both ends of its range beside its field;
+    baud is one of the SDK's rates."""
+    for attr in _KEYS.values():
+        default = getattr(RobotConfig(), attr)
+        rule = rule_for(RobotConfig, attr)
+        if isinstance(default, bool) or not isinstance(default, int | float | tuple):
+            continue
+        if attr == "baud":
+            assert rule.choices, attr
+        else:
+            assert rule.low is not None and rule.high is not None, attr
+        if isinstance(default, tuple):
+            assert rule.size == len(default), attr
+    assert rule_for(RobotConfig, "servos") is ANY  # checked across fields
 
 
 @pytest.mark.parametrize(

@@ -12,8 +12,7 @@ from dataclasses import dataclass
 import jax
 import optax
 
-from mjx_reach.errors import ConfigError
-from train.config import one_of
+from hardware.validation import at_least, one_of, option, positive
 from train.onpolicy import OnPolicy, OnPolicyConfig
 
 OPTIMISERS = ("rmsprop", "adam")
@@ -25,28 +24,19 @@ class A2CConfig(OnPolicyConfig):
 
     rollout_len: int = 5
     normalize_advantages: bool = False
-    optimizer: str = "rmsprop"  # "rmsprop" | "adam"
+    optimizer: str = option("rmsprop", one_of(*OPTIMISERS))
     learning_rate: float = 7e-4
     gae_lambda: float = 1.0
-    vf_coef: float = 0.5
-    ent_coef: float = 0.0
-    max_grad_norm: float = 0.5
+    vf_coef: float = option(0.5, at_least(0))
+    ent_coef: float = option(0.0, at_least(0))
+    max_grad_norm: float = option(0.5, positive())
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("vf_coef", "ent_coef", "max_grad_norm")
-    CHECKS = {"optimizer": one_of(*OPTIMISERS)}
 
 
 class A2C(OnPolicy):
     name = "a2c"
     Config = A2CConfig
-
-    def __init__(self, env, config: A2CConfig):
-        if config.optimizer not in OPTIMISERS:
-            raise ConfigError(
-                f"optimizer={config.optimizer!r} is not known; use one of: {', '.join(OPTIMISERS)}",
-                key="optimizer",
-            )
-        super().__init__(env, config)
 
     def _optimiser(self, hyper):
         lr = self.schedule(hyper["learning_rate"])

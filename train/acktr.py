@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from train import kfac
-from train.config import at_least, fraction, positive
+from hardware.validation import Together, at_least, fraction, option, positive
 from train.networks import mlp_layers
 from train.onpolicy import (
     OnPolicy,
@@ -35,14 +35,14 @@ class ACKTRConfig(OnPolicyConfig):
 
     rollout_len: int = 20
     learning_rate: float = 0.25
-    max_kl: float = 0.001
-    damping: float = 0.01
-    stats_decay: float = 0.95
-    momentum: float = 0.9
-    vf_coef: float = 0.5
-    ent_coef: float = 0.0
-    inverse_every: int = 10
-    inverse_iters: int = 30
+    max_kl: float = option(0.001, positive())
+    damping: float = option(0.01, positive())
+    stats_decay: float = option(0.95, fraction(high_open=True))
+    momentum: float = option(0.9, fraction(high_open=True))
+    vf_coef: float = option(0.5, at_least(0))
+    ent_coef: float = option(0.0, at_least(0))
+    inverse_every: int = option(10, at_least(1))
+    inverse_iters: int = option(30, at_least(1))
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + (
         "max_kl",
@@ -52,14 +52,15 @@ class ACKTRConfig(OnPolicyConfig):
         "vf_coef",
         "ent_coef",
     )
-    CHECKS = {
-        "max_kl": positive(),
-        "damping": positive(),
-        "stats_decay": fraction(high_open=True),
-        "momentum": fraction(high_open=True),
-        "inverse_every": at_least(1),
-        "inverse_iters": at_least(1),
-    }
+    TOGETHER = (
+        Together(
+            ("inverse_every", "updates_per_chunk"),
+            lambda c: None
+            if c.updates_per_chunk % c.inverse_every == 0
+            else f"inverse_every={c.inverse_every} must divide updates_per_chunk="
+            f"{c.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates of a chunk)",
+        ),
+    )
 
 
 def layer_names(params: dict) -> list[str]:

@@ -57,6 +57,12 @@ class AlgoConfig:
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
+    def with_budget(self, total_steps: int):
+        """This config for a run of ``total_steps`` env steps per seed: the runner calls it
+        before building the trainer, and a config whose fields follow from the budget
+        (on-policy ``total_updates``) fills them; by default nothing does."""
+        return self
+
 
 def make_env(env_name: str, env_options: dict) -> AutoReset:
     """The batched-training form of a registered env: episode limit + auto-reset."""

@@ -3,26 +3,51 @@
 Precedence (later wins): dataclass defaults < ``train/hparams/<algo>.yaml`` (``default``, then
 ``<env>``, then ``<env>/<obs>`` sections, then on a CPU its ``cpu`` section) < a user
 ``--hparams`` file (same layout, or flat) < CLI flags and ``--set key=value``. Every value is
-checked when read (``Check``): a bad one raises ``ConfigError`` naming the key, the value, what
-is allowed and the layer it came from.
+checked when read against the rule its field declares (``hardware.validation``): a bad one raises
+``ConfigError`` naming the key, the value, what is allowed and the layer it came from.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
-from mjx_reach.errors import ConfigError, did_you_mean, shorten, unknown_key
+from hardware import validation
+from hardware.validation import (
+    ANY,
+    ConfigError,
+    Rule,
+    Together,
+    at_least,
+    between,
+    fraction,
+    one_of,
+    option,
+    positive,
+    rule_for,
+)
+from mjx_reach.errors import did_you_mean, shorten, unknown_key
 from mjx_reach.registry import ENVS, env_config
 from mjx_reach.task import OBS_LAYOUTS, ReachConfig
-from train import her, platform
-from train.networks import ACTIVATIONS
+from train import platform
+
+__all__ = [
+    "ANY",
+    "ConfigError",
+    "Rule",
+    "Together",
+    "at_least",
+    "between",
+    "fraction",
+    "one_of",
+    "option",
+    "positive",
+]
 
 HPARAMS_DIR = Path(__file__).resolve().parent / "hparams"
 ENV_OPTION_KEYS = tuple(k for k in ReachConfig.option_names() if k != "obs")
@@ -32,19 +57,21 @@ ENV_OPTION_KEYS = tuple(k for k in ReachConfig.option_names() if k != "obs")
 class RunConfig:
     """What to train, for how long, and where the results go."""
 
-    algo: str = "ppo"
-    env: str = "WidowxReach-Fixed-v0"
-    obs: str = "paper"
-    env_options: dict = field(default_factory=dict)  # other ReachConfig fields (reward, ...)
-    seeds: int = 1
-    seed: int = 0  # the first seed; seeds are seed, seed+1, ...
-    total_steps: int = 2_000_000  # env steps per seed
-    run: str = ""
-    runs_dir: str = "runs"
-    eval_episodes: int = 100
-    checkpoint_every: int = 1  # chunks between checkpoints
-    checkpoint_interval_s: float = 30.0  # and at least this many seconds (0: every such chunk)
-    platform: str = "auto"  # "auto" | "cpu" | "gpu": which bundled scale (train.platform)
+    algo: str = option("ppo")  # a name of train.algos (checked there)
+    env: str = option("WidowxReach-Fixed-v0")  # a name of mjx_reach.registry (checked there)
+    obs: str = option("paper", rule_for(ReachConfig, "obs"))  # the env option's rule
+    env_options: dict = option(rule=ANY, factory=dict)  # other ReachConfig fields (reward, ...)
+    seeds: int = option(1, at_least(1))
+    seed: int = option(0, at_least(0))  # the first seed; seeds are seed, seed+1, ...
+    total_steps: int = option(2_000_000, at_least(1))  # env steps per seed
+    run: str = option("")
+    runs_dir: str = option("runs")
+    eval_episodes: int = option(100, at_least(1))
+    checkpoint_every: int = option(1, at_least(1))  # chunks between checkpoints
+    # and at least this many seconds (0: every such chunk)
+    checkpoint_interval_s: float = option(30.0, at_least(0))
+    # "auto" | "cpu" | "gpu": which bundled scale (train.platform)
+    platform: str = option("auto", one_of(*platform.PLATFORMS))
 
     def env_kwargs(self) -> dict:
         return {"obs": self.obs, **self.env_options}
@@ -53,244 +80,15 @@ class RunConfig:
         return dataclasses.asdict(self)
 
 
-@dataclass(frozen=True)
-class Check:
-    """What one option accepts: a range (each end open or closed) or a set of choices.
-
-    Declare one beside a config field (``field(default=..., metadata={"check": Check(...)})``)
-    or rely on ``CHECKS``, which covers option names every algorithm shares. ``nonempty`` and
-    ``low``/``high`` apply to each element of a tuple field (``hidden``).
-    """
-
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-    choices: tuple = ()
-    nonempty: bool = False
-    optional: bool = False  # None is allowed (SB3 keywords such as target_kl)
-
-    def allowed(self) -> str:
-        if self.choices:
-            return "one of " + ", ".join(map(str, self.choices))
-        parts = []
-        if self.low is not None:
-            parts.append(f"{'>' if self.low_open else '>='} {self.low:g}")
-        if self.high is not None:
-            parts.append(f"{'<' if self.high_open else '<='} {self.high:g}")
-        return " and ".join(parts) or "any finite value"
-
-    def accepts(self, value) -> bool:
-        if value is None:
-            return self.optional
-        if self.choices:
-            return value in self.choices
-        values = tuple(value) if isinstance(value, tuple | list) else (value,)
-        if self.nonempty and not values:
-            return False
-        for v in values:
-            if isinstance(v, str | bool):
-                continue
-            if not isinstance(v, int | float) or not math.isfinite(v):
-                return False
-            if self.low is not None and (v <= self.low if self.low_open else v < self.low):
-                return False
-            if self.high is not None and (v >= self.high if self.high_open else v > self.high):
-                return False
-        return True
-
-
-def at_least(low: float) -> Check:
-    return Check(low=low)
-
-
-def positive() -> Check:
-    return Check(low=0, low_open=True)
-
-
-def fraction(low_open: bool = False, high_open: bool = False) -> Check:
-    """A value in [0, 1], with either end optionally excluded."""
-    return Check(low=0, high=1, low_open=low_open, high_open=high_open)
-
-
-def one_of(*choices) -> Check:
-    return Check(choices=choices)
-
-
-_COUNTS = (
-    "num_envs",
-    "rollout_len",
-    "minibatches",
-    "epochs",
-    "updates_per_chunk",
-    "iterations_per_chunk",
-    "collect_steps",
-    "grad_steps",
-    "buffer_size",
-    "batch_size",
-    "n_critics",
-    "policy_delay",
-    "seeds",
-    "total_steps",
-    "eval_episodes",
-    "checkpoint_every",
-    "log_every",
-    "n_steps",
-    "n_epochs",
-    "gradient_steps",
-    "train_freq",
-    "n_critic_updates",
-    "cg_max_steps",
-    "line_search_max_iter",
-    "target_update_interval",
-    "sub_sampling_factor",
-    "cg_iters",
-    "line_search_steps",
-    "vf_epochs",
-    "vf_minibatches",
-    "inverse_every",
-    "inverse_iters",
-)
-_RATES = (
-    "learning_rate",
-    "actor_lr",
-    "critic_lr",
-    "alpha_lr",
-    "clip_eps",
-    "clip_range",
-    "max_grad_norm",
-    "init_alpha",
-    "reward_scale",
-    "cg_damping",
-    "rms_prop_eps",
-    "max_kl",
-    "damping",
-)
-_NON_NEGATIVE = (
-    "seed",
-    "learning_starts",
-    "her_k",
-    "vf_coef",
-    "ent_coef",
-    "exploration_noise",
-    "target_noise",
-    "noise_clip",
-    "action_noise_std",
-    "n_sampled_goal",
-    "total_updates",
-    "action_l2",
-    "checkpoint_interval_s",
-)
-CHECKS: dict[str, Check] = {
-    **{name: at_least(1) for name in _COUNTS},
-    **{name: positive() for name in _RATES},
-    **{name: at_least(0) for name in _NON_NEGATIVE},
-    "gamma": fraction(low_open=True),
-    "gae_lambda": fraction(),
-    "tau": fraction(low_open=True),
-    "noise_correlation": fraction(high_open=True),
-    "line_search_shrinking_factor": fraction(low_open=True, high_open=True),
-    "line_search_shrink": fraction(low_open=True, high_open=True),
-    "stats_decay": fraction(high_open=True),
-    "momentum": fraction(high_open=True),
-    "optimizer": one_of("rmsprop", "adam"),
-    "hidden": Check(low=1, nonempty=True),
-    "activation": one_of(*ACTIVATIONS),
-    "lr_schedule": one_of("linear", "constant"),
-    "her_strategy": one_of(*her.STRATEGIES),
-    "goal_selection_strategy": one_of(*her.STRATEGIES),
-    "backend": one_of("mujoco", "pybullet"),
-    "platform": one_of(*platform.PLATFORMS),
-    "obs": one_of(*OBS_LAYOUTS),
-    "target_kl": Check(low=0, low_open=True, optional=True),
-}
-"""Constraints by option name, for every config that has a field of that name; a field's own
-``metadata["check"]`` and a config class's ``CHECKS`` dict take precedence."""
-
-
-def check_of(cls, f: dataclasses.Field) -> Check | None:
-    if "check" in f.metadata:
-        return f.metadata["check"]
-    own = getattr(cls, "CHECKS", None)
-    if isinstance(own, dict) and f.name in own:
-        return own[f.name]
-    return CHECKS.get(f.name)
-
-
 def validate(obj, origin: dict | None = None, what: str = "config"):
-    """Check every field of dataclass ``obj`` against its constraint, then the constraints
-    between fields; returns ``obj``.
-
-    Float fields must be finite even without a constraint. ``origin`` maps a key to where its
-    value came from (a file, ``--set``), named in the error.
-    """
-    origin = origin or {}
-    for f in dataclasses.fields(obj):
-        _check_field(obj, f, origin, what)
-    _check_together(obj, origin, what)
-    return obj
+    """Check every field of config ``obj`` against its declared rule, then its class's rules
+    between fields (``hardware.validation.validate``); returns ``obj``."""
+    return validation.validate(obj, origin, what)
 
 
-def _check_field(obj, f: dataclasses.Field, origin: dict, what: str) -> None:
-    value = getattr(obj, f.name)
-    check = check_of(type(obj), f)
-    where = f" (from {origin[f.name]})" if f.name in origin else ""
-    if check is None:
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ConfigError(
-                f"{f.name}={shorten(value)} in the {what} must be a finite number{where}",
-                key=f.name,
-            )
-        return
-    if not check.accepts(value):
-        shown = list(value) if isinstance(value, tuple) else value
-        hint = did_you_mean(value, check.choices) if check.choices else ""
-        rule = check.allowed()
-        if isinstance(value, tuple):
-            rule = f"a {'non-empty ' if check.nonempty else ''}list of values {rule}"
-        raise ConfigError(
-            f"{f.name}={shorten(shown)} in the {what} is not allowed: {f.name} must be "
-            f"{rule}{hint}{where}",
-            key=f.name,
-        )
-
-
-def _check_together(obj, origin: dict, what: str) -> None:
-    """Constraints between fields that several algorithms share."""
-    names = {f.name for f in dataclasses.fields(obj)}
-
-    def fail(keys, message):
-        where = sorted({origin[k] for k in keys if k in origin})
-        src = f" (from {', '.join(where)})" if where else ""
-        raise ConfigError(f"{message} in the {what}{src}", key=keys[0])
-
-    if {"num_envs", "rollout_len", "minibatches"} <= names:
-        batch = obj.num_envs * obj.rollout_len
-        if batch % obj.minibatches:
-            fail(
-                ("minibatches", "num_envs", "rollout_len"),
-                f"minibatches={obj.minibatches} must divide num_envs*rollout_len={batch} "
-                f"({obj.num_envs}*{obj.rollout_len})",
-            )
-    if {"grad_steps", "policy_delay"} <= names and obj.grad_steps % obj.policy_delay:
-        fail(
-            ("policy_delay", "grad_steps"),
-            f"policy_delay={obj.policy_delay} must divide grad_steps={obj.grad_steps}",
-        )
-    refresh = {"inverse_every", "updates_per_chunk"}
-    if refresh <= names and obj.updates_per_chunk % obj.inverse_every:
-        fail(
-            ("inverse_every", "updates_per_chunk"),
-            f"inverse_every={obj.inverse_every} must divide updates_per_chunk="
-            f"{obj.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates of a chunk)",
-        )
-    if {"buffer_size", "num_envs"} <= names and obj.buffer_size < obj.num_envs:
-        fail(
-            ("buffer_size", "num_envs"),
-            f"buffer_size={obj.buffer_size} must be at least num_envs={obj.num_envs}",
-        )
-    if {"n_steps", "num_envs", "batch_size"} <= names and obj.n_steps * obj.num_envs < 2:
-        fail(("n_steps", "num_envs"), "n_steps*num_envs must be at least 2 (SB3 PPO/TRPO)")
+def _what(obj) -> str:
+    name = type(obj).__name__.removesuffix("Config")
+    return "run config" if isinstance(obj, RunConfig) else f"{name} config"
 
 
 def _coerce(name: str, value, annotation, where: str):
@@ -346,18 +144,23 @@ def apply(obj, values: dict, where: str, origin: dict | None = None):
     """
     hints = typing.get_type_hints(type(obj))
     names = {f.name for f in dataclasses.fields(obj)}
+    filled = validation.filled_fields(type(obj))
     for key in values:
         if key not in names:
             raise unknown_key(key, names, where)
+        if key in filled:
+            raise ConfigError(
+                f"{key} is not an option: the runner fills it from {filled[key]} "
+                f"(remove it from {where}; set {filled[key]} instead)",
+                key=key,
+            )
     if origin is not None:
         origin.update(dict.fromkeys(values, where))
     coerced = {k: _coerce(k, v, hints[k], where) for k, v in values.items()}
     new = dataclasses.replace(obj, **coerced)
-    name = type(new).__name__.removesuffix("Config")
-    what = "run config" if isinstance(new, RunConfig) else f"{name} config"
     for f in dataclasses.fields(new):
         if f.name in values:  # each value as it is read; ``validate`` checks the whole
-            _check_field(new, f, {f.name: where}, what)
+            validation.check_field(new, f.name, hints[f.name], {f.name: where}, _what(new))
     return new
 
 
@@ -435,21 +238,43 @@ def sections(data: dict, env: str, obs: str, where: str = "the hyperparameter fi
     return merged
 
 
-def split(values: dict, algo_config, where: str = "the overrides") -> tuple[dict, dict, dict]:
-    """Split flat keys into run-config, env-option and algorithm-config values."""
+def split(
+    values: dict, algo_config, where: str = "the overrides", algo: str = ""
+) -> tuple[dict, dict, dict]:
+    """Split flat keys into run-config, env-option and algorithm-config values.
+
+    A key that another JAX algorithm reads but ``algo`` does not is refused naming both.
+    """
     run_keys = {f.name for f in dataclasses.fields(RunConfig)}
     algo_keys = {f.name for f in dataclasses.fields(algo_config)}
-    run, env, algo = {}, {}, {}
+    run, env, algo_vals = {}, {}, {}
     for key, value in values.items():
         if key in run_keys:
             run[key] = value
         elif key in ENV_OPTION_KEYS:
             env[key] = value
         elif key in algo_keys:
-            algo[key] = value
+            algo_vals[key] = value
+        elif readers := _readers(key):
+            raise ConfigError(
+                f"{algo or type(algo_config).__name__} does not read {key} (in {where}); "
+                f"only {', '.join(readers)} do: remove the key",
+                key=key,
+            )
         else:
             raise unknown_key(key, run_keys | set(ENV_OPTION_KEYS) | algo_keys, where)
-    return run, env, algo
+    return run, env, algo_vals
+
+
+def _readers(key: str) -> list[str]:
+    """The JAX algorithms whose config has the field ``key``."""
+    from train import algos
+
+    return [
+        name
+        for name in algos.jax_names()
+        if key in {f.name for f in dataclasses.fields(algos.get(name).config_class())}
+    ]
 
 
 Layer = tuple[str, dict]
@@ -498,7 +323,7 @@ def resolve(
     algo_cfg = algo_config_cls()
     origin: dict = {}
     for where, values in first + layers:
-        run_vals, env_vals, algo_vals = split(values, algo_cfg, where)
+        run_vals, env_vals, algo_vals = split(values, algo_cfg, where, run.algo)
         run = apply(run, run_vals, where, origin)
         if env_vals:
             origin.update(dict.fromkeys(env_vals, where))
@@ -598,10 +423,10 @@ def check_storage(url: str) -> str:
     return url
 
 
-def check_flags(args, checks: dict[str, Check]) -> None:
+def check_flags(args, rules: dict[str, Rule]) -> None:
     """Check parsed command-line flags (``args.<name>``) that bypass the configs."""
-    for name, check in checks.items():
+    for name, rule in rules.items():
         value = getattr(args, name, None)
-        if value is not None and not check.accepts(value):
+        if value is not None and not rule.admits(value):
             flag = "--" + name.replace("_", "-")
-            raise ConfigError(f"{flag} {value} is not allowed: {flag} must be {check.allowed()}")
+            raise ConfigError(f"{flag} {value} is not allowed: {flag} must be {rule.allowed()}")

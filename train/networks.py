@@ -12,7 +12,13 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from hardware.validation import Rule, one_of
+
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu, "elu": nn.elu, "silu": nn.silu}
+HIDDEN_RULE = Rule(low=1, nonempty=True)
+"""What a config's ``hidden`` (layer widths) accepts: one or more widths of at least 1."""
+ACTIVATION_RULE = one_of(*ACTIVATIONS)
+"""What a config's ``activation`` accepts."""
 
 
 class MLP(nn.Module):

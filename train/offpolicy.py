@@ -27,6 +27,7 @@ import optax
 from flax import struct
 
 from hardware import widowx
+from hardware.validation import Together, at_least, fraction, one_of, option, positive, validate
 from mjx_reach.errors import ConfigError
 from train import her, replay
 from train.common import (
@@ -38,7 +39,7 @@ from train.common import (
     stack_trees,
     summarise_chunk,
 )
-from train.networks import MLP, mlp_layers
+from train.networks import ACTIVATION_RULE, HIDDEN_RULE, MLP, mlp_layers
 from train.normalization import RunningStats
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
@@ -46,48 +47,54 @@ LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
 
 @dataclass
 class OffPolicyConfig(AlgoConfig):
-    """Settings shared by every off-policy trainer; algorithm entries change the defaults."""
+    """Settings every off-policy trainer reads; each algorithm's config adds its own."""
 
-    num_envs: int = 1024
-    collect_steps: int = 1  # env-step batches per iteration
-    grad_steps: int = 1  # gradient steps per iteration (UTD = grad_steps / collect_steps)
-    iterations_per_chunk: int = 50
-    buffer_size: int = 1_000_000  # transitions (rows = buffer_size // num_envs)
-    batch_size: int = 512
-    learning_starts: int = 10_000  # env steps of uniform actions before updates
-    hidden: tuple[int, ...] = (256, 256)
-    activation: str = "relu"
-    normalize_obs: bool = True
-    n_critics: int = 2
-    policy_delay: int = 1
-    her_strategy: str = "future"
-    her_k: float = 4.0
-    actor_lr: float = 3e-4
-    critic_lr: float = 3e-4
-    alpha_lr: float = 3e-4
-    gamma: float = 0.99
-    tau: float = 0.005
-    init_alpha: float = 1.0
-    exploration_noise: float = 0.1
-    noise_correlation: float = 0.0  # AR(1) coefficient of the exploration noise within an episode
-    target_noise: float = 0.0
-    noise_clip: float = 0.5
-    reward_scale: float = 1.0
-    action_l2: float = 0.0  # actor penalty on its pre-tanh mean: keeps tanh out of saturation
+    num_envs: int = option(1024, at_least(1))
+    collect_steps: int = option(1, at_least(1))  # env-step batches per iteration
+    # gradient steps per iteration (UTD = grad_steps / collect_steps)
+    grad_steps: int = option(1, at_least(1))
+    iterations_per_chunk: int = option(50, at_least(1))
+    # transitions (rows = buffer_size // num_envs)
+    buffer_size: int = option(1_000_000, at_least(1))
+    batch_size: int = option(512, at_least(1))
+    learning_starts: int = option(10_000, at_least(0))  # env steps of uniform actions first
+    hidden: tuple[int, ...] = option((256, 256), HIDDEN_RULE)
+    activation: str = option("relu", ACTIVATION_RULE)
+    normalize_obs: bool = option(True)
+    n_critics: int = option(2, at_least(1))
+    policy_delay: int = option(1, at_least(1))  # critic steps per actor step
+    actor_lr: float = option(3e-4, positive())
+    critic_lr: float = option(3e-4, positive())
+    gamma: float = option(0.99, fraction(low_open=True))
+    tau: float = option(0.005, fraction(low_open=True))
+    # AR(1) coefficient of the exploration noise within an episode
+    noise_correlation: float = option(0.0, fraction(high_open=True))
+    reward_scale: float = option(1.0, positive())
+    # actor penalty on its pre-tanh mean: keeps tanh out of saturation
+    action_l2: float = option(0.0, at_least(0))
 
     DYNAMIC = (
         "actor_lr",
         "critic_lr",
-        "alpha_lr",
         "gamma",
         "tau",
-        "init_alpha",
-        "exploration_noise",
         "noise_correlation",
-        "target_noise",
-        "noise_clip",
         "reward_scale",
         "action_l2",
+    )
+    TOGETHER = (
+        Together(
+            ("policy_delay", "grad_steps"),
+            lambda c: None
+            if c.grad_steps % c.policy_delay == 0
+            else f"policy_delay={c.policy_delay} must divide grad_steps={c.grad_steps}",
+        ),
+        Together(
+            ("buffer_size", "num_envs"),
+            lambda c: None
+            if c.buffer_size >= c.num_envs
+            else f"buffer_size={c.buffer_size} must be at least num_envs={c.num_envs}",
+        ),
     )
 
     @property
@@ -110,11 +117,27 @@ steps per env-step batch; the learning tests and the CPU benchmarks use them."""
 
 @dataclass
 class SACConfig(OffPolicyConfig):
-    """SAC defaults: twin critics, automatic entropy tuning."""
+    """SAC: twin critics and a squashed Gaussian actor whose entropy temperature is tuned."""
+
+    alpha_lr: float = option(3e-4, positive())
+    init_alpha: float = option(1.0, positive())
+
+    DYNAMIC = OffPolicyConfig.DYNAMIC + ("alpha_lr", "init_alpha")
 
 
 @dataclass
-class TD3Config(OffPolicyConfig):
+class DeterministicConfig(OffPolicyConfig):
+    """TD3 and DDPG: a deterministic actor, Gaussian exploration and target-action noise."""
+
+    exploration_noise: float = option(0.1, at_least(0))
+    target_noise: float = option(0.0, at_least(0))
+    noise_clip: float = option(0.5, at_least(0))
+
+    DYNAMIC = OffPolicyConfig.DYNAMIC + ("exploration_noise", "target_noise", "noise_clip")
+
+
+@dataclass
+class TD3Config(DeterministicConfig):
     """TD3 defaults: twin critics, target smoothing noise, actor every second critic step."""
 
     policy_delay: int = 2
@@ -126,12 +149,30 @@ class TD3Config(OffPolicyConfig):
 
 
 @dataclass
-class DDPGConfig(OffPolicyConfig):
+class DDPGConfig(DeterministicConfig):
     """DDPG defaults: one critic, no target noise, no delay."""
 
     n_critics: int = 1
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
+
+
+@dataclass
+class Hindsight:
+    """The HER variants' relabelling (``train.her``): what goal replaces a sampled one."""
+
+    her_strategy: str = option("future", one_of(*her.STRATEGIES))
+    her_k: float = option(4.0, at_least(0))  # hindsight goals per real one
+
+
+@dataclass
+class SACHERConfig(Hindsight, SACConfig):
+    """SAC with hindsight goal relabelling."""
+
+
+@dataclass
+class TD3HERConfig(Hindsight, TD3Config):
+    """TD3 with hindsight goal relabelling."""
 
 
 @struct.dataclass
@@ -253,18 +294,12 @@ class OffPolicy:
 
     def __init__(self, env, config: OffPolicyConfig):
         self.env = env
-        self.cfg = config
+        self.cfg = validate(config, what=f"{self.name} config")
         self.obs_dim = obs_size(env)
         self.act_dim = env.action_size
         if self.use_her and env.config.obs != "dict":
             raise ConfigError(
                 f"{self.name} relabels goals: train it with obs='dict', not {env.config.obs!r}"
-            )
-        if self.use_her and config.her_strategy not in her.STRATEGIES:
-            raise ConfigError(f"her_strategy must be one of {her.STRATEGIES}")
-        if config.grad_steps % config.policy_delay:
-            raise ConfigError(
-                f"grad_steps={config.grad_steps} must divide by policy_delay={config.policy_delay}"
             )
         self.rows = max(1, config.buffer_size // config.num_envs)
         self.actor_net, self.critic_net = make_networks(config, self.act_dim, self.stochastic)
@@ -274,10 +309,11 @@ class OffPolicy:
     # --- set-up ------------------------------------------------------------------------------
 
     def _optimisers(self, hyper):
+        """Actor, critic and (SAC only, else None) temperature optimisers."""
         return (
             optax.adam(hyper["actor_lr"]),
             optax.adam(hyper["critic_lr"]),
-            optax.adam(hyper["alpha_lr"]),
+            optax.adam(hyper["alpha_lr"]) if self.stochastic else None,
         )
 
     def init(self, key, hyper) -> OffPolicyState:
@@ -541,8 +577,8 @@ class DDPG(OffPolicy):
 
 
 class SACHER(SAC):
-    name, use_her = "sac_her", True
+    name, Config, use_her = "sac_her", SACHERConfig, True
 
 
 class TD3HER(TD3):
-    name, use_her = "td3_her", True
+    name, Config, use_her = "td3_her", TD3HERConfig, True

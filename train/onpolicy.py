@@ -20,6 +20,7 @@ import numpy as np
 import optax
 from flax import struct
 
+from hardware.validation import at_least, fraction, one_of, option, positive, validate
 from train.common import (
     AlgoConfig,
     PolicyExport,
@@ -28,7 +29,7 @@ from train.common import (
     obs_size,
     summarise_chunk,
 )
-from train.networks import MLP, mlp_layers
+from train.networks import ACTIVATION_RULE, HIDDEN_RULE, MLP, mlp_layers
 from train.normalization import RunningStats
 
 
@@ -36,20 +37,21 @@ from train.normalization import RunningStats
 class OnPolicyConfig(AlgoConfig):
     """Settings every on-policy algorithm has; subclasses add their update rule's."""
 
-    num_envs: int = 128
-    rollout_len: int = 32
-    updates_per_chunk: int = 10
-    hidden: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"
-    normalize_obs: bool = True
-    normalize_advantages: bool = True
-    lr_schedule: str = "linear"  # "linear" | "constant"
-    total_updates: int = 0  # filled in by the runner from total_steps (for the schedule)
-    learning_rate: float = 3e-4
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    init_log_std: float = -0.5
-    reward_scale: float = 1.0
+    num_envs: int = option(128, at_least(1))
+    rollout_len: int = option(32, at_least(1))
+    updates_per_chunk: int = option(10, at_least(1))
+    hidden: tuple[int, ...] = option((64, 64), HIDDEN_RULE)
+    activation: str = option("tanh", ACTIVATION_RULE)
+    normalize_obs: bool = option(True)
+    normalize_advantages: bool = option(True)
+    lr_schedule: str = option("linear", one_of("linear", "constant"))
+    # the learning-rate schedule's length in updates (``with_budget``)
+    total_updates: int = option(0, at_least(0), filled="total_steps")
+    learning_rate: float = option(3e-4, positive())
+    gamma: float = option(0.99, fraction(low_open=True))
+    gae_lambda: float = option(0.95, fraction())
+    init_log_std: float = option(-0.5)
+    reward_scale: float = option(1.0, positive())
 
     DYNAMIC = ("learning_rate", "gamma", "gae_lambda", "init_log_std", "reward_scale")
 
@@ -130,7 +132,7 @@ class OnPolicy:
 
     def __init__(self, env, config):
         self.env = env
-        self.cfg = config
+        self.cfg = validate(config, what=f"{self.name} config")
         self.obs_dim = obs_size(env)
         self.act_dim = env.action_size
         self.policy_net = MLP(config.hidden, self.act_dim, config.activation, output_scale=0.01)

@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from hardware.validation import Together, at_least, option, positive
 from train.onpolicy import (
     OnPolicy,
     OnPolicyConfig,
@@ -28,15 +29,24 @@ __all__ = ["PPO", "PPOConfig", "gae"]
 class PPOConfig(OnPolicyConfig):
     """PPO settings. Static fields shape the program; ``DYNAMIC`` ones can differ per seed."""
 
-    minibatches: int = 4
-    epochs: int = 4
-    clip_value: bool = True
-    clip_eps: float = 0.2
-    vf_coef: float = 0.5
-    ent_coef: float = 0.0
-    max_grad_norm: float = 0.5
+    minibatches: int = option(4, at_least(1))
+    epochs: int = option(4, at_least(1))
+    clip_value: bool = option(True)
+    clip_eps: float = option(0.2, positive())
+    vf_coef: float = option(0.5, at_least(0))
+    ent_coef: float = option(0.0, at_least(0))
+    max_grad_norm: float = option(0.5, positive())
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("clip_eps", "vf_coef", "ent_coef", "max_grad_norm")
+    TOGETHER = (
+        Together(
+            ("minibatches", "num_envs", "rollout_len"),
+            lambda c: None
+            if c.steps_per_update % c.minibatches == 0
+            else f"minibatches={c.minibatches} must divide num_envs*rollout_len="
+            f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})",
+        ),
+    )
 
 
 def make_loss(policy_net, value_net, clip_value: bool):
@@ -78,11 +88,6 @@ class PPO(OnPolicy):
 
     def __init__(self, env, config: PPOConfig):
         super().__init__(env, config)
-        if config.steps_per_update % config.minibatches:
-            raise ValueError(
-                f"num_envs*rollout_len={config.steps_per_update} must divide by "
-                f"minibatches={config.minibatches}"
-            )
         self.loss_fn = make_loss(self.policy_net, self.value_net, config.clip_value)
 
     def _optimiser(self, hyper):

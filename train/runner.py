@@ -42,6 +42,7 @@ from mjx_reach.invocation import LATEST
 from train import algos, loop, parallel, rundir
 from train.checkpoint import DIGEST, Checkpointer
 from train.common import init_batch, make_env
+from hardware.validation import filled_fields
 from train.config import RunConfig, apply, parse_yaml, read_text, split, validate
 from train.export import export_policy
 from train.logger import CurveLogger, TrainingProgress
@@ -167,10 +168,15 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
     run = apply(RunConfig(), saved, f"{path} (run)")
     run = dataclasses.replace(run, runs_dir=str(run_dir.parent), run=run_dir.name)
     cls = algos.get(run.algo).config_class()
-    algo_cfg = apply(cls(), data.get("algo") or {}, f"{path} (algo)")
+    # what the program wrote: fields it fills again (total_updates) and knobs an older version
+    # carried that this algorithm never read (alpha_lr on TD3) are left out
+    kept = {f.name for f in dataclasses.fields(cls)}
+    kept -= set(filled_fields(cls))
+    saved_algo = {k: v for k, v in (data.get("algo") or {}).items() if k in kept}
+    algo_cfg = apply(cls(), saved_algo, f"{path} (algo)")
     changes = list(data.get("changes") or [])
     if overrides:
-        run_vals, env_vals, algo_vals = split(overrides, algo_cfg)
+        run_vals, env_vals, algo_vals = split(overrides, algo_cfg, "--set", run.algo)
         fixed = (set(run_vals) - RESUMABLE_RUN_KEYS) | set(env_vals)
         fixed |= set(algo_vals) - set(getattr(algo_cfg, "DYNAMIC", ()))
         if fixed:
@@ -292,8 +298,7 @@ def _write_failed(run: RunConfig, run_dir: Path, exc: OSError) -> RunStopped:
 def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes) -> dict:
     seeds = [run.seed + i for i in range(run.seeds)]
     cls = algos.get(run.algo).load()
-    if hasattr(algo_cfg, "with_budget"):
-        algo_cfg = algo_cfg.with_budget(run.total_steps)
+    algo_cfg = algo_cfg.with_budget(run.total_steps)
     trainer = cls(make_env(run.env, run.env_kwargs()), algo_cfg)
     chunks = loop.num_chunks(trainer, run.total_steps)
     steps = chunks * trainer.steps_per_chunk
@@ -328,8 +333,7 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
     logger = CurveLogger(run_dir, seeds, resume_step) if primary else parallel.Discard()
     prior_wall = _prior_wall(run_dir) if resume else 0.0
     t0 = time.perf_counter()
-    saved = [done]
-    saved_at = [t0]
+    last_saved, last_saved_at = done, t0  # the chunk of the last checkpoint, and when
 
     def restore(state):
         return ckpt.restore(state) if done else (0, state)
@@ -347,12 +351,12 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
         """Every ``checkpoint_every`` chunks once ``checkpoint_interval_s`` have passed since
         the last save (a save costs ~0.5 s, more than a CPU chunk may train), and at the end;
         every process takes the primary's decision (the save is collective)."""
+        nonlocal last_saved, last_saved_at
         due = index % run.checkpoint_every == 0
-        due &= time.perf_counter() - saved_at[0] >= run.checkpoint_interval_s
+        due &= time.perf_counter() - last_saved_at >= run.checkpoint_interval_s
         if parallel.agree(due) or index == chunks:
             ckpt.save(index, state)
-            saved[0] = index
-            saved_at[0] = time.perf_counter()
+            last_saved, last_saved_at = index, time.perf_counter()
             _write_wall(run_dir, prior_wall + time.perf_counter() - t0)
 
     stop = _StopOnSignal(quiet)
@@ -374,12 +378,11 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
         interrupted = isinstance(exc, KeyboardInterrupt)
         what = "interrupted" if interrupted else f"stopped: {exc}"
         code = EXIT_INTERRUPTED if interrupted else EXIT_NON_FINITE
-        _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what, code, saved[0])
+        _stop(run, trainer, seeds, run_dir, ckpt, keys, hyper, what, code, last_saved)
     logger.close()
     if result.chunks < chunks:  # a Ctrl-C asked to stop after the chunk that was running
-        if saved[0] != result.chunks:
+        if last_saved != result.chunks:
             ckpt.save(result.chunks, result.state)
-            saved[0] = result.chunks
         _export(run, trainer, result.state, seeds, run_dir, {})
         ckpt.close()
         _write_wall(run_dir, prior_wall + result.wall_s)

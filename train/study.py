@@ -357,8 +357,7 @@ def final_state(run_dir: Path, run, cfg):
     from train.checkpoint import Checkpointer
     from train.common import init_batch, make_env
 
-    if hasattr(cfg, "with_budget"):
-        cfg = cfg.with_budget(run.total_steps)
+    cfg = cfg.with_budget(run.total_steps)
     trainer = algos.get(run.algo).load()(make_env(run.env, run.env_kwargs()), cfg)
     keys = jax.numpy.stack([jax.random.PRNGKey(run.seed + i) for i in range(run.seeds)])
     hyper = jax.tree.map(lambda x: jax.numpy.broadcast_to(x, (run.seeds,)), cfg.hyper())

@@ -17,8 +17,7 @@ import jax.numpy as jnp
 import optax
 from jax.flatten_util import ravel_pytree
 
-from mjx_reach.errors import ConfigError
-from train.config import at_least, fraction, positive
+from hardware.validation import Together, at_least, fraction, option, positive
 from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_kl, gaussian_log_prob
 
 
@@ -28,21 +27,24 @@ class TRPOConfig(OnPolicyConfig):
 
     rollout_len: int = 64
     learning_rate: float = 1e-3
-    max_kl: float = 0.01
-    cg_iters: int = 15
-    cg_damping: float = 0.1
-    line_search_steps: int = 10
-    line_search_shrink: float = 0.8
-    vf_epochs: int = 10
-    vf_minibatches: int = 4
+    max_kl: float = option(0.01, positive())
+    cg_iters: int = option(15, at_least(1))
+    cg_damping: float = option(0.1, positive())
+    line_search_steps: int = option(10, at_least(1))
+    line_search_shrink: float = option(0.8, fraction(low_open=True, high_open=True))
+    vf_epochs: int = option(10, at_least(1))
+    vf_minibatches: int = option(4, at_least(1))
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("max_kl", "cg_damping", "line_search_shrink")
-    CHECKS = {
-        "max_kl": positive(),
-        "line_search_shrink": fraction(low_open=True, high_open=True),
-        **{name: at_least(1) for name in ("cg_iters", "line_search_steps", "vf_epochs")},
-        "vf_minibatches": at_least(1),
-    }
+    TOGETHER = (
+        Together(
+            ("vf_minibatches", "num_envs", "rollout_len"),
+            lambda c: None
+            if c.steps_per_update % c.vf_minibatches == 0
+            else f"vf_minibatches={c.vf_minibatches} must divide num_envs*rollout_len="
+            f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})",
+        ),
+    )
 
 
 def conjugate_gradient(matvec, b, iters: int, tol: float = 1e-10):
@@ -103,15 +105,6 @@ def natural_step(surrogate_fn, kl_fn, theta, max_kl, damping, cg_iters: int):
 class TRPO(OnPolicy):
     name = "trpo"
     Config = TRPOConfig
-
-    def __init__(self, env, config: TRPOConfig):
-        super().__init__(env, config)
-        if config.steps_per_update % config.vf_minibatches:
-            raise ConfigError(
-                f"vf_minibatches={config.vf_minibatches} must divide "
-                f"num_envs*rollout_len={config.steps_per_update}",
-                key="vf_minibatches",
-            )
 
     def _value_optimiser(self, hyper):
         cfg = self.cfg

@@ -358,7 +358,7 @@ def jax_trials(study, tuning: Tuning, trials: list, eval_episodes: int) -> None:
                 f"({', '.join(sorted(dynamic))}), not {sorted(differ)}"
             )
     hyper = stack_trees([c.hyper() for _, c in configs])
-    cfg = cfg.with_budget(run.total_steps) if hasattr(cfg, "with_budget") else cfg
+    cfg = cfg.with_budget(run.total_steps)
     trainer = algos.get(run.algo).load()(make_env(run.env, run.env_kwargs()), cfg)
     keys = jnp.stack([jax.random.PRNGKey(run.seed)] * len(trials))
     alive = list(range(len(trials)))
