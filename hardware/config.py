@@ -117,9 +117,7 @@ class RobotConfig:
     fixed_goal: tuple[float, ...] = option(widowx.FIXED_GOAL, _vector(METRES, 3))
     goal_low: tuple[float, ...] = option(widowx.GOAL_LOW, _vector(METRES, 3))
     goal_high: tuple[float, ...] = option(widowx.GOAL_HIGH, _vector(METRES, 3))
-    gripper_opening: tuple[float, ...] = option(
-        widowx.GRIPPER_OPENING, _vector(between(0, 0.1), 2)
-    )
+    gripper_opening: tuple[float, ...] = option(widowx.GRIPPER_OPENING, _vector(between(0, 0.1), 2))
     # ticks at closed and fully open: calibrate
     gripper_ticks: tuple[int, ...] = option((512, 812), _vector(between(0, 4095), 2))
     servos: tuple[widowx.Servo, ...] = option(widowx.SERVOS)  # checked by ``validate``

@@ -135,22 +135,28 @@ class ReachConfig:
     TOGETHER = (
         Together(
             ("ctrl_dt", "sim_dt"),
-            lambda c: f"ctrl_dt={c.ctrl_dt} must be at least sim_dt={c.sim_dt} in position mode"
-            if c.dynamics == "position" and c.ctrl_dt < c.sim_dt
-            else None,
+            lambda c: (
+                f"ctrl_dt={c.ctrl_dt} must be at least sim_dt={c.sim_dt} in position mode"
+                if c.dynamics == "position" and c.ctrl_dt < c.sim_dt
+                else None
+            ),
         ),
         Together(PHYSICS_RANDOMIZATION, _physics_in_kinematic_mode),
         Together(
             ("orientation", "obs"),
-            lambda c: "orientation needs obs='paper' or 'goal': HER relabels positions only"
-            if c.orientation and c.obs == "dict"
-            else None,
+            lambda c: (
+                "orientation needs obs='paper' or 'goal': HER relabels positions only"
+                if c.orientation and c.obs == "dict"
+                else None
+            ),
         ),
         Together(
             ("target_axis", "orientation"),
-            lambda c: "target_axis must be a non-zero vector"
-            if c.orientation and not np.linalg.norm(c.target_axis) > 0
-            else None,
+            lambda c: (
+                "target_axis must be a non-zero vector"
+                if c.orientation and not np.linalg.norm(c.target_axis) > 0
+                else None
+            ),
         ),
     )
 
@@ -158,7 +164,10 @@ class ReachConfig:
         for f in fields(self):  # vectors from YAML/JSON lists or arrays, as tuples of floats
             value = getattr(self, f.name)
             if isinstance(f.default, tuple) and isinstance(value, list | tuple | np.ndarray):
-                entries = (float(v) if isinstance(v, Real) and not isinstance(v, bool) else v for v in value)
+                entries = (
+                    float(v) if isinstance(v, Real) and not isinstance(v, bool) else v
+                    for v in value
+                )
                 object.__setattr__(self, f.name, tuple(entries))
         validate(self, what="env options")
 

@@ -72,7 +72,14 @@ TRAIN = [
     (_set("td3", "policy_delay=0"), ["policy_delay=0"]),
     (_set("sac", "actor_lr=0"), ["actor_lr=0", "> 0"]),
     (_set("sac", "critic_lr=-1"), ["critic_lr=-1"]),
-    (_set("sac", "exploration_noise=-0.1"), ["exploration_noise=-0.1"]),
+    (_set("td3", "exploration_noise=-0.1"), ["exploration_noise=-0.1"]),
+    (_set("sac", "exploration_noise=0.1"), ["sac does not read exploration_noise", "td3"]),
+    (_set("td3", "alpha_lr=1e-3"), ["td3 does not read alpha_lr", "only sac, sac_her"]),
+    (_set("ddpg", "init_alpha=1"), ["ddpg does not read init_alpha"]),
+    (_set("sac", "her_k=4"), ["sac does not read her_k", "sac_her, td3_her", "--set"]),
+    (_set("td3", "her_strategy=future"), ["td3 does not read her_strategy"]),
+    (_set("sac", "noise_clip=0.5"), ["sac does not read noise_clip"]),
+    (_set("ppo", "total_updates=5"), ["total_updates is not an option", "total_steps"]),
     (_set("sac", "noise_correlation=1"), ["noise_correlation=1", "< 1"]),
     (_set("sac_her", "her_strategy=past"), ["her_strategy='past'", "future"]),
     (_set("sac_her", "her_k=-1"), ["her_k=-1"]),
@@ -154,6 +161,7 @@ HPARAMS = [
     ("default: [1, 2\n", ["not valid YAML"]),
     ("default: 5\n", ["section 'default'", "mapping"]),
     ("default: {sim_dt: -1}\n", ["sim_dt=-1", "my.yaml"]),
+    ("default: {target_noise: 0.2}\n", ["ppo does not read target_noise", "my.yaml"]),
 ]
 
 

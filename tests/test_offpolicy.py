@@ -228,23 +228,16 @@ def test_export_parity(envs, tmp_path, algo, obs):
 
 
 DETERMINISTIC = {"exploration_noise": 0.3, "action_l2": 0.01}  # TD3/DDPG(+HER) bundled values
+ENTROPY = {"alpha_lr": 1e-3, "init_alpha": 0.05}  # SAC(+HER) bundled values
 LEARN = {
     # algo: (env, obs layout, config overrides, iterations, metric, threshold)
-    "sac": (ENV1, "goal", {}, 500, "success_50mm", 0.9),
+    "sac": (ENV1, "goal", ENTROPY, 500, "success_50mm", 0.9),
     "td3": (ENV2, "goal", DETERMINISTIC, 1500, "success_50mm", 0.6),
     "ddpg": (ENV1, "goal", DETERMINISTIC, 1000, "success_50mm", 0.9),
-    "sac_her": (ENV2, "dict", {}, 1500, "success_50mm", 0.5),
+    "sac_her": (ENV2, "dict", ENTROPY, 1500, "success_50mm", 0.5),
     "td3_her": (ENV2, "dict", DETERMINISTIC, 1500, "success_50mm", 0.5),
 }
-SMALL = dict(
-    **CPU_SCALE,
-    gamma=0.95,
-    reward_scale=10.0,
-    actor_lr=1e-3,
-    critic_lr=1e-3,
-    alpha_lr=1e-3,
-    init_alpha=0.05,
-)
+SMALL = dict(**CPU_SCALE, gamma=0.95, reward_scale=10.0, actor_lr=1e-3, critic_lr=1e-3)
 
 
 @pytest.mark.slow

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
-from train import kfac
 from hardware.validation import Together, at_least, fraction, option, positive
+from train import kfac
 from train.networks import mlp_layers
 from train.onpolicy import (
     OnPolicy,
@@ -55,10 +55,12 @@ class ACKTRConfig(OnPolicyConfig):
     TOGETHER = (
         Together(
             ("inverse_every", "updates_per_chunk"),
-            lambda c: None
-            if c.updates_per_chunk % c.inverse_every == 0
-            else f"inverse_every={c.inverse_every} must divide updates_per_chunk="
-            f"{c.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates of a chunk)",
+            lambda c: (
+                None
+                if c.updates_per_chunk % c.inverse_every == 0
+                else f"inverse_every={c.inverse_every} must divide updates_per_chunk="
+                f"{c.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates of a chunk)"
+            ),
         ),
     )
 

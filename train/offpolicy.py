@@ -85,15 +85,19 @@ class OffPolicyConfig(AlgoConfig):
     TOGETHER = (
         Together(
             ("policy_delay", "grad_steps"),
-            lambda c: None
-            if c.grad_steps % c.policy_delay == 0
-            else f"policy_delay={c.policy_delay} must divide grad_steps={c.grad_steps}",
+            lambda c: (
+                None
+                if c.grad_steps % c.policy_delay == 0
+                else f"policy_delay={c.policy_delay} must divide grad_steps={c.grad_steps}"
+            ),
         ),
         Together(
             ("buffer_size", "num_envs"),
-            lambda c: None
-            if c.buffer_size >= c.num_envs
-            else f"buffer_size={c.buffer_size} must be at least num_envs={c.num_envs}",
+            lambda c: (
+                None
+                if c.buffer_size >= c.num_envs
+                else f"buffer_size={c.buffer_size} must be at least num_envs={c.num_envs}"
+            ),
         ),
     )
 

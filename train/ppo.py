@@ -41,10 +41,12 @@ class PPOConfig(OnPolicyConfig):
     TOGETHER = (
         Together(
             ("minibatches", "num_envs", "rollout_len"),
-            lambda c: None
-            if c.steps_per_update % c.minibatches == 0
-            else f"minibatches={c.minibatches} must divide num_envs*rollout_len="
-            f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})",
+            lambda c: (
+                None
+                if c.steps_per_update % c.minibatches == 0
+                else f"minibatches={c.minibatches} must divide num_envs*rollout_len="
+                f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})"
+            ),
         ),
     )
 

@@ -37,12 +37,12 @@ import numpy as np
 import yaml
 
 from hardware.metrics import over_seeds
+from hardware.validation import filled_fields
 from mjx_reach.errors import ConfigError, io_error_line
 from mjx_reach.invocation import LATEST
 from train import algos, loop, parallel, rundir
 from train.checkpoint import DIGEST, Checkpointer
 from train.common import init_batch, make_env
-from hardware.validation import filled_fields
 from train.config import RunConfig, apply, parse_yaml, read_text, split, validate
 from train.export import export_policy
 from train.logger import CurveLogger, TrainingProgress

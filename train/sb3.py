@@ -28,10 +28,21 @@ from pathlib import Path
 
 import numpy as np
 
+from hardware.validation import (
+    ANY,
+    Rule,
+    Together,
+    at_least,
+    fraction,
+    one_of,
+    option,
+    positive,
+)
 from mjx_reach.errors import ConfigError
 from mjx_reach.extras import require
-from train import algos
-from train.config import RunConfig, one_of
+from train import algos, her
+from train.config import RunConfig
+from train.networks import HIDDEN_RULE
 from train.normalization import CLIP, EPS
 
 SKIPPED = (
@@ -53,17 +64,21 @@ PACKAGES = ("stable-baselines3", "sb3-contrib", "torch", "gymnasium", "mujoco", 
 class SB3Config:
     """Settings of ours around an SB3 algorithm; subclasses add the algorithm's keywords."""
 
-    num_envs: int = 1  # parallel envs of one seed (8 for A2C/PPO/TRPO, as in the study)
-    backend: str = "mujoco"  # "mujoco" (MuJoCo C) | "pybullet"
-    normalize: bool = True  # VecNormalize observations (and rewards, see norm_reward)
-    norm_reward: bool = True
-    hidden: tuple[int, ...] = (64, 64)
-    activation: str = "tanh"  # "tanh" | "relu"
-    log_std_init: float = 0.0  # Gaussian policies (A2C, PPO, TRPO) only
-    action_noise_std: float = 0.1  # Gaussian exploration noise of DDPG/TD3
-    n_sampled_goal: int = 4  # HER
-    goal_selection_strategy: str = "future"  # HER
-    log_every: int = 10_000  # env steps per curve row (a "chunk", as the JAX runner's)
+    # parallel envs of one seed (8 for A2C/PPO/TRPO, as in the study)
+    num_envs: int = option(1, at_least(1))
+    backend: str = option("mujoco", one_of("mujoco", "pybullet"))  # the Gymnasium backend
+    # VecNormalize observations (and rewards, see norm_reward)
+    normalize: bool = option(True)
+    norm_reward: bool = option(True)
+    hidden: tuple[int, ...] = option((64, 64), HIDDEN_RULE)
+    # the torch activations build_model maps
+    activation: str = option("tanh", one_of("tanh", "relu"))
+    log_std_init: float = option(0.0)  # Gaussian policies (A2C, PPO, TRPO) only
+    action_noise_std: float = option(0.1, at_least(0))  # Gaussian exploration of DDPG/TD3
+    n_sampled_goal: int = option(4, at_least(0))  # HER
+    goal_selection_strategy: str = option("future", one_of(*her.STRATEGIES))  # HER
+    # env steps per curve row (a "chunk", as the JAX runner's)
+    log_every: int = option(10_000, at_least(1))
 
     OWN = (
         "num_envs",
@@ -78,7 +93,24 @@ class SB3Config:
         "goal_selection_strategy",
         "log_every",
     )
-    CHECKS = {"activation": one_of("tanh", "relu")}  # the torch activations build_model maps
+    TOGETHER = (
+        Together(
+            ("buffer_size", "num_envs"),
+            lambda c: (
+                f"buffer_size={c.buffer_size} must be at least num_envs={c.num_envs}"
+                if isinstance(getattr(c, "buffer_size", None), int) and c.buffer_size < c.num_envs
+                else None
+            ),
+        ),
+        Together(
+            ("n_steps", "num_envs"),
+            lambda c: (
+                "n_steps*num_envs must be at least 2 (SB3 PPO/TRPO)"
+                if hasattr(c, "n_steps") and hasattr(c, "batch_size") and c.n_steps * c.num_envs < 2
+                else None
+            ),
+        ),
+    )
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -111,6 +143,38 @@ def on_policy(algo: str) -> bool:
     return issubclass(sb3_class(algo), OnPolicyAlgorithm)
 
 
+_SB3_COUNTS = (
+    "n_steps",
+    "n_epochs",
+    "batch_size",
+    "buffer_size",
+    "gradient_steps",
+    "train_freq",
+    "n_critic_updates",
+    "cg_max_steps",
+    "line_search_max_iter",
+    "target_update_interval",
+    "sub_sampling_factor",
+    "policy_delay",
+)
+SB3_KEYWORD_RULES = {
+    **{name: at_least(1) for name in _SB3_COUNTS},
+    **dict.fromkeys(("learning_rate", "clip_range", "max_grad_norm", "cg_damping"), positive()),
+    **dict.fromkeys(
+        ("learning_starts", "vf_coef", "target_policy_noise", "target_noise_clip"), at_least(0)
+    ),
+    "ent_coef": at_least(0),  # or SAC's "auto"
+    "rms_prop_eps": positive(),
+    "gamma": fraction(low_open=True),
+    "gae_lambda": fraction(),
+    "tau": fraction(low_open=True),
+    "line_search_shrinking_factor": fraction(low_open=True, high_open=True),
+    "target_kl": Rule(low=0, low_open=True, optional=True),
+}
+"""What the SB3 constructors' keywords accept, by SB3's own names (the fields ``config_class``
+makes from a signature); a keyword not listed takes any value of its type."""
+
+
 def config_class(algo: str) -> type[SB3Config]:
     """The config dataclass of ``algo``: ``SB3Config`` plus its SB3 class's scalar keywords."""
     params = inspect.signature(sb3_class(algo).__init__).parameters
@@ -119,7 +183,8 @@ def config_class(algo: str) -> type[SB3Config]:
         if name == "self" or name in SKIPPED or name in SB3Config.OWN:
             continue
         if isinstance(p.default, bool | int | float | str):
-            extra.append((name, type(p.default), dataclasses.field(default=p.default)))
+            rule = SB3_KEYWORD_RULES.get(name, ANY)
+            extra.append((name, type(p.default), option(p.default, rule)))
     defaults = (
         {"num_envs": 8, "hidden": (64, 64), "activation": "tanh"}
         if on_policy(algo)

@@ -39,10 +39,12 @@ class TRPOConfig(OnPolicyConfig):
     TOGETHER = (
         Together(
             ("vf_minibatches", "num_envs", "rollout_len"),
-            lambda c: None
-            if c.steps_per_update % c.vf_minibatches == 0
-            else f"vf_minibatches={c.vf_minibatches} must divide num_envs*rollout_len="
-            f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})",
+            lambda c: (
+                None
+                if c.steps_per_update % c.vf_minibatches == 0
+                else f"vf_minibatches={c.vf_minibatches} must divide num_envs*rollout_len="
+                f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})"
+            ),
         ),
     )
 

@@ -27,14 +27,10 @@ algo_config:
   normalize_obs: true
   n_critics: 1
   policy_delay: 1
-  her_strategy: future
-  her_k: 4.0
   actor_lr: 0.0001
   critic_lr: 0.001
-  alpha_lr: 0.0003
   gamma: 0.99
   tau: 0.001
-  init_alpha: 1.0
   exploration_noise: 0.1
   noise_correlation: 0.0
   target_noise: 0.0

@@ -27,17 +27,12 @@ algo_config:
   normalize_obs: true
   n_critics: 2
   policy_delay: 1
-  her_strategy: future
-  her_k: 4.0
   actor_lr: 0.0003
   critic_lr: 0.0003
   alpha_lr: 0.0003
   gamma: 0.99
   tau: 0.005
   init_alpha: 1.0
-  exploration_noise: 0.1
   noise_correlation: 0.0
-  target_noise: 0.0
-  noise_clip: 0.5
   reward_scale: 1.0
   action_l2: 0.0

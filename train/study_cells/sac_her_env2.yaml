@@ -35,9 +35,6 @@ algo_config:
   gamma: 0.99
   tau: 0.005
   init_alpha: 1.0
-  exploration_noise: 0.1
   noise_correlation: 0.0
-  target_noise: 0.0
-  noise_clip: 0.5
   reward_scale: 1.0
   action_l2: 0.0

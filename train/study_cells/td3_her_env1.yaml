@@ -31,10 +31,8 @@ algo_config:
   her_k: 4.0
   actor_lr: 0.0003
   critic_lr: 0.0003
-  alpha_lr: 0.0003
   gamma: 0.99
   tau: 0.005
-  init_alpha: 1.0
   exploration_noise: 0.1
   noise_correlation: 0.0
   target_noise: 0.2
