@@ -189,6 +189,8 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
         origin = dict.fromkeys(algo_vals, "--set")
         algo_cfg = validate(apply(algo_cfg, algo_vals, "--set"), origin, f"{run.algo} config")
         changes.append({"resumed": time.strftime("%Y-%m-%d %H:%M:%S"), "set": overrides})
+    if algos.get(run.algo).is_jax:
+        algo_cfg = algo_cfg.with_budget(run.total_steps)
     return run, algo_cfg, changes
 
 
