@@ -224,3 +224,18 @@ def test_resolve_refuses_a_knob_of_another_algorithm():
         resolve(
             algos.get("ppo").config_class(), RunConfig(), [{"total_updates": 3}], run.env, "paper"
         )
+
+
+def test_sb3_configs_declare_a_rule_for_each_keyword_and_resolve():
+    """SB3 keywords get their rule by SB3's name; the bundled files of every SB3 baseline
+    resolve (off-policy SB3 classes have an ``n_steps`` that the rollout rule must not read)."""
+    pytest.importorskip("stable_baselines3")
+    pytest.importorskip("sb3_contrib")
+    for name in (n for n in algos.ALGOS if not algos.get(n).is_jax):
+        cls = algos.get(name).config_class()
+        assert validation.undeclared(cls) == [], name
+        run = RunConfig(algo=name, platform="cpu")
+        resolve(cls, run, [], run.env, algos.get(name).default_obs(run.env))
+    cls = algos.get("sb3_ppo").config_class()
+    with pytest.raises(ConfigError, match=r"n_steps\*num_envs must be at least 2"):
+        resolve(cls, RunConfig(algo="sb3_ppo"), [{"n_steps": 1, "num_envs": 1}], run.env, "paper")

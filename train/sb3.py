@@ -106,7 +106,7 @@ class SB3Config:
             ("n_steps", "num_envs"),
             lambda c: (
                 "n_steps*num_envs must be at least 2 (SB3 PPO/TRPO)"
-                if hasattr(c, "n_steps") and hasattr(c, "batch_size") and c.n_steps * c.num_envs < 2
+                if _rollout_minibatched(c) and c.n_steps * c.num_envs < 2
                 else None
             ),
         ),
@@ -118,6 +118,12 @@ class SB3Config:
     def algo_kwargs(self) -> dict:
         """The SB3 constructor's keywords held by this config."""
         return {k: v for k, v in self.to_dict().items() if k not in self.OWN}
+
+
+def _rollout_minibatched(cfg) -> bool:
+    """Whether ``cfg`` is SB3 PPO's or TRPO's: rollouts of ``n_steps`` cut into minibatches
+    (off-policy SB3 algorithms have ``n_steps`` too: their n-step returns)."""
+    return all(hasattr(cfg, k) for k in ("n_steps", "batch_size", "gae_lambda"))
 
 
 def sb3_class(algo: str):
