@@ -1,5 +1,5 @@
 # DDPG hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
-# Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
+# Keys are RunConfig fields, env options or DDPGConfig fields (train/offpolicy.py).
 # gamma 0.95, reward_scale 10 and lr 1e-3 come from short CPU runs (16 envs,
 # UTD 4, 64x64: Env1 SR@50 1.0 and SR@20 ~1.0 after ~15k steps); the parallel-env, batch and
 # UTD settings are their GPU scale-up.

@@ -1,5 +1,5 @@
 # SAC+HER hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
-# Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
+# Keys are RunConfig fields, env options or SACHERConfig fields (train/offpolicy.py).
 # gamma 0.95, reward_scale 10, init_alpha 0.05 and lr 1e-3 come from short CPU runs (16 envs,
 # UTD 4, 64x64: Env2 SR@50 ~0.6 training after ~20k steps); the parallel-env, batch and
 # UTD settings are their GPU scale-up.

@@ -1,5 +1,5 @@
 # TD3 hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
-# Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
+# Keys are RunConfig fields, env options or TD3Config fields (train/offpolicy.py).
 # gamma 0.95, reward_scale 10 and lr 1e-3 come from short CPU runs (16 envs, grad_steps 4,
 # 64x64, noise 0.3: Env1 goal obs SR@50 1.0 from 9.6k steps); with the -d reward and action_l2
 # below, Env2 goal obs reaches SR@50 0.89 / SR@20 0.55 after 32k steps (0.45 / 0.03 without).

@@ -1,5 +1,5 @@
 # TD3+HER hyperparameters (RL-Zoo style): `default`, then `<env>`, then `<env>/<obs>`.
-# Keys are RunConfig fields, env options or OffPolicyConfig fields (train/offpolicy.py).
+# Keys are RunConfig fields, env options or TD3HERConfig fields (train/offpolicy.py).
 # gamma 0.95, reward_scale 10 and lr 1e-3 are the TD3/SAC+HER values. Short CPU runs (16 envs,
 # grad_steps 4, collect_steps 1, 64x64, noise 0.3, the -d reward and action_l2 below): Env2
 # deterministic SR@50 0.88 / SR@20 0.70 after 32k steps; Env1 SR@20 1.0 after 20k.
