@@ -20,7 +20,7 @@ import numpy as np
 from hardware import widowx
 from hardware.kinematics import end_effector
 from hardware.ticks import TickMap
-from hardware.validation import ConfigError, Rule, between, one_of, option, rule_for
+from hardware.validation import ConfigError, Rule, Together, between, one_of, option, rule_for
 from hardware.validation import validate as check
 
 __all__ = ["ConfigError", "RobotConfig", "load_config", "parse", "validate"]
@@ -62,6 +62,110 @@ RADIANS = between(-math.pi, math.pi)
 
 def _vector(rule: Rule, size: int) -> Rule:
     return dataclasses.replace(rule, size=size)
+
+
+def _gripper_tolerance(c) -> str | None:
+    span = c.gripper_opening[1] - c.gripper_opening[0]
+    if not 0 < c.gripper_reset_tolerance <= 0.1 * span:
+        return (
+            f"control.gripper_reset_tolerance = {c.gripper_reset_tolerance} m must lie in "
+            f"(0, {0.1 * span:.4f}] (a tenth of the gripper's {span:.3f} m range)"
+        )
+    return None
+
+
+def _retries_in_a_period(c) -> str | None:
+    worst = (c.retries + 1) * c.packet_timeout
+    if worst >= c.control_dt:
+        return (
+            f"bus.retries = {c.retries} with a {c.packet_timeout * 1e3:.0f} ms packet timeout "
+            f"can take {worst * 1e3:.0f} ms, not within one control period "
+            f"({c.control_dt * 1e3:.0f} ms): lower bus.retries or bus.latency_timer_ms"
+        )
+    return None
+
+
+def _servos(c) -> str | None:
+    dofs = [s.dof for s in c.servos]
+    if sorted(dofs) != sorted(widowx.ACTUATED):
+        return f"servos must drive each of {widowx.ACTUATED} once, got {dofs}"
+    ids = [s.id for s in c.servos]
+    if len(set(ids)) != len(ids) or not all(0 <= i <= 252 for i in ids):
+        return f"servo ids must be distinct and in 0..252, got {ids}"
+    for i, s in enumerate(c.servos):
+        if s.dof == "gripper" and (s.inverted or s.offset):
+            return (
+                f"servos[{i}] (gripper): set its direction and zero with "
+                "gripper.ticks, not inverted/offset"
+            )
+        if s.model not in widowx.SERVO_MODELS:
+            return f"servos[{i}].model = {s.model!r}; known models: {sorted(widowx.SERVO_MODELS)}"
+        units = speed_units(c.moving_speed, s.model)
+        if not 1 <= units <= 1023:
+            return (
+                f"control.moving_speed = {c.moving_speed} rad/s is {units} speed "
+                f"units on {s.model}; it must be 1..1023 (about 0.012..12 rad/s)"
+            )
+    return None
+
+
+def _boxes(c) -> str | None:
+    """Limits below their highs, the gripper's inside its opening, the reset pose inside the
+    limits and the goals inside the workspace box."""
+    lo, hi = np.asarray(c.target_low), np.asarray(c.target_high)
+    if np.any(lo >= hi):
+        return "safety.target_low must be below safety.target_high for every joint"
+    if np.any(np.asarray(c.workspace_low) >= np.asarray(c.workspace_high)):
+        return "safety.workspace_low must be below safety.workspace_high"
+    if np.any(np.asarray(c.goal_low) > np.asarray(c.goal_high)):
+        return "task.goal_low must not exceed task.goal_high"
+    if c.gripper_opening[0] >= c.gripper_opening[1] or c.gripper_ticks[0] == c.gripper_ticks[1]:
+        return "gripper.opening must be [closed, open] metres and gripper.ticks differ"
+    if lo[-1] < c.gripper_opening[0] or hi[-1] > c.gripper_opening[1]:
+        return (
+            f"safety.target_low/high[5] (the gripper, {lo[-1]}..{hi[-1]} m) must lie inside "
+            f"gripper.opening {list(c.gripper_opening)}"
+        )
+    pose = np.asarray(c.reset_pose)
+    if np.any(pose < lo) or np.any(pose > hi):
+        return "task.reset_pose lies outside safety.target_low/high"
+    ws_low, ws_high = np.asarray(c.workspace_low), np.asarray(c.workspace_high)
+    for name, point in (
+        ("task.fixed_goal", c.fixed_goal),
+        ("task.goal_low", c.goal_low),
+        ("task.goal_high", c.goal_high),
+    ):
+        if np.any(np.asarray(point) < ws_low) or np.any(np.asarray(point) > ws_high):
+            return f"{name} = {list(point)} lies outside the workspace box"
+    return None
+
+
+def _reset_pose_in_workspace(c) -> str | None:
+    ee = end_effector(np.asarray(c.reset_pose))
+    inside = np.all((ee >= c.workspace_low) & (ee <= c.workspace_high))
+    if c.check_workspace and not inside:
+        return (
+            f"task.reset_pose puts the end effector at {ee.round(4)}, outside the "
+            "workspace box: fix task.reset_pose or safety.workspace_low/high"
+        )
+    return None
+
+
+def _ticks(c) -> str | None:
+    """Joint limits must map inside each servo's tick range; a step must exceed one tick."""
+    tm = TickMap(c)
+    for i, s in enumerate(c.servos):
+        ticks = widowx.SERVO_MODELS[s.model].ticks
+        j = tm.order[i]
+        lo, hi = tm.tick_low[j], tm.tick_high[j]
+        if lo < 0 or hi > ticks - 1:
+            return (
+                f"limits of {s.dof} map to ticks {lo}..{hi}, outside 0..{ticks - 1} "
+                f"of the {s.model}: fix servos[{i}].offset or safety.target_low/high"
+            )
+        if c.action_bounds[j] < tm.resolution[j]:
+            return f"safety.action_bounds[{j}] is below one tick of {s.dof}"
+    return None
 
 
 @dataclass(frozen=True)
@@ -120,7 +224,16 @@ class RobotConfig:
     gripper_opening: tuple[float, ...] = option(widowx.GRIPPER_OPENING, _vector(between(0, 0.1), 2))
     # ticks at closed and fully open: calibrate
     gripper_ticks: tuple[int, ...] = option((512, 812), _vector(between(0, 4095), 2))
-    servos: tuple[widowx.Servo, ...] = option(widowx.SERVOS)  # checked by ``validate``
+    servos: tuple[widowx.Servo, ...] = option(widowx.SERVOS)  # checked with the others below
+
+    TOGETHER = (
+        Together(("gripper_reset_tolerance", "gripper_opening"), _gripper_tolerance),
+        Together(("retries", "latency_timer_ms", "rate_hz"), _retries_in_a_period),
+        Together(("servos", "moving_speed"), _servos),
+        Together(("target_low", "target_high", "workspace_low", "reset_pose"), _boxes),
+        Together(("reset_pose", "workspace_low", "workspace_high"), _reset_pose_in_workspace),
+        Together(("servos", "target_low", "target_high", "action_bounds"), _ticks),
+    )
 
     @property
     def control_dt(self) -> float:
@@ -292,100 +405,12 @@ def load_config(path=None) -> RobotConfig:
 
 
 def validate(c: RobotConfig) -> RobotConfig:
-    """Every field's type and declared rule (``hardware.validation``), then the cross-checks
-    that single keys cannot express; returns ``c`` or raises ConfigError."""
-    check(c, names=_NAMES)
-    span = c.gripper_opening[1] - c.gripper_opening[0]
-    if not 0 < c.gripper_reset_tolerance <= 0.1 * span:
-        raise ConfigError(
-            f"control.gripper_reset_tolerance = {c.gripper_reset_tolerance} m must lie in "
-            f"(0, {0.1 * span:.4f}] (a tenth of the gripper's {span:.3f} m range)"
-        )
-    worst = (c.retries + 1) * c.packet_timeout
-    if worst >= c.control_dt:
-        raise ConfigError(
-            f"bus.retries = {c.retries} with a {c.packet_timeout * 1e3:.0f} ms packet timeout "
-            f"can take {worst * 1e3:.0f} ms, not within one control period "
-            f"({c.control_dt * 1e3:.0f} ms): lower bus.retries or bus.latency_timer_ms"
-        )
-    _check_servos(c)
-    lo, hi = np.asarray(c.target_low), np.asarray(c.target_high)
-    if np.any(lo >= hi):
-        raise ConfigError("safety.target_low must be below safety.target_high for every joint")
-    if np.any(np.asarray(c.workspace_low) >= np.asarray(c.workspace_high)):
-        raise ConfigError("safety.workspace_low must be below safety.workspace_high")
-    if np.any(np.asarray(c.goal_low) > np.asarray(c.goal_high)):
-        raise ConfigError("task.goal_low must not exceed task.goal_high")
-    if c.gripper_opening[0] >= c.gripper_opening[1] or c.gripper_ticks[0] == c.gripper_ticks[1]:
-        raise ConfigError("gripper.opening must be [closed, open] metres and gripper.ticks differ")
-    if lo[-1] < c.gripper_opening[0] or hi[-1] > c.gripper_opening[1]:
-        raise ConfigError(
-            f"safety.target_low/high[5] (the gripper, {lo[-1]}..{hi[-1]} m) must lie inside "
-            f"gripper.opening {list(c.gripper_opening)}"
-        )
-    pose = np.asarray(c.reset_pose)
-    if np.any(pose < lo) or np.any(pose > hi):
-        raise ConfigError("task.reset_pose lies outside safety.target_low/high")
-    ws_low, ws_high = np.asarray(c.workspace_low), np.asarray(c.workspace_high)
-    for name, point in (
-        ("task.fixed_goal", c.fixed_goal),
-        ("task.goal_low", c.goal_low),
-        ("task.goal_high", c.goal_high),
-    ):
-        if np.any(np.asarray(point) < ws_low) or np.any(np.asarray(point) > ws_high):
-            raise ConfigError(f"{name} = {list(point)} lies outside the workspace box")
-    ee = end_effector(pose)
-    inside = np.all((ee >= c.workspace_low) & (ee <= c.workspace_high))
-    if c.check_workspace and not inside:
-        raise ConfigError(
-            f"task.reset_pose puts the end effector at {ee.round(4)}, outside the "
-            "workspace box: fix task.reset_pose or safety.workspace_low/high"
-        )
-    _check_ticks(c)
-    return c
-
-
-def _check_servos(c: RobotConfig) -> None:
-    dofs = [s.dof for s in c.servos]
-    if sorted(dofs) != sorted(widowx.ACTUATED):
-        raise ConfigError(f"servos must drive each of {widowx.ACTUATED} once, got {dofs}")
-    ids = [s.id for s in c.servos]
-    if len(set(ids)) != len(ids) or not all(0 <= i <= 252 for i in ids):
-        raise ConfigError(f"servo ids must be distinct and in 0..252, got {ids}")
-    for i, s in enumerate(c.servos):
-        if s.dof == "gripper" and (s.inverted or s.offset):
-            raise ConfigError(
-                f"servos[{i}] (gripper): set its direction and zero with "
-                "gripper.ticks, not inverted/offset"
-            )
-        if s.model not in widowx.SERVO_MODELS:
-            known = sorted(widowx.SERVO_MODELS)
-            raise ConfigError(f"servos[{i}].model = {s.model!r}; known models: {known}")
-        units = speed_units(c.moving_speed, s.model)
-        if not 1 <= units <= 1023:
-            raise ConfigError(
-                f"control.moving_speed = {c.moving_speed} rad/s is {units} speed "
-                f"units on {s.model}; it must be 1..1023 (about 0.012..12 rad/s)"
-            )
+    """Every field's type and declared rule, then the class's rules between fields
+    (``RobotConfig.TOGETHER``); returns ``c`` or raises ConfigError."""
+    return check(c, names=_NAMES)
 
 
 def speed_units(rad_per_s: float, model: str) -> int:
     """Protocol 1.0 moving-speed value for a joint-speed cap (0 would mean 'no cap': never)."""
     rpm = rad_per_s * 60.0 / (2.0 * math.pi)
     return int(round(rpm / RPM_PER_SPEED_UNIT[model]))
-
-
-def _check_ticks(c: RobotConfig) -> None:
-    """Joint limits must map inside each servo's tick range; a step must exceed one tick."""
-    tm = TickMap(c)
-    for i, s in enumerate(c.servos):
-        ticks = widowx.SERVO_MODELS[s.model].ticks
-        j = tm.order[i]
-        lo, hi = tm.tick_low[j], tm.tick_high[j]
-        if lo < 0 or hi > ticks - 1:
-            raise ConfigError(
-                f"limits of {s.dof} map to ticks {lo}..{hi}, outside 0..{ticks - 1} "
-                f"of the {s.model}: fix servos[{i}].offset or safety.target_low/high"
-            )
-        if c.action_bounds[j] < tm.resolution[j]:
-            raise ConfigError(f"safety.action_bounds[{j}] is below one tick of {s.dof}")
