@@ -238,7 +238,7 @@ def check_field(obj, name: str, hint, origin: dict, what: str, label: str = "") 
         return
     shown = list(value) if isinstance(value, tuple) else value
     hint_text = did_you_mean(value, rule.choices) if rule.choices else ""
-    detail = f" ({fault})" if fault.startswith("entry") else ""
+    detail = f" ({fault})" if "entr" in fault else ""  # which entry, or how many there are
     context = f" in the {what}" if what else ""
     where = f" (from {origin[name]})" if name in origin else ""
     raise ConfigError(

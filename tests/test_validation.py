@@ -74,7 +74,7 @@ def _message(obj, **origin) -> str:
         ({"rate": "fast"}, ["rate='fast'", "finite number"]),
         ({"widths": ()}, ["widths=[]", "a non-empty list of whole numbers >= 1"]),
         ({"widths": (4, 0)}, ["widths=[4, 0]", ">= 1 (entry 1 is 0)"]),
-        ({"point": (1.0, 2.0)}, ["point=[1.0, 2.0]", "a list of 3 finite numbers"]),
+        ({"point": (1.0, 2.0)}, ["point=[1.0, 2.0]", "a list of 3 finite numbers (2 entries)"]),
         ({"point": (1.0, 2.0, math.inf)}, ["(entry 2 is inf)"]),
         ({"point": "abc"}, ["point='abc'", "list of 3"]),
         ({"mode": "alpa"}, ["mode='alpa'", "one of alpha, beta, a", "did you mean 'alpha'"]),
