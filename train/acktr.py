@@ -59,7 +59,8 @@ class ACKTRConfig(OnPolicyConfig):
                 None
                 if c.updates_per_chunk % c.inverse_every == 0
                 else f"inverse_every={c.inverse_every} must divide updates_per_chunk="
-                f"{c.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates of a chunk)"
+                f"{c.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates "
+                "of a chunk)"
             ),
         ),
     )
