@@ -3,12 +3,13 @@
 ``load_config(path)`` reads ``ROBOT.toml`` (see ``hardware/widowx_mk2.toml`` for every key),
 fills what it leaves out from the WidowX constants and checks everything up front, so a typo
 fails with the key's name and the fix before the serial port is opened, not mid-episode.
-Every number must be finite and inside the range ``RANGES`` gives its key (NaN compares false
-with everything, so a check written as ``m < 0`` would let it through).
+Every number must be finite and inside the range its field declares (NaN compares false with
+everything, so a check written as ``m < 0`` would let it through).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, replace
@@ -19,6 +20,10 @@ import numpy as np
 from hardware import widowx
 from hardware.kinematics import end_effector
 from hardware.ticks import TickMap
+from hardware.validation import ConfigError, Rule, Together, between, one_of, option, rule_for
+from hardware.validation import validate as check
+
+__all__ = ["ConfigError", "RobotConfig", "load_config", "parse", "validate"]
 
 DEFAULT_PATH = Path(__file__).with_name("widowx_mk2.toml")
 BAUD_RATES = (
@@ -50,48 +55,185 @@ RPM_PER_SPEED_UNIT = {"AX-12A": 0.111, "MX-28": 0.114, "MX-64": 0.114}
 """Protocol 1.0 moving-speed unit of each model (e-Manual), used to cap joint speed."""
 
 
-class ConfigError(ValueError):
-    """A robot config that cannot drive the arm safely; the message names the key and fix."""
+METRES = between(-1.0, 1.0)
+"""A box corner or goal (m): anything the end effector can reach lies within a metre of the base."""
+RADIANS = between(-math.pi, math.pi)
+
+
+def _vector(rule: Rule, size: int) -> Rule:
+    return dataclasses.replace(rule, size=size)
+
+
+def _gripper_tolerance(c) -> str | None:
+    span = c.gripper_opening[1] - c.gripper_opening[0]
+    if not 0 < c.gripper_reset_tolerance <= 0.1 * span:
+        return (
+            f"control.gripper_reset_tolerance = {c.gripper_reset_tolerance} m must lie in "
+            f"(0, {0.1 * span:.4f}] (a tenth of the gripper's {span:.3f} m range)"
+        )
+    return None
+
+
+def _retries_in_a_period(c) -> str | None:
+    worst = (c.retries + 1) * c.packet_timeout
+    if worst >= c.control_dt:
+        return (
+            f"bus.retries = {c.retries} with a {c.packet_timeout * 1e3:.0f} ms packet timeout "
+            f"can take {worst * 1e3:.0f} ms, not within one control period "
+            f"({c.control_dt * 1e3:.0f} ms): lower bus.retries or bus.latency_timer_ms"
+        )
+    return None
+
+
+def _servos(c) -> str | None:
+    dofs = [s.dof for s in c.servos]
+    if sorted(dofs) != sorted(widowx.ACTUATED):
+        return f"servos must drive each of {widowx.ACTUATED} once, got {dofs}"
+    ids = [s.id for s in c.servos]
+    if len(set(ids)) != len(ids) or not all(0 <= i <= 252 for i in ids):
+        return f"servo ids must be distinct and in 0..252, got {ids}"
+    for i, s in enumerate(c.servos):
+        if s.dof == "gripper" and (s.inverted or s.offset):
+            return (
+                f"servos[{i}] (gripper): set its direction and zero with "
+                "gripper.ticks, not inverted/offset"
+            )
+        if s.model not in widowx.SERVO_MODELS:
+            return f"servos[{i}].model = {s.model!r}; known models: {sorted(widowx.SERVO_MODELS)}"
+        units = speed_units(c.moving_speed, s.model)
+        if not 1 <= units <= 1023:
+            return (
+                f"control.moving_speed = {c.moving_speed} rad/s is {units} speed "
+                f"units on {s.model}; it must be 1..1023 (about 0.012..12 rad/s)"
+            )
+    return None
+
+
+def _boxes(c) -> str | None:
+    """Limits below their highs, the gripper's inside its opening, the reset pose inside the
+    limits and the goals inside the workspace box."""
+    lo, hi = np.asarray(c.target_low), np.asarray(c.target_high)
+    if np.any(lo >= hi):
+        return "safety.target_low must be below safety.target_high for every joint"
+    if np.any(np.asarray(c.workspace_low) >= np.asarray(c.workspace_high)):
+        return "safety.workspace_low must be below safety.workspace_high"
+    if np.any(np.asarray(c.goal_low) > np.asarray(c.goal_high)):
+        return "task.goal_low must not exceed task.goal_high"
+    if c.gripper_opening[0] >= c.gripper_opening[1] or c.gripper_ticks[0] == c.gripper_ticks[1]:
+        return "gripper.opening must be [closed, open] metres and gripper.ticks differ"
+    if lo[-1] < c.gripper_opening[0] or hi[-1] > c.gripper_opening[1]:
+        return (
+            f"safety.target_low/high[5] (the gripper, {lo[-1]}..{hi[-1]} m) must lie inside "
+            f"gripper.opening {list(c.gripper_opening)}"
+        )
+    pose = np.asarray(c.reset_pose)
+    if np.any(pose < lo) or np.any(pose > hi):
+        return "task.reset_pose lies outside safety.target_low/high"
+    ws_low, ws_high = np.asarray(c.workspace_low), np.asarray(c.workspace_high)
+    for name, point in (
+        ("task.fixed_goal", c.fixed_goal),
+        ("task.goal_low", c.goal_low),
+        ("task.goal_high", c.goal_high),
+    ):
+        if np.any(np.asarray(point) < ws_low) or np.any(np.asarray(point) > ws_high):
+            return f"{name} = {list(point)} lies outside the workspace box"
+    return None
+
+
+def _reset_pose_in_workspace(c) -> str | None:
+    ee = end_effector(np.asarray(c.reset_pose))
+    inside = np.all((ee >= c.workspace_low) & (ee <= c.workspace_high))
+    if c.check_workspace and not inside:
+        return (
+            f"task.reset_pose puts the end effector at {ee.round(4)}, outside the "
+            "workspace box: fix task.reset_pose or safety.workspace_low/high"
+        )
+    return None
+
+
+def _ticks(c) -> str | None:
+    """Joint limits must map inside each servo's tick range; a step must exceed one tick."""
+    tm = TickMap(c)
+    for i, s in enumerate(c.servos):
+        ticks = widowx.SERVO_MODELS[s.model].ticks
+        j = tm.order[i]
+        lo, hi = tm.tick_low[j], tm.tick_high[j]
+        if lo < 0 or hi > ticks - 1:
+            return (
+                f"limits of {s.dof} map to ticks {lo}..{hi}, outside 0..{ticks - 1} "
+                f"of the {s.model}: fix servos[{i}].offset or safety.target_low/high"
+            )
+        if c.action_bounds[j] < tm.resolution[j]:
+            return f"safety.action_bounds[{j}] is below one tick of {s.dof}"
+    return None
 
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """Everything the robot PC needs besides the policy file. Vectors are in ACTUATED order."""
+    """Everything the robot PC needs besides the policy file. Vectors are in ACTUATED order.
 
-    port: str = "/dev/ttyUSB0"
-    baud: int = 1000000
-    latency_timer_ms: float = 16.0  # USB adapter latency; sets the SDK's packet timeout
-    retries: int = 1  # extra tries of a failed packet before it counts as a comm fault
-    shutdown_timeout: float = 3.0  # s to turn torque off and read it back (reopening the port)
-    rate_hz: float = 1.0 / widowx.CONTROL_DT
-    max_temperature: int = 70  # °C, read every step with the positions; at or above it: stop
-    torque_limit: int = widowx.TORQUE_LIMIT
-    moving_speed: float = 1.0  # rad/s cap on every joint
-    reset_timeout: float = 10.0  # s allowed to reach the reset pose
-    reset_tolerance: float = 0.05  # rad: an arm joint this close counts as at the reset pose
-    gripper_reset_tolerance: float = 0.001  # m of gripper opening, likewise
-    step_reference: str = "command"  # what an action is added to: "command" | "measured"
-    rate_tolerance: float = 0.1  # largest relative error of the mean control period ...
-    rate_window: int = 20  # ... over this many periods in a row before the run stops
-    policy_budget: float = 0.25  # share of the control period a forward pass may take
-    clip_actions: bool = True
-    clip_joints: bool = True
-    check_workspace: bool = True
-    position_margin: tuple[float, ...] = (0.05, 0.05, 0.05, 0.05, 0.05, 0.002)
-    tracking_error: tuple[float, ...] = (0.2, 0.2, 0.2, 0.2, 0.2, 0.005)
-    tracking_steps: int = 5
-    action_bounds: tuple[float, ...] = widowx.ACTION_BOUNDS
-    target_low: tuple[float, ...] = widowx.TARGET_LOW
-    target_high: tuple[float, ...] = widowx.TARGET_HIGH
-    workspace_low: tuple[float, ...] = widowx.WORKSPACE_LOW
-    workspace_high: tuple[float, ...] = widowx.WORKSPACE_HIGH
-    reset_pose: tuple[float, ...] = widowx.RESET_POSE
-    fixed_goal: tuple[float, ...] = widowx.FIXED_GOAL
-    goal_low: tuple[float, ...] = widowx.GOAL_LOW
-    goal_high: tuple[float, ...] = widowx.GOAL_HIGH
-    gripper_opening: tuple[float, ...] = widowx.GRIPPER_OPENING
-    gripper_ticks: tuple[int, ...] = (512, 812)  # ticks at closed and fully open: calibrate
-    servos: tuple[widowx.Servo, ...] = widowx.SERVOS
+    Each field declares what it accepts (``hardware.validation``); units as in widowx_mk2.toml.
+    """
+
+    port: str = option("/dev/ttyUSB0", Rule(nonempty=True))  # a device path or URL
+    baud: int = option(1000000, one_of(*BAUD_RATES))
+    # USB adapter latency; sets the SDK's packet timeout
+    latency_timer_ms: float = option(16.0, between(0, 1000, low_open=True))
+    # extra tries of a failed packet before it counts as a comm fault
+    retries: int = option(1, between(0, 10))
+    # s to turn torque off and read it back (reopening the port)
+    shutdown_timeout: float = option(3.0, between(0, 60, low_open=True))
+    rate_hz: float = option(1.0 / widowx.CONTROL_DT, between(0, 1000, low_open=True))
+    # °C, read every step with the positions; at or above it: stop
+    max_temperature: int = option(70, between(1, 99))
+    torque_limit: int = option(widowx.TORQUE_LIMIT, between(1, 1023))
+    moving_speed: float = option(1.0, between(0, 12.5, low_open=True))  # rad/s cap, every joint
+    reset_timeout: float = option(10.0, between(0, 600, low_open=True))  # s to reach the pose
+    # rad: an arm joint this close counts as at the reset pose
+    reset_tolerance: float = option(0.05, between(0, 0.2, low_open=True))
+    # m of gripper opening, likewise
+    gripper_reset_tolerance: float = option(0.001, between(0, 0.1, low_open=True))
+    # what an action is added to: "command" | "measured"
+    step_reference: str = option("command", one_of(*STEP_REFERENCES))
+    # largest relative error of the mean control period ...
+    rate_tolerance: float = option(0.1, between(0, 5, low_open=True))
+    rate_window: int = option(20, between(2, 10_000))  # ... over this many periods in a row
+    # share of the control period a forward pass may take
+    policy_budget: float = option(0.25, between(0, 0.9, low_open=True))
+    clip_actions: bool = option(True)
+    clip_joints: bool = option(True)
+    check_workspace: bool = option(True)
+    position_margin: tuple[float, ...] = option(
+        (0.05, 0.05, 0.05, 0.05, 0.05, 0.002), _vector(between(0, 0.5), 6)
+    )
+    tracking_error: tuple[float, ...] = option(
+        (0.2, 0.2, 0.2, 0.2, 0.2, 0.005), _vector(between(0, 1, low_open=True), 6)
+    )
+    tracking_steps: int = option(5, between(1, 1000))
+    action_bounds: tuple[float, ...] = option(
+        widowx.ACTION_BOUNDS, _vector(between(0, 0.5, low_open=True), 6)
+    )
+    target_low: tuple[float, ...] = option(widowx.TARGET_LOW, _vector(RADIANS, 6))
+    target_high: tuple[float, ...] = option(widowx.TARGET_HIGH, _vector(RADIANS, 6))
+    workspace_low: tuple[float, ...] = option(widowx.WORKSPACE_LOW, _vector(METRES, 3))
+    workspace_high: tuple[float, ...] = option(widowx.WORKSPACE_HIGH, _vector(METRES, 3))
+    reset_pose: tuple[float, ...] = option(widowx.RESET_POSE, _vector(RADIANS, 6))
+    fixed_goal: tuple[float, ...] = option(widowx.FIXED_GOAL, _vector(METRES, 3))
+    goal_low: tuple[float, ...] = option(widowx.GOAL_LOW, _vector(METRES, 3))
+    goal_high: tuple[float, ...] = option(widowx.GOAL_HIGH, _vector(METRES, 3))
+    gripper_opening: tuple[float, ...] = option(widowx.GRIPPER_OPENING, _vector(between(0, 0.1), 2))
+    # ticks at closed and fully open: calibrate
+    gripper_ticks: tuple[int, ...] = option((512, 812), _vector(between(0, 4095), 2))
+    servos: tuple[widowx.Servo, ...] = option(widowx.SERVOS)  # checked with the others below
+
+    TOGETHER = (
+        Together(("gripper_reset_tolerance", "gripper_opening"), _gripper_tolerance),
+        Together(("retries", "latency_timer_ms", "rate_hz"), _retries_in_a_period),
+        Together(("servos", "moving_speed"), _servos),
+        Together(("target_low", "target_high", "workspace_low", "reset_pose"), _boxes),
+        Together(("reset_pose", "workspace_low", "workspace_high"), _reset_pose_in_workspace),
+        Together(("servos", "target_low", "target_high", "action_bounds"), _ticks),
+    )
 
     @property
     def control_dt(self) -> float:
@@ -156,69 +298,8 @@ _KEYS = {
     ("gripper", "opening"): "gripper_opening",
     ("gripper", "ticks"): "gripper_ticks",
 }
-_VECTOR_SIZES = {
-    "action_bounds": 6,
-    "target_low": 6,
-    "target_high": 6,
-    "reset_pose": 6,
-    "position_margin": 6,
-    "tracking_error": 6,
-    "workspace_low": 3,
-    "workspace_high": 3,
-    "fixed_goal": 3,
-    "goal_low": 3,
-    "goal_high": 3,
-    "gripper_opening": 2,
-    "gripper_ticks": 2,
-}
 _SERVO_KEYS = ("dof", "id", "model", "inverted", "offset")
 _NAMES = {attr: f"{section}.{key}" for (section, key), attr in _KEYS.items()}
-METRES = (-1.0, 1.0)  # anything the end effector can reach lies within a metre of the base
-RANGES = {
-    "latency_timer_ms": (0.0, 1000.0),
-    "retries": (0, 10),
-    "shutdown_timeout": (0.0, 60.0),
-    "rate_hz": (0.0, 1000.0),
-    "max_temperature": (1, 99),
-    "torque_limit": (1, 1023),
-    "moving_speed": (0.0, 12.5),
-    "reset_timeout": (0.0, 600.0),
-    "reset_tolerance": (0.0, 0.2),
-    "gripper_reset_tolerance": (0.0, 0.1),
-    "rate_tolerance": (0.0, 5.0),
-    "rate_window": (2, 10_000),
-    "policy_budget": (0.0, 0.9),
-    "position_margin": (0.0, 0.5),
-    "tracking_error": (0.0, 1.0),
-    "tracking_steps": (1, 1000),
-    "action_bounds": (0.0, 0.5),
-    "target_low": (-math.pi, math.pi),
-    "target_high": (-math.pi, math.pi),
-    "workspace_low": METRES,
-    "workspace_high": METRES,
-    "reset_pose": (-math.pi, math.pi),
-    "fixed_goal": METRES,
-    "goal_low": METRES,
-    "goal_high": METRES,
-    "gripper_opening": (0.0, 0.1),
-    "gripper_ticks": (0, 4095),
-}
-"""Every number's range [low, high]; a float range's low end is exclusive where the key must
-be positive (rates, timeouts, tolerances, bounds), inclusive for position_margin, poses,
-limits and boxes. Units as in widowx_mk2.toml."""
-_OPEN_LOW = {
-    "latency_timer_ms",
-    "shutdown_timeout",
-    "rate_hz",
-    "moving_speed",
-    "reset_timeout",
-    "reset_tolerance",
-    "gripper_reset_tolerance",
-    "rate_tolerance",
-    "policy_budget",
-    "tracking_error",
-    "action_bounds",
-}
 
 
 def _typed(name: str, value, kind):
@@ -242,7 +323,7 @@ def _typed(name: str, value, kind):
     return value
 
 
-def _vector(name: str, value, size: int, kind) -> tuple:
+def _list(name: str, value, size: int, kind) -> tuple:
     if not isinstance(value, list) or len(value) != size:
         raise ConfigError(f"{name} must be a list of {size} numbers, not {value!r}")
     return tuple(_typed(f"{name}[{i}]", v, kind) for i, v in enumerate(value))
@@ -289,9 +370,10 @@ def parse(data: dict, source: str = "config") -> RobotConfig:
                 raise ConfigError(f"{source}: unknown key '{name}'; [{section}] knows {known}")
             attr = _KEYS[(section, key)]
             default = getattr(defaults, attr)
-            if attr in _VECTOR_SIZES:
+            size = rule_for(RobotConfig, attr).size
+            if size:
                 kind = int if attr == "gripper_ticks" else float
-                values[attr] = _vector(name, value, _VECTOR_SIZES[attr], kind)
+                values[attr] = _list(name, value, size, kind)
             else:
                 values[attr] = _typed(name, value, type(default))
     try:
@@ -322,129 +404,13 @@ def load_config(path=None) -> RobotConfig:
     return parse(data, str(path))
 
 
-def _check_ranges(c: RobotConfig) -> None:
-    """Every number of ``c`` of the right type, finite and inside ``RANGES`` (whatever built
-    it: a file, ``with_overrides`` or code)."""
-    if not isinstance(c.port, str) or not c.port:
-        raise ConfigError(f"bus.port must be a device path or URL in quotes, not {c.port!r}")
-    for attr, (low, high) in RANGES.items():
-        name = _NAMES[attr]
-        value = getattr(c, attr)
-        kind = int if isinstance(low, int) else float
-        values = (
-            _vector(name, list(value), _VECTOR_SIZES[attr], kind)
-            if attr in _VECTOR_SIZES
-            else (_typed(name, value, kind),)
-        )
-        for i, v in enumerate(values):
-            where = f"{name}[{i}]" if attr in _VECTOR_SIZES else name
-            below = v <= low if attr in _OPEN_LOW else v < low
-            if below or v > high:
-                bracket = "(" if attr in _OPEN_LOW else "["
-                raise ConfigError(f"{where} = {v!r} must lie in {bracket}{low:g}, {high:g}]")
-
-
 def validate(c: RobotConfig) -> RobotConfig:
-    """Types and ranges of every number, then the cross-checks that single keys cannot
-    express; returns ``c`` or raises ConfigError."""
-    if not isinstance(c.baud, int) or c.baud not in BAUD_RATES:
-        raise ConfigError(f"bus.baud = {c.baud} is not a rate dynamixel-sdk supports: {BAUD_RATES}")
-    _check_ranges(c)
-    if c.step_reference not in STEP_REFERENCES:
-        raise ConfigError(
-            f"control.step_reference = {c.step_reference!r}; choose one of {STEP_REFERENCES}"
-        )
-    span = c.gripper_opening[1] - c.gripper_opening[0]
-    if not 0 < c.gripper_reset_tolerance <= 0.1 * span:
-        raise ConfigError(
-            f"control.gripper_reset_tolerance = {c.gripper_reset_tolerance} m must lie in "
-            f"(0, {0.1 * span:.4f}] (a tenth of the gripper's {span:.3f} m range)"
-        )
-    worst = (c.retries + 1) * c.packet_timeout
-    if worst >= c.control_dt:
-        raise ConfigError(
-            f"bus.retries = {c.retries} with a {c.packet_timeout * 1e3:.0f} ms packet timeout "
-            f"can take {worst * 1e3:.0f} ms, not within one control period "
-            f"({c.control_dt * 1e3:.0f} ms): lower bus.retries or bus.latency_timer_ms"
-        )
-    _check_servos(c)
-    lo, hi = np.asarray(c.target_low), np.asarray(c.target_high)
-    if np.any(lo >= hi):
-        raise ConfigError("safety.target_low must be below safety.target_high for every joint")
-    if np.any(np.asarray(c.workspace_low) >= np.asarray(c.workspace_high)):
-        raise ConfigError("safety.workspace_low must be below safety.workspace_high")
-    if np.any(np.asarray(c.goal_low) > np.asarray(c.goal_high)):
-        raise ConfigError("task.goal_low must not exceed task.goal_high")
-    if c.gripper_opening[0] >= c.gripper_opening[1] or c.gripper_ticks[0] == c.gripper_ticks[1]:
-        raise ConfigError("gripper.opening must be [closed, open] metres and gripper.ticks differ")
-    if lo[-1] < c.gripper_opening[0] or hi[-1] > c.gripper_opening[1]:
-        raise ConfigError(
-            f"safety.target_low/high[5] (the gripper, {lo[-1]}..{hi[-1]} m) must lie inside "
-            f"gripper.opening {list(c.gripper_opening)}"
-        )
-    pose = np.asarray(c.reset_pose)
-    if np.any(pose < lo) or np.any(pose > hi):
-        raise ConfigError("task.reset_pose lies outside safety.target_low/high")
-    ws_low, ws_high = np.asarray(c.workspace_low), np.asarray(c.workspace_high)
-    for name, point in (
-        ("task.fixed_goal", c.fixed_goal),
-        ("task.goal_low", c.goal_low),
-        ("task.goal_high", c.goal_high),
-    ):
-        if np.any(np.asarray(point) < ws_low) or np.any(np.asarray(point) > ws_high):
-            raise ConfigError(f"{name} = {list(point)} lies outside the workspace box")
-    ee = end_effector(pose)
-    inside = np.all((ee >= c.workspace_low) & (ee <= c.workspace_high))
-    if c.check_workspace and not inside:
-        raise ConfigError(
-            f"task.reset_pose puts the end effector at {ee.round(4)}, outside the "
-            "workspace box: fix task.reset_pose or safety.workspace_low/high"
-        )
-    _check_ticks(c)
-    return c
-
-
-def _check_servos(c: RobotConfig) -> None:
-    dofs = [s.dof for s in c.servos]
-    if sorted(dofs) != sorted(widowx.ACTUATED):
-        raise ConfigError(f"servos must drive each of {widowx.ACTUATED} once, got {dofs}")
-    ids = [s.id for s in c.servos]
-    if len(set(ids)) != len(ids) or not all(0 <= i <= 252 for i in ids):
-        raise ConfigError(f"servo ids must be distinct and in 0..252, got {ids}")
-    for i, s in enumerate(c.servos):
-        if s.dof == "gripper" and (s.inverted or s.offset):
-            raise ConfigError(
-                f"servos[{i}] (gripper): set its direction and zero with "
-                "gripper.ticks, not inverted/offset"
-            )
-        if s.model not in widowx.SERVO_MODELS:
-            known = sorted(widowx.SERVO_MODELS)
-            raise ConfigError(f"servos[{i}].model = {s.model!r}; known models: {known}")
-        units = speed_units(c.moving_speed, s.model)
-        if not 1 <= units <= 1023:
-            raise ConfigError(
-                f"control.moving_speed = {c.moving_speed} rad/s is {units} speed "
-                f"units on {s.model}; it must be 1..1023 (about 0.012..12 rad/s)"
-            )
+    """Every field's type and declared rule, then the class's rules between fields
+    (``RobotConfig.TOGETHER``); returns ``c`` or raises ConfigError."""
+    return check(c, names=_NAMES)
 
 
 def speed_units(rad_per_s: float, model: str) -> int:
     """Protocol 1.0 moving-speed value for a joint-speed cap (0 would mean 'no cap': never)."""
     rpm = rad_per_s * 60.0 / (2.0 * math.pi)
     return int(round(rpm / RPM_PER_SPEED_UNIT[model]))
-
-
-def _check_ticks(c: RobotConfig) -> None:
-    """Joint limits must map inside each servo's tick range; a step must exceed one tick."""
-    tm = TickMap(c)
-    for i, s in enumerate(c.servos):
-        ticks = widowx.SERVO_MODELS[s.model].ticks
-        j = tm.order[i]
-        lo, hi = tm.tick_low[j], tm.tick_high[j]
-        if lo < 0 or hi > ticks - 1:
-            raise ConfigError(
-                f"limits of {s.dof} map to ticks {lo}..{hi}, outside 0..{ticks - 1} "
-                f"of the {s.model}: fix servos[{i}].offset or safety.target_low/high"
-            )
-        if c.action_bounds[j] < tm.resolution[j]:
-            raise ConfigError(f"safety.action_bounds[{j}] is below one tick of {s.dof}")

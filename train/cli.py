@@ -34,7 +34,6 @@ EXIT_CODES = {
 
 BAD_INPUT_TYPES = (
     ("hardware.policy", "PolicyFileError"),
-    ("hardware.config", "ConfigError"),
     ("eval.robot", "RobotLogError"),
 )
 """The project's other exception types for bad user input (``module``, ``class``), beside
