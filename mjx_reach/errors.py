@@ -31,8 +31,6 @@ def unknown_key(key: str, choices: Iterable[str], where: str, what: str = "key")
     )
 
 
-
-
 def free_space(path) -> str:
     """Free space on the filesystem of ``path`` (its nearest existing parent), e.g. ``"12 MiB"``."""
     folder = Path(path).absolute()

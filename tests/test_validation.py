@@ -27,9 +27,9 @@ from hardware.validation import (
     validate,
 )
 from mjx_reach.task import ReachConfig
-from train import algos
+from train import algos, runner
 from train.common import make_env
-from train.config import RunConfig, resolve
+from train.config import RunConfig, bundled_obs, resolve
 from train.sb3 import SB3Config
 
 
@@ -232,10 +232,10 @@ def test_sb3_configs_declare_a_rule_for_each_keyword_and_resolve():
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("sb3_contrib")
     for name in (n for n in algos.ALGOS if not algos.get(n).is_jax):
-        cls = algos.trainer_class(name).Config
+        cls = runner.config_class(name)
         assert validation.undeclared(cls) == [], name
         run = RunConfig(algo=name, platform="cpu")
-        resolve(cls, run, [], run.env, algos.get(name).default_obs(run.env))
-    cls = algos.get("sb3_ppo").config_class()
+        resolve(cls, run, [], run.env, bundled_obs(name, run.env))
+    cls = runner.config_class("sb3_ppo")
     with pytest.raises(ConfigError, match=r"n_steps\*num_envs must be at least 2"):
         resolve(cls, RunConfig(algo="sb3_ppo"), [{"n_steps": 1, "num_envs": 1}], run.env, "paper")
