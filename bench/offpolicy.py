@@ -27,14 +27,12 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from train.offpolicy import CPU_SCALE
-
 ENV = "WidowxReach-Random-v0"
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
 TARGETS = {"success_20mm": 0.95, "success_5mm": 0.8}
 CURVE_KEYS = ("success_50mm", "success_20mm", "success_5mm")
-CPU = {**CPU_SCALE, "iterations_per_chunk": 125}
-"""The CPU scale of the learning tests, 2,000 env steps a chunk: ``--cpu``."""
+CPU = {"platform": "cpu", "iterations_per_chunk": 125}
+"""``--cpu``: the CPU profile (``train.platform.CPU_PROFILE``), 2,000 env steps a chunk."""
 TINY = dict(
     num_envs=8,
     batch_size=32,
@@ -49,7 +47,7 @@ def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", type=Path, required=True, help="directory for results.json/.md")
     p.add_argument("--tiny", action="store_true", help="CPU, tiny sizes: checks it runs")
-    p.add_argument("--cpu", action="store_true", help="CPU, the learning tests' scale")
+    p.add_argument("--cpu", action="store_true", help="CPU, the CPU profile (train/platform.py)")
     p.add_argument("--algos", nargs="+", choices=ALGOS, default=list(ALGOS))
     p.add_argument("--chunks", type=int, default=5, help="timed chunks per throughput case")
     p.add_argument("--time-limit", type=float, default=300.0, help="s per time-to-success run")

@@ -15,7 +15,8 @@ from train.common import flatten_obs, make_env
 from train.config import RunConfig, resolve
 from train.export import export_policy
 from train.networks import MLP
-from train.offpolicy import CPU_SCALE, OffPolicy, make_losses, polyak, squashed_gaussian
+from train.offpolicy import OffPolicy, make_losses, polyak, squashed_gaussian
+from train.platform import OFF_POLICY_CPU
 
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
@@ -237,7 +238,7 @@ LEARN = {
     "td3_her": (ENV2, "dict", DETERMINISTIC, 1500, "success_50mm", 0.5),
 }
 SMALL = dict(
-    **CPU_SCALE,
+    **OFF_POLICY_CPU,
     gamma=0.95,
     reward_scale=10.0,
     actor_lr=1e-3,

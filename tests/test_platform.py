@@ -3,13 +3,15 @@ announced in the first line of ``mjx-reach train`` and recorded in the run confi
 
 from __future__ import annotations
 
+import dataclasses
+
+import bench_scripts
 import jax
 import pytest
 
 from train import cli, platform, runner
 from train.algos import trainer_class
-from train.config import HPARAMS_DIR, RunConfig, load_yaml, resolve
-from train.offpolicy import CPU_SCALE, OffPolicyConfig
+from train.config import ConfigError, RunConfig, resolve, sections
 
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 
@@ -40,21 +42,53 @@ def test_auto_follows_the_jax_backend(detected, backend, expected):
     assert run.platform == expected  # the resolved value is what config.yaml records
 
 
-@pytest.mark.parametrize("algo", ["sac", "td3", "ddpg", "sac_her", "td3_her"])
+@pytest.mark.parametrize("algo", sorted(platform.CPU_PROFILE))
 @pytest.mark.parametrize("env", [ENV1, ENV2])
-def test_off_policy_cpu_profile_is_the_cpu_scale(algo, env):
+def test_the_cpu_profile_applies_on_the_cpu_alone(algo, env):
     cpu_run, cpu = _resolve(algo, env, "cpu")
     gpu_run, gpu = _resolve(algo, env, "gpu")
-    assert isinstance(cpu, OffPolicyConfig)
-    tuned = load_yaml(HPARAMS_DIR / f"{algo}.yaml")[platform.CPU_SECTION].get(env, {})
-    for key, value in CPU_SCALE.items():  # an env's own cpu entry may retune a size, never up
-        expected = tuned.get(key, value)
-        assert getattr(cpu, key) == (tuple(expected) if isinstance(expected, list) else expected)
-    assert max(cpu.hidden) < max(gpu.hidden) and cpu.num_envs < gpu.num_envs
-    assert gpu.num_envs == 1024 and gpu.hidden == (256, 256)
-    assert cpu_run.total_steps < gpu_run.total_steps
+    profile = platform.cpu_settings(algo, env)
+    assert profile["num_envs"] < gpu.num_envs and profile["total_steps"] < gpu_run.total_steps
+    for key, value in profile.items():
+        assert getattr(cpu_run if key == "total_steps" else cpu, key) == value
+    unscaled = [f.name for f in dataclasses.fields(cpu) if f.name not in profile]
+    assert {k: getattr(cpu, k) for k in unscaled} == {k: getattr(gpu, k) for k in unscaled}
     assert (cpu_run.platform, gpu_run.platform) == ("cpu", "gpu")
-    assert cpu.gamma == gpu.gamma  # the profile changes scale, not the algorithm's settings
+
+
+def test_an_algorithm_without_a_profile_keeps_its_bundled_settings():
+    assert "ppo" not in platform.CPU_PROFILE and platform.cpu_settings("ppo", ENV1) == {}
+    assert _resolve("ppo", ENV1, "cpu")[1] == _resolve("ppo", ENV1, "gpu")[1]
+    assert "CPU-sized already" in platform.banner("cpu", "auto", "ppo")
+
+
+@pytest.fixture
+def tiny_profile(monkeypatch):
+    """SAC's CPU profile replaced by sizes found nowhere else (4 envs, 8x8, 1234 steps)."""
+    entry = {"default": {"num_envs": 4, "hidden": (8, 8)}, ENV2: {"total_steps": 1234}}
+    monkeypatch.setitem(platform.CPU_PROFILE, "sac", entry)
+
+
+def test_training_and_the_cpu_bench_read_the_one_profile(tiny_profile):
+    run, cfg = _resolve("sac", ENV2, "cpu")
+    assert (cfg.num_envs, cfg.hidden, run.total_steps) == (4, (8, 8), 1234)
+    bench = bench_scripts.load("offpolicy")
+    trainer, bench_run = bench.make_trainer("sac", bench.CPU)
+    assert (trainer.cfg.num_envs, trainer.cfg.hidden, bench_run.total_steps) == (4, (8, 8), 1234)
+    assert trainer.cfg.iterations_per_chunk == bench.CPU["iterations_per_chunk"]
+
+
+def test_a_bad_profile_key_names_the_profile(monkeypatch):
+    monkeypatch.setitem(platform.CPU_PROFILE, "sac", {"default": {"num_env": 4}})
+    with pytest.raises(ConfigError, match=r"num_env.*the CPU profile \(train/platform.py\)"):
+        _resolve("sac", ENV1, "cpu")
+
+
+def test_a_hyperparameter_file_has_no_cpu_section():
+    """The CPU sizes live in the profile alone: a ``cpu`` section is refused, not ignored."""
+    data = {"default": {"gamma": 0.9}, "cpu": {"default": {"num_envs": 4}}}
+    with pytest.raises(ConfigError, match="'cpu'"):
+        sections(data, ENV1, "goal")
 
 
 class _Stop(BaseException):  # passes through main, which turns any Exception into exit 70
@@ -76,5 +110,5 @@ def test_train_announces_its_platform_first(capsys, monkeypatch, detected, tmp_p
         cli.main(args + (["--platform", flag] if flag else []))
     first = capsys.readouterr().out.splitlines()[0]
     assert first.startswith(f"platform: {shown}")
-    expected = 1024 if flag == "gpu" else CPU_SCALE["num_envs"]
+    expected = 1024 if flag == "gpu" else platform.cpu_settings("sac", ENV1)["num_envs"]
     assert seen["cfg"].num_envs == expected and seen["run"].platform == (flag or "cpu")

@@ -9,7 +9,6 @@ from pathlib import Path
 from mjx_reach.errors import io_error_line, is_bad_input
 from train import platform
 from train.config import (
-    HPARAMS_DIR,
     ConfigError,
     RunConfig,
     load_yaml,
@@ -17,7 +16,6 @@ from train.config import (
     resolve,
     sections,
 )
-from train.platform import CPU_SECTION
 from train.rundir import check_name, ensure_free, run_path
 from train.study import add_study_parser, cmd_study
 from train.tune import add_tune_parser, cmd_tune
@@ -138,9 +136,7 @@ def cmd_train(args) -> int:
     run, algo_cfg = resolve(algo.config_class(), RunConfig(algo_name, env), overrides, env, obs)
     if not run.run:
         run = RunConfig(**{**run.to_dict(), "run": default_run_name(run)})
-    bundled = HPARAMS_DIR / f"{run.algo}.yaml"
-    cpu_file = bundled.name if bundled.is_file() and load_yaml(bundled).get(CPU_SECTION) else None
-    print(platform.banner(run.platform, args.platform or "auto", run.algo, cpu_file))
+    print(platform.banner(run.platform, args.platform or "auto", run.algo))
     summary = train(run, algo_cfg, overwrite=args.overwrite, quiet=args.quiet)
     return _report(summary, Path(run.runs_dir) / run.run)
 

@@ -415,13 +415,12 @@ def load_yaml(path: Path, what: str = "hyperparameter file") -> dict:
 def sections(data: dict, env: str, obs: str, where: str = "the hyperparameter file") -> dict:
     """Merge the ``default``, ``<env>`` and ``<env>/<obs>`` sections of an RL-Zoo-style file.
 
-    A file with none of these sections is taken as one flat section. A ``cpu`` section (same
-    layout) holds the CPU profile (``train.platform``) and is not merged here.
+    A file with none of these sections is taken as one flat section.
     """
     keyed = {"default", env, f"{env}/{obs}"} | set(ENVS) | {k for k in data if "/" in str(k)}
     if not any(k in keyed for k in data):
         return dict(data)
-    names = ["default", platform.CPU_SECTION, *ENVS]
+    names = ["default", *ENVS]
     names += [f"{e}/{o}" for e in ENVS for o in OBS_LAYOUTS]
     for key in data:
         if key not in names:
@@ -463,7 +462,7 @@ def resolve(
     ``overrides`` (dicts, or ``(where, dict)`` layers whose source errors then name).
 
     On the CPU platform (``run.platform``, or a layer's ``platform`` key; ``auto`` detects it)
-    the bundled file's ``cpu`` section applies after its other sections.
+    the algorithm's CPU profile (``train.platform.CPU_PROFILE``) applies after the bundled file.
     """
     layers = [
         o if isinstance(o, tuple) else (f"override layer {i + 1}", o)
@@ -489,12 +488,8 @@ def resolve(
     label = f"train/hparams/{bundled.name}"
     data = load_yaml(bundled) if bundled.exists() else {}
     first = [(label, sections(data, env_name, obs, label))] if data else []
-    if resolved_platform == "cpu" and data.get(platform.CPU_SECTION):
-        cpu_label = f"{label} ({platform.CPU_SECTION} section)"
-        cpu = data[platform.CPU_SECTION]
-        if not isinstance(cpu, dict):
-            raise ConfigError(f"section 'cpu' in {label} must be a mapping of keys to values")
-        first.append((cpu_label, sections(cpu, env_name, obs, cpu_label)))
+    if resolved_platform == "cpu" and platform.cpu_settings(run.algo, env_name):
+        first.append((platform.PROFILE_SOURCE, platform.cpu_settings(run.algo, env_name)))
     algo_cfg = algo_config_cls()
     origin: dict = {}
     for where, values in first + layers:

@@ -95,19 +95,6 @@ class OffPolicyConfig(AlgoConfig):
         return self.num_envs * self.collect_steps
 
 
-CPU_SCALE = dict(
-    num_envs=16,
-    collect_steps=1,
-    grad_steps=4,
-    batch_size=256,
-    buffer_size=50_000,
-    learning_starts=1000,
-    hidden=(64, 64),
-)
-"""Overrides that scale the bundled (GPU) settings down to a 2-core CPU: 16 envs, 4 gradient
-steps per env-step batch; the learning tests and the CPU benchmarks use them."""
-
-
 @dataclass
 class SACConfig(OffPolicyConfig):
     """SAC defaults: twin critics, automatic entropy tuning."""

@@ -1,17 +1,72 @@
 """The platform profile: which scale of bundled settings a run gets.
 
-The bundled hyperparameters are sized for a GPU (thousands of parallel envs, large batches).
-On a machine without an accelerator they would run for hours, so on the CPU platform each
-bundled ``train/hparams/<algo>.yaml`` file's ``cpu`` section (same ``default`` / ``<env>``
-layout) applies on top: fewer envs, smaller networks, a step budget that learns in minutes.
-``auto`` (the default) picks ``cpu`` when JAX finds no GPU or TPU; ``--platform cpu|gpu``
-forces either; the chosen one is recorded in the run's ``config.yaml``.
+The bundled hyperparameters (``train/hparams/<algo>.yaml``) are sized for a GPU (thousands of
+parallel envs, large batches). On a machine without an accelerator they would run for hours, so
+on the CPU platform ``CPU_PROFILE`` applies on top of them: fewer envs, smaller networks, a step
+budget that learns in minutes. It is the one home of the CPU sizes: ``train.config.resolve``
+(training, tuning), the learning tests and the CPU benchmarks read it from here. ``auto`` (the
+default) picks ``cpu`` when JAX finds no GPU or TPU; ``--platform cpu|gpu`` forces either; the
+chosen one is recorded in the run's ``config.yaml``.
 """
 
 from __future__ import annotations
 
 PLATFORMS = ("auto", "cpu", "gpu")
-CPU_SECTION = "cpu"
+ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
+
+OFF_POLICY_CPU = dict(
+    num_envs=16,
+    collect_steps=1,
+    grad_steps=4,
+    iterations_per_chunk=250,
+    batch_size=256,
+    buffer_size=50_000,
+    learning_starts=1000,
+    hidden=(64, 64),
+)
+"""The off-policy agents' CPU sizes: 16 envs, 4 gradient steps of batch 256 per env-step batch,
+64x64 networks, 4,000 env steps a chunk."""
+
+CPU_PROFILE: dict[str, dict[str, dict]] = {
+    "sac": {
+        "default": OFF_POLICY_CPU,
+        ENV1: {"total_steps": 60_000},
+        ENV2: {"total_steps": 300_000},
+    },
+    "td3": {
+        "default": OFF_POLICY_CPU,
+        ENV1: {"total_steps": 60_000},
+        ENV2: {"total_steps": 500_000},  # 300k: SR@50 0.89; 500k: 0.91 (2-core CPU, 285 s)
+    },
+    "ddpg": {
+        "default": OFF_POLICY_CPU,
+        ENV1: {"total_steps": 60_000},
+        # 128x128: SR@50 0.88 -> 0.90 / 0.91 (seeds 0 / 1), SR@5 0.08 -> 0.38
+        ENV2: {"total_steps": 300_000, "hidden": (128, 128)},
+    },
+    "sac_her": {
+        "default": OFF_POLICY_CPU,
+        ENV1: {"total_steps": 60_000},
+        ENV2: {"total_steps": 300_000},
+    },
+    "td3_her": {
+        "default": OFF_POLICY_CPU,
+        ENV1: {"total_steps": 60_000},
+        ENV2: {"total_steps": 300_000},
+    },
+}
+"""Per algorithm, the ``default`` and per-env overrides of its bundled settings on the CPU
+platform; an algorithm without an entry (PPO, A2C, TRPO, ACKTR, the SB3 ones) is CPU-sized
+already."""
+
+PROFILE_SOURCE = "the CPU profile (train/platform.py)"
+"""How errors and the banner name ``CPU_PROFILE``."""
+
+
+def cpu_settings(algo: str, env: str) -> dict:
+    """The CPU profile's overrides of ``algo``'s bundled settings on ``env`` (empty if none)."""
+    entry = CPU_PROFILE.get(algo, {})
+    return {**entry.get("default", {}), **entry.get(env, {})}
 
 
 def detect() -> str:
@@ -26,14 +81,13 @@ def resolve(choice: str) -> str:
     return detect() if choice == "auto" else choice
 
 
-def banner(chosen: str, requested: str, algo: str, cpu_file: str | None) -> str:
-    """The first line a training run prints: its platform profile and how to change it
-    (``cpu_file``: the bundled hyperparameter file's name when it has a ``cpu`` section)."""
+def banner(chosen: str, requested: str, algo: str) -> str:
+    """The first line a training run prints: its platform profile and how to change it."""
     how = "detected" if requested == "auto" else "forced by --platform"
     if chosen == "gpu":
         return f"platform: gpu ({how}): bundled settings at GPU scale; --platform cpu for CPU scale"
-    if cpu_file:
-        scale = f"{algo}'s bundled settings at CPU scale (the {CPU_SECTION} section of {cpu_file})"
+    if algo in CPU_PROFILE:
+        scale = f"{algo}'s bundled settings at CPU scale ({PROFILE_SOURCE})"
     else:
         scale = f"{algo}'s bundled settings are CPU-sized already"
     return f"platform: cpu ({how}): {scale}; --platform gpu for the GPU scale"

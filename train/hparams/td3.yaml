@@ -38,20 +38,5 @@ WidowxReach-Random-v0:
   obs: goal
   total_steps: 5000000
 
-# CPU profile (train.platform; applied on a machine without a GPU, or with --platform cpu): the
-# CPU_SCALE of train/offpolicy.py (16 envs, 4 gradient steps of batch 256 per env-step batch,
-# 64x64) and step budgets that learn within minutes on 2 cores.
-cpu:
-  default:
-    num_envs: 16
-    collect_steps: 1
-    grad_steps: 4
-    iterations_per_chunk: 250
-    batch_size: 256
-    buffer_size: 50000
-    learning_starts: 1000
-    hidden: [64, 64]
-  WidowxReach-Fixed-v0:
-    total_steps: 60000
-  WidowxReach-Random-v0:
-    total_steps: 500000  # 300k: SR@50 0.89; 500k: 0.91 (2-core CPU, 285 s)
+# On a machine without a GPU (or with --platform cpu) train/platform.py's CPU_PROFILE
+# applies on top: the CPU sizes and step budgets.
