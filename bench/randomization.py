@@ -20,21 +20,16 @@ from pathlib import Path
 
 import jax
 
-SENSORS = {
-    "quantize": True,
-    "latency": 2,
-    "obs_noise": 0.003,
-    "joint_offset": 0.01,
-    "backlash": 0.005,
-}
-PHYSICS = {
-    "rand_kp": 0.2,
-    "rand_kv": 0.2,
-    "rand_friction": 0.02,
-    "rand_armature": 0.2,
-    "rand_mass": 0.2,
-}
-CASES = {"nominal": {}, "sensors": SENSORS, "full": {**SENSORS, **PHYSICS}}
+
+def cases() -> dict[str, dict]:
+    """The measured env options: ``sensors`` and ``full`` are the robustness table's presets
+    (``eval.robustness.PRESET``, plus ``PHYSICS_PRESET``), imported after ``--tiny`` picks
+    the CPU."""
+    from eval.robustness import PHYSICS_PRESET, PRESET
+
+    return {"nominal": {}, "sensors": PRESET, "full": {**PRESET, **PHYSICS_PRESET}}
+
+
 TARGET = 0.15
 
 
@@ -88,7 +83,7 @@ def main() -> None:
     results = []
     for n in args.sizes:
         row = {"envs": n, "device": jax.devices()[0].device_kind}
-        for name, options in CASES.items():
+        for name, options in cases().items():
             m = measure(options, n, args.steps, args.reps)
             row[f"{name}_steps_per_s"] = m["steps_per_s"]
             row[f"{name}_compile_s"] = m["compile_s"]

@@ -12,17 +12,53 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from hardware.kinematics import end_effector
 
-LAYOUTS = ("paper", "goal", "goal_base", "dict")
-SIZES = {"paper": 9, "goal": 15, "goal_base": 15, "dict": 15}
+MEMBERS = {
+    "end_effector": 3,  # x_e, y_e, z_e (m)
+    "joints": 6,  # θ1..θ5 (rad), gripper opening (m)
+    "goal": 3,  # goal xyz (m)
+    "offset": 3,  # end effector − goal (m)
+    "base_goal": 3,  # the goal in the base's frame
+    "base_offset": 3,  # end effector − goal in the base's frame
+}
+"""Every vector an observation is made of, and its size."""
+PAPER = ("end_effector", "joints")
+LAYOUTS: dict[str, tuple[str, ...] | dict[str, tuple[str, ...]]] = {
+    "paper": PAPER,
+    "goal": (*PAPER, "goal", "offset"),
+    "goal_base": (*PAPER, "base_goal", "base_offset"),
+    "dict": {"achieved_goal": ("end_effector",), "desired_goal": ("goal",), "observation": PAPER},
+}
+"""Each layout's members in order (``dict``: each key's members); the one definition that the
+robot PC, the JAX env and the Gymnasium forms build and size observations from."""
 
 
 def check_layout(layout: str) -> None:
-    if layout not in LAYOUTS:
-        raise ValueError(f"unknown observation layout {layout!r}; choose one of {LAYOUTS}")
+    if not isinstance(layout, str) or layout not in LAYOUTS:
+        raise ValueError(f"unknown observation layout {layout!r}; choose one of {tuple(LAYOUTS)}")
+
+
+def member_sizes(layout: str) -> int | dict[str, int]:
+    """A layout's size, or for ``dict`` each key's size."""
+    check_layout(layout)
+    spec = LAYOUTS[layout]
+    if isinstance(spec, dict):
+        return {key: sum(MEMBERS[m] for m in names) for key, names in spec.items()}
+    return sum(MEMBERS[m] for m in spec)
+
+
+def _flat_size(layout: str) -> int:
+    size = member_sizes(layout)
+    return sum(size.values()) if isinstance(size, dict) else size
+
+
+SIZES = {layout: _flat_size(layout) for layout in LAYOUTS}
+"""Each layout's length as a policy reads it (``dict`` flattened)."""
 
 
 def base_frame(theta1, xp=np):
@@ -38,15 +74,25 @@ def base_frame(theta1, xp=np):
 
 def assemble(layout: str, ee, joints, goal, xp=np):
     """A layout's observation from end effector, six joint values and goal (NumPy or JAX)."""
-    paper = xp.concatenate([ee, joints], axis=-1)
-    if layout == "paper":
-        return paper
-    if layout == "goal":
-        return xp.concatenate([paper, goal, ee - goal], axis=-1)
-    if layout == "goal_base":
-        turn = base_frame(joints[..., :1], xp)
-        return xp.concatenate([paper, turn(goal), turn(ee - goal)], axis=-1)
-    return {"observation": paper, "achieved_goal": ee, "desired_goal": goal}
+    turn = functools.cache(lambda: base_frame(joints[..., :1], xp))
+    members = {
+        "end_effector": lambda: ee,
+        "joints": lambda: joints,
+        "goal": lambda: goal,
+        "offset": lambda: ee - goal,
+        "base_goal": lambda: turn()(goal),
+        "base_offset": lambda: turn()(ee - goal),
+    }
+
+    def join(names):
+        if len(names) == 1:
+            return members[names[0]]()
+        return xp.concatenate([members[name]() for name in names], axis=-1)
+
+    spec = LAYOUTS[layout]
+    if isinstance(spec, dict):
+        return {key: join(names) for key, names in spec.items()}
+    return join(spec)
 
 
 def build(layout: str, joints: np.ndarray, goal: np.ndarray, ee: np.ndarray | None = None):

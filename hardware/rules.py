@@ -1,16 +1,20 @@
 """The task's command rules, written once for NumPy and JAX (``xp=numpy`` or ``jax.numpy``).
 
 * an action in [-1, 1] moves each joint target by at most its per-step bound (times the env's
-  action scale), and targets stay inside the joint-target limits (``next_targets``);
+  action scale, ``step``), and targets stay inside the joint-target limits;
 * a target whose end effector leaves the workspace box is refused (``in_box``);
 * joints live on the servos' tick grid, ``base + k * size`` (``tick_grid``, ``quantize``).
 
-``mjx_reach.task`` calls these with ``jax.numpy`` inside the jitted env, ``hardware.safety`` and
-``hardware.driver`` with NumPy on the robot PC, so simulator and arm share one definition
-(``tests/test_hardware_rules.py`` pins the two array modules together).
+``apply_action`` is the action rule, the one function the JAX env (with
+``jax.numpy`` inside the jitted step), the Gymnasium forms and ``hardware.safety.Safety`` (NumPy,
+on the robot PC) call, so simulator and arm share one definition (``tests/test_hardware_rules.py``
+pins the two array modules and the three callers together).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -22,14 +26,60 @@ def step(targets, action, bounds, scale=1.0):
     return targets + action * (bounds * scale)
 
 
-def next_targets(targets, action, bounds, low, high, scale=1.0, xp=np):
-    """Targets after an action: the action clipped to [-1, 1], the targets to [low, high]."""
-    return xp.clip(step(targets, xp.clip(action, -1.0, 1.0), bounds, scale), low, high)
-
-
 def in_box(points, low, high, xp=np):
     """Whether points (..., 3) lie inside the box [low, high] (both faces included)."""
     return xp.all((points >= low) & (points <= high), axis=-1)
+
+
+class Limits(NamedTuple):
+    """What a command may do: per-step bounds, joint-target limits and the workspace box."""
+
+    bounds: Any
+    low: Any
+    high: Any
+    workspace_low: Any
+    workspace_high: Any
+
+
+class Move(NamedTuple):
+    """An action's outcome: the next targets and what the rule did on the way."""
+
+    target: Any  # ``proposal`` if accepted, else the previous targets
+    proposal: Any  # the targets the action asked for after clipping (and ``snap``)
+    accepted: Any  # the proposal's end effector lies inside the workspace box
+
+
+def apply_action(
+    targets,
+    action,
+    limits: Limits,
+    end_effector: Callable,
+    scale=1.0,
+    xp=np,
+    *,
+    snap: Callable | None = None,
+    clip_action: bool = True,
+    clip_targets: bool = True,
+    check_workspace: bool = True,
+) -> Move:
+    """The action rule: ``targets`` moved by ``action`` (in [-1, 1], times the per-step bounds and
+    ``scale``), clipped to the target limits, then refused (the previous targets kept) when
+    ``end_effector`` of the proposal leaves the workspace box.
+
+    ``snap`` (the robot PC's tick rounding) acts on the proposal before the workspace check;
+    the three switches exist for the robot config alone (the simulators keep every rule on).
+    """
+    proposal = step(
+        targets, xp.clip(action, -1.0, 1.0) if clip_action else action, limits.bounds, scale
+    )
+    if clip_targets:
+        proposal = xp.clip(proposal, limits.low, limits.high)
+    if snap is not None:
+        proposal = snap(proposal)
+    if not check_workspace:
+        return Move(proposal, proposal, xp.ones(proposal.shape[:-1], bool))
+    accepted = in_box(end_effector(proposal), limits.workspace_low, limits.workspace_high, xp)
+    return Move(xp.where(accepted[..., None], proposal, targets), proposal, accepted)
 
 
 def tick_grid(

@@ -38,23 +38,26 @@ class Command:
     rejected: bool  # the workspace rule kept the previous targets
 
 
+LIMIT_FIELDS = ("action_bounds", "target_low", "target_high", "workspace_low", "workspace_high")
+"""The robot config's fields that make ``hardware.rules.Limits``, in its order."""
+
+
 class Safety:
     """Turns (current targets, policy action in [-1, 1]) into a safe next target."""
 
     def __init__(self, config: RobotConfig, ticks=None):
         self.config = config
         self.ticks = ticks
-        self.bounds = np.asarray(config.action_bounds, dtype=np.float64)
-        self.low = np.asarray(config.target_low, dtype=np.float64)
-        self.high = np.asarray(config.target_high, dtype=np.float64)
-        self.ws_low = np.asarray(config.workspace_low, dtype=np.float64)
-        self.ws_high = np.asarray(config.workspace_high, dtype=np.float64)
+        self.limits = rules.Limits(
+            *(np.asarray(getattr(config, name), dtype=np.float64) for name in LIMIT_FIELDS)
+        )
 
     def inside(self, ee: np.ndarray) -> bool:
-        return bool(rules.in_box(ee, self.ws_low, self.ws_high))
+        return bool(rules.in_box(ee, self.limits.workspace_low, self.limits.workspace_high))
 
     def command(self, target: np.ndarray, action: np.ndarray, scale: float = 1.0) -> Command:
-        """Next targets from ``target`` (a previously sent, safe command) and ``action``.
+        """Next targets from ``target`` (a previously sent, safe command) and ``action``:
+        ``hardware.rules.apply_action``, the simulators' rule, on the quantized targets.
 
         ``scale`` is the env's action scale (<= 1) the policy was trained with.
         """
@@ -62,29 +65,38 @@ class Safety:
         target = np.asarray(target, dtype=np.float64)
         raw = np.asarray(action, dtype=np.float64)
         raw = np.nan_to_num(raw, nan=0.0, posinf=1e9, neginf=-1e9)
-        a = np.clip(raw, -1.0, 1.0) if c.clip_actions else raw
-        proposal = rules.step(target, a, self.bounds, scale)
-        if c.clip_joints:
-            proposal = np.clip(proposal, self.low, self.high)
-        if self.ticks is not None:
+
+        def snap(proposal):
             proposal = self.ticks.quantize(proposal)
             if c.clip_actions:  # rounding may add half a tick: step back one tick toward target
                 step = proposal - target
-                over = np.abs(step) > self.bounds * scale + 1e-12
+                over = np.abs(step) > self.limits.bounds * scale + 1e-12
                 back = np.sign(step) * self.ticks.resolution
                 proposal = np.where(over, proposal - back, proposal)
-        wanted = rules.step(target, raw, self.bounds, scale)
-        clipped = bool(np.any(np.abs(proposal - wanted) > 1e-9))
-        if c.check_workspace and not self.inside(end_effector(proposal)):
-            return Command(target, clipped, True)
-        return Command(proposal, clipped, False)
+            return proposal
+
+        move = rules.apply_action(
+            target,
+            raw,
+            self.limits,
+            end_effector,
+            scale,
+            snap=None if self.ticks is None else snap,
+            clip_action=c.clip_actions,
+            clip_targets=c.clip_joints,
+            check_workspace=c.check_workspace,
+        )
+        wanted = rules.step(target, raw, self.limits.bounds, scale)
+        clipped = bool(np.any(np.abs(move.proposal - wanted) > 1e-9))
+        return Command(move.target, clipped, not bool(move.accepted))
 
     def check_pose(self, pose) -> np.ndarray:
         """The quantized ``pose`` if it is inside the joint limits and the workspace."""
         pose = np.asarray(pose, dtype=np.float64)
         if self.ticks is not None:
             pose = self.ticks.quantize(pose)
-        if np.any(pose < self.low - 1e-12) or np.any(pose > self.high + 1e-12):
+        low, high = self.limits.low, self.limits.high
+        if np.any(pose < low - 1e-12) or np.any(pose > high + 1e-12):
             raise SafetyError(f"pose {pose.round(4)} lies outside the joint-target limits")
         ee = end_effector(pose)
         if self.config.check_workspace and not self.inside(ee):

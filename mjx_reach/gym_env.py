@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from hardware import widowx
+from hardware import observation, widowx
 from hardware.kinematics import end_effector
 from mjx_reach import task
 from mjx_reach.errors import ConfigError, did_you_mean
@@ -211,19 +211,23 @@ def _box(low, high) -> spaces.Box:
 
 
 def observation_space(layout: str) -> spaces.Space:
-    """Bounded spaces: positions within ``POSITION_BOUND``, joints within their physical range."""
-    pos = [POSITION_BOUND] * 3
-    neg = [-POSITION_BOUND] * 3
-    joints_low = [-np.pi] * 5 + [-0.01]
-    joints_high = [np.pi] * 5 + [0.04]
-    paper = _box(neg + joints_low, pos + joints_high)
-    if layout == "paper":
-        return paper
-    if layout in ("goal", "goal_base"):
-        return _box([*paper.low, *neg, *neg], [*paper.high, *pos, *pos])
-    return spaces.Dict(
-        {"observation": paper, "achieved_goal": _box(neg, pos), "desired_goal": _box(neg, pos)}
-    )
+    """Bounded spaces from the layout's members (``hardware.observation.LAYOUTS``): positions
+    within ``POSITION_BOUND``, joints within their physical range."""
+
+    def bounds(name: str) -> tuple[list, list]:
+        if name == "joints":
+            return [-np.pi] * 5 + [-0.01], [np.pi] * 5 + [0.04]
+        size = observation.MEMBERS[name]
+        return [-POSITION_BOUND] * size, [POSITION_BOUND] * size
+
+    def box(names) -> spaces.Box:
+        low, high = zip(*(bounds(name) for name in names), strict=True)
+        return _box(sum(low, []), sum(high, []))
+
+    spec = observation.LAYOUTS[layout]
+    if isinstance(spec, dict):
+        return spaces.Dict({key: box(names) for key, names in spec.items()})
+    return box(spec)
 
 
 class WidowxReachEnv(gymnasium.Env):
@@ -294,10 +298,8 @@ class WidowxReachEnv(gymnasium.Env):
         teleport (kinematic) or one control step of physics (position)."""
         cfg = self.config
         action = np.asarray(action, dtype=np.float32)
-        target = task.next_targets(self._target, action, np, cfg.action_scale)
-        accepted = bool(task.in_workspace(end_effector(target), np))
-        if accepted:
-            self._target = target
+        move = task.apply_action(self._target, action, end_effector, np, cfg.action_scale)
+        self._target, accepted = move.target, bool(move.accepted)
         if cfg.dynamics == "position":
             self.sim.track(self._target)
         else:

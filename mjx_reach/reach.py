@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 from flax import struct
 
-from hardware import widowx
+from hardware import observation, widowx
 from mjx_reach import task
 from mjx_reach.errors import ConfigError
 from mjx_reach.model import chain, load_model, obstacle_model
@@ -101,10 +101,10 @@ class ReachEnv:
 
     @property
     def observation_size(self) -> int | dict[str, int]:
-        if self.config.obs == "dict":
-            return {"observation": 9, "achieved_goal": 3, "desired_goal": 3}
-        extra = 6 if self.config.orientation else 0  # approach axis and target axis
-        return (9 if self.config.obs == "paper" else 15) + extra
+        size = observation.member_sizes(self.config.obs)
+        if isinstance(size, dict):
+            return size
+        return size + (6 if self.config.orientation else 0)  # approach axis and target axis
 
     @property
     def info_keys(self) -> tuple[str, ...]:
@@ -316,9 +316,10 @@ class ReachEnv:
         if cfg.latency:  # the action of ``latency`` steps ago reaches the servos now
             recent = jnp.concatenate([action[None], dr["queue"]])
             applied, dr["queue"] = recent[dr["latency"]], recent[:-1]
-        target = task.next_targets(prev_target, applied, jnp, cfg.action_scale)
-        accepted = task.in_workspace(self._chain.end_effector(target), jnp)
-        target = jnp.where(accepted, target, prev_target)
+        move = task.apply_action(
+            prev_target, applied, self._chain.end_effector, jnp, cfg.action_scale
+        )
+        target, accepted = move.target, move.accepted
         drive = target
         if cfg.backlash:  # the joints follow the command only once it leaves the dead band
             half = dr["backlash"] / 2

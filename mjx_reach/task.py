@@ -14,7 +14,7 @@ import numpy as np
 from hardware import rules, widowx
 from hardware.config import RobotConfig
 from hardware.metrics import threshold_key
-from hardware.observation import assemble
+from hardware.observation import LAYOUTS, assemble
 from mjx_reach.errors import ConfigError, did_you_mean
 
 ACTION_BOUNDS = np.asarray(widowx.ACTION_BOUNDS, dtype=np.float32)
@@ -28,7 +28,8 @@ FIXED_GOAL = np.asarray(widowx.FIXED_GOAL, dtype=np.float32)
 RESET_POSE = np.asarray(widowx.RESET_POSE, dtype=np.float32)
 THRESHOLDS = widowx.SUCCESS_THRESHOLDS
 
-OBS_LAYOUTS = ("paper", "goal", "goal_base", "dict")
+OBS_LAYOUTS = tuple(LAYOUTS)
+"""The observation layouts (their one definition: ``hardware.observation.LAYOUTS``)."""
 REWARDS = (
     "dense",
     "distance",
@@ -216,16 +217,14 @@ class ReachConfig:
         return replace(self, **{name: getattr(defaults, name) for name in RANDOMIZATION})
 
 
-def next_targets(targets, action, xp, action_scale: float = 1.0):
-    """Joint targets after a policy action in [-1, 1] (``hardware.rules.next_targets``)."""
-    return rules.next_targets(
-        targets, action, ACTION_BOUNDS, TARGET_LOW, TARGET_HIGH, action_scale, xp
-    )
+LIMITS = rules.Limits(ACTION_BOUNDS, TARGET_LOW, TARGET_HIGH, WORKSPACE_LOW, WORKSPACE_HIGH)
+"""The robot's default limits (``hardware.widowx``), in the env's float32."""
 
 
-def in_workspace(ee, xp):
-    """Whether end-effector positions lie inside the workspace box (``hardware.rules``)."""
-    return rules.in_box(ee, WORKSPACE_LOW, WORKSPACE_HIGH, xp)
+def apply_action(targets, action, end_effector, xp, action_scale: float = 1.0) -> rules.Move:
+    """The action rule (``hardware.rules.apply_action``) with the task's limits: the next joint
+    targets after a policy action in [-1, 1], refused where ``end_effector`` leaves the box."""
+    return rules.apply_action(targets, action, LIMITS, end_effector, action_scale, xp)
 
 
 def distance(achieved, desired, xp):

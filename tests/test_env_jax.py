@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import mjx_reach
-from hardware import observation, widowx
+from hardware import observation, rules, widowx
 from hardware.kinematics import end_effector
 from hardware.metrics import threshold_key
 from mjx_reach import task
@@ -154,8 +154,7 @@ def test_kinematic_targets_stay_in_limits_and_rejections_hold(batched_env):
         joints, rejected = joints_of(state), np.asarray(state.metrics["rejected"])
         assert np.all(joints >= task.TARGET_LOW) and np.all(joints <= task.TARGET_HIGH)
         np.testing.assert_array_equal(joints, np.asarray(state.info["target"]))
-        candidate = task.next_targets(before, action, np)
-        ee = end_effector(candidate)
+        ee = end_effector(task.apply_action(before, action, end_effector, np).proposal)
         clear = (
             np.min(
                 np.abs(
@@ -165,7 +164,7 @@ def test_kinematic_targets_stay_in_limits_and_rejections_hold(batched_env):
             )
             > 1e-5
         )
-        expected = ~task.in_workspace(ee, np)
+        expected = ~rules.in_box(ee, task.WORKSPACE_LOW, task.WORKSPACE_HIGH)
         np.testing.assert_array_equal((rejected > 0)[clear], expected[clear])
         np.testing.assert_array_equal(joints[rejected > 0], before[rejected > 0])
         rejections += int(rejected.sum())
@@ -203,7 +202,7 @@ def test_position_step_tracked_within_100ms(batched_env):
         np.float32,
     )
     state = step(reset(keys()), actions)
-    target = task.next_targets(task.RESET_POSE, actions, np)
+    target = task.apply_action(task.RESET_POSE, actions, end_effector, np).proposal
     np.testing.assert_array_equal(np.asarray(state.metrics["rejected"]), 0.0)
     error = np.linalg.norm(np.asarray(state.info["ee"]) - end_effector(target), axis=-1)
     assert np.all(error < 1e-3), error

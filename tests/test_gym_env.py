@@ -220,7 +220,7 @@ def test_position_step_tracked_within_100ms(backend):
         obs, _ = env.reset(seed=0)
         np.testing.assert_allclose(obs[:3], RESET_EE, atol=1e-6)
         obs, *_, info = env.step(action)
-        target = task.next_targets(task.RESET_POSE, action, np)
+        target = task.apply_action(task.RESET_POSE, action, end_effector, np).proposal
         assert info["rejected"] == 0.0
         assert np.linalg.norm(obs[:3] - end_effector(target)) < 1e-3
     env.close()
@@ -255,3 +255,47 @@ def test_position_mujoco_and_pybullet_agree():
         ee[backend] = rollout(env, actions)["obs"][:, :3]
         env.close()
     assert np.max(np.linalg.norm(ee["mujoco"] - ee["pybullet"], axis=-1)) < 1e-3
+
+
+@pytest.mark.parametrize("layout", task.OBS_LAYOUTS)
+def test_every_form_builds_and_sizes_a_layout_from_its_one_definition(layout):
+    """The JAX env, the Gymnasium form and the robot PC's ``observation.build`` give the vector
+    that ``hardware.observation.LAYOUTS`` lists for the reset pose, sized by its ``MEMBERS``."""
+    import jax
+
+    from hardware import observation
+
+    q, goal = task.RESET_POSE.astype(np.float64), np.asarray(task.FIXED_GOAL, np.float64)
+    c, s = np.cos(q[0]), np.sin(q[0])
+    to_base = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])  # world -> base turned by θ1
+    values = {"end_effector": RESET_EE, "joints": q, "goal": goal, "offset": RESET_EE - goal}
+    values |= {"base_goal": to_base @ goal, "base_offset": to_base @ (RESET_EE - goal)}
+    spec = observation.LAYOUTS[layout]
+    groups = spec if isinstance(spec, dict) else {"": spec}
+    expected = {k: np.concatenate([values[m] for m in names]) for k, names in groups.items()}
+    for key, names in groups.items():
+        assert expected[key].size == sum(observation.MEMBERS[m] for m in names)
+
+    jax_env = mjx_reach.make("WidowxReach-Fixed-v0", obs=layout)
+    gym_env = make_env("WidowxReach-Fixed-v0", obs=layout)
+    built = {
+        "jax": jax_env.reset(jax.random.PRNGKey(0)).obs,
+        "gym": gym_env.reset(seed=0)[0],
+        "robot PC": observation.build(layout, q, goal),
+    }
+    for form, obs in built.items():
+        got = obs if isinstance(obs, dict) else {"": obs}
+        assert sorted(got) == sorted(expected), form
+        for key in expected:
+            np.testing.assert_allclose(np.asarray(got[key]), expected[key], atol=1e-5, err_msg=form)
+    sizes = observation.member_sizes(layout)
+    assert jax_env.observation_size == sizes
+    shapes = (
+        {k: v.shape[0] for k, v in gym_env.observation_space.items()}
+        if isinstance(sizes, dict)
+        else gym_env.observation_space.shape[0]
+    )
+    assert shapes == sizes
+    assert observation.SIZES[layout] == sum(e.size for e in expected.values())
+    assert gym_env.observation_space.contains(built["gym"])
+    gym_env.close()

@@ -8,12 +8,14 @@ from two tiny runs (one trained-for nominal, one for randomised settings).
 
 from __future__ import annotations
 
+import bench_scripts
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import mjx_reach
+from eval import robustness as robustness_module
 from eval.robustness import SETTINGS, robustness, write_robustness
 from mjx_reach import task
 from mjx_reach.wrappers import AutoReset
@@ -260,3 +262,12 @@ def test_robustness_table_from_two_tiny_runs(tmp_path):
     _, md = write_robustness(rows, tmp_path / "report", latency=1)
     text = md.read_text()
     assert "| nominal | no |" in text and "| randomized | yes |" in text and "target" in text
+
+
+def test_the_randomisation_bench_measures_the_robustness_presets(monkeypatch):
+    """``bench/randomization.py`` reads ``eval.robustness``'s presets, not a copy of them."""
+    bench = bench_scripts.load("randomization")
+    monkeypatch.setattr(robustness_module, "PRESET", {"latency": 3})
+    monkeypatch.setattr(robustness_module, "PHYSICS_PRESET", {"rand_kp": 0.1})
+    full = {"latency": 3, "rand_kp": 0.1}
+    assert bench.cases() == {"nominal": {}, "sensors": {"latency": 3}, "full": full}
