@@ -49,7 +49,6 @@ from train.common import init_batch, make_env
 from train.config import (
     RunConfig,
     apply,
-    bundled_hparams,
     bundled_obs,
     load_yaml,
     parse_set,
@@ -63,7 +62,7 @@ from train.config import (
 from train.export import export_policy
 from train.logger import CurveLogger, TrainingProgress
 from train.loop import NonFiniteError
-from train.platform import CPU_SECTION, banner
+from train.platform import banner
 
 PACKAGES = (
     "jax",
@@ -630,9 +629,7 @@ def start_run(
     config, algo_cfg = resolve(config_class(algo), RunConfig(algo, env), overrides, env, obs)
     if not config.run:
         config = RunConfig(**{**config.to_dict(), "run": default_run_name(config)})
-    bundled = bundled_hparams(config.algo)
-    cpu_file = bundled.name if bundled.is_file() and load_yaml(bundled).get(CPU_SECTION) else None
-    print(banner(config.platform, platform or "auto", config.algo, cpu_file))
+    print(banner(config.platform, platform or "auto", config.algo))
     summary = train(config, algo_cfg, overwrite=overwrite, quiet=quiet)
     return summary, Path(config.runs_dir) / config.run
 
