@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,19 +30,60 @@ from hardware.observation import SIZES, flatten
 FORMAT = "mjx-reach-policy"
 FORMAT_VERSION = 1
 
-ACTIVATIONS = {
-    "tanh": np.tanh,
-    "relu": lambda x: np.maximum(x, 0.0),
-    "elu": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
-    "silu": lambda x: x / (1.0 + np.exp(-x)),
-    "swish": lambda x: x / (1.0 + np.exp(-x)),
-    "identity": lambda x: x,
-}
-SQUASHES = {"tanh": np.tanh, "clip": lambda x: np.clip(x, -1.0, 1.0)}
-
 
 class PolicyFileError(ValueError):
     """A policy file that cannot be used here: wrong format, version, env or layout."""
+
+
+@dataclass(frozen=True)
+class Elementwise:
+    """An activation or squash of the policy format: called, its NumPy meaning (the robot's
+    forward pass); ``jax_name`` names the ``jax.nn`` function that computes the same thing,
+    which training's networks and the JAX forward pass of policy files call
+    (``mjx_reach.activations``)."""
+
+    numpy: Callable[[np.ndarray], np.ndarray]
+    jax_name: str
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        return self.numpy(x)
+
+
+def _silu(x):
+    return x / (1.0 + np.exp(-x))
+
+
+ACTIVATIONS = {
+    "tanh": Elementwise(np.tanh, "tanh"),
+    "relu": Elementwise(lambda x: np.maximum(x, 0.0), "relu"),
+    "elu": Elementwise(lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))), "elu"),
+    "silu": Elementwise(_silu, "silu"),
+    "swish": Elementwise(_silu, "silu"),
+    "identity": Elementwise(lambda x: x, "identity"),
+}
+"""The one activation table: every hidden-layer activation a policy file or a trainer config
+may name (docs/reference.md#policy-file)."""
+SQUASHES = {
+    "tanh": Elementwise(np.tanh, "tanh"),
+    "clip": Elementwise(lambda x: np.clip(x, -1.0, 1.0), "hard_tanh"),
+}
+"""The output squashes to [-1, 1]: ``tanh`` (off-policy actors), ``clip`` (on-policy means)."""
+
+
+def activation(name: str) -> Elementwise:
+    """The activation called ``name``; an unknown name is one error listing the known ones."""
+    return _lookup(ACTIVATIONS, "activation", name)
+
+
+def squash(name: str) -> Elementwise:
+    """The squash called ``name``; an unknown name is one error listing the known ones."""
+    return _lookup(SQUASHES, "squash", name)
+
+
+def _lookup(table: dict, what: str, name: str) -> Elementwise:
+    if name not in table:
+        raise PolicyFileError(f"unknown {what} {name!r}; known: {', '.join(sorted(table))}")
+    return table[name]
 
 
 @dataclass(frozen=True)
@@ -84,11 +127,11 @@ class Policy:
                 f"(layout {self.meta['obs_layout']!r}); build it with hardware.observation"
             )
         x = self.normalize(x)
-        act = ACTIVATIONS[self.meta["activation"]]
+        hidden = activation(self.meta["activation"])
         for kernel, bias in self.layers[:-1]:
-            x = act(x @ kernel + bias)
+            x = hidden(x @ kernel + bias)
         kernel, bias = self.layers[-1]
-        return SQUASHES[self.meta["squash"]](x @ kernel + bias)
+        return squash(self.meta["squash"])(x @ kernel + bias)
 
 
 def save_policy(path, layers, obs_mean, obs_var, meta: dict) -> Path:
@@ -96,11 +139,7 @@ def save_policy(path, layers, obs_mean, obs_var, meta: dict) -> Path:
     missing = {"activation", "squash", "obs_layout", "obs_norm", "env", "algorithm"} - set(meta)
     if missing:
         raise ValueError(f"policy meta lacks {sorted(missing)}")
-    unknown_act = meta["activation"] not in ACTIVATIONS
-    if unknown_act or meta["squash"] not in SQUASHES:
-        raise ValueError(
-            f"activation must be one of {sorted(ACTIVATIONS)}, squash of {sorted(SQUASHES)}"
-        )
+    activation(meta["activation"]), squash(meta["squash"])  # known names only
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
     arrays = {}
     for i, (kernel, bias) in enumerate(layers):
@@ -112,8 +151,14 @@ def save_policy(path, layers, obs_mean, obs_var, meta: dict) -> Path:
     arrays["meta"] = np.array(json.dumps(meta, default=_json_default))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "wb") as f:
-        np.savez(f, **arrays)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:  # whole or not at all: a failed write (disk full) leaves the previous file
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 

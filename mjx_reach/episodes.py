@@ -19,6 +19,7 @@ import numpy as np
 
 from hardware.metrics import episode_metrics
 from hardware.policy import Policy
+from mjx_reach.activations import jax_activation, jax_squash
 from mjx_reach.errors import ConfigError
 from mjx_reach.registry import ENVS, env_config
 from mjx_reach.task import ReachConfig
@@ -31,23 +32,13 @@ seeds of a run): training's final eval, ``eval``, ``tune``, ``sb3``, ``render`` 
 PAPER_SIZE = 9
 """Every observation layout starts with the study's 9 values: end effector (3), joints (6)."""
 
-JNP_ACTIVATIONS = {
-    "tanh": jnp.tanh,
-    "relu": jax.nn.relu,
-    "elu": jax.nn.elu,
-    "silu": jax.nn.silu,
-    "swish": jax.nn.silu,
-    "identity": lambda x: x,
-}
-JNP_SQUASHES = {"tanh": jnp.tanh, "clip": lambda x: jnp.clip(x, -1.0, 1.0)}
-
 
 def jax_policy(policy: Policy):
     """``(params, act)``: the policy's weights as jnp arrays and a jnp forward pass that
     computes exactly ``Policy.act`` (normalize, hidden layers, squash) on batched raw obs."""
     meta = policy.meta
-    hidden = JNP_ACTIVATIONS[meta["activation"]]
-    squash = JNP_SQUASHES[meta["squash"]]
+    hidden = jax_activation(meta["activation"])
+    squash = jax_squash(meta["squash"])
     norm = meta["obs_norm"]
     params = {
         "layers": [

@@ -26,7 +26,7 @@ from eval.study import STUDY, study_name
 from hardware.metrics import episode_metrics
 from hardware.observation import flatten
 from hardware.policy import ACTIVATIONS, SQUASHES, PolicyFileError, load_policy, save_policy
-from mjx_reach.episodes import JNP_ACTIVATIONS, JNP_SQUASHES, jax_policy
+from mjx_reach.episodes import jax_policy
 from train import cli
 from train.export import env_settings
 
@@ -149,8 +149,8 @@ def test_study_numbers():
 def test_jax_forward_matches_numpy_policy(tmp_path, layout):
     """Every activation and squash, with and without normalization, eager and jitted, at batch
     sizes that take different matmul kernels, within the float32 error bound of the forward
-    pass (tests/numerics.py); test_numerics.py re-runs it under other XLA reduction orders."""
-    assert set(JNP_ACTIVATIONS) == set(ACTIVATIONS) and set(JNP_SQUASHES) == set(SQUASHES)
+    pass (tests/numerics.py): each name's ``jax.nn`` function in the one table computes its
+    NumPy meaning; test_numerics.py re-runs it under other XLA reduction orders."""
     rng = np.random.default_rng(0)
     size = 9 if layout == "paper" else 15
     obs = (

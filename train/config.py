@@ -18,11 +18,11 @@ from pathlib import Path
 
 import yaml
 
+from hardware.policy import ACTIVATIONS
 from mjx_reach.errors import ConfigError, did_you_mean, shorten, unknown_key
 from mjx_reach.registry import ENVS, env_config
 from mjx_reach.task import OBS_LAYOUTS, ReachConfig
 from train import her, platform
-from train.networks import ACTIVATIONS
 
 HPARAMS_DIR = Path(__file__).resolve().parent / "hparams"
 ENV_OPTION_KEYS = tuple(k for k in ReachConfig.option_names() if k != "obs")

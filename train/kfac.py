@@ -15,14 +15,14 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from train.networks import ACTIVATIONS
+from mjx_reach.activations import jax_activation
 
 
 def forward(layers, x, activation: str, taps=None):
     """An ``MLP``'s output for (kernel, bias) ``layers``; ``taps`` are added to each layer's
     pre-activation (zeros: their gradient is the pre-activation gradient). Also returns each
     layer's input."""
-    act = ACTIVATIONS[activation]
+    act = jax_activation(activation)
     inputs = []
     for i, (w, b) in enumerate(layers):
         inputs.append(x)

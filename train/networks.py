@@ -12,7 +12,7 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
-ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu, "elu": nn.elu, "silu": nn.silu}
+from mjx_reach.activations import jax_activation
 
 
 class MLP(nn.Module):
@@ -20,12 +20,12 @@ class MLP(nn.Module):
 
     hidden: Sequence[int]
     out: int
-    activation: str = "tanh"
+    activation: str = "tanh"  # a name of the one table, hardware.policy.ACTIVATIONS
     output_scale: float = 1.0  # init scale of the output layer (small for policy means)
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        act = ACTIVATIONS[self.activation]
+        act = jax_activation(self.activation)
         for i, width in enumerate(self.hidden):
             x = act(
                 nn.Dense(
