@@ -1,11 +1,12 @@
-"""Write a trained agent (JAX or SB3) to the robot-PC policy file (``hardware.policy``)."""
+"""Write a trained agent (JAX or SB3) to the robot-PC policy file (``hardware.policy``), and
+record the evaluation of the written file in it."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 from hardware import widowx
-from hardware.policy import save_policy
+from hardware.policy import Policy, save_policy
 from mjx_reach.registry import env_config
 from train.common import PolicyExport
 from train.normalization import export_meta
@@ -50,4 +51,11 @@ def export_policy(
         "env": env,
         "metrics": metrics or {},
     }
+    return save_policy(path, policy.layers, policy.obs_mean, policy.obs_var, meta)
+
+
+def record_metrics(path: Path, policy: Policy, metrics: dict) -> Path:
+    """Rewrite the file ``policy`` was loaded from with ``metrics`` (its evaluation) in its
+    ``meta``: the same arrays, so the metrics are those of what the file holds."""
+    meta = {**policy.meta, "metrics": metrics}
     return save_policy(path, policy.layers, policy.obs_mean, policy.obs_var, meta)

@@ -3,8 +3,8 @@
 ``train(run, algo_cfg)`` serves every algorithm of ``train.algos``. JAX trainers run
 ``train.loop.train`` (all seeds in one compiled program; curves, progress, checkpoints and the
 NaN guard between chunks); SB3 baselines train one process per seed (``train.sb3``). Both end
-in the same evaluation (the study's −d², ``EVAL_SEED``'s goals), policy files and
-``summary.json``.
+in policy files, the same evaluation of those files (``mjx-reach eval``'s: the study's −d²,
+``EVAL_SEED``'s goals; what the robot runs is what is scored) and ``summary.json``.
 
 A run directory holds one run only: an existing one is refused unless resumed (``resume``) or
 started again (``overwrite``), and a start that fails before anything is worth keeping removes
@@ -36,14 +36,16 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
+from eval.evaluate import Run, evaluate_run
 from hardware.metrics import over_seeds
+from hardware.policy import load_policy
 from mjx_reach.errors import ConfigError, io_error_line
 from mjx_reach.invocation import LATEST
 from train import algos, loop, parallel, rundir
 from train.checkpoint import DIGEST, Checkpointer
 from train.common import init_batch, make_env
 from train.config import RunConfig, apply, parse_yaml, read_text, split, validate
-from train.export import export_policy
+from train.export import export_policy, record_metrics
 from train.logger import CurveLogger, TrainingProgress
 from train.loop import NonFiniteError
 
@@ -390,9 +392,8 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
         )
     ckpt.close()
     train_wall = prior_wall + result.wall_s
-    metrics = loop.evaluate(trainer, result.state, run.env, run.env_kwargs(), run.eval_episodes)
-    per_seed = dict(zip(seeds, metrics, strict=True))
-    _export(run, trainer, result.state, seeds, run_dir, per_seed, train_wall)
+    _export(run, trainer, result.state, seeds, run_dir, {}, train_wall)
+    per_seed = _evaluate_exported(run, run_dir, seeds, train_wall)
     extra = {"compile_s": result.compile_s, "amortised_wall_s_per_seed": train_wall / len(seeds)}
     return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, steps, extra)
 
@@ -472,6 +473,22 @@ def _export(run, trainer, state, seeds, run_dir, per_seed: dict, train_wall=None
                 env_kwargs=run.env_kwargs(),
                 metrics=metrics,
             )
+
+
+def _evaluate_exported(run, run_dir: Path, seeds: list[int], train_wall: float) -> dict:
+    """Each seed's metrics of its exported policy file, scored as ``mjx-reach eval`` scores it
+    (the file's JAX forward pass, the study's −d², ``EVAL_SEED``'s goals): ``summary.json``
+    reports what the robot runs. The metrics are then recorded in each file's ``meta``."""
+    parallel.sync("policies exported")  # every process reads the files the primary wrote
+    paths = [run_dir / f"seed_{seed}" / "policy.npz" for seed in seeds]
+    policies = [load_policy(path, env=run.env) for path in paths]
+    scored = Run(run.run, run_dir, policies)
+    per_seed = evaluate_run(scored, "mjx", run.eval_episodes, random=False).per_seed
+    if parallel.is_primary():
+        for seed, path, policy in zip(seeds, paths, policies, strict=True):
+            with rundir.naming(path):
+                record_metrics(path, policy, {**per_seed[seed], "train_wall_s": train_wall})
+    return per_seed
 
 
 def _train_sb3(run, algo_cfg, run_dir: Path, quiet: bool) -> dict:

@@ -5,7 +5,8 @@
 layout — ``config.yaml``, ``versions.json``, ``summary.json`` and per seed ``curve.csv``,
 ``tb/`` and ``policy.npz`` — and its metrics: curves carry the episode statistics
 of each chunk of ``log_every`` env steps, the summary the study's metrics of ``eval_episodes``
-deterministic episodes per seed (those of ``mjx-reach eval``). Seeds train as parallel
+deterministic episodes per seed of the exported policy file (``mjx-reach eval``'s numbers for
+it). Seeds train as parallel
 processes, up to the core count.
 
 Each algorithm's config is a dataclass made from its SB3 constructor's scalar keywords (so the
@@ -28,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hardware.policy import Policy, load_policy
 from mjx_reach.errors import ConfigError
 from mjx_reach.extras import require
 from train import algos
@@ -244,14 +246,27 @@ def normalize(venv, obs):
 
 
 def evaluate(model, venv, run: RunConfig, backend: str, episodes: int) -> dict:
-    """The study's metrics of the deterministic policy (``model.predict``) on the episodes
-    ``mjx-reach eval --backend <backend>`` plays (``eval.evaluate.gym_metrics``)."""
+    """The study's metrics of the live model's deterministic policy (``model.predict``) on the
+    episodes ``mjx-reach eval --backend <backend>`` plays (``eval.evaluate.gym_metrics``): the
+    benchmark's evaluations during training; the final one scores the exported file."""
     from eval.evaluate import gym_metrics
 
     def act(obs):
         return model.predict(normalize(venv, obs), deterministic=True)[0]
 
     return gym_metrics({"name": run.env, **run.env_kwargs()}, act, backend, episodes)
+
+
+def evaluate_policy(policy: Policy, backend: str, episodes: int) -> dict:
+    """The study's metrics of an exported policy file (its NumPy forward pass, the robot's) on
+    ``backend``: what ``mjx-reach eval --backend <backend>`` prints for the file."""
+    from eval.evaluate import gym_metrics
+    from hardware.observation import flatten
+
+    def act(obs):
+        return policy.act(flatten(obs))
+
+    return gym_metrics(policy.env, act, backend, episodes)
 
 
 def _stack(obs: list):
@@ -298,7 +313,7 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool
     import torch
 
     from mjx_reach.registry import env_config
-    from train.export import export_policy
+    from train.export import export_policy, record_metrics
     from train.logger import CurveLogger, status_text
 
     torch.set_num_threads(1)
@@ -324,16 +339,18 @@ def train_seed(run: RunConfig, algo_cfg: dict, seed: int, sink=None, quiet: bool
     if callback.stopped:  # pruned by a tuner: nothing to evaluate or keep
         venv.close()
         return {"seed": seed, "metrics": None, "train_wall_s": wall, "stopped": True}
-    metrics = evaluate(model, venv, run, cfg.backend, run.eval_episodes)
-    export_policy(
+    path = export_policy(
         seed_dir / "policy.npz",
         policy_export(run.algo, model, venv, cfg),
         algorithm=run.algo,
         seed=seed,
         env_name=run.env,
         env_kwargs=run.env_kwargs(),
-        metrics={**metrics, "train_wall_s": wall},
+        metrics={"train_wall_s": wall},
     )
+    policy = load_policy(path, env=run.env)
+    metrics = evaluate_policy(policy, cfg.backend, run.eval_episodes)
+    record_metrics(path, policy, {**metrics, "train_wall_s": wall})
     model.save(seed_dir / "model.zip")
     if cfg.normalize:
         venv.save(str(seed_dir / "vecnormalize.pkl"))
