@@ -135,11 +135,13 @@ class Policy:
 
 
 def save_policy(path, layers, obs_mean, obs_var, meta: dict) -> Path:
-    """Write a policy file. ``layers`` is a list of (kernel, bias) pairs, output layer last."""
+    """Write a policy file, whole or not at all (a temporary file renamed over ``path``).
+    ``layers`` is a list of (kernel, bias) pairs, output layer last."""
     missing = {"activation", "squash", "obs_layout", "obs_norm", "env", "algorithm"} - set(meta)
     if missing:
         raise ValueError(f"policy meta lacks {sorted(missing)}")
-    activation(meta["activation"]), squash(meta["squash"])  # known names only
+    activation(meta["activation"])  # known names only: one error naming the table
+    squash(meta["squash"])
     meta = {"format": FORMAT, "format_version": FORMAT_VERSION, **meta}
     arrays = {}
     for i, (kernel, bias) in enumerate(layers):
