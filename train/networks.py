@@ -12,9 +12,10 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
+from hardware.policy import ACTIVATIONS
 from hardware.validation import Rule, one_of
+from mjx_reach.activations import jax_activation
 
-ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu, "elu": nn.elu, "silu": nn.silu}
 HIDDEN_RULE = Rule(low=1, nonempty=True)
 """What a config's ``hidden`` (layer widths) accepts: one or more widths of at least 1."""
 ACTIVATION_RULE = one_of(*ACTIVATIONS)
@@ -26,12 +27,12 @@ class MLP(nn.Module):
 
     hidden: Sequence[int]
     out: int
-    activation: str = "tanh"
+    activation: str = "tanh"  # a name of the one table, hardware.policy.ACTIVATIONS
     output_scale: float = 1.0  # init scale of the output layer (small for policy means)
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        act = ACTIVATIONS[self.activation]
+        act = jax_activation(self.activation)
         for i, width in enumerate(self.hidden):
             x = act(
                 nn.Dense(
