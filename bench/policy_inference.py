@@ -22,9 +22,11 @@ from hardware.config import RobotConfig
 from hardware.driver import Driver
 from hardware.emulator import Emulator
 from hardware.kinematics import end_effector
-from hardware.policy import load_policy, save_policy
+from hardware.policy import load_policy
 from hardware.runner import Runner
 from hardware.safety import Safety
+from train.common import PolicyExport
+from train.export import export_policy
 
 NETS = {"PPO 64x64 tanh": ((64, 64), "tanh"), "SAC/TD3 256x256 relu": ((256, 256), "relu")}
 
@@ -34,15 +36,12 @@ def make_policy(path: Path, hidden, activation: str, steps: int = 100):
     sizes = [15, *hidden, 6]
     pairs = zip(sizes[:-1], sizes[1:], strict=True)
     layers = [(rng.normal(0, 1 / np.sqrt(a), (a, b)), np.zeros(b)) for a, b in pairs]
-    meta = {
-        "activation": activation,
-        "squash": "tanh",
-        "obs_layout": "goal",
-        "obs_norm": {"enabled": True, "eps": 1e-8, "clip": 10.0},
-        "env": {"name": "WidowxReach-Fixed-v0", "goal": "fixed", "episode_length": steps},
-        "algorithm": "bench",
-    }
-    return load_policy(save_policy(path, layers, np.zeros(15), np.ones(15), meta))
+    exported = PolicyExport(layers, np.zeros(15), np.ones(15), True, activation, "tanh")
+    env = {"obs": "goal", "episode_length": steps}
+    path = export_policy(
+        path, exported, algorithm="bench", seed=0, env_name="WidowxReach-Fixed-v0", env_kwargs=env
+    )
+    return load_policy(path)
 
 
 def per_call_us(fn, n: int = 2000, repeats: int = 7) -> float:

@@ -45,7 +45,8 @@ sys.path.insert(0, str(ROOT))
 from hardware import exits, widowx  # noqa: E402
 from hardware.config import RobotConfig  # noqa: E402
 from hardware.emulator import Emulator  # noqa: E402
-from hardware.policy import save_policy  # noqa: E402
+from train.common import PolicyExport  # noqa: E402
+from train.export import export_policy  # noqa: E402
 
 # Loose bus timing so a loaded 2-core machine does not turn a late reply into a comm fault
 # before the signal arrives: 202 ms packet timeout, 2 tries, inside the 1 s period.
@@ -80,20 +81,11 @@ def write_policy(path: Path, steps: int = 20) -> Path:
     """A small random tanh policy for the fixed goal (what it does does not matter here)."""
     rng = np.random.default_rng(0)
     layers = [(rng.normal(0, 0.3, (15, 8)), np.zeros(8)), (rng.normal(0, 0.3, (8, 6)), np.zeros(6))]
-    meta = {
-        "activation": "tanh",
-        "squash": "tanh",
-        "obs_layout": "goal",
-        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 10.0},
-        "env": {
-            "name": "WidowxReach-Fixed-v0",
-            "goal": "fixed",
-            "episode_length": steps,
-            "termination": False,
-        },
-        "algorithm": "ppo",
-    }
-    return save_policy(path, layers, np.zeros(15), np.ones(15), meta)
+    exported = PolicyExport(layers, np.zeros(15), np.ones(15), False, "tanh", "tanh")
+    env = {"obs": "goal", "episode_length": steps, "termination": False}
+    return export_policy(
+        path, exported, algorithm="ppo", seed=0, env_name="WidowxReach-Fixed-v0", env_kwargs=env
+    )
 
 
 def torque_writes(emu: Emulator, since: int) -> list[int]:

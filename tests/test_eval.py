@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from numerics import assert_forward_parity, forward_error_bound
+from policies import write_policy
 
 from eval.evaluate import EvalError, evaluate_run, load_run, policy_run
 from eval.report import (
@@ -28,7 +29,6 @@ from hardware.observation import flatten
 from hardware.policy import ACTIVATIONS, SQUASHES, PolicyFileError, load_policy, save_policy
 from mjx_reach.episodes import JNP_ACTIVATIONS, JNP_SQUASHES, jax_policy
 from train import cli
-from train.export import env_settings
 
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 
@@ -168,17 +168,16 @@ def test_jax_forward_matches_numpy_policy(tmp_path, layout):
             (rng.normal(size=(32, 16)) * 0.5, rng.normal(size=16)),
             (rng.normal(size=(16, 6)) * 0.5, rng.normal(size=6)),
         ]
-        meta = {
-            "algorithm": "ppo",
-            "seed": 0,
-            "activation": activation,
-            "squash": squash,
-            "obs_layout": layout,
-            "obs_norm": {"enabled": i % 2 == 0, "eps": 1e-8, "clip": 5.0},
-            "env": env_settings(ENV2, {"obs": layout}),
-        }
-        path = save_policy(
-            tmp_path / f"p{i}.npz", layers, rng.normal(size=size), rng.uniform(0.1, 2.0, size), meta
+        path = write_policy(
+            tmp_path / f"p{i}.npz",
+            layers,
+            goal="random",
+            obs=layout,
+            activation=activation,
+            squash=squash,
+            normalize=i % 2 == 0,
+            obs_mean=rng.normal(size=size),
+            obs_var=rng.uniform(0.1, 2.0, size),
         )
         policy = load_policy(path)
         params, act = jax_policy(policy)

@@ -9,30 +9,22 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import policies
 import pytest
+from policies import random_layers
 
 from hardware.cli import main
 from hardware.config import RobotConfig
 from hardware.driver import Driver
 from hardware.emulator import Emulator
 from hardware.exits import SIGNALS
-from hardware.policy import save_policy
 
 FAST_TOML = "[bus]\nlatency_timer_ms = 100.0\n[control]\nrate_hz = 1.0\nmoving_speed = 5.0\n"
 
 
 def write_policy(path, goal="fixed"):
-    rng = np.random.default_rng(0)
-    layers = [(rng.normal(0, 0.3, (15, 8)), np.zeros(8)), (rng.normal(0, 0.3, (8, 6)), np.zeros(6))]
-    meta = {
-        "activation": "tanh",
-        "squash": "tanh",
-        "obs_layout": "goal",
-        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 10.0},
-        "env": {"name": "WidowxReach-Fixed-v0", "goal": goal, "episode_length": 5},
-        "algorithm": "td3",
-    }
-    return save_policy(path, layers, np.zeros(15), np.ones(15), meta)
+    layers = random_layers(np.random.default_rng(0), "goal", (8,))
+    return policies.write_policy(path, layers, goal=goal, algorithm="td3", episode_length=5)
 
 
 @pytest.fixture(autouse=True)

@@ -21,6 +21,7 @@ def _harness():
     return bench_scripts.load("robot_kills")
 
 
+@pytest.mark.slow  # a minute on a loaded 2-core machine; the double Ctrl-C test stays fast
 def test_20_random_kills_leave_torque_off():
     harness = _harness()
     results = harness.kill_runs(20, seed=0)

@@ -14,38 +14,24 @@ import zipfile
 
 import numpy as np
 import pytest
+from policies import random_layers, write_policy
 from test_hardware_runner import FAST, make_policy
 
 from hardware import exits
 from hardware.cli import main
 from hardware.emulator import Emulator
 from hardware.exits import SIGNALS
-from hardware.policy import FORMAT, FORMAT_VERSION, Policy, PolicyFileError, load_policy
+from hardware.policy import Policy, PolicyFileError, load_policy
 from hardware.runner import Runner
 
 
-def base():
-    """The arrays and meta of a valid 15-16-6 tanh policy for the fixed goal."""
-    rng = np.random.default_rng(0)
-    arrays = {
-        "hidden_0/kernel": rng.normal(0, 0.3, (15, 16)),
-        "hidden_0/bias": np.zeros(16),
-        "output/kernel": rng.normal(0, 0.3, (16, 6)),
-        "output/bias": np.zeros(6),
-        "obs_mean": np.zeros(15),
-        "obs_var": np.ones(15),
-    }
-    meta = {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "activation": "tanh",
-        "squash": "tanh",
-        "obs_layout": "goal",
-        "obs_norm": {"enabled": True, "eps": 1e-8, "clip": 10.0},
-        "env": {"name": "WidowxReach-Fixed-v0", "goal": "fixed", "episode_length": 5},
-        "algorithm": "ppo",
-    }
-    return arrays, meta
+def base(folder):
+    """The arrays and meta of a valid 15-16-6 tanh policy for the fixed goal, as exported."""
+    layers = random_layers(np.random.default_rng(0), "goal", (16,))
+    path = write_policy(folder / "base.npz", layers, normalize=True, episode_length=5)
+    with np.load(path) as data:
+        arrays = {name: data[name] for name in data.files}
+    return arrays, json.loads(str(arrays.pop("meta")))
 
 
 def _meta(**change):
@@ -228,7 +214,7 @@ def _write_bytes(arrays, meta) -> bytes:
 
 
 def write(path, name) -> None:
-    arrays, meta = base()
+    arrays, meta = base(path.parent)
     out = MUTATIONS[name](arrays, meta)
     path.write_bytes(out if isinstance(out, bytes) else _write_bytes(*out))
 
@@ -242,10 +228,47 @@ def _keep_signal_handlers():
         signal.signal(s, handler)
 
 
-def test_the_corpus_is_large_and_its_base_file_runs(tmp_path):
-    assert len(MUTATIONS) >= 60
+def _touched(name, folder) -> set[str]:
+    """What mutation ``name`` changes in the base file: array names, meta keys (``env.goal``,
+    ``obs_norm.eps``), ``meta`` for the meta entry itself, ``file`` for the raw bytes."""
+    arrays, meta = base(folder)
+    out = MUTATIONS[name](*base(folder))
+    if isinstance(out, bytes):
+        return {"file"}
+    new_arrays, new_meta = out
+    touched = {
+        key
+        for key in arrays.keys() | new_arrays.keys()
+        if key not in arrays
+        or key not in new_arrays
+        or np.shape(arrays[key]) != np.shape(new_arrays[key])
+        or np.asarray(arrays[key]).dtype != np.asarray(new_arrays[key]).dtype
+        or not np.array_equal(arrays[key], new_arrays[key], equal_nan=True)
+    }
+    if new_meta is None:
+        return touched | {"meta"}
+    for key in meta.keys() | new_meta.keys():
+        old, new = meta.get(key), new_meta.get(key)
+        if isinstance(old, dict) and isinstance(new, dict):
+            touched |= {f"{key}.{k}" for k in old.keys() | new.keys() if old.get(k) != new.get(k)}
+        elif json.dumps(old) != json.dumps(new):
+            touched.add(key)
+    return touched
+
+
+def test_the_corpus_breaks_every_part_the_reader_checks_and_its_base_file_runs(tmp_path):
+    touched = {name: _touched(name, tmp_path) for name in MUTATIONS}
+    assert [name for name, parts in touched.items() if not parts] == []  # no no-op entry
+    covered = set().union(*touched.values())
+    arrays, meta = base(tmp_path)
+    checked_meta = set(meta) - {"seed", "metrics"}  # what the run is told, not checked
+    env_checks = {"name", "goal", "episode_length", "action_scale", "termination"}
+    assert set(arrays) | checked_meta | {"meta", "file"} <= covered
+    assert {f"obs_norm.{k}" for k in meta["obs_norm"]} <= covered
+    assert {f"env.{k}" for k in env_checks} <= covered
+    assert {"env.action_bounds", "env.target_high", "env.reset_pose"} <= covered  # another arm
     path = tmp_path / "good.npz"
-    path.write_bytes(_write_bytes(*base()))
+    path.write_bytes(_write_bytes(*base(tmp_path)))
     Runner(FAST, load_policy(path), "fixed", "/dev/null")  # accepted without a port
 
 
@@ -296,8 +319,8 @@ def test_act_takes_a_gymnasium_dict_observation(tmp_path):
         policy.act(obs["observation"])
 
 
-def test_zip_module_is_what_npz_uses():
+def test_zip_module_is_what_npz_uses(tmp_path):
     """The 'truncated' entry really is a cut zip (so the corpus tests the reader's guard)."""
-    arrays, meta = base()
+    arrays, meta = base(tmp_path)
     data = _write_bytes(arrays, meta)
     assert zipfile.is_zipfile(io.BytesIO(data)) and not zipfile.is_zipfile(io.BytesIO(data[:200]))

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from policies import random_layers, write_policy
 
 from hardware import widowx
 from hardware.config import RobotConfig
@@ -17,6 +18,7 @@ from hardware.exits import SIGNALS
 from hardware.policy import PolicyFileError, load_policy, save_policy
 from hardware.runner import Episode, RunFailed, Runner, SafetyStop, Stopped, metrics
 from hardware.ticks import TickMap
+from mjx_reach.task import ReachConfig
 
 FAST = RobotConfig(
     latency_timer_ms=100.0, rate_hz=1.0, moving_speed=10.0, shutdown_timeout=1.5, rate_tolerance=3.0
@@ -40,22 +42,16 @@ def fast_clock() -> float:
 
 
 def make_policy(path, goal="fixed", layout="goal", steps=10, hidden=(16,), **env):
-    """A small random tanh MLP policy file (save_policy), trained 'for' the given env."""
-    rng = np.random.default_rng(1)
-    sizes = [15 if layout != "paper" else 9, *hidden, 6]
-    pairs = zip(sizes[:-1], sizes[1:], strict=True)
-    layers = [(rng.normal(0, 0.5, (a, b)), rng.normal(0, 0.1, b)) for a, b in pairs]
-    name = "WidowxReach-Fixed-v0" if goal == "fixed" else "WidowxReach-Random-v0"
-    meta = {
-        "activation": "tanh",
-        "squash": "tanh",
-        "obs_layout": layout,
-        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 10.0},
-        "env": {"name": name, "goal": goal, "episode_length": steps, "termination": False, **env},
-        "algorithm": "ppo",
-        "seed": 0,
-    }
-    return load_policy(save_policy(path, layers, np.zeros(sizes[0]), np.ones(sizes[0]), meta))
+    """A small random tanh MLP policy file, exported for the given env; ``env`` holds env
+    options (``termination``, ``fixed_goal``, ...) or other entries of its env settings."""
+    layers = random_layers(np.random.default_rng(1), layout, hidden, weight=0.5, bias=0.1)
+    options = {k: env.pop(k) for k in list(env) if k in ReachConfig.option_names()}
+    options.setdefault("termination", False)
+    return load_policy(
+        write_policy(
+            path, layers, goal=goal, obs=layout, episode_length=steps, env_meta=env, **options
+        )
+    )
 
 
 @pytest.fixture

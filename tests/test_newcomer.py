@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from policies import write_policy
 
 from eval.evaluate import EvalError, gym_env, load_run
-from hardware.policy import save_policy
 from mjx_reach import invocation
 from mjx_reach.errors import ConfigError
 from train import runner
@@ -46,16 +46,8 @@ def test_printed_commands_name_the_program_as_it_was_started(tmp_path, monkeypat
 def _fake_run(runs: Path, name: str, goal_env: str = ENV1) -> Path:
     rng = np.random.default_rng(0)
     layers = [(rng.normal(size=(9, 8)), np.zeros(8)), (rng.normal(size=(8, 6)), np.zeros(6))]
-    meta = {
-        "algorithm": "ppo",
-        "seed": 0,
-        "activation": "tanh",
-        "squash": "tanh",
-        "obs_layout": "paper",
-        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 5.0},
-        "env": env_settings(goal_env, {"obs": "paper"}),
-    }
-    return save_policy(runs / name / "seed_0" / "policy.npz", layers, np.zeros(9), np.ones(9), meta)
+    goal = {ENV1: "fixed", ENV2: "random"}[goal_env]
+    return write_policy(runs / name / "seed_0" / "policy.npz", layers, goal=goal, obs="paper")
 
 
 def test_latest_points_to_the_run_trained_last(tmp_path):

@@ -13,9 +13,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 from numerics import ELEMENTARY_ULPS, U32, assert_forward_parity, forward_error_bound
+from policies import write_policy
 
-from hardware.policy import load_policy, save_policy
-from train.export import env_settings
+from hardware.policy import load_policy
 
 ROOT = Path(__file__).parents[1]
 
@@ -76,16 +76,18 @@ def _policy(tmp_path, activation="tanh", squash="tanh"):
         (rng.normal(size=(64, 64)) / 8, rng.normal(size=64) * 0.1),
         (rng.normal(size=(64, 6)) / 8, rng.normal(size=6) * 0.1),
     ]
-    meta = {
-        "algorithm": "ppo",
-        "activation": activation,
-        "squash": squash,
-        "obs_layout": "paper",
-        "obs_norm": {"enabled": True, "eps": 1e-8, "clip": 5.0},
-        "env": env_settings("WidowxReach-Fixed-v0", {"obs": "paper"}),
-    }
     mean, var = rng.normal(size=9) * 0.1, rng.uniform(0.01, 0.5, 9)
-    return load_policy(save_policy(tmp_path / f"{activation}.npz", layers, mean, var, meta))
+    path = write_policy(
+        tmp_path / f"{activation}.npz",
+        layers,
+        obs="paper",
+        activation=activation,
+        squash=squash,
+        normalize=True,
+        obs_mean=mean,
+        obs_var=var,
+    )
+    return load_policy(path)
 
 
 def test_bound_is_tight_enough_to_catch_a_wrong_forward_pass(tmp_path):

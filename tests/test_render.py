@@ -14,12 +14,12 @@ from pathlib import Path
 import imageio.v2 as imageio
 import numpy as np
 import pytest
+from policies import random_layers, write_policy
 
 import mjx_reach
 from hardware import widowx
-from hardware.policy import load_policy, save_policy
+from hardware.policy import load_policy
 from hardware.runner import Runner
-from mjx_reach.registry import env_config
 
 ROOT = Path(__file__).resolve().parents[1]
 GOAL_SEED = 3
@@ -66,23 +66,9 @@ def _gl_backend() -> str | None:
 @pytest.fixture(scope="module")
 def policy_file(tmp_path_factory) -> Path:
     """A random tanh policy for Env2 with the goal layout; it moves the arm a little every step."""
-    rng = np.random.default_rng(0)
-    sizes = [15, 32, 6]
-    layers = [
-        (rng.normal(0, 1 / np.sqrt(a), (a, b)), rng.normal(0, 0.5, b))
-        for a, b in zip(sizes[:-1], sizes[1:], strict=True)
-    ]
-    env = env_config("WidowxReach-Random-v0", obs="goal").to_dict()
-    meta = {
-        "activation": "tanh",
-        "squash": "tanh",
-        "obs_layout": "goal",
-        "algorithm": "test",
-        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 10.0},
-        "env": {"name": "WidowxReach-Random-v0", **env},
-    }
+    layers = random_layers(np.random.default_rng(0), "goal", (32,), weight="fan_in", bias=0.5)
     path = tmp_path_factory.mktemp("policy") / "seed_0" / "policy.npz"
-    return save_policy(path, layers, np.zeros(15), np.ones(15), meta)
+    return write_policy(path, layers, goal="random", algorithm="test")
 
 
 def _green(patch: np.ndarray) -> bool:
