@@ -263,7 +263,6 @@ def test_report_from_two_runs(study, tmp_path):
         "curves_ppo.png",
     } <= names
     for p in paths:
-        assert p.stat().st_size > 0
         if p.suffix == ".png":
             assert p.read_bytes()[:4] == b"\x89PNG"
     md = (out / "results.md").read_text()
@@ -277,7 +276,13 @@ def test_report_from_two_runs(study, tmp_path):
         (ENV2, "ppo"),
         (ENV2, "random"),
     ]
-    assert float(rows[0]["train_wall_s_mean"]) > 0 and rows[0]["seeds"] == "0 1"
+    assert rows[0]["seeds"] == "0 1"
+    walls = [  # the table's training time is the one each policy file records
+        load_policy(runs / "ppo_env1" / f"seed_{s}" / "policy.npz").meta["metrics"]["train_wall_s"]
+        for s in (0, 1)
+    ]
+    assert float(rows[0]["train_wall_s_mean"]) == pytest.approx(np.mean(walls))
+    assert float(rows[0]["train_wall_s_std"]) == pytest.approx(np.std(walls), abs=1e-9)
     tex = (out / "results.tex").read_text()
     assert tex.count(r"\begin{tabular}") == 2 and r"SR@50mm" in tex and r"$\pm$" in tex
 

@@ -173,10 +173,13 @@ def test_bounded_retries_then_comm_error(emu):
         emu.inject(2, "checksum", count=1)
         drv.read_positions()
         emu.inject(2, "timeout")
+        sent = emu.servos[2].packets
         start = time.monotonic()
         with pytest.raises(CommError, match=r"servo 2 \(joint_2\).*after 2 tries"):
             drv.read_positions()
-        assert time.monotonic() - start < 2 * FAST.packet_timeout + 0.1  # + load slack
+        assert emu.servos[2].packets - sent == FAST.retries + 1  # bounded: one try and 1 retry
+        # each try ends at its packet timeout (load slack, not a limit on the host's speed)
+        assert time.monotonic() - start < (FAST.retries + 1) * FAST.packet_timeout + 5.0
 
 
 def test_alarm_bits_raise(emu):

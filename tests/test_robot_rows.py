@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 from argparse import Namespace
 
@@ -68,7 +69,11 @@ def test_robot_logs_make_env3_and_env4_rows_in_the_table_layout(tmp_path):
     assert "### Table 4 — Env4 — real arm, random goal" in text
     header = next(line for line in text.splitlines() if line.startswith("| Algorithm"))
     assert header == "| " + " | ".join(["Algorithm", "Seed"] + [h for _, h in COLUMNS]) + " |"
-    assert np.isfinite(saved["return"])
+    returns = []  # the logged return is the mean over episodes of each episode's summed rewards
+    for episode in sorted(logs[1].glob("episode_*.csv")):
+        with open(episode, newline="") as f:
+            returns.append(sum(float(r["reward"]) for r in csv.DictReader(f) if r["reward"]))
+    assert len(returns) == 2 and saved["return"] == pytest.approx(np.mean(returns), rel=1e-6)
     md = tmp_path / "results.md"
     md.write_text("### Table 1 — Env1\n")
     append_robot_tables(md, logs)

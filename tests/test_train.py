@@ -66,7 +66,11 @@ def test_run_directory_layout(trained):
         assert (run_dir / f"seed_{seed}" / "policy.npz").is_file()
         assert any((run_dir / f"seed_{seed}" / "tb").iterdir())
     assert summary["seeds"] == [0, 1]
-    assert summary["train_wall_s"] > 0 and summary["eval"][0]["episodes"] == 8
+    assert summary["eval"][0]["episodes"] == 8
+    for seed in (0, 1):  # the batched run's wall time is every seed's, in its policy file too
+        meta = load_policy(run_dir / f"seed_{seed}" / "policy.npz").meta
+        assert meta["metrics"]["train_wall_s"] == summary["train_wall_s"]
+    assert summary["amortised_wall_s_per_seed"] == pytest.approx(summary["train_wall_s"] / 2)
     saved = json.loads((run_dir / "summary.json").read_text())
     assert saved["eval_mean"]["return"] == pytest.approx(summary["eval_mean"]["return"])
 

@@ -75,7 +75,7 @@ def test_accepted_step_keeps_kl_within_bound_and_improves_the_surrogate():
     max_kl = 0.01
     full = natural_step(surrogate, kl, theta, max_kl, 0.1, cg_iters=10)
     new, fraction = line_search(theta, full, surrogate, kl, max_kl, 0.8, 10)
-    assert float(fraction) > 0
+    assert any(np.isclose(float(fraction), 0.8**k) for k in range(10))  # a backtracking step
     assert float(kl(new)) <= max_kl
     assert float(surrogate(new)) > float(surrogate(theta))
 
