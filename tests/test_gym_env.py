@@ -181,7 +181,13 @@ def test_her_replay_buffer_trains():
         device="cpu",
     )
     model.learn(300)
-    assert model.replay_buffer.size() > 0
+    buffer = model.replay_buffer
+    assert buffer.size() == 300  # every env step stored (3 episodes of 100)
+    batch = buffer.sample(256)
+    goals = batch.observations["desired_goal"].numpy()
+    assert len(np.unique(goals.round(6), axis=0)) > 3  # relabelled: not only the 3 episode goals
+    reward = env.unwrapped.compute_reward(batch.next_observations["achieved_goal"].numpy(), goals)
+    np.testing.assert_allclose(batch.rewards.numpy().ravel(), reward, rtol=1e-5, atol=1e-7)
     env.close()
 
 

@@ -237,8 +237,9 @@ def test_a_servo_that_never_answers_again_is_reported_unverified(emu, tmp_path, 
     assert "torque is off" not in str(info.value)
     assert info.value.torque.state == {1: 0, 2: 0, 3: 0, 5: 0, 6: 0, 4: None}
     wait_torque_off(emu)  # the truth on the bus
-    # the read-back gave up after bus.shutdown_timeout (plus a transaction and the run itself)
-    assert time.monotonic() - start < 30 and FAST.shutdown_timeout == 1.5
+    # the read-back gave up after bus.shutdown_timeout, not waiting for the servo for ever
+    # (30 s: the run itself and a loaded machine's slack)
+    assert time.monotonic() - start < FAST.shutdown_timeout + 30
 
 
 def test_temperature_at_the_limit_stops_at_the_next_step(emu, tmp_path):
