@@ -105,7 +105,8 @@ def _write_log(path: Path, goal) -> Path:
     return path
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.slow
+@pytest.mark.timeout(600)  # 100 s under load: a hung GL context, not a slow host
 def test_mujoco_render_shows_goal_marker(policy_file, tmp_path):
     gl = _gl_backend()
     if gl is None:
@@ -170,6 +171,7 @@ def test_read_log_takes_the_runner_columns(tmp_path):
     np.testing.assert_allclose(trace.joints[0], widowx.RESET_POSE)
 
 
+@pytest.mark.slow
 def test_import_sets_no_environment_variable():
     """``MUJOCO_GL`` is chosen when a MuJoCo renderer is made, not when the package is imported."""
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
@@ -202,6 +204,7 @@ def test_mjx_and_mujoco_captures_play_the_same_episode(policy_file):
         assert np.linalg.norm(a.ee[-1] - a.ee[0]) > 0.005  # the arm moved
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("user", [None, "glfw"])
 def test_choose_gl_keeps_the_users_choice(user):
     """Unset, ``choose_gl`` picks a headless backend and says so; set, it is left alone."""

@@ -139,6 +139,7 @@ def test_draws_differ_per_env_and_per_episode():
     np.testing.assert_array_equal(state.info["dr"]["queue"], 0.0)  # fresh queue per episode
 
 
+@pytest.mark.slow
 def test_physics_randomisation_and_obstacle_contacts(batched_env):
     """Per-env MJX model arrays are the drawn multiples of the nominal ones; an obstacle on the
     gripper gives MJX contacts and the collision penalty."""

@@ -164,6 +164,7 @@ def test_steps_rounding_is_printed_and_recorded(tmp_path, capsys):
     assert summary["total_steps_per_seed"] == 512 and summary["steps_requested"] == 300
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
     """SIGINT to a training process: exit 130, one line naming the resume command, the last
     checkpoint and its policy kept; resuming from it finishes the run."""
@@ -214,6 +215,7 @@ def test_ctrl_c_keeps_checkpoint_exports_policy_and_resumes(tmp_path):
     assert (run_dir / "summary.json").is_file()
 
 
+@pytest.mark.slow
 def test_checkpoints_wait_for_their_interval_but_the_end_is_always_saved(tmp_path):
     def saved(name):
         return sorted(int(p.name) for p in (tmp_path / name / "checkpoints").iterdir())
@@ -227,6 +229,7 @@ def test_checkpoints_wait_for_their_interval_but_the_end_is_always_saved(tmp_pat
     assert saved("third") == [3, 5]
 
 
+@pytest.mark.slow
 def test_tune_trial_scores_what_training_and_eval_print(tmp_path, monkeypatch):
     """One config tuned (a one-value search space) and trained: the trial's value, the run's
     summary and ``mjx-reach eval`` of its policy file (which always scores the study's −d²)

@@ -115,6 +115,7 @@ def test_policy_file_for_other_env_or_version_is_refused(trained, tmp_path):
         load_policy(tmp_path / "future.npz")
 
 
+@pytest.mark.slow
 def test_batched_seeds_equal_single_seed_runs(tmp_path):
     run, cfg = tiny_run(tmp_path, "pair", seeds=2)
     train(run, cfg, quiet=True)
@@ -149,6 +150,7 @@ def test_init_batch_equals_the_vmapped_init(algo):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_resume_continues_with_the_same_curve(tmp_path):
     full, cfg = tiny_run(tmp_path, "full", chunks=4, lr_schedule="constant")
     train(full, cfg, quiet=True)
@@ -165,6 +167,7 @@ def test_resume_continues_with_the_same_curve(tmp_path):
         assert a["value_loss"] == pytest.approx(b["value_loss"], rel=1e-4, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
     run, cfg = tiny_run(tmp_path, "nan")
     train(run, cfg, quiet=True)

@@ -56,6 +56,7 @@ def _states(tmp_path):
     return [t.state for t in study.get_trials()]
 
 
+@pytest.mark.slow
 def test_tiny_study_two_workers_prunes_resumes_writes_yaml(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "space.yaml").write_text(SPACE)
