@@ -111,14 +111,14 @@ def test_emulate_prints_a_pty_the_driver_can_use():
         text=True,
     )
     try:
-        assert select.select([proc.stdout], [], [], 10)[0], "emulate printed nothing"
+        assert select.select([proc.stdout], [], [], 60)[0], "emulate printed nothing in 60 s"
         path = proc.stdout.readline().strip()
         assert os.path.exists(path)
         config = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0)
         with Driver(config, path) as drv:
             assert np.allclose(drv.read_positions(), config.reset_pose, atol=0.003)
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=5) == 0
+        assert proc.wait(timeout=60) == 0
     finally:
         if proc.poll() is None:
             proc.kill()

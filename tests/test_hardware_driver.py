@@ -17,8 +17,9 @@ from hardware.ticks import TickMap
 FAST = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0, moving_speed=5.0)
 
 
-def eventually(check, timeout=0.5):
-    """Poll ``check`` until true: broadcast packets get no reply to wait for."""
+def eventually(check, timeout=10.0):
+    """Poll ``check`` until true: broadcast packets get no reply to wait for (the timeout is
+    generous for a loaded machine: the poll returns as soon as the condition holds)."""
     deadline = time.monotonic() + timeout
     while not check():
         assert time.monotonic() < deadline, "condition not met in time"

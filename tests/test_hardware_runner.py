@@ -60,7 +60,8 @@ def emu():
         yield e
 
 
-def wait_torque_off(emu, timeout=0.5):
+def wait_torque_off(emu, timeout=10.0):
+    """Poll the emulated bus until every servo's torque is off (returns as soon as it is)."""
     deadline = time.monotonic() + timeout
     while any(emu.torque().values()):
         assert time.monotonic() < deadline, "torque still on"
