@@ -232,6 +232,7 @@ def test_position_step_tracked_within_100ms(backend):
     env.close()
 
 
+@pytest.mark.slow
 def test_position_trajectories_match_mjx(batched_env):
     """MuJoCo C and MJX integrate the same model with the same rate-limited set-points."""
     import jax

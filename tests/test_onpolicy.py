@@ -78,6 +78,7 @@ def test_acktr_steps_stay_inside_the_trust_region():
         assert a[-1, -1] == pytest.approx(1.0)  # the bias input is always 1
 
 
+@pytest.mark.slow
 def test_acktr_refreshes_inverses_every_k_updates_in_a_branch_under_the_seeds_vmap():
     """The refresh is a ``lax.cond`` on the update's place in its chunk, the same for every seed,
     so vmap keeps the branch (no inverses computed and discarded every update), and the
