@@ -69,7 +69,11 @@ def test_trains_and_exports_parity(tmp_path, algo, backend):
         "eps": vecnorm.epsilon,
         "clip": vecnorm.clip_obs,
     }
-    assert np.any(policy.obs_mean != 0)
+    rms = vecnorm.obs_rms  # the file carries VecNormalize's statistics, in flatten()'s order
+    stats = [rms[k] for k in sorted(rms)] if isinstance(rms, dict) else [rms]
+    np.testing.assert_array_equal(policy.obs_mean, np.concatenate([s.mean for s in stats]))
+    np.testing.assert_array_equal(policy.obs_var, np.concatenate([s.var for s in stats]))
+    assert np.all(policy.obs_var != 1.0)  # statistics of the training, not the identity
     obs = _observations(run, backend)
     expected, _ = model.predict(vecnorm.normalize_obs(obs), deterministic=True)
     # VecNormalize works in float64; SB3's network in float32, then predict() clips (exact) or,
