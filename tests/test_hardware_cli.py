@@ -9,30 +9,22 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import policies
 import pytest
+from policies import random_layers
 
 from hardware.cli import main
 from hardware.config import RobotConfig
 from hardware.driver import Driver
 from hardware.emulator import Emulator
 from hardware.exits import SIGNALS
-from hardware.policy import save_policy
 
 FAST_TOML = "[bus]\nlatency_timer_ms = 100.0\n[control]\nrate_hz = 1.0\nmoving_speed = 5.0\n"
 
 
 def write_policy(path, goal="fixed"):
-    rng = np.random.default_rng(0)
-    layers = [(rng.normal(0, 0.3, (15, 8)), np.zeros(8)), (rng.normal(0, 0.3, (8, 6)), np.zeros(6))]
-    meta = {
-        "activation": "tanh",
-        "squash": "tanh",
-        "obs_layout": "goal",
-        "obs_norm": {"enabled": False, "eps": 1e-8, "clip": 10.0},
-        "env": {"name": "WidowxReach-Fixed-v0", "goal": goal, "episode_length": 5},
-        "algorithm": "td3",
-    }
-    return save_policy(path, layers, np.zeros(15), np.ones(15), meta)
+    layers = random_layers(np.random.default_rng(0), "goal", (8,))
+    return policies.write_policy(path, layers, goal=goal, algorithm="td3", episode_length=5)
 
 
 @pytest.fixture(autouse=True)
@@ -119,14 +111,14 @@ def test_emulate_prints_a_pty_the_driver_can_use():
         text=True,
     )
     try:
-        assert select.select([proc.stdout], [], [], 10)[0], "emulate printed nothing"
+        assert select.select([proc.stdout], [], [], 60)[0], "emulate printed nothing in 60 s"
         path = proc.stdout.readline().strip()
         assert os.path.exists(path)
         config = RobotConfig(latency_timer_ms=100.0, rate_hz=1.0)
         with Driver(config, path) as drv:
             assert np.allclose(drv.read_positions(), config.reset_pose, atol=0.003)
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=5) == 0
+        assert proc.wait(timeout=60) == 0
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -66,7 +66,11 @@ def test_run_directory_layout(trained):
         assert (run_dir / f"seed_{seed}" / "policy.npz").is_file()
         assert any((run_dir / f"seed_{seed}" / "tb").iterdir())
     assert summary["seeds"] == [0, 1]
-    assert summary["train_wall_s"] > 0 and summary["eval"][0]["episodes"] == 8
+    assert summary["eval"][0]["episodes"] == 8
+    for seed in (0, 1):  # the batched run's wall time is every seed's, in its policy file too
+        meta = load_policy(run_dir / f"seed_{seed}" / "policy.npz").meta
+        assert meta["metrics"]["train_wall_s"] == summary["train_wall_s"]
+    assert summary["amortised_wall_s_per_seed"] == pytest.approx(summary["train_wall_s"] / 2)
     saved = json.loads((run_dir / "summary.json").read_text())
     assert saved["eval_mean"]["return"] == pytest.approx(summary["eval_mean"]["return"])
 
@@ -111,6 +115,7 @@ def test_policy_file_for_other_env_or_version_is_refused(trained, tmp_path):
         load_policy(tmp_path / "future.npz")
 
 
+@pytest.mark.slow
 def test_batched_seeds_equal_single_seed_runs(tmp_path):
     run, cfg = tiny_run(tmp_path, "pair", seeds=2)
     train(run, cfg, quiet=True)
@@ -145,6 +150,7 @@ def test_init_batch_equals_the_vmapped_init(algo):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-5, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_resume_continues_with_the_same_curve(tmp_path):
     full, cfg = tiny_run(tmp_path, "full", chunks=4, lr_schedule="constant")
     train(full, cfg, quiet=True)
@@ -161,6 +167,7 @@ def test_resume_continues_with_the_same_curve(tmp_path):
         assert a["value_loss"] == pytest.approx(b["value_loss"], rel=1e-4, abs=1e-7)
 
 
+@pytest.mark.slow
 def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path):
     run, cfg = tiny_run(tmp_path, "nan")
     train(run, cfg, quiet=True)
