@@ -49,7 +49,8 @@ def assert_finite(tree) -> None:
 
 @pytest.mark.parametrize("name,obs,dynamics", COMBOS)
 def test_reset_and_step_batched(batched_env, name, obs, dynamics):
-    """jit(vmap(reset/step)) runs, keeps its shapes and never produces NaN."""
+    """jit(vmap(reset/step)) keeps its shapes, never produces NaN, pays −d² of the distance it
+    reports and flags success within each radius."""
     env, reset, step = batched_env(name, obs=obs, dynamics=dynamics)
     rng = np.random.default_rng(0)
     state = reset(keys())
@@ -66,6 +67,11 @@ def test_reset_and_step_batched(batched_env, name, obs, dynamics):
         assert state.reward.shape == state.done.shape == (B,)
         assert set(state.metrics) == METRICS
         assert all(v.shape == (B,) for v in state.metrics.values())
+        d = np.asarray(state.metrics["distance"])  # the study's reward, −d², of that distance
+        np.testing.assert_allclose(np.asarray(state.reward), -(d**2), rtol=1e-5, atol=1e-7)
+        for t in task.THRESHOLDS:
+            flag = np.asarray(state.metrics[f"success_{threshold_key(t)}"])
+            np.testing.assert_array_equal(flag, (d <= t).astype(flag.dtype))
     goal = np.asarray(state.info["goal"])
     if env.config.goal == "fixed":
         np.testing.assert_allclose(goal, np.broadcast_to(task.FIXED_GOAL, (B, 3)))
