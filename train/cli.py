@@ -472,7 +472,7 @@ def add_study_parser(sub) -> None:
 
 
 def cmd_study(args) -> int:
-    finished = study.run_study(
+    request = study.StudyRequest(
         algo_names=args.algos,
         env_names=args.envs,
         seeds=args.seeds,
@@ -480,12 +480,12 @@ def cmd_study(args) -> int:
         trials=args.trials,
         episodes=args.episodes,
         out=args.out,
+        time_limit=args.time_limit,
         work=args.work,
         tiny=args.tiny,
-        report_only=args.report_only,
-        time_limit=args.time_limit,
         commit=args.commit,
     )
+    finished = study.run_study(request, report_only=args.report_only)
     return EXIT_OK if finished else EXIT_UNFINISHED
 
 

@@ -566,58 +566,51 @@ WORK = Path("runs/study")
 """Where the study's run directories go by default (``--work``)."""
 
 
-def command_of(
-    *,
-    algo_names: Sequence[str] | None = None,
-    env_names: Sequence[str] | None = None,
-    seeds: int | None = None,
-    steps: int | None = None,
-    trials: int | None = None,
-    episodes: int | None = None,
-    out: Path | None = None,
-    time_limit: float | None = None,
-    work: Path = WORK,
-    tiny: bool = False,
-    commit: bool = False,
-) -> str:
-    """The ``mjx-reach study`` command line of these options (the page records it)."""
-    parts = ["mjx-reach", "study"]
-    for flag, names in (("algos", algo_names), ("envs", env_names)):
-        if names:
-            parts += [f"--{flag}", *names]
-    sizes = {"seeds": seeds, "steps": steps, "trials": trials, "episodes": episodes}
-    for flag, value in {**sizes, "out": out, "time_limit": time_limit}.items():
-        if value is not None:
-            parts += [f"--{flag.replace('_', '-')}", str(value)]
-    if work != WORK:
-        parts += ["--work", str(work)]
-    parts += [f"--{flag}" for flag, on in (("tiny", tiny), ("commit", commit)) if on]
-    return shlex.join(parts)
+@dataclasses.dataclass(frozen=True)
+class StudyRequest:
+    """What one ``mjx-reach study`` invocation asks for: the cells (``algo_names`` x
+    ``env_names``, default all), sizes over the scale, where results and runs go."""
+
+    algo_names: Sequence[str] | None = None
+    env_names: Sequence[str] | None = None
+    seeds: int | None = None
+    steps: int | None = None
+    trials: int | None = None
+    episodes: int | None = None
+    out: Path | None = None
+    time_limit: float | None = None
+    work: Path = WORK
+    tiny: bool = False
+    commit: bool = False
+
+    def command(self) -> str:
+        """The ``mjx-reach study`` command line of this request (the page records it)."""
+        parts = ["mjx-reach", "study"]
+        for flag, names in (("algos", self.algo_names), ("envs", self.env_names)):
+            if names:
+                parts += [f"--{flag}", *names]
+        sizes = {"seeds": self.seeds, "steps": self.steps, "trials": self.trials}
+        sizes |= {"episodes": self.episodes, "out": self.out, "time_limit": self.time_limit}
+        for flag, value in sizes.items():
+            if value is not None:
+                parts += [f"--{flag.replace('_', '-')}", str(value)]
+        if self.work != WORK:
+            parts += ["--work", str(self.work)]
+        parts += [f"--{flag}" for flag, on in (("tiny", self.tiny), ("commit", self.commit)) if on]
+        return shlex.join(parts)
 
 
-def run_study(
-    *,
-    algo_names: Sequence[str] | None = None,
-    env_names: Sequence[str] | None = None,
-    seeds: int | None = None,
-    steps: int | None = None,
-    trials: int | None = None,
-    episodes: int | None = None,
-    out: Path | None = None,
-    work: Path = WORK,
-    tiny: bool = False,
-    report_only: bool = False,
-    time_limit: float | None = None,
-    commit: bool = False,
-) -> bool:
-    """``mjx-reach study``: run the cells not done yet (``algo_names`` x ``env_names``, default
-    all) and write the page beside the results; with ``report_only`` only the page. True when
-    every cell ran; False when one failed or ``time_limit`` stopped the study (rerun it to
-    resume)."""
+def run_study(request: StudyRequest, report_only: bool = False) -> bool:
+    """``mjx-reach study``: run the cells of ``request`` not done yet and write the page beside
+    the results; with ``report_only`` only the page. True when every cell ran; False when one
+    failed or the time limit stopped the study (rerun it to resume)."""
     from eval.study_report import study_report
 
-    scale, full = study_scale(tiny=tiny, seeds=seeds, steps=steps, trials=trials, episodes=episodes)
-    results = output_dir(out, full, tiny)
+    r = request
+    scale, full = study_scale(
+        tiny=r.tiny, seeds=r.seeds, steps=r.steps, trials=r.trials, episodes=r.episodes
+    )
+    results = output_dir(r.out, full, r.tiny)
     page = results.with_suffix(".md")
     if report_only:
         if not results.is_dir():
@@ -625,26 +618,13 @@ def run_study(
         study_report(results, page)
         print(f"wrote {page}")
         return True
-    if tiny:
+    if r.tiny:
         import jax
 
         jax.config.update("jax_platforms", "cpu")
-    command = command_of(
-        algo_names=algo_names,
-        env_names=env_names,
-        seeds=seeds,
-        steps=steps,
-        trials=trials,
-        episodes=episodes,
-        out=out,
-        time_limit=time_limit,
-        work=work,
-        tiny=tiny,
-        commit=commit,
-    )
-    study = Study(scale, work, results, command, tiny, commit, time_limit)
+    study = Study(scale, r.work, results, r.command(), r.tiny, r.commit, r.time_limit)
     failed, stopped = [], False
-    for cell in all_cells(algo_names, env_names):
+    for cell in all_cells(r.algo_names, r.env_names):
         try:
             if not run_cell(study, cell):
                 stopped = True
