@@ -162,6 +162,21 @@ class Together:
     problem: Callable[[typing.Any], str | tuple[str, str] | None]
 
 
+def divides(part: str, whole: str, *, keys=(), label: str = "", why=None) -> Together:
+    """The rule "``part`` divides ``whole``" (fields or properties of the config): the message
+    names both values, ``label`` how ``whole`` is made, ``why(config)`` (or a string) the reason;
+    ``keys`` are the fields involved beside ``part`` (default ``whole``)."""
+
+    def problem(c):
+        p, w = getattr(c, part), getattr(c, whole)
+        if w % p == 0:
+            return None
+        reason = why(c) if callable(why) else why
+        return f"{part}={p} must divide {label or whole}={w}" + (f" {reason}" if reason else "")
+
+    return Together((part, *(keys or (whole,))), problem)
+
+
 _KIND_WORDS = {int: "a whole number", float: "a number", bool: "True or False", str: "a string"}
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 
-from hardware.validation import Together, at_least, fraction, option, positive
+from hardware.validation import at_least, divides, fraction, option, positive
 from train import kfac
 from train.networks import mlp_layers
 from train.onpolicy import (
@@ -53,15 +53,10 @@ class ACKTRConfig(OnPolicyConfig):
         "ent_coef",
     )
     TOGETHER = (
-        Together(
-            ("inverse_every", "updates_per_chunk"),
-            lambda c: (
-                None
-                if c.updates_per_chunk % c.inverse_every == 0
-                else f"inverse_every={c.inverse_every} must divide updates_per_chunk="
-                f"{c.updates_per_chunk} (K-FAC's inverses are refreshed at fixed updates "
-                "of a chunk)"
-            ),
+        divides(
+            "inverse_every",
+            "updates_per_chunk",
+            why="(K-FAC's inverses are refreshed at fixed updates of a chunk)",
         ),
     )
 

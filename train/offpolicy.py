@@ -27,7 +27,16 @@ import optax
 from flax import struct
 
 from hardware import widowx
-from hardware.validation import Together, at_least, fraction, one_of, option, positive, validate
+from hardware.validation import (
+    Together,
+    at_least,
+    divides,
+    fraction,
+    one_of,
+    option,
+    positive,
+    validate,
+)
 from mjx_reach.errors import ConfigError
 from train import her, replay
 from train.common import (
@@ -83,14 +92,7 @@ class OffPolicyConfig(AlgoConfig):
         "action_l2",
     )
     TOGETHER = (
-        Together(
-            ("policy_delay", "grad_steps"),
-            lambda c: (
-                None
-                if c.grad_steps % c.policy_delay == 0
-                else f"policy_delay={c.policy_delay} must divide grad_steps={c.grad_steps}"
-            ),
-        ),
+        divides("policy_delay", "grad_steps"),
         Together(
             ("buffer_size", "num_envs"),
             lambda c: (

@@ -20,7 +20,16 @@ import numpy as np
 import optax
 from flax import struct
 
-from hardware.validation import at_least, fraction, one_of, option, positive, validate
+from hardware.validation import (
+    Together,
+    at_least,
+    divides,
+    fraction,
+    one_of,
+    option,
+    positive,
+    validate,
+)
 from train.common import (
     AlgoConfig,
     PolicyExport,
@@ -75,6 +84,17 @@ class OnPolicyState:
     key: jax.Array
     updates: jax.Array
     env_steps: jax.Array
+
+
+def divides_rollout(part: str) -> Together:
+    """The rule "``part`` (minibatches) divides a rollout's ``num_envs * rollout_len`` steps"."""
+    return divides(
+        part,
+        "steps_per_update",
+        keys=("num_envs", "rollout_len"),
+        label="num_envs*rollout_len",
+        why=lambda c: f"({c.num_envs}*{c.rollout_len})",
+    )
 
 
 def gaussian_log_prob(x, mean, log_std):

@@ -13,10 +13,11 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from hardware.validation import Together, at_least, option, positive
+from hardware.validation import at_least, option, positive
 from train.onpolicy import (
     OnPolicy,
     OnPolicyConfig,
+    divides_rollout,
     gae,
     gaussian_entropy,
     gaussian_log_prob,
@@ -38,17 +39,7 @@ class PPOConfig(OnPolicyConfig):
     max_grad_norm: float = option(0.5, positive())
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("clip_eps", "vf_coef", "ent_coef", "max_grad_norm")
-    TOGETHER = (
-        Together(
-            ("minibatches", "num_envs", "rollout_len"),
-            lambda c: (
-                None
-                if c.steps_per_update % c.minibatches == 0
-                else f"minibatches={c.minibatches} must divide num_envs*rollout_len="
-                f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})"
-            ),
-        ),
-    )
+    TOGETHER = (divides_rollout("minibatches"),)
 
 
 def make_loss(policy_net, value_net, clip_value: bool):

@@ -17,8 +17,14 @@ import jax.numpy as jnp
 import optax
 from jax.flatten_util import ravel_pytree
 
-from hardware.validation import Together, at_least, fraction, option, positive
-from train.onpolicy import OnPolicy, OnPolicyConfig, gaussian_kl, gaussian_log_prob
+from hardware.validation import at_least, fraction, option, positive
+from train.onpolicy import (
+    OnPolicy,
+    OnPolicyConfig,
+    divides_rollout,
+    gaussian_kl,
+    gaussian_log_prob,
+)
 
 
 @dataclass
@@ -36,17 +42,7 @@ class TRPOConfig(OnPolicyConfig):
     vf_minibatches: int = option(4, at_least(1))
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("max_kl", "cg_damping", "line_search_shrink")
-    TOGETHER = (
-        Together(
-            ("vf_minibatches", "num_envs", "rollout_len"),
-            lambda c: (
-                None
-                if c.steps_per_update % c.vf_minibatches == 0
-                else f"vf_minibatches={c.vf_minibatches} must divide num_envs*rollout_len="
-                f"{c.steps_per_update} ({c.num_envs}*{c.rollout_len})"
-            ),
-        ),
-    )
+    TOGETHER = (divides_rollout("vf_minibatches"),)
 
 
 def conjugate_gradient(matvec, b, iters: int, tol: float = 1e-10):
