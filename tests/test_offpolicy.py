@@ -189,6 +189,44 @@ def test_her_refuses_a_flat_observation(envs):
         trainer_class("sac_her")(envs["goal"], trainer_class("sac_her").Config(num_envs=4))
 
 
+@pytest.mark.parametrize("goal_stats", [False, True])
+def test_her_goal_stats_count_the_hindsight_goals(goal_stats):
+    """On the fixed goal the env's desired goal has no spread. Alone (the default) its statistics
+    collapse: a relabelled goal normalises to the clip. With ``her_goal_stats`` they pool the
+    achieved goals at weight ``her_k``, so a relabelled goal stays well inside it."""
+    env = make_env(ENV1, {"obs": "dict"})
+    cls = trainer_class("td3_her")
+    cfg = cls.Config(num_envs=4, buffer_size=400, hidden=(16, 16), her_goal_stats=goal_stats)
+    trainer = cls(env, cfg)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0), cfg.hyper())
+    k_real, k_moved = jax.random.split(jax.random.PRNGKey(1))
+    real = jax.vmap(env.reset)(jax.random.split(k_real, 5))
+    moved = jax.vmap(env.reset)(jax.random.split(k_moved, 5))
+    moved = jax.vmap(lambda s: env.step(s, jnp.ones(env.action_size)))(moved)  # another ee
+    obs = jax.tree.map(lambda a, b: jnp.stack([a, b]), real.obs, moved.obs)  # (T=2, N=5)
+    stats = trainer._update_stats(state.obs_stats, obs)
+    flat = flatten_obs(obs).reshape(-1, trainer.obs_dim)
+    achieved, goal = slice(0, 3), slice(3, 6)
+    goals = flat[:, goal]
+    np.testing.assert_allclose(goals, goals[:1].repeat(len(goals), 0))  # one fixed goal
+    relabelled = flat.at[:, goal].set(flat[:, achieved])
+    normed = np.asarray(stats.normalize(relabelled)[:, goal])
+    if not goal_stats:
+        assert np.abs(normed).max() == pytest.approx(10.0)  # the clip
+        return
+    n, k, prior = len(flat), cfg.her_k, float(state.obs_stats.count)  # prior: mean 0, var 1
+    pooled = np.concatenate([goals, flat[:, achieved]])
+    weights = np.concatenate([np.ones(n), np.full(n, k)])
+    total = prior + weights.sum()
+    mean = (weights[:, None] * pooled).sum(0) / total
+    var = (prior * (1.0 + mean**2) + (weights[:, None] * (pooled - mean) ** 2).sum(0)) / total
+    np.testing.assert_allclose(stats.mean[goal], mean, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(stats.var[goal], var, rtol=1e-3, atol=1e-7)
+    assert np.abs(normed).max() < 3.0
+    # the other members keep the env's own statistics
+    np.testing.assert_allclose(stats.mean[achieved], flat[:, achieved].mean(0), rtol=1e-4)
+
+
 @pytest.mark.parametrize(("algo", "obs"), [("sac", "goal"), ("td3", "goal"), ("sac_her", "dict")])
 def test_export_parity(envs, tmp_path, algo, obs):
     """The NumPy shim's actions equal ``trainer.act`` to 1e-5 on 1000 random observations."""

@@ -20,10 +20,11 @@ class RunningStats:
     def create(cls, size: int) -> RunningStats:
         return cls(jnp.zeros(size), jnp.ones(size), jnp.float32(1e-4))
 
-    def update(self, batch: jax.Array) -> RunningStats:
-        """Merge a batch (..., size) into the statistics (Chan et al.'s parallel algorithm)."""
+    def update(self, batch: jax.Array, weight: float = 1.0) -> RunningStats:
+        """Merge a batch (..., size) into the statistics (Chan et al.'s parallel algorithm),
+        each row counting ``weight`` observations."""
         batch = batch.reshape(-1, batch.shape[-1])
-        n = jnp.float32(batch.shape[0])
+        n = jnp.float32(batch.shape[0] * weight)
         b_mean, b_var = batch.mean(0), batch.var(0)
         total = self.count + n
         delta = b_mean - self.mean

@@ -156,6 +156,10 @@ class Hindsight:
 
     her_strategy: str = option("future", one_of(*her.STRATEGIES))
     her_k: float = option(4.0, at_least(0))  # hindsight goals per real one
+    # normalise desired goals with statistics that count the hindsight goals (achieved goals,
+    # her_k per real goal) the critic trains on, not the env's goals alone: on a fixed goal those
+    # have no spread, and every relabelled goal lands at the clip
+    her_goal_stats: bool = option(False)
 
 
 @dataclass
@@ -397,7 +401,7 @@ class OffPolicy:
                 buf, self._transition(env_state, action, next_state), next_state.done
             )
             out = {
-                "obs": flatten_obs(env_state.obs),
+                "obs": env_state.obs,
                 "done": next_state.done,
                 "final": next_state.info["final"],
             }
@@ -408,18 +412,26 @@ class OffPolicy:
         (env_state, noise, buf, key, env_steps), traj = jax.lax.scan(
             step, carry, None, length=self.cfg.collect_steps
         )
-        obs_stats = (
-            state.obs_stats.update(traj["obs"]) if self.cfg.normalize_obs else state.obs_stats
-        )
         state = state.replace(
             env_state=env_state,
             noise=noise,
             buffer=buf,
             key=key,
             env_steps=env_steps,
-            obs_stats=obs_stats,
+            obs_stats=self._update_stats(state.obs_stats, traj["obs"]),
         )
         return state, episode_stats(traj["done"], traj["final"])
+
+    def _update_stats(self, stats: RunningStats, obs) -> RunningStats:
+        """The observation statistics after a rollout's ``obs`` (with ``her_goal_stats``, also
+        the same observations with their achieved goal as the goal, ``her_k`` times over)."""
+        if not self.cfg.normalize_obs:
+            return stats
+        stats = stats.update(flatten_obs(obs))
+        if self.use_her and self.cfg.her_goal_stats:
+            hindsight = {**obs, "desired_goal": obs["achieved_goal"]}
+            stats = stats.update(flatten_obs(hindsight), weight=self.cfg.her_k)
+        return stats
 
     # --- updates -----------------------------------------------------------------------------
 
