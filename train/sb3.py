@@ -178,9 +178,13 @@ SB3_KEYWORD_RULES = {
     "tau": fraction(low_open=True),
     "line_search_shrinking_factor": fraction(low_open=True, high_open=True),
     "target_kl": Rule(low=0, low_open=True, optional=True),
+    "clip_range_vf": Rule(low=0, low_open=True, optional=True),
 }
 """What the SB3 constructors' keywords accept, by SB3's own names (the fields ``config_class``
 makes from a signature); a keyword not listed takes any value of its type."""
+OPTIONAL_NUMBERS = ("target_kl", "clip_range_vf")
+"""Keywords whose SB3 default is ``None`` (off) that a config may set to a number (PPO's
+early stop on KL and value clipping, which the study's PPO2 settings use)."""
 
 
 def config_class(algo: str) -> type[SB3Config]:
@@ -193,6 +197,8 @@ def config_class(algo: str) -> type[SB3Config]:
         if isinstance(p.default, bool | int | float | str):
             rule = SB3_KEYWORD_RULES.get(name, ANY)
             extra.append((name, type(p.default), option(p.default, rule)))
+        elif p.default is None and name in OPTIONAL_NUMBERS:  # None: SB3's "off"
+            extra.append((name, float, option(None, SB3_KEYWORD_RULES[name])))
     defaults = (
         {"num_envs": 8, "hidden": (64, 64), "activation": "tanh"}
         if on_policy(algo)
