@@ -416,47 +416,19 @@ def train_row(cell: SB3Cell, run: RunConfig, cfg, work: Path, time_left=None) ->
     return True
 
 
-def sampling_policy(algo: str, policies: list, models: list[Path], seeds: list[int]):
-    """``(params, act)`` of the stochastic policy of SB3 agents for ``Evaluator(noisy=True)``,
-    from their policy files (deterministic actor) and ``model.zip`` (the Gaussian's log std):
-    A2C/PPO/TRPO ``clip(mean + exp(log_std) * noise, -1, 1)`` (SB3's ``predict`` clips to the
-    action space); SAC ``tanh(mean + exp(clip(log_std(latent), -20, 2)) * noise)``. Each seed
-    draws its noise from ``PRNGKey(1000 + seed)``, as the study family's."""
-    import jax
+def gaussian_fn(meta: dict):
+    """``gaussian(params, obs) -> (mean, log_std)`` of an SB3 agent's action distribution before
+    any clip or squash, for batched raw observations: the policy file's forward pass (its
+    normalisation and hidden layers, ``meta``) with the last layer's output as the mean, and
+    the log std of ``params['log_std']``: a vector (A2C/PPO/TRPO) or SAC's layer on the last
+    hidden features, clipped to [-20, 2] as SB3's actor does."""
     import jax.numpy as jnp
-    from stable_baselines3.common.save_util import load_from_zip_file
 
     from mjx_reach.activations import jax_activation
 
-    meta = policies[0].meta
     hidden, norm = jax_activation(meta["activation"]), meta["obs_norm"]
-    squashed = meta["squash"] == "tanh"
 
-    def one(policy, model: Path):
-        _, params, _ = load_from_zip_file(model, device="cpu", load_data=False)
-        state = params["policy"]
-        out = {
-            "layers": [
-                (jnp.asarray(k, jnp.float32), jnp.asarray(b, jnp.float32)) for k, b in policy.layers
-            ],
-            "obs_mean": jnp.asarray(policy.obs_mean, jnp.float32),
-            "obs_var": jnp.asarray(policy.obs_var, jnp.float32),
-        }
-        if squashed:
-            out["log_std"] = (
-                jnp.asarray(state["actor.log_std.weight"].numpy().T, jnp.float32),
-                jnp.asarray(state["actor.log_std.bias"].numpy(), jnp.float32),
-            )
-        else:
-            out["log_std"] = jnp.asarray(state["log_std"].numpy(), jnp.float32)
-        return out
-
-    stacked = jax.tree.map(lambda *x: jnp.stack(x), *map(one, policies, models))
-    own = jnp.stack([jax.random.PRNGKey(1000 + s) for s in seeds])
-
-    def act(params, obs, key):
-        p, own = params
-        key = jax.random.fold_in(own, jax.random.bits(key))
+    def gaussian(p, obs):
         x = jnp.concatenate([obs[k] for k in sorted(obs)], -1) if isinstance(obs, dict) else obs
         if norm["enabled"]:
             x = (x - p["obs_mean"]) / jnp.sqrt(p["obs_var"] + norm["eps"])
@@ -464,12 +436,59 @@ def sampling_policy(algo: str, policies: list, models: list[Path], seeds: list[i
         for kernel, bias in p["layers"][:-1]:
             x = hidden(x @ kernel + bias)
         kernel, bias = p["layers"][-1]
-        mean = x @ kernel + bias
-        noise = jax.random.normal(key, mean.shape)
-        if squashed:
+        if isinstance(p["log_std"], tuple):
             log_std = jnp.clip(x @ p["log_std"][0] + p["log_std"][1], -20.0, 2.0)
-            return jnp.tanh(mean + jnp.exp(log_std) * noise)
-        return jnp.clip(mean + jnp.exp(p["log_std"]) * noise, -1.0, 1.0)
+        else:
+            log_std = jnp.broadcast_to(p["log_std"], (*x.shape[:-1], kernel.shape[1]))
+        return x @ kernel + bias, log_std
+
+    return gaussian
+
+
+def gaussian_params(policy, model: Path) -> dict:
+    """``gaussian_fn``'s params of one seed: its policy file's weights and statistics, and the
+    log std (vector or SAC's layer) from its ``model.zip``."""
+    import jax.numpy as jnp
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    _, params, _ = load_from_zip_file(model, device="cpu", load_data=False)
+    state = params["policy"]
+
+    def array(x):
+        return jnp.asarray(x, jnp.float32)
+
+    out = {
+        "layers": [(array(k), array(b)) for k, b in policy.layers],
+        "obs_mean": array(policy.obs_mean),
+        "obs_var": array(policy.obs_var),
+    }
+    if policy.meta["squash"] == "tanh":  # SAC: a state-dependent log std
+        weight, bias = state["actor.log_std.weight"], state["actor.log_std.bias"]
+        out["log_std"] = (array(weight.numpy().T), array(bias.numpy()))
+    else:
+        out["log_std"] = array(state["log_std"].numpy())
+    return out
+
+
+def sampling_policy(policies: list, models: list[Path], seeds: list[int]):
+    """``(params, act)`` of the stochastic policy of SB3 agents for ``Evaluator(noisy=True)``:
+    A2C/PPO/TRPO ``clip(mean + exp(log_std) * noise, -1, 1)`` (SB3's ``predict`` clips to the
+    action space), SAC ``tanh(mean + exp(log_std) * noise)``. Each seed draws its noise from
+    ``PRNGKey(1000 + seed)``, as the study family's."""
+    import jax
+    import jax.numpy as jnp
+
+    gaussian = gaussian_fn(policies[0].meta)
+    squashed = policies[0].meta["squash"] == "tanh"
+    stacked = jax.tree.map(lambda *x: jnp.stack(x), *map(gaussian_params, policies, models))
+    own = jnp.stack([jax.random.PRNGKey(1000 + s) for s in seeds])
+
+    def act(params, obs, key):
+        p, own = params
+        mean, log_std = gaussian(p, obs)
+        key = jax.random.fold_in(own, jax.random.bits(key))
+        sample = mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+        return jnp.tanh(sample) if squashed else jnp.clip(sample, -1.0, 1.0)
 
     return (stacked, own), act
 
@@ -487,7 +506,7 @@ def evaluate_row(cell: SB3Cell, seed_dirs: dict[int, Path], run: RunConfig, epis
     env = study_env(run.env, run.env_kwargs())
     params, act = stacked_policies(cell.name, policies)
     models = [seed_dirs[s] / "model.zip" for s in seeds]
-    noisy_params, noisy_act = sampling_policy(cell.algo, policies, models, seeds)
+    noisy_params, noisy_act = sampling_policy(policies, models, seeds)
     rollouts = {
         "deterministic": Evaluator(env, act, episodes)(params),
         "stochastic": Evaluator(env, noisy_act, episodes, noisy=True)(noisy_params),

@@ -1,0 +1,244 @@
+"""The study's SB3 reference rows: the translation of each pinned cell, the raw files of a row
+(a study cell's schema, read by the report), resuming and skipping, and the clear errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from eval import study_report
+from train import sb3
+from train import study_sb3 as s3
+from train.common import EPISODE_KEYS
+from train.config import ConfigError
+from train.study import FULL_RESULTS, TINY, load_settings
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMITTED = ROOT / FULL_RESULTS / "ppo_env2"
+"""A study cell's committed raw files: the schema the SB3 rows must match."""
+
+
+def _values(cell, tuned):
+    pinned = load_settings(cell.study)["algo_config"]
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in {**pinned, **tuned}.items()}
+
+
+def _tuned(cell) -> dict:
+    path = ROOT / FULL_RESULTS / cell.study.name / "tune.json"
+    return json.loads(path.read_text())["best_params"] if path.is_file() else {}
+
+
+def test_rows_are_the_issue_s():
+    assert {c.name: c.seeds for c in s3.CELLS} == {
+        **{f"sb3_{a}_{e}": 10 for a in ("a2c", "ppo", "trpo") for e in ("env1", "env2")},
+        "sb3_sac_her_env2": 3,
+    }
+    assert {c.name: c.primary for c in s3.CELLS if c.study.algo in ("ppo", "sac_her")} == {
+        "sb3_ppo_env1": "stochastic",
+        "sb3_ppo_env2": "stochastic",
+        "sb3_sac_her_env2": "deterministic",
+    }
+
+
+@pytest.mark.parametrize("cell", s3.CELLS, ids=lambda c: c.name)
+def test_every_pinned_and_tuned_field_has_an_sb3_form(cell):
+    """Each field of the pinned cell and of its search space is translated, held or listed;
+    each keyword named is one the SB3 config has; the translated run is the study cell's."""
+    table = s3.TABLES[cell.study.algo]
+    search = yaml.safe_load((ROOT / f"train/search/{cell.study.algo}.yaml").read_text())
+    assert set(load_settings(cell.study)["algo_config"]) | set(search) <= set(table)
+    fields = {f.name for f in dataclasses.fields(sb3.config_class(cell.algo))}
+    named = {e.keyword for e in table.values() if isinstance(e, s3.Same | s3.Via)}
+    assert named | set(s3.EXTRA[cell.study.algo]) <= fields
+    tuned = _tuned(cell)
+    run, cfg, tr = s3.resolve(cell, tuned=tuned)
+    pinned = load_settings(cell.study)
+    assert (run.obs, run.env_options) == (pinned["obs"], pinned["env_options"])
+    assert (run.total_steps, run.seeds, cfg.norm_reward) == (200_000, cell.seeds, False)
+    values = _values(cell, tuned)
+    for name, entry in table.items():
+        if isinstance(entry, s3.Same):
+            got = getattr(cfg, entry.keyword)
+            assert (list(got) if isinstance(got, tuple) else got) == values[name], name
+    absent = [n for n, e in table.items() if isinstance(e, s3.Absent)]
+    assert all(any(d.startswith(f"{n}=") for d in tr.deviations) for n in absent)
+    assert {r["field"] for r in tr.table} - {None} == set(values)
+
+
+def test_translation_facts_of_the_study_cells():
+    """Numbers of the pinned cells in SB3's terms (SB2's sizes, the derived keywords)."""
+    _, ppo, _ = s3.resolve(s3.cell_named("sb3_ppo_env2"), tuned={"clip_eps": 0.3})
+    assert (ppo.num_envs, ppo.n_steps, ppo.batch_size, ppo.n_epochs) == (8, 128, 256, 4)
+    assert ppo.clip_range == ppo.clip_range_vf == 0.3 and ppo.target_kl is None
+    _, a2c, _ = s3.resolve(s3.cell_named("sb3_a2c_env1"), tuned={})
+    assert (a2c.num_envs, a2c.n_steps, a2c.use_rms_prop, a2c.rms_prop_eps) == (8, 5, True, 1e-5)
+    assert (a2c.normalize_advantage, a2c.gae_lambda, a2c.ent_coef) == (False, 1.0, 0.01)
+    _, trpo, _ = s3.resolve(s3.cell_named("sb3_trpo_env2"), tuned={"max_kl": 0.05})
+    assert (trpo.num_envs, trpo.n_steps, trpo.batch_size, trpo.n_critic_updates) == (1, 1024, 64, 3)
+    assert (trpo.target_kl, trpo.cg_max_steps, trpo.cg_damping) == (0.05, 10, 0.01)
+    assert (trpo.line_search_max_iter, trpo.line_search_shrinking_factor) == (10, 0.5)
+    her_run, sac, _ = s3.resolve(s3.cell_named("sb3_sac_her_env2"), tuned={})
+    assert (her_run.obs, sac.ent_coef, sac.learning_rate) == ("dict", "auto_1", 3e-4)
+    with pytest.raises(ConfigError, match="one learning_rate"):  # critic_lr stays 3e-4
+        s3.translate("sac_her", _values(s3.cell_named("sb3_sac_her_env2"), {"actor_lr": 1e-3}))
+    _, sac, _ = s3.resolve(
+        s3.cell_named("sb3_sac_her_env2"),
+        tuned={"actor_lr": 1e-3, "critic_lr": 1e-3, "alpha_lr": 1e-3, "tau": 0.02},
+    )
+    assert (sac.learning_rate, sac.tau, sac.batch_size, sac.n_sampled_goal) == (1e-3, 0.02, 64, 4)
+    assert (sac.train_freq, sac.gradient_steps, sac.learning_starts) == (1, 1, 100)
+    assert (sac.hidden, sac.activation, sac.goal_selection_strategy) == ((64, 64), "relu", "future")
+
+
+@pytest.mark.parametrize(
+    ("field", "tuned_a", "tuned_b", "keyword"),
+    [
+        ("learning_rate", 1e-4, 2e-3, "learning_rate"),
+        ("init_log_std", -1.0, 0.5, "log_std_init"),
+        ("clip_eps", 0.1, 0.4, "clip_range_vf"),
+        ("gae_lambda", 0.9, 0.99, "gae_lambda"),
+    ],
+)
+def test_a_changed_tuned_value_changes_the_keyword(field, tuned_a, tuned_b, keyword):
+    cell = s3.cell_named("sb3_ppo_env1")
+    _, a, _ = s3.resolve(cell, tuned={field: tuned_a})
+    _, b, _ = s3.resolve(cell, tuned={field: tuned_b})
+    assert (getattr(a, keyword), getattr(b, keyword)) == (tuned_a, tuned_b)
+
+
+def test_a_field_without_a_row_or_an_unheld_value_is_refused():
+    cell = s3.cell_named("sb3_ppo_env2")
+    values = _values(cell, {})
+    with pytest.raises(ConfigError, match="no SB3 translation of ppo field.*new_knob"):
+        s3.translate("ppo", {**values, "new_knob": 1})
+    with pytest.raises(ConfigError, match="reward_scale=2.0 has no SB3 counterpart"):
+        s3.translate("ppo", {**values, "reward_scale": 2.0})
+    with pytest.raises(ConfigError, match="lr_schedule='linear'"):
+        s3.translate("ppo", {**values, "lr_schedule": "linear"})
+
+
+def test_missing_tune_json_names_the_file_and_the_command(tmp_path):
+    cell = s3.cell_named("sb3_sac_her_env2")
+    want = "sac_her_env2/tune.json does not exist.*mjx-reach study --algos sac_her --envs env2"
+    with pytest.raises(ConfigError, match=want):
+        s3.resolve(cell, results=tmp_path)
+    with pytest.raises(ConfigError, match=want):
+        s3.run_cell(tmp_path / "out", tmp_path / "work", cell, TINY, tiny=True, results=tmp_path)
+    assert not (tmp_path / "out").exists() and not (tmp_path / "work").exists()
+
+
+ONE_SEED = dataclasses.replace(TINY, seeds=1)
+
+
+@pytest.fixture(scope="module")
+def row(tmp_path_factory):
+    """A tiny sb3_ppo_env2 row, one seed (trained in this process)."""
+    root = tmp_path_factory.mktemp("sb3row")
+    cell = s3.cell_named("sb3_ppo_env2")
+    assert s3.run_cell(root / "out", root / "work", cell, ONE_SEED, tiny=True, command="t")
+    return root, cell
+
+
+def test_row_files_have_a_study_cell_s_schema(row):
+    root, cell = row
+    dest = root / "out" / "sb3" / cell.name
+    ev, committed = (json.loads((d / "eval.json").read_text()) for d in (dest, COMMITTED))
+    assert set(committed) <= set(ev)
+    for mode in ("deterministic", "stochastic", "random"):
+        assert set(ev[mode]) == {"0"}
+        assert set(ev[mode]["0"]) == set(committed[mode]["0"])
+    assert (ev["primary_mode"], ev["steps_asked"], ev["steps_per_seed"]) == ("stochastic", 800, 832)
+    assert ev["episodes"] == TINY.episodes
+    config = json.loads((dest / "config.json").read_text())
+    assert set(json.loads((COMMITTED / "config.json").read_text())) <= set(config)
+    assert config["settings_file"] == "train/study_cells/ppo_env2.yaml"
+    assert config["tuned"] == _tuned(cell) and "ppo_env2/tune.json" in config["tuned_source"]
+    assert config["sb3"]["keywords"]["clip_range_vf"] == config["tuned"]["clip_eps"]
+    assert "832 (+4.00 %)" in config["sb3"]["steps"]
+    header = (dest / "curves.csv").read_text().splitlines()[0].split(",")
+    assert {"seed", "env_steps", "wall_time", *EPISODE_KEYS} <= set(header)
+    phases = [json.loads(x) for x in (dest / "phases.jsonl").read_text().splitlines()]
+    assert [p["phase"] for p in phases] == ["train", "eval"]
+    assert phases[0]["device"].startswith("cpu, torch")
+    src = root / "work" / cell.name / "seeds_0-0" / "seed_0" / "policy.npz"
+    assert (dest / "best_policy.npz").read_bytes() == src.read_bytes()
+    (loaded,) = study_report.load_cells(root / "out" / "sb3")
+    assert (loaded.name, loaded.primary, loaded.env) == (cell.name, "stochastic", cell.env)
+    assert np.isfinite(loaded.stats("stochastic", "return")["mean"])
+    for table in (study_report.per_seed_table, study_report.other_mode_table):
+        assert cell.name in table([loaded])
+    assert cell.name in study_report.config_table([loaded], "results")
+    assert cell.name in study_report.phase_table([loaded])[0]
+
+
+def test_row_evaluation_is_the_study_family_s(row):
+    """Deterministic rows are ``mjx-reach eval``'s MJX numbers for the files (the study's goals
+    and −d²); the stochastic mode's Gaussian is SB3's own (mean and std)."""
+    import torch
+
+    from eval.evaluate import evaluate_run, load_run
+
+    root, cell = row
+    ev = json.loads((root / "out" / "sb3" / cell.name / "eval.json").read_text())
+    group = root / "work" / cell.name / "seeds_0-0"
+    ours = evaluate_run(load_run(group), "mjx", TINY.episodes)
+    for key in ("return", "final_distance", "success_50mm"):
+        assert ev["deterministic"]["0"][key] == pytest.approx(ours.per_seed[0][key], abs=1e-6)
+        assert ev["random"]["0"][key] == pytest.approx(ours.random[0][key], abs=1e-6)
+    assert ev["stochastic"]["0"]["return"] != ev["deterministic"]["0"]["return"]
+    policy = load_run(group).policies[0]
+    params = s3.gaussian_params(policy, group / "seed_0" / "model.zip")
+    model = sb3.sb3_class(cell.algo).load(group / "seed_0" / "model.zip", device="cpu")
+    obs = np.random.default_rng(0).normal(size=(16, policy.obs_mean.size))
+    norm = policy.meta["obs_norm"]
+    normed = (obs - policy.obs_mean) / np.sqrt(policy.obs_var + norm["eps"])
+    normed = np.clip(normed, -norm["clip"], norm["clip"])
+    with torch.no_grad():
+        dist = model.policy.get_distribution(torch.as_tensor(normed, dtype=torch.float32))
+    mean, log_std = s3.gaussian_fn(policy.meta)(params, obs.astype(np.float32))
+    np.testing.assert_allclose(mean, dist.distribution.mean.numpy(), atol=1e-4)
+    np.testing.assert_allclose(np.exp(log_std), dist.distribution.stddev.numpy(), rtol=1e-5)
+
+
+def test_a_done_row_is_skipped_and_an_interrupted_one_keeps_its_seeds(row, tmp_path):
+    root, cell = row
+    dest = root / "out" / "sb3" / cell.name
+    stamp = (dest / "eval.json").stat().st_mtime_ns
+    assert s3.run_cell(root / "out", root / "work", cell, ONE_SEED, tiny=True, command="t")
+    assert (dest / "eval.json").stat().st_mtime_ns == stamp
+    finished = root / "work" / cell.name / "seeds_0-0" / "summary.json"
+    before = finished.read_bytes()
+    stale = root / "work" / cell.name / "seeds_1-1"
+    stale.mkdir()  # a group killed before its summary
+    (stale / "config.yaml").write_text("cut off\n")
+    two = dataclasses.replace(TINY, seeds=2)
+    assert s3.run_cell(tmp_path / "out", root / "work", cell, two, tiny=True, command="t")
+    assert finished.read_bytes() == before  # seed 0 kept, not trained again
+    ev = json.loads((tmp_path / "out" / "sb3" / cell.name / "eval.json").read_text())
+    assert ev["seeds"] == [0, 1] and (stale / "summary.json").is_file()
+    curves = (tmp_path / "out" / "sb3" / cell.name / "curves.csv").read_text().splitlines()
+    assert {r.split(",")[0] for r in curves[1:]} == {"0", "1"}
+
+
+@pytest.mark.slow
+def test_sac_her_row_end_to_end(tmp_path):
+    """The HER row: dict observations, a whole episode of warm-up, the deterministic primary
+    mode, SAC's state-dependent std read from the model."""
+    cell = s3.cell_named("sb3_sac_her_env2")
+    tuned = tmp_path / "results" / "sac_her_env2"
+    tuned.mkdir(parents=True)
+    best = {"actor_lr": 1e-3, "critic_lr": 1e-3, "alpha_lr": 1e-3, "gamma": 0.98, "tau": 0.01}
+    (tuned / "tune.json").write_text(json.dumps({"best_trial": 7, "best_params": best}))
+    out, work = tmp_path / "out", tmp_path / "work"
+    assert s3.run_cell(out, work, cell, ONE_SEED, tiny=True, results=tmp_path / "results")
+    ev = json.loads((out / "sb3" / cell.name / "eval.json").read_text())
+    assert (ev["primary_mode"], ev["obs"], ev["steps_per_seed"]) == ("deterministic", "dict", 200)
+    config = json.loads((out / "sb3" / cell.name / "config.json").read_text())
+    assert config["sb3"]["keywords"]["learning_rate"] == 1e-3
+    assert config["tuned_source"].endswith("(best trial 7)")
+    assert ev["stochastic"]["0"]["return"] != ev["deterministic"]["0"]["return"]
