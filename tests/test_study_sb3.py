@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -242,3 +243,23 @@ def test_sac_her_row_end_to_end(tmp_path):
     assert config["sb3"]["keywords"]["learning_rate"] == 1e-3
     assert config["tuned_source"].endswith("(best trial 7)")
     assert ev["stochastic"]["0"]["return"] != ev["deterministic"]["0"]["return"]
+
+
+def test_a_group_another_process_is_training_is_not_removed(tmp_path):
+    """A group without a summary is removed before training again, unless its lock is held."""
+    import fcntl
+
+    from mjx_reach.rundir import LOCK, RunBusyError
+
+    cell = s3.cell_named("sb3_ppo_env2")
+    live = tmp_path / cell.name / "seeds_0-1"
+    live.mkdir(parents=True)
+    fd = os.open(live / LOCK, os.O_RDWR | os.O_CREAT)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        run, cfg, _ = s3.resolve(cell, tiny=True, tuned={})
+        with pytest.raises(RunBusyError, match="being written by"):
+            s3.train_row(cell, run, cfg, tmp_path)
+        assert live.is_dir()
+    finally:
+        os.close(fd)

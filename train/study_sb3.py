@@ -29,6 +29,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from mjx_reach import rundir
 from mjx_reach.errors import ConfigError
 from train.config import RunConfig, apply, validate
 from train.study import (
@@ -404,8 +405,9 @@ def train_row(cell: SB3Cell, run: RunConfig, cfg, work: Path, time_left=None) ->
     cell_work = Path(work) / cell.name
     seeds = [run.seed + i for i in range(run.seeds)]
     for stale in cell_work.glob("seeds_*"):
-        if not (stale / "summary.json").is_file():
-            shutil.rmtree(stale)  # a group cut off before its summary: nothing of it is kept
+        if not (stale / "summary.json").is_file():  # a group cut off before its summary
+            with rundir.writer(stale):  # RunBusyError while a live process trains it
+                shutil.rmtree(stale)
     todo = [s for s in seeds if s not in _finished_groups(cell_work)]
     for group in seed_groups(todo, os.cpu_count() or 1):
         if time_left is not None and not time_left():
