@@ -263,3 +263,12 @@ def test_a_group_another_process_is_training_is_not_removed(tmp_path):
         assert live.is_dir()
     finally:
         os.close(fd)
+
+
+def test_a_group_of_other_settings_is_not_mixed_in(row, tmp_path):
+    """Seeds trained with other steps (another scale in the same work directory) are refused."""
+    root, cell = row
+    run, cfg, _ = s3.resolve(cell, tiny=True, tuned=_tuned(cell))
+    longer = dataclasses.replace(run, seeds=1, total_steps=run.total_steps * 2)
+    with pytest.raises(ConfigError, match="seeds_0-0 was trained with other settings"):
+        s3.train_row(cell, longer, cfg, root / "work")

@@ -408,7 +408,16 @@ def train_row(cell: SB3Cell, run: RunConfig, cfg, work: Path, time_left=None) ->
         if not (stale / "summary.json").is_file():  # a group cut off before its summary
             with rundir.writer(stale):  # RunBusyError while a live process trains it
                 shutil.rmtree(stale)
-    todo = [s for s in seeds if s not in _finished_groups(cell_work)]
+    done = _finished_groups(cell_work)
+    want = json.loads(json.dumps({"steps": run.total_steps, "algo": _plain(cfg.to_dict())}))
+    for group in sorted(set(done.values()), key=str):
+        summary = json.loads((group / "summary.json").read_text())
+        if {"steps": summary["steps_requested"], "algo": summary["algo_config"]} != want:
+            raise ConfigError(
+                f"{group} was trained with other settings or steps than {cell.name} asks now: "
+                f"remove it (or give another work directory) to train those seeds again"
+            )
+    todo = [s for s in seeds if s not in done]
     for group in seed_groups(todo, os.cpu_count() or 1):
         if time_left is not None and not time_left():
             return False
