@@ -272,3 +272,10 @@ def test_a_group_of_other_settings_is_not_mixed_in(row, tmp_path):
     longer = dataclasses.replace(run, seeds=1, total_steps=run.total_steps * 2)
     with pytest.raises(ConfigError, match="seeds_0-0 was trained with other settings"):
         s3.train_row(cell, longer, cfg, root / "work")
+
+
+def test_the_command_reports_a_row_it_cannot_run(tmp_path, capsys):
+    argv = ["--tiny", "--cells", "sb3_sac_her_env2", "--out", str(tmp_path / "out")]
+    argv += ["--work", str(tmp_path / "work"), "--tuned-from", str(tmp_path)]
+    assert s3.main(argv) == 1
+    assert "sb3_sac_her_env2 failed: ConfigError" in capsys.readouterr().err

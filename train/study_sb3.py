@@ -14,6 +14,11 @@ policy on the MJX env with the study family's goals and metric code (``eval.roll
 ``eval.study.study_reach_times``) in both modes, the random policy beside, and writes the raw
 files of a study cell under ``<out>/sb3/<row>/`` (``eval.study_report.load_cells`` reads them).
 ``python -m train.study_sb3`` runs the rows on its own.
+
+Steps: 200,000 per seed, rounded up to SB3's whole blocks (``config.json`` states it): A2C
+8 envs x 5 = 40 and SAC+HER's one env divide it; PPO (8 x 128) and TRPO (1 x 1024) learn
+196 rollouts of 1,024 = 200,704 (+0.35 %). A row whose study cell has no ``tune.json`` yet
+(SAC+HER until its study cell is run) fails with the file and the command that makes it.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import csv
 import dataclasses
 import json
 import os
+import shlex
 import shutil
 import sys
 import time
@@ -702,7 +708,7 @@ def main(argv=None) -> int:
         import jax
 
         jax.config.update("jax_platforms", "cpu")
-    command = " ".join(["python", "-m", "train.study_sb3", *(argv or sys.argv[1:])])
+    command = shlex.join(["python", "-m", "train.study_sb3", *(argv or sys.argv[1:])])
     failed = []
     for cell in [cell_named(n) for n in args.cells] if args.cells else CELLS:
         try:
