@@ -192,6 +192,9 @@ def test_row_evaluation_is_the_study_family_s(row):
         assert ev["deterministic"]["0"][key] == pytest.approx(ours.per_seed[0][key], abs=1e-6)
         assert ev["random"]["0"][key] == pytest.approx(ours.random[0][key], abs=1e-6)
     assert ev["stochastic"]["0"]["return"] != ev["deterministic"]["0"]["return"]
+    config = json.loads((root / "out" / "sb3" / cell.name / "config.json").read_text())
+    mujoco = config["sb3"]["train_backend_deterministic"]["0"]  # the kinematic arm on MuJoCo C
+    assert mujoco["return"] == pytest.approx(ev["deterministic"]["0"]["return"], abs=1e-4)
     policy = load_run(group).policies[0]
     params = s3.gaussian_params(policy, group / "seed_0" / "model.zip")
     model = sb3.sb3_class(cell.algo).load(group / "seed_0" / "model.zip", device="cpu")

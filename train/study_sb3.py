@@ -594,6 +594,8 @@ def write_row(dest: Path, cell: SB3Cell, run, cfg, translation, evals, groups, i
             "deviations": translation.deviations,
             "steps": _rounding(cell, cfg, run.total_steps, steps),
             "seed_groups": [x["seeds"] for x in summaries],
+            # the same files' deterministic episodes on the training backend (MuJoCo C), same goals
+            "train_backend_deterministic": {s: m for x in summaries for s, m in x["eval"].items()},
         },
         "scale": info["scale"],
         "commit": info["commit"],
