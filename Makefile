@@ -33,7 +33,7 @@ INTERRUPTED_OK := || [ $$? -eq 130 ]
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.jax_cache
 export XLA_PYTHON_CLIENT_PREALLOCATE ?= false
 
-.PHONY: osmesa setup train tune eval report robustness benchmark-study render test test-fast lint format bench
+.PHONY: osmesa setup train tune eval report robustness benchmark-study readme-table render test test-fast lint format bench
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -70,8 +70,13 @@ robustness: $(STAMP)
 
 # The study's protocol, 18 cells x 10 seeds (train/study.py): raw outputs under docs/results/,
 # the page docs/results.md; ARGS=--tiny is a smoke test under runs/study/ (docs/ needs --out).
+# Beside it the mjx family (bundled settings, docs/results/mjx/): ARGS="--families mjx".
 benchmark-study: $(STAMP)
 	$(VENV)/bin/mjx-reach study $(ARGS) $(INTERRUPTED_OK)
+
+# The README's agents table from docs/results/mjx/<cell>/eval.json (eval/readme_table.py).
+readme-table: $(STAMP)
+	$(PY) -m eval.readme_table
 
 # Videos under runs/$(RUN)/render/ (mjx_reach.render); OSMesa renders MuJoCo on CPU, pass
 # MUJOCO_GL=egl on a GPU. BACKEND here: mujoco | pybullet | mjx (rollouts on the JAX env).

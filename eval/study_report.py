@@ -2,9 +2,11 @@
 
 ``study_report(results_dir, out_md)`` reads only the raw files ``mjx-reach study`` leaves per
 cell in ``results_dir/<cell>/`` (``eval.json``, ``config.json``, ``tune.json``,
-``phases.jsonl``, ``curves.csv``) and the study's printed tables (``eval.study``), so the page is
-rebuilt byte for byte from committed files (``mjx-reach study --report-only``). Every number
-over seeds is the mean, the sample std (ddof = 1) and a seeded 95 % bootstrap CI.
+``phases.jsonl``, ``curves.csv``), those of the ``mjx`` family's cells in
+``results_dir/mjx/<cell>/`` (the bundled settings, untuned) and the study's printed tables
+(``eval.study``), so the page is rebuilt byte for byte from committed files (``mjx-reach study
+--report-only``). Every number over seeds is the mean, the sample std (ddof = 1) and a seeded
+95 % bootstrap CI.
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ ALGO_ORDER = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "t
 CELLS = 2 * len(ALGO_ORDER)
 OURS = "mjx-reach, study protocol"
 PAPER = "study (paper)"
+MJX = "mjx-reach, our settings"
+"""The rows of the ``mjx`` family: our bundled settings, not the study's protocol."""
+MJX_DIR = "mjx"
+"""Where the ``mjx`` family's cells are, under the results directory."""
 METRICS = ["return"] + [f"success_{r}" for r in RADII]
 VERDICTS = ("holds", "contradicted", "explained", "not yet measurable")
 
@@ -73,8 +79,10 @@ class Cell:
         return self.eval["primary_mode"]
 
     @property
-    def other(self) -> str:
-        return "deterministic" if self.primary == "stochastic" else "stochastic"
+    def other(self) -> str | None:
+        """The other evaluation mode, None where the cell was evaluated in one mode only."""
+        mode = "deterministic" if self.primary == "stochastic" else "stochastic"
+        return mode if mode in self.eval else None
 
     def stats(self, mode: str, key: str) -> dict:
         return seed_stats([m.get(key) for m in self.eval[mode].values()])
@@ -144,13 +152,49 @@ def name_of(algo: str) -> str:
     return ALGORITHM_NAMES.get(algo, algo)
 
 
-def main_table(cells: list[Cell], env: str) -> str:
-    """Table 1/2: per algorithm the paper's row, then ours in the study's evaluation mode."""
+def _reach_times(c: Cell, mode: str) -> list[str]:
+    return [
+        f"{fmt(c.stats(mode, f'reach_time_{r}')['mean'], 'reach')} / "
+        f"{fmt(c.stats(mode, f'reach_time_study_{r}')['mean'], 'reach')}"
+        for r in RADII
+    ]
+
+
+def _row(label: str, algo: str, c: Cell | None) -> list[str]:
+    """A row of ours (``label``: which family) in the cell's primary mode, or *not run yet*."""
+    if c is None:
+        return [f"{label} {name_of(algo)}", "–", "0", "*not run yet*"] + ["–"] * 9
+    mode = c.primary
+    wall = c.eval["train_wall_s"] / len(c.eval["seeds"])
+    return (
+        [f"**{label} {name_of(algo)}**", mode[:5] + ".", str(len(c.eval["seeds"]))]
+        + [fmt_stats(c.stats(mode, "return"), "return", ci=True)]
+        + [fmt_stats(c.stats(mode, f"success_{r}"), "success") for r in RADII]
+        + _reach_times(c, mode)
+        + [f"{fmt(wall, 'train')} (batch {fmt(c.eval['train_wall_s'], 'train')})"]
+    )
+
+
+def _random_row(label: str, c: Cell, what: str = "uniform") -> list[str]:
+    """The random policy on the goals of ``c``'s evaluation."""
+    return (
+        [f"**{label} random**", what, str(len(c.eval["random"]))]
+        + [fmt_stats(c.stats("random", "return"), "return", ci=True)]
+        + [fmt_stats(c.stats("random", f"success_{r}"), "success") for r in RADII]
+        + _reach_times(c, "random")
+        + ["–"]
+    )
+
+
+def main_table(cells: list[Cell], env: str, mjx: list[Cell] = ()) -> str:
+    """Table 1/2: per algorithm the paper's row, then ours in the study's evaluation mode,
+    then the ``mjx`` family's (the bundled settings) deterministic one."""
     headers = ["Row", "Eval", "Seeds", "Return [95 % CI]"]
     headers += [f"SR@{r}" for r in RADII] + [f"RT@{r} ours / study def." for r in RADII]
     headers += ["Train s / seed"]
     body = []
     mine = {c.algo: c for c in cells if c.env == env}
+    bundled = {c.algo: c for c in mjx if c.env == env}
     for algo in ALGO_ORDER:
         paper = paper_row(env, algo)
         body.append(
@@ -159,24 +203,8 @@ def main_table(cells: list[Cell], env: str) -> str:
             + [f"– / {fmt(paper[f'reach_time_{r}'], 'reach')}" for r in RADII]
             + [fmt(paper["train_wall_s"], "train")]
         )
-        c = mine.get(algo)
-        if c is None:
-            body.append([f"{OURS} {name_of(algo)}", "–", "0", "*not run yet*"] + ["–"] * 9)
-            continue
-        mode = c.primary
-        rts = [
-            f"{fmt(c.stats(mode, f'reach_time_{r}')['mean'], 'reach')} / "
-            f"{fmt(c.stats(mode, f'reach_time_study_{r}')['mean'], 'reach')}"
-            for r in RADII
-        ]
-        wall = c.eval["train_wall_s"] / len(c.eval["seeds"])
-        body.append(
-            [f"**{OURS} {name_of(algo)}**", mode[:5] + ".", str(len(c.eval["seeds"]))]
-            + [fmt_stats(c.stats(mode, "return"), "return", ci=True)]
-            + [fmt_stats(c.stats(mode, f"success_{r}"), "success") for r in RADII]
-            + rts
-            + [f"{fmt(wall, 'train')} (batch {fmt(c.eval['train_wall_s'], 'train')})"]
-        )
+        body.append(_row(OURS, algo, mine.get(algo)))
+        body.append(_row(MJX, algo, bundled.get(algo)))
     paper = paper_row(env, "random")
     body.append(
         [f"{PAPER} random", "–", "10", fmt(paper["return"], "return")]
@@ -185,18 +213,10 @@ def main_table(cells: list[Cell], env: str) -> str:
         + [fmt(paper["train_wall_s"], "train")]
     )
     if mine:
-        c = next(iter(mine.values()))
-        body.append(
-            [f"**{OURS} random**", "uniform", str(len(c.eval["random"]))]
-            + [fmt_stats(c.stats("random", "return"), "return", ci=True)]
-            + [fmt_stats(c.stats("random", f"success_{r}"), "success") for r in RADII]
-            + [
-                f"{fmt(c.stats('random', f'reach_time_{r}')['mean'], 'reach')} / "
-                f"{fmt(c.stats('random', f'reach_time_study_{r}')['mean'], 'reach')}"
-                for r in RADII
-            ]
-            + ["–"]
-        )
+        body.append(_random_row(OURS, next(iter(mine.values()))))
+    if bundled:
+        c = next(iter(bundled.values()))
+        body.append(_random_row(MJX, c, f"uniform, {c.eval['episodes']:,} ep."))
     return markdown_table(headers, body)
 
 
@@ -206,6 +226,7 @@ def other_mode_table(cells: list[Cell]) -> str:
         [c.name, c.other, fmt_stats(c.stats(c.other, "return"), "return", ci=True)]
         + [fmt_stats(c.stats(c.other, f"success_{r}"), "success") for r in RADII]
         for c in cells
+        if c.other
     ]
     return markdown_table(headers, body) if body else "*No cell finished yet.*\n"
 
@@ -216,11 +237,12 @@ def per_seed_table(cells: list[Cell]) -> str:
     body = []
     for c in cells:
         for seed in c.eval["seeds"]:
-            m, o = c.eval[c.primary][str(seed)], c.eval[c.other][str(seed)]
+            m = c.eval[c.primary][str(seed)]
+            o = c.eval[c.other][str(seed)]["return"] if c.other else None
             body.append(
                 [c.name, str(seed), c.primary[:5] + ".", fmt(m["return"], "return")]
                 + [fmt(m[f"success_{r}"], "success") for r in RADII]
-                + [f"{m['final_distance']:.4f}", fmt(o["return"], "return")]
+                + [f"{m['final_distance']:.4f}", fmt(o, "return")]
             )
     return markdown_table(headers, body) if body else "*No cell finished yet.*\n"
 
@@ -399,10 +421,79 @@ def findings(cells: list[Cell]) -> list[tuple[str, str, str]]:
     return out
 
 
+def _source(c: Cell, rel: str) -> str:
+    """Where an ``mjx`` cell's settings came from and what they were measured against."""
+    cfg = c.config
+    profile = cfg.get("cpu_profile") or {}
+    scale = (
+        f"with the CPU profile of train/platform.py on top "
+        f"(`{', '.join(f'{k}={_short(v)}' for k, v in profile.items())}`)"
+        if profile
+        else "no CPU profile (CPU-sized already)"
+        if cfg.get("platform") == "cpu"
+        else f"platform {cfg.get('platform')}"
+    )
+    notes = " / ".join(cfg.get("settings_notes") or []) or "no comment in the file"
+    steps, asked = c.eval["steps_per_seed"], c.eval["steps_asked"]
+    return (
+        f"- **{c.name}**: `{cfg['settings_file']}` (observation `{c.eval['obs']}`), {scale}; "
+        f"{steps:,} steps / seed ({100.0 * (steps - asked) / asked:+.2f} % of the {asked:,} "
+        "asked: whole chunks); "
+        f"[config.json]({rel}/{MJX_DIR}/{c.name}/config.json) holds the resolved config. "
+        f"*Measured against (the file's comments):* {notes}\n"
+    )
+
+
+def _listed(values) -> str:
+    return ", ".join(f"`{v}`" for v in sorted(set(values))) or "–"
+
+
+def mjx_section(mjx: list[Cell], rel: str) -> list[str]:
+    """The ``mjx`` family's own section: protocol, provenance, sources, other mode, phase
+    times (their total: the family's cost) and the per-seed table."""
+    phases, total = phase_table(mjx)
+    seeds = "/".join(str(s) for s in sorted({len(c.eval["seeds"]) for c in mjx})) or "0"
+    episodes = "/".join(f"{n:,}" for n in sorted({c.eval["episodes"] for c in mjx})) or "–"
+    done = {c.name for c in mjx}
+    missing = [f"{a}_{e}" for e in ("env1", "env2") for a in ALGO_ORDER if f"{a}_{e}" not in done]
+    lines = [
+        f"\n## {MJX}: the bundled settings, untuned — {len(mjx)} of {CELLS} cells at "
+        f"{seeds} seeds\n\n",
+        f"Rows labelled **{MJX}** (in Tables 1–2 and here) train what `mjx-reach train --algo A "
+        "--env E` resolves: the bundled `train/hparams/<algo>.yaml` with its default "
+        "observation (goal-aware on Env2; on Env1, whose goal is fixed, the on-policy agents' "
+        "is the study's `paper`) and, on a CPU, the CPU profile of train/platform.py on top; "
+        "nothing tuned. Steps per seed are each cell's bundled budget (below), as `make train` "
+        "runs it, not the study's 200,000: issue 32 judges the bundled settings as `make train` "
+        f"runs them. Seeds trained in one program; {episodes} evaluation episodes per seed on "
+        "the goals of one evaluation seed, deterministic (the policy the robot runs; the "
+        "on-policy agents also stochastic, below), the random policy on the same goals. "
+        "The study's −d² return, as in Tables 1–2.\n\n",
+        f"- Commit(s): {_listed(c.config['commit'] for c in mjx)}\n",
+        f"- Command(s): {_listed(c.config['command'] for c in mjx)}\n",
+        "- Device(s) of the phases: "
+        f"{', '.join(sorted({r['device'] for c in mjx for r in c.phases})) or '–'}\n",
+        f"- Total wall time of this family's phases, each on the device named: "
+        f"{total / 60:.1f} min\n",
+        f"- Not run yet: {', '.join(missing) or 'none'}\n\n",
+        "### Settings and what they were measured against\n\n",
+        "".join(_source(c, rel) for c in mjx) or "*No cell finished yet.*\n",
+        "\n### The on-policy agents, stochastic\n\n",
+        other_mode_table(mjx),
+        "\n### Phase times\n\n",
+        phases,
+        "\n### Per-seed results\n\n",
+        per_seed_table(mjx),
+    ]
+    return lines
+
+
 def study_report(results, out_md) -> Path:
-    """Write the page ``out_md`` from the raw files of ``results`` only."""
+    """Write the page ``out_md`` from the raw files of ``results`` only (the ``mjx`` family's
+    under ``results/mjx``)."""
     results, out_md = Path(results), Path(out_md)
     cells = load_cells(results)
+    mjx = load_cells(results / MJX_DIR)
     seeds = sorted({len(c.eval["seeds"]) for c in cells})
     commits = sorted({c.config["commit"] for c in cells})
     commands = sorted({c.config["command"] for c in cells})
@@ -415,7 +506,9 @@ def study_report(results, out_md) -> Path:
         f"{rel}/ (`mjx-reach study --report-only` rebuilds it). -->\n",
         f"# The study's protocol on mjx-reach: {len(cells)} of {CELLS} cells at "
         f"{n_seeds} seeds\n\n",
-        f"Rows labelled **{OURS}** are ours; rows labelled *{PAPER}* are the study's printed "
+        f"Rows labelled **{OURS}** are ours with the study's protocol; rows labelled "
+        f"**{MJX}** are ours with our bundled settings (their own section, below); rows "
+        f"labelled *{PAPER}* are the study's printed "
         "Tables 1–2 (Aumjaud et al. 2020). Ours: mean ± sample std (ddof = 1) over seeds with "
         "a 95 % percentile bootstrap CI (10,000 resamples, seeded) for the return; the "
         "study's numbers are 10-seed means. Returns are the study's −d² summed over each "
@@ -427,11 +520,11 @@ def study_report(results, out_md) -> Path:
         f"- Commit(s): {', '.join(f'`{c}`' for c in commits) or '–'}\n",
         f"- Command(s): {', '.join(f'`{c}`' for c in commands) or '–'}\n",
         f"- Device(s) of the phases: {', '.join(devices) or '–'}\n",
-        f"- Total wall time of the phases on this page, each on the device named: "
+        f"- Total wall time of the study protocol's phases, each on the device named: "
         f"{total / 60:.1f} min\n\n",
     ]
     for i, env in enumerate(ENV_LABELS, start=1):
-        lines += [f"## Table {i} — {ENV_LABELS[env]}\n\n", main_table(cells, env), "\n"]
+        lines += [f"## Table {i} — {ENV_LABELS[env]}\n\n", main_table(cells, env, mjx), "\n"]
     lines += [
         "*RT@X ours / study def.*: ours is the 1-based step of first reach averaged over the "
         "successful episodes; *study def.* is the study's (see Deviations). Train s / seed: "
@@ -452,6 +545,7 @@ def study_report(results, out_md) -> Path:
         lines.append(f"\nSampler: {t['sampler']}; pruner: {t['pruner']}; {t['objective']}.\n")
     lines += ["\n## Phase times\n\n", phases]
     lines += ["\n## Per-seed results\n\n", per_seed_table(cells)]
+    lines += mjx_section(mjx, rel)
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("".join(lines))
     return out_md

@@ -80,7 +80,8 @@ def run_cells(tmp: Path) -> dict:
 
     digests = {}
     for name, args in CELLS.items():
-        argv = ["study", "--tiny", *args, "--work", str(tmp / "runs"), "--out", str(tmp / "out")]
+        argv = ["study", "--tiny", "--families", "study", *args, "--work", str(tmp / "runs")]
+        argv += ["--out", str(tmp / "out")]
         if cli.main(argv) != 0:
             raise RuntimeError(f"tiny study cell {name} failed")
         digests[name] = digest(tmp / "out" / name)

@@ -133,7 +133,8 @@ def test_a_non_her_agent_above_random_contradicts_finding_4_before_every_cell_is
 def tiny(tmp_path_factory):
     """One tiny study cell (PPO, Env1: 2 tuning trials, 2 seeds), run once."""
     tmp = tmp_path_factory.mktemp("study")
-    argv = ["study", "--tiny", "--algos", "ppo", "--envs", "env1", "--work", str(tmp / "runs")]
+    argv = ["study", "--tiny", "--algos", "ppo", "--envs", "env1", "--families", "study"]
+    argv += ["--work", str(tmp / "runs")]
     assert cli.main([*argv, "--out", str(tmp / "results")]) == 0
     return tmp, argv
 

@@ -451,6 +451,13 @@ def add_study_parser(sub) -> None:
     )
     p.add_argument("--algos", nargs="+", help=f"only these ({', '.join(study.ALGOS)})")
     p.add_argument("--envs", nargs="+", choices=list(study.ENVS), help="only these envs")
+    p.add_argument(
+        "--families",
+        nargs="+",
+        metavar="FAMILY",
+        help=f"only these families of rows ({', '.join(study.FAMILIES)}; default all): study = "
+        "the study's protocol, mjx = the bundled settings, untuned, raw files in <out>/mjx/",
+    )
     p.add_argument("--seeds", type=int, help="seeds per cell (default: the scale's)")
     p.add_argument("--steps", type=int, help="env steps per seed")
     p.add_argument("--trials", type=int, help="Optuna trials per cell")
@@ -484,6 +491,7 @@ def cmd_study(args) -> int:
         work=args.work,
         tiny=args.tiny,
         commit=args.commit,
+        family_names=args.families,
     )
     finished = study.run_study(request, report_only=args.report_only)
     return EXIT_OK if finished else EXIT_UNFINISHED

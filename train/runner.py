@@ -618,9 +618,47 @@ def start_run(
     overwrite: bool = False,
     quiet: bool = False,
 ) -> tuple[dict, Path]:
-    """``mjx-reach train``: resolve a new run's configs (bundled settings < ``hparams`` < the
-    given values < ``sets``, ``KEY=VALUE`` strings; None: not given), print the platform banner
-    and train it. ``(summary, run directory)``."""
+    """``mjx-reach train``: resolve a new run's configs (``resolve_run``), print the platform
+    banner and train it. ``(summary, run directory)``."""
+    config, algo_cfg = resolve_run(
+        algo=algo,
+        env=env,
+        obs=obs,
+        hparams=hparams,
+        seeds=seeds,
+        seed=seed,
+        steps=steps,
+        num_envs=num_envs,
+        run=run,
+        runs_dir=runs_dir,
+        platform=platform,
+        sets=sets,
+    )
+    if not config.run:
+        config = RunConfig(**{**config.to_dict(), "run": default_run_name(config)})
+    print(banner(config.platform, platform or "auto", config.algo))
+    summary = train(config, algo_cfg, overwrite=overwrite, quiet=quiet)
+    return summary, Path(config.runs_dir) / config.run
+
+
+def resolve_run(
+    *,
+    algo: str | None = None,
+    env: str | None = None,
+    obs: str | None = None,
+    hparams: Path | None = None,
+    seeds: int | None = None,
+    seed: int | None = None,
+    steps: int | None = None,
+    num_envs: int | None = None,
+    run: str | None = None,
+    runs_dir: str | None = None,
+    platform: str | None = None,
+    sets: Sequence[str] = (),
+):
+    """A new run's ``(run, algo_cfg)`` as ``mjx-reach train`` resolves them: bundled settings
+    (and the CPU profile on a CPU) < ``hparams`` < the given values < ``sets``, ``KEY=VALUE``
+    strings; None: not given (the observation: the bundled one of ``algo`` on ``env``)."""
     algo = algo or "ppo"
     env = env or "WidowxReach-Fixed-v0"
     algos.get(algo)  # an unknown name is refused before any file is read
@@ -643,12 +681,7 @@ def start_run(
         ("the command line", flags),
         ("--set", parse_set(list(sets))),
     ]
-    config, algo_cfg = resolve(config_class(algo), RunConfig(algo, env), overrides, env, obs)
-    if not config.run:
-        config = RunConfig(**{**config.to_dict(), "run": default_run_name(config)})
-    print(banner(config.platform, platform or "auto", config.algo))
-    summary = train(config, algo_cfg, overwrite=overwrite, quiet=quiet)
-    return summary, Path(config.runs_dir) / config.run
+    return resolve(config_class(algo), RunConfig(algo, env), overrides, env, obs)
 
 
 def resume_run(

@@ -20,6 +20,12 @@ Raw outputs of a finished cell land in ``<out>/<cell>/`` (``config.json``, ``tun
 whose ``eval.json`` exists is skipped, and a cell whose ``tune.json`` exists trains without
 tuning again, so a study restarted on another machine resumes from what is committed.
 ``eval.study_report`` writes the page from those files alone (``--report-only``).
+
+The page has several **families** of rows (``FAMILIES``, ``--families``): ``study`` (the
+protocol above) and ``mjx`` (the same 18 cells with the bundled settings as ``mjx-reach train``
+resolves them, no tuning, 1,000 evaluation episodes per seed, raw files in ``<out>/mjx/``). One
+``run_cell`` serves every family; a ``Family`` says what differs (its docstring: the interface
+a new family implements).
 """
 
 from __future__ import annotations
@@ -38,7 +44,16 @@ from pathlib import Path
 
 from eval.study import ENV1, ENV2
 from train import algos
-from train.config import ConfigError, RunConfig, apply, load_yaml, validate
+from train.config import (
+    ConfigError,
+    RunConfig,
+    apply,
+    bundled_hparams,
+    load_yaml,
+    sections,
+    validate,
+)
+from train.platform import cpu_settings
 
 ENVS = {"env1": ENV1, "env2": ENV2}
 ALGOS = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "td3_her")
@@ -57,7 +72,7 @@ class Scale:
     """How big the study is: seeds, steps, evaluation episodes and the Optuna budget."""
 
     seeds: int = 10
-    steps: int = 200_000
+    steps: int | None = 200_000  # None: each cell's own budget (its settings' total_steps)
     episodes: int = 100
     tune_trials: int = 100
     tune_steps: int = 10_000
@@ -68,6 +83,9 @@ class Scale:
 
 FULL = Scale()
 """The study's protocol."""
+MJX_FULL = Scale(steps=None, episodes=1000)
+"""The ``mjx`` family: 10 seeds at the bundled step budget, 1,000 evaluation episodes per seed
+(issue 32: the precision target is measured on 1,000)."""
 TINY = Scale(
     seeds=2,
     steps=1,
@@ -150,12 +168,176 @@ def resolve_cell(cell: Cell, tuned: dict, run_values: dict, sizes: dict | None =
 
     cfg = apply(config_class(cell.algo)(), settings["algo_config"], where)
     cfg = apply(cfg, tuned, "the tuned values")
-    if sizes:
-        names = {f.name for f in dataclasses.fields(cfg)}
-        cfg = apply(cfg, {k: v for k, v in sizes.items() if k in names}, "--tiny")
+    return _checked(run, _with_sizes(cfg, sizes), cell)
+
+
+def _with_sizes(cfg, sizes: dict | None):
+    """``cfg`` with the ``--tiny`` sizes it has fields for."""
+    if not sizes:
+        return cfg
+    names = {f.name for f in dataclasses.fields(cfg)}
+    return apply(cfg, {k: v for k, v in sizes.items() if k in names}, "--tiny")
+
+
+def _checked(run, cfg, cell: Cell):
     validate(run, {}, "run config")
     validate(cfg, {}, f"{cell.algo} config")
     return run, cfg
+
+
+def resolve_bundled(cell: Cell, run_values: dict, sizes: dict | None = None):
+    """``(run, algo_cfg)`` of an ``mjx`` cell: what ``mjx-reach train --algo A --env E``
+    resolves (``train.runner.resolve_run``: the bundled ``train/hparams`` with its default
+    observation, the CPU profile on a CPU), then the study's run values and ``sizes``; a
+    ``total_steps`` of None keeps the bundled budget."""
+    from train.runner import resolve_run
+
+    values = dict(run_values)
+    given = {key: values.pop(key, None) for key in ("seeds", "seed", "run", "runs_dir")}
+    steps = values.pop("total_steps", None)
+    run, cfg = resolve_run(algo=cell.algo, env=cell.env, steps=steps, **given)
+    run = apply(run, values, "the study's run settings")
+    return _checked(run, _with_sizes(cfg, sizes), cell)
+
+
+def hparams_notes(path: Path, env: str, obs: str) -> list[str]:
+    """The comments of a bundled hyperparameter file that say what its values were measured
+    against: its header and the block above the ``env`` (and ``env/obs``) section, each one
+    paragraph."""
+    lines = path.read_text().splitlines() if path.is_file() else []
+
+    def paragraph(block: list[str]) -> str:
+        return " ".join(line.lstrip("#").strip() for line in block)
+
+    header = []
+    for line in lines:
+        if not line.startswith("#"):
+            break
+        header.append(line)
+    notes = [paragraph(header)] if header else []
+    for i, line in enumerate(lines):
+        if line.split(":", 1)[0] in (env, f"{env}/{obs}") and not line.startswith("#"):
+            start = i
+            while start > 0 and lines[start - 1].startswith("#"):
+                start -= 1
+            block = lines[start:i]
+            if block and block != header:
+                notes.append(paragraph(block))
+    return notes
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """One family of rows on the study page. A new family is a subclass (or instance) with
+    these, and one entry in ``FAMILIES``:
+
+    * ``name`` (``--families``), ``subdir`` (its raw files in ``<out>/<subdir>/<cell>/``, its
+      runs in ``<work>/<subdir>/<cell>``; ``""`` for the study's own), ``tunes`` (Optuna first,
+      the best values then trained), ``full`` and ``tiny`` (its ``Scale`` at full size and
+      with ``--tiny``);
+    * ``cells(algo_names, env_names)``: its cells for ``--algos``/``--envs``;
+    * ``resolve(cell, tuned, run_values, sizes)``: the ``(run, algo_cfg)`` a cell trains
+      (``run_values``: seeds, steps, run name and directory, evaluation and checkpoints);
+    * ``settings(cell, run)``: what ``config.json`` records of where the settings came from;
+    * ``modes(cell)``: the evaluation modes besides the random policy, the primary one first.
+    """
+
+    name: str
+    subdir: str
+    tunes: bool
+    full: Scale
+    tiny: Scale = TINY
+
+    def cells(self, algo_names=None, env_names=None) -> list[Cell]:
+        return all_cells(algo_names, env_names)
+
+    def resolve(self, cell: Cell, tuned: dict, run_values: dict, sizes: dict | None = None):
+        raise NotImplementedError
+
+    def settings(self, cell: Cell, run) -> dict:
+        raise NotImplementedError
+
+    def modes(self, cell: Cell) -> tuple[str, ...]:
+        raise NotImplementedError
+
+    def scale(self, *, tiny=False, seeds=None, steps=None, trials=None, episodes=None):
+        """The scale asked for (``tiny`` or ``full`` with the given sizes on top), and whether
+        it is this family's full one; a family that does not tune ignores ``trials``."""
+        base = self.tiny if tiny else self.full
+        given = {"seeds": seeds, "steps": steps, "tune_trials": trials, "episodes": episodes}
+        for key, value in given.items():
+            if value is not None and value < 1:
+                raise ConfigError(f"--{key.removeprefix('tune_').replace('_', '-')} must be ≥ 1")
+        if not self.tunes:
+            given["tune_trials"] = None
+        scale = dataclasses.replace(base, **{k: v for k, v in given.items() if v is not None})
+        return scale, scale == self.full
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyFamily(Family):
+    """The study's protocol: pinned cells, tuned, evaluated by the study's rule."""
+
+    def resolve(self, cell, tuned, run_values, sizes=None):
+        return resolve_cell(cell, tuned, run_values, sizes)
+
+    def settings(self, cell, run) -> dict:
+        return {
+            "settings_file": f"train/study_cells/{cell.settings_path.name}",
+            "settings": load_settings(cell),
+        }
+
+    def modes(self, cell) -> tuple[str, ...]:
+        if cell.on_policy:
+            return ("stochastic", "deterministic")
+        return ("deterministic", "stochastic")
+
+
+@dataclasses.dataclass(frozen=True)
+class BundledFamily(Family):
+    """mjx-reach with its bundled settings (``resolve_bundled``), untuned; deterministic
+    evaluation (the policy the robot runs), the on-policy agents stochastic as well."""
+
+    def resolve(self, cell, tuned, run_values, sizes=None):
+        return resolve_bundled(cell, run_values, sizes)
+
+    def settings(self, cell, run) -> dict:
+        path = bundled_hparams(cell.algo)
+        where = f"train/hparams/{path.name}"
+        data = load_yaml(path) if path.is_file() else {}
+        profile = cpu_settings(cell.algo, cell.env) if run.platform == "cpu" else {}
+        return {
+            "settings_file": where,
+            "settings": sections(data, cell.env, run.obs, where),
+            "settings_notes": hparams_notes(path, cell.env, run.obs),
+            "platform": run.platform,
+            "cpu_profile": _plain(profile),
+        }
+
+    def modes(self, cell) -> tuple[str, ...]:
+        return ("deterministic", "stochastic") if cell.on_policy else ("deterministic",)
+
+
+STUDY = StudyFamily("study", "", tunes=True, full=FULL)
+MJX = BundledFamily("mjx", "mjx", tunes=False, full=MJX_FULL)
+FAMILIES = {"study": "train.study:STUDY", "mjx": "train.study:MJX"}
+"""Every family of rows, in the order they run: name -> ``module:attribute`` of its ``Family``
+(imported when asked for, so a family's module may import this one)."""
+
+
+def families(names: Sequence[str] | None = None) -> list[Family]:
+    """The families ``names`` asks for (default all), in ``FAMILIES`` order."""
+    import importlib
+
+    for name in names or ():
+        if name not in FAMILIES:
+            raise ConfigError(f"unknown study family {name!r}; the families: {', '.join(FAMILIES)}")
+    out = []
+    for name, where in FAMILIES.items():
+        if not names or name in names:
+            module, attr = where.split(":")
+            out.append(getattr(importlib.import_module(module), attr))
+    return out
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,17 +357,19 @@ class CellResolver:
 
 @dataclasses.dataclass
 class Study:
-    """One invocation: its scale, where runs and raw outputs go, and what it records."""
+    """One family of one invocation: its scale, where its runs and raw outputs go, and what it
+    records."""
 
     scale: Scale
-    work: Path  # run directories and Optuna storages (not committed)
-    out: Path  # raw outputs per cell (docs/results at full scale)
+    work: Path  # the family's run directories and Optuna storages (not committed)
+    out: Path  # the family's raw outputs per cell (under docs/results at full scale)
     command: str
     tiny: bool = False
     commit: bool = False
     time_limit: float | None = None
     t0: float = dataclasses.field(default_factory=time.perf_counter)
     code: str = dataclasses.field(default_factory=lambda: git_commit())  # at start: the code run
+    family: Family = STUDY
 
     @property
     def sizes(self) -> dict:
@@ -220,6 +404,18 @@ def git_commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown (not a git checkout)"
     return head + ("+dirty" if dirty else "")
+
+
+def machine() -> dict:
+    """What ran a cell: the CPU model, its cores and the JAX device (``config.json``)."""
+    import platform
+
+    model = platform.processor() or platform.machine()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        names = [x for x in cpuinfo.read_text().splitlines() if x.startswith("model name")]
+        model = names[0].split(":", 1)[1].strip() if names else model
+    return {"cpu": model, "cores": os.cpu_count(), "device": device()}
 
 
 def log_phase(out: Path, cell: Cell, phase: str, seconds: float, **extra) -> None:
@@ -345,7 +541,7 @@ def train_cell(study: Study, cell: Cell, tuned: dict):
         "checkpoint_every": 10,
         "checkpoint_interval_s": 60.0,
     }
-    run, cfg = resolve_cell(cell, tuned, flags, study.sizes)
+    run, cfg = study.family.resolve(cell, tuned, flags, study.sizes)
     # a run cut off before its first checkpoint starts again (under the run's lock)
     train(run, cfg, overwrite=run_dir.exists(), quiet=True)
     return run, cfg
@@ -396,8 +592,10 @@ def sampling_act(trainer, cfg):
     return act
 
 
-def evaluate_cell(run_dir: Path, run, cfg, episodes: int) -> dict:
-    """Every seed's metrics in both modes and the random policy's, on the same goals (the study's
+def evaluate_cell(
+    run_dir: Path, run, cfg, episodes: int, modes=("deterministic", "stochastic")
+) -> dict:
+    """Every seed's metrics in ``modes`` and the random policy's, on the same goals (the study's
     −d², ``EVAL_SEED``), with the study's reach times beside ours."""
     import jax
 
@@ -407,14 +605,14 @@ def evaluate_cell(run_dir: Path, run, cfg, episodes: int) -> dict:
     trainer, state, cfg = final_state(run_dir, run, cfg)
     env = study_env(run.env, run.env_kwargs())
     seeds = [run.seed + i for i in range(run.seeds)]
-    own = jax.numpy.stack([jax.random.PRNGKey(1000 + s) for s in seeds])
-    rollouts = {
-        "deterministic": Evaluator(env, trainer.act, episodes)(state),
-        "stochastic": Evaluator(env, sampling_act(trainer, cfg), episodes, noisy=True)(
-            (state, own)
-        ),
-        "random": Evaluator(env, None, episodes)(random_keys(seeds)),
-    }
+    rollouts = {}
+    if "deterministic" in modes:
+        rollouts["deterministic"] = Evaluator(env, trainer.act, episodes)(state)
+    if "stochastic" in modes:
+        own = jax.numpy.stack([jax.random.PRNGKey(1000 + s) for s in seeds])
+        sampled = Evaluator(env, sampling_act(trainer, cfg), episodes, noisy=True)
+        rollouts["stochastic"] = sampled((state, own))
+    rollouts["random"] = Evaluator(env, None, episodes)(random_keys(seeds))
     out = {}
     for mode, r in rollouts.items():
         rows = {}
@@ -446,12 +644,12 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
     dest = study.out / cell.name
     dest.mkdir(parents=True, exist_ok=True)
     summary = json.loads((run_dir / "summary.json").read_text())
-    primary = "stochastic" if cell.on_policy else "deterministic"
+    primary = study.family.modes(cell)[0]
     steps = summary["total_steps_per_seed"]
     config = {
         "cell": cell.name,
-        "settings_file": f"train/study_cells/{cell.settings_path.name}",
-        "settings": load_settings(cell),
+        "family": study.family.name,
+        **study.family.settings(cell, run),
         "tuned": tuned,
         "tiny_sizes": study.sizes,
         "resolved": {"run": _plain(run.to_dict()), "algo": _plain(cfg.to_dict())},
@@ -459,6 +657,7 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
         "commit": study.code,
         "command": study.command,
         "versions": json.loads((run_dir / "versions.json").read_text()),
+        "machine": machine(),
     }
     (dest / "config.json").write_text(json.dumps(config, indent=2, default=str) + "\n")
     record = {
@@ -468,7 +667,7 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
         "obs": run.obs,
         "episodes": study.scale.episodes,
         "steps_per_seed": steps,
-        "steps_asked": study.scale.steps,
+        "steps_asked": run.total_steps,
         "primary_mode": primary,
         "train_wall_s": summary["train_wall_s"],
         "compile_s": summary.get("compile_s"),
@@ -492,31 +691,35 @@ def run_cell(study: Study, cell: Cell) -> bool:
     if (dest / "eval.json").is_file():
         print(f"{cell.name}: done ({dest / 'eval.json'})", flush=True)
         return True
-    if not (dest / "tune.json").is_file():
-        if not study.time_left():
-            return False
-        t0 = time.perf_counter()
-        prov = tune_cell(study, cell)
-        log_phase(dest, cell, "tune", time.perf_counter() - t0, trials=prov["trials"])
-    tuned = json.loads((dest / "tune.json").read_text())["best_params"]
+    tuned = {}
+    if study.family.tunes:
+        if not (dest / "tune.json").is_file():
+            if not study.time_left():
+                return False
+            t0 = time.perf_counter()
+            prov = tune_cell(study, cell)
+            log_phase(dest, cell, "tune", time.perf_counter() - t0, trials=prov["trials"])
+        tuned = json.loads((dest / "tune.json").read_text())["best_params"]
     if not study.time_left():
         return False
     t0 = time.perf_counter()
     run, cfg = train_cell(study, cell, tuned)
     log_phase(dest, cell, "train", time.perf_counter() - t0)
     t0 = time.perf_counter()
-    evals = evaluate_cell(study.work / cell.name, run, cfg, study.scale.episodes)
+    modes = study.family.modes(cell)
+    evals = evaluate_cell(study.work / cell.name, run, cfg, study.scale.episodes, modes)
     write_cell(study, cell, run, cfg, evals, tuned)
     log_phase(dest, cell, "eval", time.perf_counter() - t0)
     return True
 
 
-def commit_cell(study: Study, cell: Cell, report: Path) -> None:
-    """``git add`` the cell's raw outputs and the page and commit them (``--commit``); a busy
+def commit_cell(study: Study, cell: Cell, pages: Sequence[Path]) -> None:
+    """``git add`` the cell's raw outputs and the pages and commit them (``--commit``); a busy
     index (another git command at the same moment) is retried, a failure only warned about:
     the files stay on disk and the next cell's commit takes them."""
-    paths = [str(study.out / cell.name), str(report)]
-    message = f"study: {cell.name} at {study.scale.seeds} seeds ({device()})"
+    paths = [str(study.out / cell.name), *map(str, pages)]
+    family = "" if study.family is STUDY else f" {study.family.name}"
+    message = f"study{family}: {cell.name} at {study.scale.seeds} seeds ({device()})"
     for attempt in range(5):
         add = subprocess.run(["git", "add", "--", *paths], capture_output=True, text=True)
         done = add.returncode == 0 and (
@@ -542,15 +745,9 @@ def study_scale(
     trials: int | None = None,
     episodes: int | None = None,
 ) -> tuple[Scale, bool]:
-    """The scale asked for (``TINY`` or ``FULL`` with the given sizes on top), and whether it is
-    the study's full protocol."""
-    base = TINY if tiny else FULL
-    given = {"seeds": seeds, "steps": steps, "tune_trials": trials, "episodes": episodes}
-    for key, value in given.items():
-        if value is not None and value < 1:
-            raise ConfigError(f"--{key.removeprefix('tune_').replace('_', '-')} must be ≥ 1")
-    scale = dataclasses.replace(base, **{k: v for k, v in given.items() if v is not None})
-    return scale, scale == FULL
+    """The study family's scale asked for (``TINY`` or ``FULL`` with the given sizes on top),
+    and whether it is the study's full protocol (``Family.scale``)."""
+    return STUDY.scale(tiny=tiny, seeds=seeds, steps=steps, trials=trials, episodes=episodes)
 
 
 def output_dir(out: Path | None, full: bool, tiny: bool = False) -> Path:
@@ -566,10 +763,15 @@ WORK = Path("runs/study")
 """Where the study's run directories go by default (``--work``)."""
 
 
+README = Path("README.md")
+"""Its agents table is rewritten from ``docs/results/mjx`` with the committed page."""
+
+
 @dataclasses.dataclass(frozen=True)
 class StudyRequest:
-    """What one ``mjx-reach study`` invocation asks for: the cells (``algo_names`` x
-    ``env_names``, default all), sizes over the scale, where results and runs go."""
+    """What one ``mjx-reach study`` invocation asks for: the families (``family_names``) and
+    cells (``algo_names`` x ``env_names``; default all), sizes over each family's scale, where
+    results and runs go."""
 
     algo_names: Sequence[str] | None = None
     env_names: Sequence[str] | None = None
@@ -582,11 +784,13 @@ class StudyRequest:
     work: Path = WORK
     tiny: bool = False
     commit: bool = False
+    family_names: Sequence[str] | None = None
 
     def command(self) -> str:
         """The ``mjx-reach study`` command line of this request (the page records it)."""
         parts = ["mjx-reach", "study"]
-        for flag, names in (("algos", self.algo_names), ("envs", self.env_names)):
+        named = (("algos", self.algo_names), ("envs", self.env_names))
+        for flag, names in (*named, ("families", self.family_names)):
             if names:
                 parts += [f"--{flag}", *names]
         sizes = {"seeds": self.seeds, "steps": self.steps, "trials": self.trials}
@@ -599,46 +803,70 @@ class StudyRequest:
         parts += [f"--{flag}" for flag, on in (("tiny", self.tiny), ("commit", self.commit)) if on]
         return shlex.join(parts)
 
+    def scales(self) -> list[tuple[Family, Scale, bool]]:
+        """Each family asked for, its scale and whether that is the family's full one."""
+        sizes = {"seeds": self.seeds, "steps": self.steps, "trials": self.trials}
+        sizes |= {"episodes": self.episodes, "tiny": self.tiny}
+        return [(f, *f.scale(**sizes)) for f in families(self.family_names)]
 
-def run_study(request: StudyRequest, report_only: bool = False) -> bool:
-    """``mjx-reach study``: run the cells of ``request`` not done yet and write the page beside
-    the results; with ``report_only`` only the page. True when every cell ran; False when one
-    failed or the time limit stopped the study (rerun it to resume)."""
+
+def write_pages(results: Path, page: Path) -> list[Path]:
+    """The study page from ``results``; where ``results`` is the committed ``docs/results``,
+    also the README's agents table from its ``mjx`` cells. The files written."""
+    from eval import readme_table
     from eval.study_report import study_report
 
+    written = [study_report(results, page)]
+    if results.resolve() == FULL_RESULTS.resolve() and README.is_file():
+        if readme_table.update(README, results / MJX.subdir, f"{FULL_RESULTS}/{MJX.subdir}"):
+            written.append(README)
+    return written
+
+
+def run_study(request: StudyRequest, report_only: bool = False) -> bool:
+    """``mjx-reach study``: run the cells of ``request`` not done yet, family by family, and
+    write the page beside the results; with ``report_only`` only the page. True when every
+    cell ran; False when one failed or the time limit stopped the study (rerun it to resume)."""
     r = request
-    scale, full = study_scale(
-        tiny=r.tiny, seeds=r.seeds, steps=r.steps, trials=r.trials, episodes=r.episodes
-    )
-    results = output_dir(r.out, full, r.tiny)
+    scales = r.scales()
+    results = output_dir(r.out, all(full for _, _, full in scales), r.tiny)
     page = results.with_suffix(".md")
     if report_only:
         if not results.is_dir():
             raise ConfigError(f"--report-only: no results directory {results}; give --out")
-        study_report(results, page)
-        print(f"wrote {page}")
+        for path in write_pages(results, page):
+            print(f"wrote {path}")
         return True
+    plan = [(f, scale, f.cells(r.algo_names, r.env_names)) for f, scale, _ in scales]
     if r.tiny:
         import jax
 
         jax.config.update("jax_platforms", "cpu")
-    study = Study(scale, r.work, results, r.command(), r.tiny, r.commit, r.time_limit)
     failed, stopped = [], False
-    for cell in all_cells(r.algo_names, r.env_names):
-        try:
-            if not run_cell(study, cell):
-                stopped = True
-                print(f"time limit: stopping before {cell.name}; rerun to resume", flush=True)
-                break
-        except (ConfigError, RuntimeError, ValueError) as exc:  # keep the other cells
-            failed.append(cell.name)
-            print(f"{cell.name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-            continue
-        study_report(results, page)
-        if study.commit and (results / cell.name / "eval.json").is_file():
-            commit_cell(study, cell, page)
-    if any(results.glob("*/eval.json")):
-        study_report(results, page)
+    t0, code = time.perf_counter(), git_commit()
+    for family, scale, cells in plan:
+        work, out = r.work / family.subdir, results / family.subdir
+        study = Study(
+            scale, work, out, r.command(), r.tiny, r.commit, r.time_limit, t0, code, family
+        )
+        for cell in cells:
+            label = f"{family.subdir}/{cell.name}" if family.subdir else cell.name
+            try:
+                if not run_cell(study, cell):
+                    stopped = True
+                    print(f"time limit: stopping before {label}; rerun to resume", flush=True)
+                    break
+            except (ConfigError, RuntimeError, ValueError) as exc:  # keep the other cells
+                failed.append(label)
+                print(f"{label} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+                continue
+            pages = write_pages(results, page)
+            if study.commit and (out / cell.name / "eval.json").is_file():
+                commit_cell(study, cell, pages)
+        if stopped:
+            break
+    if any(results.glob("*/eval.json")) or any(results.glob("*/*/eval.json")):
+        write_pages(results, page)
         print(f"wrote {page} from {results}")
     if failed:
         print(f"failed cells: {', '.join(failed)}", file=sys.stderr)
