@@ -239,7 +239,9 @@ class Family:
     * ``resolve(cell, tuned, run_values, sizes)``: the ``(run, algo_cfg)`` a cell trains
       (``run_values``: seeds, steps, run name and directory, evaluation and checkpoints);
     * ``settings(cell, run)``: what ``config.json`` records of where the settings came from;
-    * ``modes(cell)``: the evaluation modes besides the random policy, the primary one first.
+    * ``modes(cell)``: the evaluation modes besides the random policy, the primary one first;
+    * ``evaluate(cell, run_dir, run, cfg, episodes)``: ``eval.json``'s per-mode, per-seed
+      metrics (``evaluate_cell`` from the JAX run's last checkpoint unless overridden).
     """
 
     name: str
@@ -259,6 +261,9 @@ class Family:
 
     def modes(self, cell: Cell) -> tuple[str, ...]:
         raise NotImplementedError
+
+    def evaluate(self, cell: Cell, run_dir: Path, run, cfg, episodes: int) -> dict:
+        return evaluate_cell(run_dir, run, cfg, episodes, self.modes(cell))
 
     def scale(self, *, tiny=False, seeds=None, steps=None, trials=None, episodes=None):
         """The scale asked for (``tiny`` or ``full`` with the given sizes on top), and whether
@@ -706,8 +711,7 @@ def run_cell(study: Study, cell: Cell) -> bool:
     run, cfg = train_cell(study, cell, tuned)
     log_phase(dest, cell, "train", time.perf_counter() - t0)
     t0 = time.perf_counter()
-    modes = study.family.modes(cell)
-    evals = evaluate_cell(study.work / cell.name, run, cfg, study.scale.episodes, modes)
+    evals = study.family.evaluate(cell, study.work / cell.name, run, cfg, study.scale.episodes)
     write_cell(study, cell, run, cfg, evals, tuned)
     log_phase(dest, cell, "eval", time.perf_counter() - t0)
     return True
