@@ -3,7 +3,8 @@
 ``study_report(results_dir, out_md)`` reads only the raw files ``mjx-reach study`` leaves per
 cell in ``results_dir/<cell>/`` (``eval.json``, ``config.json``, ``tune.json``,
 ``phases.jsonl``, ``curves.csv``), those of the ``mjx`` family's cells in
-``results_dir/mjx/<cell>/`` (the bundled settings, untuned) and the study's printed tables
+``results_dir/mjx/<cell>/`` (the bundled settings, untuned), those of the ``sb3`` family's rows
+in ``results_dir/sb3/<row>/`` (Stable-Baselines3 on the study cells) and the study's printed tables
 (``eval.study``), so the page is rebuilt byte for byte from committed files (``mjx-reach study
 --report-only``). Every number over seeds is the mean, the sample std (ddof = 1) and a seeded
 95 % bootstrap CI.
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from eval.report import markdown_table
-from eval.study import ALGORITHM_NAMES, ENV_LABELS, RADII, paper_row, seed_stats
+from eval.study import ALGORITHM_NAMES, ENV1, ENV2, ENV_LABELS, RADII, paper_row, seed_stats
 
 ALGO_ORDER = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "td3_her")
 """The study's row order."""
@@ -31,6 +32,11 @@ MJX = "mjx-reach, our settings"
 """The rows of the ``mjx`` family: our bundled settings, not the study's protocol."""
 MJX_DIR = "mjx"
 """Where the ``mjx`` family's cells are, under the results directory."""
+SB3 = "SB3 reference (ours)"
+"""The rows of the ``sb3`` family: Stable-Baselines3 run by us, not the paper's SB2 numbers."""
+SB3_DIR = "sb3"
+SB3_ROWS = {ENV1: ("a2c", "ppo", "trpo"), ENV2: ("a2c", "ppo", "trpo", "sac_her")}
+"""Per env, the study algorithms with an SB3 row (``train.study_sb3.CELLS``)."""
 METRICS = ["return"] + [f"success_{r}" for r in RADII]
 VERDICTS = ("holds", "contradicted", "explained", "not yet measurable")
 
@@ -166,12 +172,14 @@ def _row(label: str, algo: str, c: Cell | None) -> list[str]:
         return [f"{label} {name_of(algo)}", "–", "0", "*not run yet*"] + ["–"] * 9
     mode = c.primary
     wall = c.eval["train_wall_s"] / len(c.eval["seeds"])
+    # the SB3 rows' seeds train one process each: their train_wall_s is the sum over seeds
+    whole = "CPU, seeds' sum" if "train_wall_s_per_seed" in c.eval else "batch"
     return (
         [f"**{label} {name_of(algo)}**", mode[:5] + ".", str(len(c.eval["seeds"]))]
         + [fmt_stats(c.stats(mode, "return"), "return", ci=True)]
         + [fmt_stats(c.stats(mode, f"success_{r}"), "success") for r in RADII]
         + _reach_times(c, mode)
-        + [f"{fmt(wall, 'train')} (batch {fmt(c.eval['train_wall_s'], 'train')})"]
+        + [f"{fmt(wall, 'train')} ({whole} {fmt(c.eval['train_wall_s'], 'train')})"]
     )
 
 
@@ -186,15 +194,17 @@ def _random_row(label: str, c: Cell, what: str = "uniform") -> list[str]:
     )
 
 
-def main_table(cells: list[Cell], env: str, mjx: list[Cell] = ()) -> str:
+def main_table(cells: list[Cell], env: str, mjx: list[Cell] = (), sb3: list[Cell] = ()) -> str:
     """Table 1/2: per algorithm the paper's row, then ours in the study's evaluation mode,
-    then the ``mjx`` family's (the bundled settings) deterministic one."""
+    then the ``mjx`` family's (the bundled settings) deterministic one, then the ``sb3``
+    family's (``SB3_ROWS``) in the study's mode."""
     headers = ["Row", "Eval", "Seeds", "Return [95 % CI]"]
     headers += [f"SR@{r}" for r in RADII] + [f"RT@{r} ours / study def." for r in RADII]
     headers += ["Train s / seed"]
     body = []
     mine = {c.algo: c for c in cells if c.env == env}
     bundled = {c.algo: c for c in mjx if c.env == env}
+    reference = {c.algo.removeprefix("sb3_"): c for c in sb3 if c.env == env}
     for algo in ALGO_ORDER:
         paper = paper_row(env, algo)
         body.append(
@@ -205,6 +215,8 @@ def main_table(cells: list[Cell], env: str, mjx: list[Cell] = ()) -> str:
         )
         body.append(_row(OURS, algo, mine.get(algo)))
         body.append(_row(MJX, algo, bundled.get(algo)))
+        if algo in SB3_ROWS[env]:
+            body.append(_row(SB3, algo, reference.get(algo)))
     paper = paper_row(env, "random")
     body.append(
         [f"{PAPER} random", "–", "10", fmt(paper["return"], "return")]
@@ -488,12 +500,85 @@ def mjx_section(mjx: list[Cell], rel: str) -> list[str]:
     return lines
 
 
+def _sb3_source(c: Cell, rel: str) -> str:
+    """A row's SB3 class, steps and the translated keywords (the study cell's pinned settings
+    and tuned values in SB3's terms)."""
+    sb3 = c.config["sb3"]
+    keywords = ", ".join(f"{k}={_short(v)}" for k, v in sorted(sb3["keywords"].items()))
+    tuned = ", ".join(f"{k}={_short(v)}" for k, v in sorted(c.config["tuned"].items())) or "–"
+    return (
+        f"- **{c.name}** (`{sb3['class']}`, study cell `{c.config['settings_file']}`, tuned "
+        f"values {tuned} from `{c.config['tuned_source']}`): {sb3['steps']}; keywords "
+        f"`{keywords}`; [config.json]({rel}/{SB3_DIR}/{c.name}/config.json) holds the "
+        "field-by-field translation.\n"
+    )
+
+
+def _sb3_deviations(sb3: list[Cell]) -> list[str]:
+    """Each row's recorded deviations (``config.json`` ``sb3.deviations``): those every row
+    shares once, then each row's own."""
+    lists = [c.config["sb3"]["deviations"] for c in sb3]
+    if not lists:
+        return ["*No row finished yet: each row's config.json lists its deviations.*\n"]
+    shared = [d for d in lists[0] if all(d in x for x in lists)]
+    lines = [f"- Every row: {d}\n" for d in shared]
+    for c, devs in zip(sb3, lists, strict=True):
+        lines += [f"- {c.name}: {d}\n" for d in devs if d not in shared]
+    return lines
+
+
+def sb3_section(sb3: list[Cell], rel: str) -> list[str]:
+    """The ``sb3`` family's own section: protocol, seeds, CPU time (apart from the study's),
+    rows not run yet, keywords, deviations, the other mode, phase times and per-seed rows."""
+    phases, total = phase_table(sb3)
+    rows = [f"sb3_{a}_env{i}" for i, env in enumerate(SB3_ROWS, 1) for a in SB3_ROWS[env]]
+    done = {c.name for c in sb3}
+    missing = [r for r in rows if r not in done]
+    learn = sum(c.eval["train_wall_s"] for c in sb3)
+    seeds = ", ".join(f"{c.name} {len(c.eval['seeds'])}" for c in sb3) or "–"
+    return [
+        f"\n## {SB3}: Stable-Baselines3 on the study cells — {len(sb3)} of {len(rows)} rows\n\n",
+        f"Rows labelled **{SB3}** are Stable-Baselines3 (sb3-contrib for TRPO) trained by us, "
+        "not numbers of the paper (which ran Stable-Baselines 2). Each row takes its study "
+        "cell's pinned settings (`train/study_cells/<algo>_<env>.yaml`) and that cell's tuned "
+        "values (its `tune.json` beside it), translated field by field into SB3's keywords "
+        "(`train/study_sb3.py`); a field SB3 has no keyword for is held at SB3's behaviour or "
+        "listed as a deviation below. 200,000 steps per seed, rounded up to SB3's whole "
+        "blocks. Seeds: 10 for A2C, PPO and TRPO (Env1 and Env2), 3 for SAC+HER (Env2 only). "
+        "Training runs on the Gymnasium env's MuJoCo C backend (kinematic mode), one "
+        "single-threaded torch process per seed on the CPU; the evaluation plays the exported "
+        "policies on the MJX env on the study family's goals and metrics, the study's rule "
+        "for the mode in Tables 1–2 (the other mode below).\n\n",
+        f"- Commit(s): {_listed(c.config['commit'] for c in sb3)}\n",
+        f"- Command(s): {_listed(c.config['command'] for c in sb3)}\n",
+        f"- Seeds per row: {seeds}\n",
+        "- Device(s) of the phases: "
+        f"{', '.join(sorted({r['device'] for c in sb3 for r in c.phases})) or '–'}\n",
+        "- CPU time, not part of the study protocol's 3 h target (its phases are above): "
+        f"the seeds' `learn()` wall times summed over every seed of every row (eval.json "
+        f"`train_wall_s`) {learn / 60:.1f} min; this family's phases as they ran (seed "
+        f"processes side by side, phases.jsonl) {total / 60:.1f} min\n",
+        f"- Not run yet: {', '.join(missing) or 'none'}\n\n",
+        "### Settings in SB3's keywords\n\n",
+        "".join(_sb3_source(c, rel) for c in sb3) or "*No row finished yet.*\n",
+        "\n### Deviations from the study cells (recorded in each row's config.json)\n\n",
+        *_sb3_deviations(sb3),
+        "\n### The other evaluation mode\n\n",
+        other_mode_table(sb3),
+        "\n### Phase times\n\n",
+        phases,
+        "\n### Per-seed results\n\n",
+        per_seed_table(sb3),
+    ]
+
+
 def study_report(results, out_md) -> Path:
     """Write the page ``out_md`` from the raw files of ``results`` only (the ``mjx`` family's
-    under ``results/mjx``)."""
+    under ``results/mjx``, the ``sb3`` family's under ``results/sb3``)."""
     results, out_md = Path(results), Path(out_md)
     cells = load_cells(results)
     mjx = load_cells(results / MJX_DIR)
+    sb3 = load_cells(results / SB3_DIR)
     seeds = sorted({len(c.eval["seeds"]) for c in cells})
     commits = sorted({c.config["commit"] for c in cells})
     commands = sorted({c.config["command"] for c in cells})
@@ -507,8 +592,9 @@ def study_report(results, out_md) -> Path:
         f"# The study's protocol on mjx-reach: {len(cells)} of {CELLS} cells at "
         f"{n_seeds} seeds\n\n",
         f"Rows labelled **{OURS}** are ours with the study's protocol; rows labelled "
-        f"**{MJX}** are ours with our bundled settings (their own section, below); rows "
-        f"labelled *{PAPER}* are the study's printed "
+        f"**{MJX}** are ours with our bundled settings and rows labelled **{SB3}** are "
+        "Stable-Baselines3 run by us on the study cells' settings (each their own section, "
+        f"below); rows labelled *{PAPER}* are the study's printed "
         "Tables 1–2 (Aumjaud et al. 2020). Ours: mean ± sample std (ddof = 1) over seeds with "
         "a 95 % percentile bootstrap CI (10,000 resamples, seeded) for the return; the "
         "study's numbers are 10-seed means. Returns are the study's −d² summed over each "
@@ -524,12 +610,13 @@ def study_report(results, out_md) -> Path:
         f"{total / 60:.1f} min\n\n",
     ]
     for i, env in enumerate(ENV_LABELS, start=1):
-        lines += [f"## Table {i} — {ENV_LABELS[env]}\n\n", main_table(cells, env, mjx), "\n"]
+        lines += [f"## Table {i} — {ENV_LABELS[env]}\n\n", main_table(cells, env, mjx, sb3), "\n"]
     lines += [
         "*RT@X ours / study def.*: ours is the 1-based step of first reach averaged over the "
         "successful episodes; *study def.* is the study's (see Deviations). Train s / seed: "
-        "the batched run's wall time over its seeds (the whole run's in brackets); the study "
-        "ran one seed per process on two V100s.\n\n",
+        "the batched run's wall time over its seeds (the whole run's in brackets); for the "
+        f"{SB3} rows the mean of the seeds' `learn()` wall times, one CPU process per seed "
+        "(their sum in brackets); the study ran one seed per process on two V100s.\n\n",
         "## The other evaluation mode\n\n",
         other_mode_table(cells),
         "\n## The study's findings, checked\n\n",
@@ -546,6 +633,7 @@ def study_report(results, out_md) -> Path:
     lines += ["\n## Phase times\n\n", phases]
     lines += ["\n## Per-seed results\n\n", per_seed_table(cells)]
     lines += mjx_section(mjx, rel)
+    lines += sb3_section(sb3, rel)
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("".join(lines))
     return out_md

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ import pytest
 import yaml
 
 from eval import study_report
-from train import sb3
+from train import cli, sb3, study
 from train import study_sb3 as s3
 from train.common import EPISODE_KEYS
 from train.config import ConfigError
@@ -136,13 +137,24 @@ def test_missing_tune_json_names_the_file_and_the_command(tmp_path):
 ONE_SEED = dataclasses.replace(TINY, seeds=1)
 
 
+ARGV = ["study", "--families", "sb3", "--tiny", "--algos", "ppo", "--envs", "env2", "--seeds", "1"]
+
+
 @pytest.fixture(scope="module")
 def row(tmp_path_factory):
-    """A tiny sb3_ppo_env2 row, one seed (trained in this process)."""
+    """A tiny sb3_ppo_env2 row, one seed, through ``mjx-reach study --families sb3`` (trained
+    in this process); the study cell's committed tune.json beside it, as at full scale.
+    Run directories: ``root/work/sb3/<row>``."""
     root = tmp_path_factory.mktemp("sb3row")
-    cell = s3.cell_named("sb3_ppo_env2")
-    assert s3.run_cell(root / "out", root / "work", cell, ONE_SEED, tiny=True, command="t")
-    return root, cell
+    (root / "out" / "ppo_env2").mkdir(parents=True)
+    shutil.copyfile(COMMITTED / "tune.json", root / "out" / "ppo_env2" / "tune.json")
+    argv = [*ARGV, "--out", str(root / "out"), "--work", str(root / "work")]
+    assert cli.main(argv) == 0
+    return root, s3.cell_named("sb3_ppo_env2")
+
+
+def _work(root: Path) -> Path:
+    return root / "work" / "sb3"
 
 
 def test_row_files_have_a_study_cell_s_schema(row):
@@ -161,12 +173,14 @@ def test_row_files_have_a_study_cell_s_schema(row):
     assert config["tuned"] == _tuned(cell) and "ppo_env2/tune.json" in config["tuned_source"]
     assert config["sb3"]["keywords"]["clip_range_vf"] == config["tuned"]["clip_eps"]
     assert "832 (+4.00 %)" in config["sb3"]["steps"]
+    assert config["command"].startswith("mjx-reach study --algos ppo --envs env2 --families sb3")
+    assert config["commit"]
     header = (dest / "curves.csv").read_text().splitlines()[0].split(",")
     assert {"seed", "env_steps", "wall_time", *EPISODE_KEYS} <= set(header)
     phases = [json.loads(x) for x in (dest / "phases.jsonl").read_text().splitlines()]
     assert [p["phase"] for p in phases] == ["train", "eval"]
     assert phases[0]["device"].startswith("cpu, torch")
-    src = root / "work" / cell.name / "seeds_0-0" / "seed_0" / "policy.npz"
+    src = _work(root) / cell.name / "seeds_0-0" / "seed_0" / "policy.npz"
     assert (dest / "best_policy.npz").read_bytes() == src.read_bytes()
     (loaded,) = study_report.load_cells(root / "out" / "sb3")
     assert (loaded.name, loaded.primary, loaded.env) == (cell.name, "stochastic", cell.env)
@@ -186,7 +200,7 @@ def test_row_evaluation_is_the_study_family_s(row):
 
     root, cell = row
     ev = json.loads((root / "out" / "sb3" / cell.name / "eval.json").read_text())
-    group = root / "work" / cell.name / "seeds_0-0"
+    group = _work(root) / cell.name / "seeds_0-0"
     ours = evaluate_run(load_run(group), "mjx", TINY.episodes)
     for key in ("return", "final_distance", "success_50mm"):
         assert ev["deterministic"]["0"][key] == pytest.approx(ours.per_seed[0][key], abs=1e-6)
@@ -213,15 +227,15 @@ def test_a_done_row_is_skipped_and_an_interrupted_one_keeps_its_seeds(row, tmp_p
     root, cell = row
     dest = root / "out" / "sb3" / cell.name
     stamp = (dest / "eval.json").stat().st_mtime_ns
-    assert s3.run_cell(root / "out", root / "work", cell, ONE_SEED, tiny=True, command="t")
+    assert s3.run_cell(root / "out", _work(root), cell, ONE_SEED, tiny=True, command="t")
     assert (dest / "eval.json").stat().st_mtime_ns == stamp
-    finished = root / "work" / cell.name / "seeds_0-0" / "summary.json"
+    finished = _work(root) / cell.name / "seeds_0-0" / "summary.json"
     before = finished.read_bytes()
-    stale = root / "work" / cell.name / "seeds_1-1"
+    stale = _work(root) / cell.name / "seeds_1-1"
     stale.mkdir()  # a group killed before its summary
     (stale / "config.yaml").write_text("cut off\n")
     two = dataclasses.replace(TINY, seeds=2)
-    assert s3.run_cell(tmp_path / "out", root / "work", cell, two, tiny=True, command="t")
+    assert s3.run_cell(tmp_path / "out", _work(root), cell, two, tiny=True, command="t")
     assert finished.read_bytes() == before  # seed 0 kept, not trained again
     ev = json.loads((tmp_path / "out" / "sb3" / cell.name / "eval.json").read_text())
     assert ev["seeds"] == [0, 1] and (stale / "summary.json").is_file()
@@ -274,11 +288,61 @@ def test_a_group_of_other_settings_is_not_mixed_in(row, tmp_path):
     run, cfg, _ = s3.resolve(cell, tiny=True, tuned=_tuned(cell))
     longer = dataclasses.replace(run, seeds=1, total_steps=run.total_steps * 2)
     with pytest.raises(ConfigError, match="seeds_0-0 was trained with other settings"):
-        s3.train_row(cell, longer, cfg, root / "work")
+        s3.train_row(cell, longer, cfg, _work(root))
 
 
-def test_the_command_reports_a_row_it_cannot_run(tmp_path, capsys):
-    argv = ["--tiny", "--cells", "sb3_sac_her_env2", "--out", str(tmp_path / "out")]
-    argv += ["--work", str(tmp_path / "work"), "--tuned-from", str(tmp_path)]
-    assert s3.main(argv) == 1
-    assert "sb3_sac_her_env2 failed: ConfigError" in capsys.readouterr().err
+def test_the_family_picks_rows_by_their_study_cell():
+    sb3_family = study.families(["sb3"])[0]
+    assert sb3_family is s3.SB3 and not sb3_family.tunes
+    assert [c.name for c in sb3_family.cells(["ppo"])] == ["sb3_ppo_env1", "sb3_ppo_env2"]
+    assert [c.name for c in sb3_family.cells(None, ["env2"])][-1] == "sb3_sac_her_env2"
+    assert sb3_family.cells(["acktr"]) == [] and len(sb3_family.cells()) == len(s3.CELLS)
+    with pytest.raises(ConfigError, match="unknown study algorithm 'ppo2'"):
+        sb3_family.cells(["ppo2"])
+    rows = {(c.env, c.study.algo) for c in s3.CELLS}
+    assert rows == {(e, a) for e, algos in study_report.SB3_ROWS.items() for a in algos}
+
+
+def test_a_rerun_skips_the_row_and_the_page_shows_it(row, tmp_path):
+    root, cell = row
+    argv = [*ARGV, "--out", str(root / "out"), "--work", str(root / "work")]
+    dest = root / "out" / "sb3" / cell.name
+    phases, page = (dest / "phases.jsonl").read_text(), (root / "out.md").read_bytes()
+    assert cli.main(argv) == 0
+    assert (dest / "phases.jsonl").read_text() == phases
+    fresh = tmp_path / "out"  # the same name: the page links its files by it
+    shutil.copytree(root / "out", fresh)
+    assert cli.main(["study", "--report-only", "--out", str(fresh)]) == 0
+    assert (tmp_path / "out.md").read_bytes() == page
+    text = page.decode()
+    table1, table2 = text.split("## Table 2")[0], text.split("## Table 2")[1].split("\n## ")[0]
+    assert "| SB3 reference (ours) PPO | – | 0 | *not run yet* |" in table1
+    assert "SB3 reference (ours) SAC+HER" not in table1  # Env2 only
+    assert "| **SB3 reference (ours) PPO** | stoch. | 1 |" in table2
+    assert "| SB3 reference (ours) SAC+HER | – | 0 | *not run yet* |" in table2
+    ev = json.loads((dest / "eval.json").read_text())
+    assert f"(CPU, seeds' sum {ev['train_wall_s']:.1f}) |" in table2
+    section = text.split("## SB3 reference (ours): ")[1]
+    assert section.startswith("Stable-Baselines3 on the study cells — 1 of 7 rows")
+    assert "- Not run yet: sb3_a2c_env1, sb3_ppo_env1, sb3_trpo_env1, sb3_a2c_env2, " in section
+    assert "- Seeds per row: sb3_ppo_env2 1\n" in section
+    assert "- **sb3_ppo_env2** (`stable_baselines3.PPO`" in section and "n_steps=8" in section
+    config = json.loads((dest / "config.json").read_text())
+    assert all(d in section for d in config["sb3"]["deviations"])
+    assert "| sb3_ppo_env2 | 0 | stoch. |" in section  # per seed
+
+
+def test_a_row_it_cannot_run_is_reported_and_the_study_goes_on(tmp_path, capsys):
+    argv = ["study", "--tiny", "--families", "sb3", "--algos", "sac_her", "--out"]
+    argv += [str(tmp_path / "out"), "--work", str(tmp_path / "work")]
+    assert cli.main(argv) == cli.EXIT_UNFINISHED
+    err = capsys.readouterr().err
+    assert "sb3/sb3_sac_her_env2 failed: ConfigError" in err and "sac_her_env2/tune.json" in err
+    assert not (tmp_path / "out" / "sb3").exists()
+
+
+def test_an_unknown_family_is_refused_with_the_three_named(tmp_path, capsys):
+    argv = ["study", "--families", "sb3", "sb4", "--out", str(tmp_path / "out")]
+    assert cli.main([*argv, "--work", str(tmp_path / "work")]) == cli.EXIT_BAD_INPUT
+    assert "unknown study family 'sb4'; the families: study, mjx, sb3" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists() and not (tmp_path / "work").exists()

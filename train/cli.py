@@ -456,7 +456,8 @@ def add_study_parser(sub) -> None:
         nargs="+",
         metavar="FAMILY",
         help=f"only these families of rows ({', '.join(study.FAMILIES)}; default all): study = "
-        "the study's protocol, mjx = the bundled settings, untuned, raw files in <out>/mjx/",
+        "the study's protocol, mjx = the bundled settings, untuned, raw files in <out>/mjx/, "
+        "sb3 = SB3 on the study cells' settings and tuned values, raw files in <out>/sb3/",
     )
     p.add_argument("--seeds", type=int, help="seeds per cell (default: the scale's)")
     p.add_argument("--steps", type=int, help="env steps per seed")

@@ -22,10 +22,11 @@ tuning again, so a study restarted on another machine resumes from what is commi
 ``eval.study_report`` writes the page from those files alone (``--report-only``).
 
 The page has several **families** of rows (``FAMILIES``, ``--families``): ``study`` (the
-protocol above) and ``mjx`` (the same 18 cells with the bundled settings as ``mjx-reach train``
-resolves them, no tuning, 1,000 evaluation episodes per seed, raw files in ``<out>/mjx/``). One
-``run_cell`` serves every family; a ``Family`` says what differs (its docstring: the interface
-a new family implements).
+protocol above), ``mjx`` (the same 18 cells with the bundled settings as ``mjx-reach train``
+resolves them, no tuning, 1,000 evaluation episodes per seed, raw files in ``<out>/mjx/``) and
+``sb3`` (Stable-Baselines3 on the study cells' settings and tuned values, ``train.study_sb3``,
+raw files in ``<out>/sb3/``). One loop (``run_study``: skip, commit, page) serves every family;
+a ``Family`` says what differs (its docstring: the interface a new family implements).
 """
 
 from __future__ import annotations
@@ -241,7 +242,10 @@ class Family:
     * ``settings(cell, run)``: what ``config.json`` records of where the settings came from;
     * ``modes(cell)``: the evaluation modes besides the random policy, the primary one first;
     * ``evaluate(cell, run_dir, run, cfg, episodes)``: ``eval.json``'s per-mode, per-seed
-      metrics (``evaluate_cell`` from the JAX run's last checkpoint unless overridden).
+      metrics (``evaluate_cell`` from the JAX run's last checkpoint unless overridden);
+    * ``run(study, cell)``: the cell's phases not done yet, False once the time limit stops
+      them (``run_cell`` unless overridden: a family with its own trainer, such as ``sb3``,
+      overrides ``run`` and ``cells`` instead of the four above).
     """
 
     name: str
@@ -264,6 +268,9 @@ class Family:
 
     def evaluate(self, cell: Cell, run_dir: Path, run, cfg, episodes: int) -> dict:
         return evaluate_cell(run_dir, run, cfg, episodes, self.modes(cell))
+
+    def run(self, study: Study, cell: Cell) -> bool:
+        return run_cell(study, cell)
 
     def scale(self, *, tiny=False, seeds=None, steps=None, trials=None, episodes=None):
         """The scale asked for (``tiny`` or ``full`` with the given sizes on top), and whether
@@ -325,7 +332,11 @@ class BundledFamily(Family):
 
 STUDY = StudyFamily("study", "", tunes=True, full=FULL)
 MJX = BundledFamily("mjx", "mjx", tunes=False, full=MJX_FULL)
-FAMILIES = {"study": "train.study:STUDY", "mjx": "train.study:MJX"}
+FAMILIES = {
+    "study": "train.study:STUDY",
+    "mjx": "train.study:MJX",
+    "sb3": "train.study_sb3:SB3",
+}
 """Every family of rows, in the order they run: name -> ``module:attribute`` of its ``Family``
 (imported when asked for, so a family's module may import this one)."""
 
@@ -856,7 +867,7 @@ def run_study(request: StudyRequest, report_only: bool = False) -> bool:
         for cell in cells:
             label = f"{family.subdir}/{cell.name}" if family.subdir else cell.name
             try:
-                if not run_cell(study, cell):
+                if not family.run(study, cell):
                     stopped = True
                     print(f"time limit: stopping before {label}; rerun to resume", flush=True)
                     break

@@ -13,7 +13,7 @@ processes, so an interrupted row keeps its finished groups), evaluates every see
 policy on the MJX env with the study family's goals and metric code (``eval.rollout.Evaluator``,
 ``eval.study.study_reach_times``) in both modes, the random policy beside, and writes the raw
 files of a study cell under ``<out>/sb3/<row>/`` (``eval.study_report.load_cells`` reads them).
-``python -m train.study_sb3`` runs the rows on its own.
+``mjx-reach study --families sb3`` runs the rows (``SB3``, a ``train.study.Family``).
 
 Steps: 200,000 per seed, rounded up to SB3's whole blocks (``config.json`` states it): A2C
 8 envs x 5 = 40 and SAC+HER's one env divide it; PPO (8 x 128) and TRPO (1 x 1024) learn
@@ -23,14 +23,11 @@ Steps: 200,000 per seed, rounded up to SB3's whole blocks (``config.json`` state
 
 from __future__ import annotations
 
-import argparse
 import csv
 import dataclasses
 import json
 import os
-import shlex
 import shutil
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -41,10 +38,12 @@ from train.config import RunConfig, apply, validate
 from train.study import (
     FULL,
     FULL_RESULTS,
-    TINY,
     TINY_SIZES,
     Cell,
+    Family,
     Scale,
+    Study,
+    all_cells,
     git_commit,
     load_settings,
     log_phase,
@@ -53,7 +52,6 @@ from train.study import (
 
 FAMILY = "sb3"
 """The folder of these rows under the study's results (``<out>/sb3/<row>/``)."""
-WORK = Path("runs/study/sb3")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -684,42 +682,31 @@ def run_cell(
     return True
 
 
-def main(argv=None) -> int:
-    """``python -m train.study_sb3``: the SB3 rows not done yet (all, or ``--cells``)."""
-    parser = argparse.ArgumentParser(prog="python -m train.study_sb3", description=__doc__)
-    parser.add_argument("--cells", nargs="+", choices=[c.name for c in CELLS])
-    parser.add_argument("--out", type=Path, help="results root (default: docs/results)")
-    parser.add_argument("--work", type=Path, default=WORK, help="run directories")
-    parser.add_argument("--seeds", type=int, help="at most this many seeds per row")
-    parser.add_argument("--steps", type=int, help="env steps per seed (default 200,000)")
-    parser.add_argument("--episodes", type=int, help="evaluation episodes per seed (100)")
-    parser.add_argument("--tiny", action="store_true", help="tiny sizes: the pipeline only")
-    parser.add_argument(
-        "--tuned-from",
-        type=Path,
-        default=FULL_RESULTS,
-        help="study results holding <algo>_<env>/tune.json (default: docs/results)",
-    )
-    args = parser.parse_args(argv)
-    base = TINY if args.tiny else FULL
-    given = {"seeds": args.seeds, "steps": args.steps, "episodes": args.episodes}
-    scale = dataclasses.replace(base, **{k: v for k, v in given.items() if v is not None})
-    full = scale == FULL and not args.tiny
-    out = args.out or (FULL_RESULTS if full else Path("runs/study/results"))
-    if args.tiny:
-        import jax
+@dataclasses.dataclass(frozen=True)
+class SB3Family(Family):
+    """``mjx-reach study --families sb3``: the rows of ``CELLS`` through the study's loop (skip,
+    ``--commit``, page). ``--algos``/``--envs`` pick rows by their study cell; ``--seeds`` caps
+    each row's own count; ``--steps``/``--episodes`` as for the other families. Tuned values come
+    from the study cells beside them (``<out>/<algo>_<env>/tune.json``)."""
 
-        jax.config.update("jax_platforms", "cpu")
-    command = shlex.join(["python", "-m", "train.study_sb3", *(argv or sys.argv[1:])])
-    failed = []
-    for cell in [cell_named(n) for n in args.cells] if args.cells else CELLS:
-        try:
-            run_cell(out, args.work, cell, scale, args.tiny, command, results=args.tuned_from)
-        except (ConfigError, RuntimeError, ValueError) as exc:
-            failed.append(cell.name)
-            print(f"{cell.name} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-    return 1 if failed else 0
+    def cells(self, algo_names=None, env_names=None) -> list[SB3Cell]:
+        picked = {c.name for c in all_cells(algo_names, env_names)}
+        return [c for c in CELLS if c.study.name in picked]
+
+    def run(self, study: Study, cell: SB3Cell) -> bool:
+        results = study.out.parent  # the study's results: its cells' tune.json
+        return run_cell(
+            results,
+            study.work,
+            cell,
+            study.scale,
+            study.tiny,
+            study.command,
+            study.code,
+            results,
+            study.time_left,
+        )
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+SB3 = SB3Family(FAMILY, FAMILY, tunes=False, full=FULL)
+"""The ``sb3`` family of ``train.study.FAMILIES``."""
