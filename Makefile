@@ -70,7 +70,8 @@ robustness: $(STAMP)
 
 # The study's protocol, 18 cells x 10 seeds (train/study.py): raw outputs under docs/results/,
 # the page docs/results.md; ARGS=--tiny is a smoke test under runs/study/ (docs/ needs --out).
-# Beside it the mjx family (bundled settings, docs/results/mjx/): ARGS="--families mjx".
+# Beside it the mjx family (bundled settings, docs/results/mjx/): ARGS="--families mjx";
+# the sb3 family (SB3 on the study cells, docs/results/sb3/): ARGS="--families sb3".
 benchmark-study: $(STAMP)
 	$(VENV)/bin/mjx-reach study $(ARGS) $(INTERRUPTED_OK)
 
