@@ -335,7 +335,8 @@ def tuned_values(cell: SB3Cell, results: Path = FULL_RESULTS) -> tuple[dict, str
         raise ConfigError(
             f"{cell.name} needs the tuned values of the study cell {cell.study.name}: {path} "
             f"does not exist; tune that cell first with `mjx-reach study --algos "
-            f"{cell.study.algo} --envs {cell.study.env_short}` (its tune.json lands there)"
+            f"{cell.study.algo} --envs {cell.study.env_short}` and the same --out (its "
+            "tune.json lands there)"
         )
     prov = json.loads(path.read_text())
     return dict(prov["best_params"]), f"{path} (best trial {prov.get('best_trial')})"
@@ -686,8 +687,9 @@ def run_cell(
 class SB3Family(Family):
     """``mjx-reach study --families sb3``: the rows of ``CELLS`` through the study's loop (skip,
     ``--commit``, page). ``--algos``/``--envs`` pick rows by their study cell; ``--seeds`` caps
-    each row's own count; ``--steps``/``--episodes`` as for the other families. Tuned values come
-    from the study cells beside them (``<out>/<algo>_<env>/tune.json``)."""
+    each row's own count; ``--steps`` (but ``--tiny`` trains one episode per env) and ``--episodes``
+    as for the other families. Tuned values come from the study cells beside the rows
+    (``<out>/<algo>_<env>/tune.json``)."""
 
     def cells(self, algo_names=None, env_names=None) -> list[SB3Cell]:
         picked = {c.name for c in all_cells(algo_names, env_names)}
