@@ -190,3 +190,27 @@ def test_study_refuses_bad_input(tmp_path, capsys, args, words):
     err = capsys.readouterr().err
     assert code != 0 and all(w in err for w in words), err
     assert not (tmp_path / "out").exists() and not (tmp_path / "runs").exists()
+
+
+def test_commit_takes_a_cell_that_ran_and_leaves_a_done_one(tiny, tmp_path, monkeypatch):
+    """``--commit``: a finished cell is committed with its own seed count and training device;
+    a rerun that finds it done commits nothing (it used to retry an empty commit five times)."""
+    import subprocess
+
+    tmp, argv = tiny
+    repo = tmp_path / "repo"
+    shutil.copytree(tmp / "results", repo / "results")
+    git = lambda *a: subprocess.run(["git", *a], cwd=repo, capture_output=True, text=True)  # noqa: E731
+    git("init", "-q")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "--allow-empty", "-m", "0")
+    monkeypatch.chdir(repo)
+    for var, value in (("NAME", "t"), ("EMAIL", "t@t")):
+        monkeypatch.setenv(f"GIT_AUTHOR_{var}", value)
+        monkeypatch.setenv(f"GIT_COMMITTER_{var}", value)
+    runner = study.Study(study.TINY, repo / "runs", repo / "results", "cmd", tiny=True, commit=True)
+    study.commit_cell(runner, study.Cell("ppo", "env1"), [])
+    log = git("log", "--format=%s").stdout.splitlines()
+    assert log[0].startswith("study: ppo_env1 at 2 seeds (cpu") and len(log) == 2
+    rerun = [a if a != str(tmp / "runs") else str(repo / "runs") for a in argv]
+    assert cli.main([*rerun, "--out", "results", "--commit"]) == 0
+    assert git("log", "--format=%s").stdout.splitlines() == log

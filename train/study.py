@@ -732,9 +732,13 @@ def commit_cell(study: Study, cell: Cell, pages: Sequence[Path]) -> None:
     """``git add`` the cell's raw outputs and the pages and commit them (``--commit``); a busy
     index (another git command at the same moment) is retried, a failure only warned about:
     the files stay on disk and the next cell's commit takes them."""
-    paths = [str(study.out / cell.name), *map(str, pages)]
+    dest = study.out / cell.name
+    paths = [str(dest), *map(str, pages)]
     family = "" if study.family is STUDY else f" {study.family.name}"
-    message = f"study{family}: {cell.name} at {study.scale.seeds} seeds ({device()})"
+    seeds = len(json.loads((dest / "eval.json").read_text())["seeds"])
+    phases = [json.loads(line) for line in (dest / "phases.jsonl").read_text().splitlines()]
+    where = next((p["device"] for p in phases if p["phase"] == "train"), device())
+    message = f"study{family}: {cell.name} at {seeds} seeds ({where})"
     for attempt in range(5):
         add = subprocess.run(["git", "add", "--", *paths], capture_output=True, text=True)
         done = add.returncode == 0 and (
@@ -866,6 +870,7 @@ def run_study(request: StudyRequest, report_only: bool = False) -> bool:
         )
         for cell in cells:
             label = f"{family.subdir}/{cell.name}" if family.subdir else cell.name
+            done_before = (out / cell.name / "eval.json").is_file()
             try:
                 if not family.run(study, cell):
                     stopped = True
@@ -876,7 +881,7 @@ def run_study(request: StudyRequest, report_only: bool = False) -> bool:
                 print(f"{label} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
                 continue
             pages = write_pages(results, page)
-            if study.commit and (out / cell.name / "eval.json").is_file():
+            if study.commit and not done_before and (out / cell.name / "eval.json").is_file():
                 commit_cell(study, cell, pages)
         if stopped:
             break
