@@ -33,13 +33,29 @@ PAPER_SIZE = 9
 """Every observation layout starts with the study's 9 values: end effector (3), joints (6)."""
 
 
+def jax_features(meta: dict):
+    """``features(params, obs)``: a policy file's normalisation and hidden layers (all but the
+    last of ``params['layers']``) as a jnp pass over batched raw observations."""
+    hidden = jax_activation(meta["activation"])
+    norm = meta["obs_norm"]
+
+    def features(params, obs):
+        x = jnp.concatenate([obs[k] for k in sorted(obs)], -1) if isinstance(obs, dict) else obs
+        if norm["enabled"]:
+            x = (x - params["obs_mean"]) / jnp.sqrt(params["obs_var"] + norm["eps"])
+            x = jnp.clip(x, -norm["clip"], norm["clip"])
+        for kernel, bias in params["layers"][:-1]:
+            x = hidden(x @ kernel + bias)
+        return x
+
+    return features
+
+
 def jax_policy(policy: Policy):
     """``(params, act)``: the policy's weights as jnp arrays and a jnp forward pass that
     computes exactly ``Policy.act`` (normalize, hidden layers, squash) on batched raw obs."""
-    meta = policy.meta
-    hidden = jax_activation(meta["activation"])
-    squash = jax_squash(meta["squash"])
-    norm = meta["obs_norm"]
+    features = jax_features(policy.meta)
+    squash = jax_squash(policy.meta["squash"])
     params = {
         "layers": [
             (jnp.asarray(k, jnp.float32), jnp.asarray(b, jnp.float32)) for k, b in policy.layers
@@ -49,14 +65,8 @@ def jax_policy(policy: Policy):
     }
 
     def act(params, obs):
-        x = jnp.concatenate([obs[k] for k in sorted(obs)], -1) if isinstance(obs, dict) else obs
-        if norm["enabled"]:
-            x = (x - params["obs_mean"]) / jnp.sqrt(params["obs_var"] + norm["eps"])
-            x = jnp.clip(x, -norm["clip"], norm["clip"])
-        for kernel, bias in params["layers"][:-1]:
-            x = hidden(x @ kernel + bias)
         kernel, bias = params["layers"][-1]
-        return squash(x @ kernel + bias)
+        return squash(features(params, obs) @ kernel + bias)
 
     return params, act
 

@@ -601,42 +601,13 @@ def _prior_wall(run_dir: Path) -> float:
     return json.loads(path.read_text())["train_wall_s"] if path.exists() else 0.0
 
 
-def start_run(
-    *,
-    algo: str | None = None,
-    env: str | None = None,
-    obs: str | None = None,
-    hparams: Path | None = None,
-    seeds: int | None = None,
-    seed: int | None = None,
-    steps: int | None = None,
-    num_envs: int | None = None,
-    run: str | None = None,
-    runs_dir: str | None = None,
-    platform: str | None = None,
-    sets: Sequence[str] = (),
-    overwrite: bool = False,
-    quiet: bool = False,
-) -> tuple[dict, Path]:
-    """``mjx-reach train``: resolve a new run's configs (``resolve_run``), print the platform
-    banner and train it. ``(summary, run directory)``."""
-    config, algo_cfg = resolve_run(
-        algo=algo,
-        env=env,
-        obs=obs,
-        hparams=hparams,
-        seeds=seeds,
-        seed=seed,
-        steps=steps,
-        num_envs=num_envs,
-        run=run,
-        runs_dir=runs_dir,
-        platform=platform,
-        sets=sets,
-    )
+def start_run(*, overwrite: bool = False, quiet: bool = False, **options) -> tuple[dict, Path]:
+    """``mjx-reach train``: resolve a new run's configs (``resolve_run`` of ``options``, its
+    keywords), print the platform banner and train it. ``(summary, run directory)``."""
+    config, algo_cfg = resolve_run(**options)
     if not config.run:
         config = RunConfig(**{**config.to_dict(), "run": default_run_name(config)})
-    print(banner(config.platform, platform or "auto", config.algo))
+    print(banner(config.platform, options.get("platform") or "auto", config.algo))
     summary = train(config, algo_cfg, overwrite=overwrite, quiet=quiet)
     return summary, Path(config.runs_dir) / config.run
 

@@ -440,17 +440,12 @@ def gaussian_fn(meta: dict):
     hidden features, clipped to [-20, 2] as SB3's actor does."""
     import jax.numpy as jnp
 
-    from mjx_reach.activations import jax_activation
+    from mjx_reach.episodes import jax_features
 
-    hidden, norm = jax_activation(meta["activation"]), meta["obs_norm"]
+    features = jax_features(meta)
 
     def gaussian(p, obs):
-        x = jnp.concatenate([obs[k] for k in sorted(obs)], -1) if isinstance(obs, dict) else obs
-        if norm["enabled"]:
-            x = (x - p["obs_mean"]) / jnp.sqrt(p["obs_var"] + norm["eps"])
-            x = jnp.clip(x, -norm["clip"], norm["clip"])
-        for kernel, bias in p["layers"][:-1]:
-            x = hidden(x @ kernel + bias)
+        x = features(p, obs)
         kernel, bias = p["layers"][-1]
         if isinstance(p["log_std"], tuple):
             log_std = jnp.clip(x @ p["log_std"][0] + p["log_std"][1], -20.0, 2.0)
