@@ -32,9 +32,14 @@ default:
   her_strategy: future
   her_k: 4
 
+# Env1: her_goal_stats. The fixed goal has no spread, so its statistics alone normalised every
+# relabelled goal to the clip; counted with the hindsight goals (at weight her_k) they do not.
+# CPU profile, 10 seeds in one program, 1000 episodes a seed (2-core CPU, 2026-12-20): SR@5
+# 0.50 -> 1.00, final distance 1.1-22.4 mm -> 0.7-1.8 mm (docs/bench/her_goal_stats/).
 WidowxReach-Fixed-v0:
   obs: dict
   total_steps: 2000000
+  her_goal_stats: true
 
 # Env2: the sparse 5 mm reward and gamma 0.98. Under -d (or the study's -d²) turning the base
 # ~180° to a low goal behind the arm scores no better than hovering ~6 cm above it with the
