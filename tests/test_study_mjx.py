@@ -9,6 +9,7 @@ import shutil
 
 import pytest
 import yaml
+from study_checks import rerun_skips_and_page_rebuilds
 
 from train import cli, config, platform, study
 
@@ -128,15 +129,8 @@ def test_tiny_mjx_cell_raw_files(tiny):
 
 def test_mjx_rerun_skips_the_cell_and_the_page_rebuilds_byte_for_byte(tiny, tmp_path):
     tmp, argv = tiny
-    phases = (tmp / "results" / "mjx" / "ppo_env2" / "phases.jsonl").read_text()
-    page = (tmp / "results.md").read_bytes()
-    assert cli.main(argv) == 0
-    assert (tmp / "results" / "mjx" / "ppo_env2" / "phases.jsonl").read_text() == phases
-    fresh = tmp_path / "results"
-    shutil.copytree(tmp / "results", fresh)
-    assert cli.main(["study", "--report-only", "--out", str(fresh)]) == 0
-    assert (tmp_path / "results.md").read_bytes() == page
-    text = page.decode()
+    results = tmp / "results"
+    text = rerun_skips_and_page_rebuilds(argv, results, results / "mjx" / "ppo_env2", tmp_path)
     table1, table2 = text.split("## Table 2")[0], text.split("## Table 2")[1].split("##")[0]
     assert "| mjx-reach, our settings PPO | – | 0 | *not run yet* |" in table1
     assert "| **mjx-reach, our settings PPO** | deter. | 2 |" in table2

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from study_checks import rerun_skips_and_page_rebuilds
 
 from eval import study_report
 from train import cli, sb3, study
@@ -307,14 +308,7 @@ def test_a_rerun_skips_the_row_and_the_page_shows_it(row, tmp_path):
     root, cell = row
     argv = [*ARGV, "--out", str(root / "out"), "--work", str(root / "work")]
     dest = root / "out" / "sb3" / cell.name
-    phases, page = (dest / "phases.jsonl").read_text(), (root / "out.md").read_bytes()
-    assert cli.main(argv) == 0
-    assert (dest / "phases.jsonl").read_text() == phases
-    fresh = tmp_path / "out"  # the same name: the page links its files by it
-    shutil.copytree(root / "out", fresh)
-    assert cli.main(["study", "--report-only", "--out", str(fresh)]) == 0
-    assert (tmp_path / "out.md").read_bytes() == page
-    text = page.decode()
+    text = rerun_skips_and_page_rebuilds(argv, root / "out", dest, tmp_path)
     table1, table2 = text.split("## Table 2")[0], text.split("## Table 2")[1].split("\n## ")[0]
     assert "| SB3 reference (ours) PPO | – | 0 | *not run yet* |" in table1
     assert "SB3 reference (ours) SAC+HER" not in table1  # Env2 only
