@@ -214,3 +214,26 @@ def test_commit_takes_a_cell_that_ran_and_leaves_a_done_one(tiny, tmp_path, monk
     rerun = [a if a != str(tmp / "runs") else str(repo / "runs") for a in argv]
     assert cli.main([*rerun, "--out", "results", "--commit"]) == 0
     assert git("log", "--format=%s").stdout.splitlines() == log
+
+
+def test_a_diverged_cell_fails_alone_and_the_study_goes_on(tmp_path, monkeypatch, capsys):
+    """Training that stops on NaN/inf (the runner's NotFinite, its last finite checkpoint kept)
+    marks its cell failed; the next cells still run and the study exits unfinished."""
+    from train.runner import NotFinite
+
+    ran = []
+
+    def run_cell(runner, cell):
+        ran.append(cell.name)
+        if cell.name == "ppo_env1":
+            raise NotFinite("seed 7: actor_loss is not finite at env step 60000")
+        return False  # the time limit: stop here
+
+    monkeypatch.setattr(study, "run_cell", run_cell)
+    request = study.StudyRequest(
+        algo_names=["ppo"], family_names=["study"], out=tmp_path / "out", work=tmp_path / "runs"
+    )
+    assert study.run_study(request) is False
+    assert ran == ["ppo_env1", "ppo_env2"]
+    err = capsys.readouterr().err
+    assert "ppo_env1 failed: NotFinite: seed 7" in err and "failed cells: ppo_env1" in err

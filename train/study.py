@@ -845,7 +845,10 @@ def write_pages(results: Path, page: Path) -> list[Path]:
 def run_study(request: StudyRequest, report_only: bool = False) -> bool:
     """``mjx-reach study``: run the cells of ``request`` not done yet, family by family, and
     write the page beside the results; with ``report_only`` only the page. True when every
-    cell ran; False when one failed or the time limit stopped the study (rerun it to resume)."""
+    cell ran; False when one failed (a bad setting, or training diverged: its last finite
+    checkpoint kept) or the time limit stopped the study (rerun it to resume)."""
+    from train.runner import NotFinite
+
     r = request
     scales = r.scales()
     results = output_dir(r.out, all(full for _, _, full in scales), r.tiny)
@@ -876,7 +879,7 @@ def run_study(request: StudyRequest, report_only: bool = False) -> bool:
                     stopped = True
                     print(f"time limit: stopping before {label}; rerun to resume", flush=True)
                     break
-            except (ConfigError, RuntimeError, ValueError) as exc:  # keep the other cells
+            except (ConfigError, RuntimeError, ValueError, NotFinite) as exc:  # the others go on
                 failed.append(label)
                 print(f"{label} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
                 continue
