@@ -5,7 +5,8 @@
 #   run(command="STUDY_S=420 bash bench/gpu_session.sh", carry=[".whl", "runs/study"])
 #
 # Environment: STUDY_S (seconds after which the study starts no new phase, default 300),
-# STUDY_ARGS (more `mjx-reach study` flags, e.g. "--algos ppo sac_her"), BENCH=1 (also
+# STUDY_ARGS (more `mjx-reach study` flags, e.g. "--algos ppo sac_her"; the families default
+# to `--families study`, the study's own cells, unless STUDY_ARGS names others), BENCH=1 (also
 # bench/ppo.py and the td3/ddpg throughput of bench/offpolicy.py), BENCH_S (seconds for each).
 # A carried runs/study (what an earlier call sent back, unpacked) is resumed cell by cell.
 set -uo pipefail
@@ -19,6 +20,7 @@ nproc
 date -u +"start %H:%M:%S"
 
 # shellcheck disable=SC2086  # STUDY_ARGS is a list of flags
+case " ${STUDY_ARGS:-} " in *" --families "*) ;; *) STUDY_ARGS="--families study ${STUDY_ARGS:-}" ;; esac
 timeout --signal=INT $((STUDY_S + 90)) python -m train.cli study --time-limit "$STUDY_S" \
   --work runs/study/work --out runs/study/results ${STUDY_ARGS:-} 2>&1 | tee "$OUT/study.log"
 date -u +"study done %H:%M:%S"
