@@ -72,7 +72,7 @@ def test_a_bundled_hparams_edit_changes_no_study_cell(tmp_path, monkeypatch):
 
 def test_tiny_and_reduced_scales_write_under_runs_unless_out_is_given():
     def out(out=None, tiny=False, **sizes):
-        return study.output_dir(out, study.study_scale(tiny=tiny, **sizes)[1], tiny)
+        return study.output_dir(out, study.STUDY.scale(tiny=tiny, **sizes)[1], tiny)
 
     assert out() == Path("docs/results")
     assert out(tiny=True) == Path("runs/study/results")

@@ -80,6 +80,11 @@ class RunConfig:
         return dataclasses.asdict(self)
 
 
+def plain(d: dict) -> dict:
+    """``d`` with its tuples as lists (the form a config takes in YAML and JSON files)."""
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
 def validate(obj, origin: dict | None = None, what: str = "config"):
     """Check every field of config ``obj`` against its declared rule, then its class's rules
     between fields (``hardware.validation.validate``); returns ``obj``."""

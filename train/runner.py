@@ -55,6 +55,7 @@ from train.config import (
     load_yaml,
     parse_set,
     parse_yaml,
+    plain,
     read_text,
     resolve,
     sections,
@@ -147,7 +148,7 @@ def config_class(name: str) -> type:
 
 
 def save_config(run_dir: Path, run: RunConfig, algo_cfg, changes: list | None = None) -> None:
-    data = {"run": run.to_dict(), "algo": _plain(algo_cfg.to_dict())}
+    data = {"run": run.to_dict(), "algo": plain(algo_cfg.to_dict())}
     if changes:
         data["changes"] = changes
     text = yaml.dump(data, Dumper=_NoAliasDumper, sort_keys=False)
@@ -220,10 +221,6 @@ def resume_config(run_dir: Path, overrides: dict | None = None):
     if algos.get(run.algo).is_jax:
         algo_cfg = algo_cfg.with_budget(run.total_steps)
     return run, algo_cfg, changes
-
-
-def _plain(d: dict) -> dict:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
 def train(
@@ -569,7 +566,7 @@ def write_summary(run, algo_cfg, run_dir: Path, per_seed: dict, train_wall, step
         "eval": per_seed,
         "eval_mean": mean,
         "eval_std": std,
-        "algo_config": _plain(dataclasses.asdict(algo_cfg)),
+        "algo_config": plain(dataclasses.asdict(algo_cfg)),
     }
     if parallel.is_primary():
         rundir.write_text(run_dir / "summary.json", json.dumps(summary, indent=2, default=float))

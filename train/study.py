@@ -51,6 +51,7 @@ from train.config import (
     apply,
     bundled_hparams,
     load_yaml,
+    plain,
     sections,
     validate,
 )
@@ -323,7 +324,7 @@ class BundledFamily(Family):
             "settings": sections(data, cell.env, run.obs, where),
             "settings_notes": hparams_notes(path, cell.env, run.obs),
             "platform": run.platform,
-            "cpu_profile": _plain(profile),
+            "cpu_profile": plain(profile),
         }
 
     def modes(self, cell) -> tuple[str, ...]:
@@ -668,7 +669,7 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
         **study.family.settings(cell, run),
         "tuned": tuned,
         "tiny_sizes": study.sizes,
-        "resolved": {"run": _plain(run.to_dict()), "algo": _plain(cfg.to_dict())},
+        "resolved": {"run": plain(run.to_dict()), "algo": plain(cfg.to_dict())},
         "scale": dataclasses.asdict(study.scale),
         "commit": study.code,
         "command": study.command,
@@ -695,10 +696,6 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
     best = max(evals[primary], key=lambda s: evals[primary][s]["return"])
     shutil.copyfile(run_dir / f"seed_{best}" / "policy.npz", dest / "best_policy.npz")
     return dest
-
-
-def _plain(d: dict) -> dict:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
 def run_cell(study: Study, cell: Cell) -> bool:
@@ -754,19 +751,6 @@ def commit_cell(study: Study, cell: Cell, pages: Sequence[Path]) -> None:
             return
         time.sleep(5.0 * (attempt + 1))
     print(f"warning: could not commit {cell.name}'s outputs; they are in {paths[0]}", flush=True)
-
-
-def study_scale(
-    *,
-    tiny: bool = False,
-    seeds: int | None = None,
-    steps: int | None = None,
-    trials: int | None = None,
-    episodes: int | None = None,
-) -> tuple[Scale, bool]:
-    """The study family's scale asked for (``TINY`` or ``FULL`` with the given sizes on top),
-    and whether it is the study's full protocol (``Family.scale``)."""
-    return STUDY.scale(tiny=tiny, seeds=seeds, steps=steps, trials=trials, episodes=episodes)
 
 
 def output_dir(out: Path | None, full: bool, tiny: bool = False) -> Path:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 from mjx_reach import rundir
 from mjx_reach.errors import ConfigError
-from train.config import RunConfig, apply, validate
+from train.config import RunConfig, apply, plain, validate
 from train.study import (
     FULL,
     FULL_RESULTS,
@@ -414,7 +414,7 @@ def train_row(cell: SB3Cell, run: RunConfig, cfg, work: Path, time_left=None) ->
             with rundir.writer(stale):  # RunBusyError while a live process trains it
                 shutil.rmtree(stale)
     done = _finished_groups(cell_work)
-    want = json.loads(json.dumps({"steps": run.total_steps, "algo": _plain(cfg.to_dict())}))
+    want = json.loads(json.dumps({"steps": run.total_steps, "algo": plain(cfg.to_dict())}))
     for group in sorted(set(done.values()), key=str):
         summary = json.loads((group / "summary.json").read_text())
         if {"steps": summary["steps_requested"], "algo": summary["algo_config"]} != want:
@@ -547,10 +547,6 @@ def _curves(seed_dirs: dict[int, Path], dest: Path) -> None:
         writer.writerows(rows)
 
 
-def _plain(d: dict) -> dict:
-    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
-
-
 def _rounding(cell: SB3Cell, cfg, asked: int, steps: int) -> str:
     from train import sb3
 
@@ -580,10 +576,10 @@ def write_row(dest: Path, cell: SB3Cell, run, cfg, translation, evals, groups, i
         "tuned": info["tuned"],
         "tuned_source": info["tuned_source"],
         "tiny_sizes": tiny_sizes(cell, run.env_kwargs()["episode_length"]) if info["tiny"] else {},
-        "resolved": {"run": _plain(run.to_dict()), "algo": _plain(cfg.to_dict())},
+        "resolved": {"run": plain(run.to_dict()), "algo": plain(cfg.to_dict())},
         "sb3": {
             "class": f"{cls.__module__.split('.')[0]}.{cls.__name__}",
-            "keywords": _plain(cfg.algo_kwargs()),
+            "keywords": plain(cfg.algo_kwargs()),
             "translation": translation.table,
             "deviations": translation.deviations,
             "steps": _rounding(cell, cfg, run.total_steps, steps),
