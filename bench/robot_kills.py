@@ -59,12 +59,11 @@ MID_MOTION = 0.75
 TORQUE_ENABLE = widowx.CONTROL_TABLE["torque_enable"][0]
 LOSSY_TOML = (
     "[bus]\nlatency_timer_ms = 40.0\n[control]\nrate_hz = 5.0\nmoving_speed = 5.0\n"
-    "rate_window = 10\nrate_tolerance = 0.04\n"
+    "rate_window = 10\nrate_tolerance = 5.0\n"
 )
-"""5 Hz with an 82 ms packet timeout: a reply lost in two slows the loop by 10–16 % (measured),
-so the check gets a 4 % tolerance to trip on it with margin (at the default 10 % a loaded
-machine's timing could keep the rate inside it, and the runner ran on for its 1000 episodes
-until the harness killed it)."""
+"""5 Hz with an 82 ms packet timeout. A reply lost in two fails one try in eight, far over the
+default ``bus.loss_tolerance`` of 5 %, whatever the machine's timing; the rate check is set
+wide so that the loss check, not a loaded machine's schedule, is what stops the run."""
 PATIENT_TOML = TOML.replace("[control]", "shutdown_timeout = 8.0\n[control]")
 """A read-back that outlasts a 3 s babble by far, however late the fault comes."""
 FAULTS = {

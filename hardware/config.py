@@ -181,6 +181,9 @@ class RobotConfig:
     latency_timer_ms: float = option(16.0, between(0, 1000, low_open=True))
     # extra tries of a failed packet before it counts as a comm fault
     retries: int = option(1, between(0, 10))
+    # largest share of packet tries that may fail (lost, late, corrupt replies) over the last
+    # control.rate_window steps, even when every retry got through
+    loss_tolerance: float = option(0.05, between(0, 1))
     # s to turn torque off and read it back (reopening the port)
     shutdown_timeout: float = option(3.0, between(0, 60, low_open=True))
     rate_hz: float = option(1.0 / widowx.CONTROL_DT, between(0, 1000, low_open=True))
@@ -268,6 +271,7 @@ _KEYS = {
     ("bus", "baud"): "baud",
     ("bus", "latency_timer_ms"): "latency_timer_ms",
     ("bus", "retries"): "retries",
+    ("bus", "loss_tolerance"): "loss_tolerance",
     ("bus", "shutdown_timeout"): "shutdown_timeout",
     ("control", "rate_hz"): "rate_hz",
     ("control", "max_temperature"): "max_temperature",

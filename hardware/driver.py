@@ -40,6 +40,7 @@ import socket
 import tempfile
 import threading
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -89,6 +90,8 @@ class PortBusy(DriverError):
         self.pid = pid
 
 
+SYNC_WRITE = sdk.BROADCAST_ID
+"""Key of ``Driver.failed`` under which failed tries of the goal sync write count."""
 REOPEN_PAUSE = 0.1
 """s: pause before the n-th reopen of the port during a shutdown is n times this."""
 
@@ -333,6 +336,8 @@ class Driver:
         self.torque_enabled = False
         self.last_goal: np.ndarray | None = None
         self.health: dict = {}
+        self.tries = 0  # packet tries sent, retries included ...
+        self.failed = Counter()  # ... and those that failed, per servo ID or SYNC_WRITE
 
     def __enter__(self) -> Driver:
         self.open()
@@ -555,6 +560,7 @@ class Driver:
         for dxl_id, t in zip(self.ticks.ids, ticks, strict=True):
             self.sync.changeParam(dxl_id, [sdk.DXL_LOBYTE(int(t)), sdk.DXL_HIBYTE(int(t))])
         for _ in range(self.config.retries + 1):
+            self.tries += 1
             try:
                 result = self.sync.txPacket()
                 why = self.ph.getTxRxResult(result)
@@ -565,6 +571,7 @@ class Driver:
             if result == sdk.COMM_SUCCESS:
                 self.last_goal = ticks
                 return ticks
+            self.failed[SYNC_WRITE] += 1
         raise CommError(f"sync write of goal positions failed on {self.port_name}: {why}")
 
     def read_ticks(self) -> np.ndarray:
@@ -670,14 +677,17 @@ class Driver:
             # after a timeout: then a late reply to this same packet is a valid answer.
             if result != sdk.COMM_RX_TIMEOUT:
                 self._flush_input()
+            self.tries += 1
             try:
                 data, result, error = call()
             except Exception as exc:  # noqa: BLE001 - a short or garbled reply, a gone port
                 self.port.is_using = False
                 result = sdk.COMM_RX_CORRUPT
                 failure = exc
+                self.failed[s.id] += 1
                 continue
             if result != sdk.COMM_SUCCESS:
+                self.failed[s.id] += 1
                 continue
             alarms = [text for bit, text in ALARM_BITS.items() if error & bit]
             if alarms:
@@ -687,6 +697,7 @@ class Driver:
                 )
             if error & sdk.ERRBIT_CHECKSUM:
                 result = sdk.COMM_RX_CORRUPT
+                self.failed[s.id] += 1
                 continue
             return data
         if not required:

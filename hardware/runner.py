@@ -14,10 +14,11 @@ exclusive open: one runner per port).
 Torque goes off on every way out: normal exit, every catchable terminating signal
 (``hardware.exits.SIGNALS``, via ``SignalGuard``), a comm error after the driver's retries,
 an alarm bit or over-temperature, the step watchdog, a control rate off by more than
-``control.rate_tolerance``, any other exception, and interpreter exit (the driver registers
-its torque-off with ``atexit`` while the port is open). Each way out reads torque enable back
-from every servo (``Driver.verify_torque_off``); ``Runner.torque`` holds what was read, and
-the messages say it ("torque is off (read back on 6/6 servos)" or "TORQUE MAY BE ON: ...").
+``control.rate_tolerance``, a bus losing more than ``bus.loss_tolerance`` of its packet tries,
+any other exception, and interpreter exit (the driver registers its torque-off with
+``atexit`` while the port is open). Each way out reads torque enable back from every servo
+(``Driver.verify_torque_off``); ``Runner.torque`` holds what was read, and the messages say
+it ("torque is off (read back on 6/6 servos)" or "TORQUE MAY BE ON: ...").
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import os
 import shutil
 import threading
 import time
+from collections import Counter, deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,7 +37,7 @@ import numpy as np
 
 from hardware import observation, widowx
 from hardware.config import ConfigError, RobotConfig
-from hardware.driver import Driver, DriverError, PortBusy, TorqueState
+from hardware.driver import SYNC_WRITE, Driver, DriverError, PortBusy, TorqueState
 from hardware.exits import SignalGuard, Stopped  # noqa: F401 - Stopped: re-exported
 from hardware.kinematics import end_effector
 from hardware.metrics import episode_metrics
@@ -250,6 +252,40 @@ def rate_error(step_times: list[float], window: int, control_dt: float) -> float
     return abs(mean - control_dt) / control_dt
 
 
+class LinkMonitor:
+    """Failed packet tries over the last ``window`` control steps of an episode. A bus that
+    loses more than ``bus.loss_tolerance`` of its tries is a bad cable, connector or servo
+    even while every retry gets through and the control rate holds."""
+
+    def __init__(self, driver: Driver, window: int, tolerance: float):
+        self.driver, self.tolerance = driver, tolerance
+        self.samples: deque = deque(maxlen=window + 1)
+
+    def reset(self) -> None:
+        self.samples.clear()
+
+    def check(self) -> None:
+        d = self.driver
+        self.samples.append((d.tries, Counter(d.failed)))
+        if len(self.samples) < self.samples.maxlen:
+            return
+        (tries_then, failed_then), (tries_now, failed_now) = self.samples[0], self.samples[-1]
+        tries, failed = tries_now - tries_then, failed_now - failed_then
+        lost = sum(failed.values())
+        if tries == 0 or lost <= self.tolerance * tries:
+            return
+        names = {s.id: f"servo {s.id} ({s.dof})" for s in d.ticks.servos}
+        names[SYNC_WRITE] = "the goal sync write"
+        worst = ", ".join(f"{names.get(i, f'ID {i}')} {n}" for i, n in failed.most_common())
+        culprit = failed.most_common(1)[0][0]
+        where = f"servo {culprit}" if culprit in names and culprit != SYNC_WRITE else "the bus"
+        raise StopCondition(
+            f"{lost} of the {tries} packet tries of the last {self.samples.maxlen - 1} steps "
+            f"failed ({lost / tries:.1%}; {worst}), more than bus.loss_tolerance = "
+            f"{self.tolerance:g}: check the cable, connectors and power of {where}"
+        )
+
+
 class Runner:
     """Runs evaluation episodes of one policy on the arm (or the emulator)."""
 
@@ -287,6 +323,7 @@ class Runner:
         self.driver = Driver(config, port)
         self.safety = Safety(config, self.driver.ticks)
         self.monitor = Monitor(config)
+        self.link = LinkMonitor(self.driver, config.rate_window, config.loss_tolerance)
         self.log_dir = Path(log_dir) if log_dir is not None else None
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ConfigError(f"--seed must be a whole number >= 0, not {seed!r}")
@@ -354,6 +391,8 @@ class Runner:
             finally:  # every other way out, exceptions and signals included
                 self._shutdown(guard)
         summary = metrics(results, self.config.control_dt)
+        summary["packet_tries"] = self.driver.tries
+        summary["failed_tries"] = {str(i): n for i, n in sorted(self.driver.failed.items()) if n}
         self.report(summary)
         return summary
 
@@ -406,6 +445,7 @@ class Runner:
         measured = self.config.step_reference == "measured"
         sent = None  # loop-clock time of the last command
         self.monitor.reset()
+        self.link.reset()
         rows = []
         start = self.clock()
         for k in range(self.steps + 1):
@@ -429,6 +469,7 @@ class Runner:
                     f"(control.rate_tolerance = {self.config.rate_tolerance:g}): a slow or "
                     "lossy bus, a loaded robot PC or a slow policy"
                 )
+            self.link.check()
             q = self.driver.read_positions()  # temperature and alarms come with it
             self.monitor.plausible(q)
             self.monitor.track(q, target)

@@ -217,6 +217,35 @@ def test_dropping_one_reply_in_five_stops_on_the_control_rate(emu, tmp_path):
     assert runner.torque.verified
 
 
+def test_a_lossy_servo_stops_on_the_loss_check_while_the_rate_holds(emu, tmp_path):
+    """One reply in two of servo 3 lost: every retry gets through and the rate check is set
+    wide, but 1 try in 8 fails, over bus.loss_tolerance's 5 %: a safety stop naming the
+    servo, with torque read back off. Counted in tries, so no machine's timing changes it."""
+    config = FAST.with_overrides(rate_tolerance=5.0, rate_window=10)
+    runner = runner_for(emu, tmp_path, config)
+    emu.inject(3, "timeout", after=30, every=2)
+    with pytest.raises(
+        SafetyStop,
+        match=r"packet tries of the last 10 steps failed .*"
+        r"servo 3 \(joint_3\) \d+\), more than bus.loss_tolerance = 0.05",
+    ):
+        runner.run(1)
+    assert emu.torque() == ALL_OFF
+    assert runner.torque.verified
+
+
+def test_a_lost_reply_now_and_then_stays_under_the_loss_tolerance(emu, tmp_path):
+    """One lost reply in 40 tries of servo 3 (about 1 try in 280) is absorbed by the retry
+    and stays under bus.loss_tolerance: the episode runs to its end."""
+    config = FAST.with_overrides(rate_tolerance=5.0, rate_window=10)
+    runner = runner_for(emu, tmp_path, config, steps=60)
+    emu.inject(3, "timeout", after=30, every=40)
+    metrics = runner.run(1)
+    assert metrics["episodes"] == 1 and metrics["failed_tries"]["3"] >= 1
+    assert metrics["failed_tries"]["3"] / metrics["packet_tries"] < 0.01
+    assert runner.torque.verified
+
+
 def test_the_step_watchdog_turns_torque_off_while_the_loop_is_stuck(tmp_path):
     """The policy hangs mid-episode: the watchdog thread broadcasts torque off while the
     main thread is still stuck (the hang waits for it on the bus, up to 60 s), not before

@@ -60,7 +60,9 @@ def test_every_fault_ends_with_what_the_bus_shows():
         assert r["exit"] == exits.TORQUE_UNKNOWN and r["claim"] == "may be on", r
         assert not r["torque_off"], r
     assert results["babbling line for 3 s"]["claim"] == "off"  # read back once it cleared
-    assert results["one reply in 2 of servo 3 lost"]["exit"] == exits.SAFETY_STOP
+    lossy = results["one reply in 2 of servo 3 lost"]
+    assert lossy["exit"] == exits.SAFETY_STOP and lossy["claim"] == "off", lossy
+    assert "bus.loss_tolerance" in lossy["stderr"][0] and "servo 3 (joint_3)" in lossy["stderr"][0]
     second = results[harness.SECOND_RUNNER]
     assert second["second_refused"] and second["second_exit"] == exits.REFUSED
     assert second["exit"] == exits.SIGNAL_BASE + signal.SIGTERM and second["torque_off"]
