@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from eval.report import markdown_table
-from eval.study import ENV_LABELS, seed_stats
+from eval.study import ENV_LABELS, seed_stats, seeds_label
 
 BEGIN = (
     "<!-- agents table: written by `make readme-table` (eval/readme_table.py) from "
@@ -57,7 +57,7 @@ def rows(mjx_dir: Path, link: str) -> list[list[str]]:
         [
             ev["algo"],
             ENV_LABELS[ev["env"]].split(" ")[0],
-            str(len(ev["seeds"])),
+            seeds_label(ev),
             _stats(ev, "success_5mm", 2),
             _stats(ev, "success_20mm", 2),
             _stats(ev, "return", 3),

@@ -124,6 +124,13 @@ def bootstrap_ci(values, level: float = 0.95, resamples: int = 10_000, seed: int
     return float(np.quantile(means, tail)), float(np.quantile(means, 1.0 - tail))
 
 
+def seeds_label(record: dict) -> str:
+    """A cell's seed count from its ``eval.json``, and how many diverged (NaN/inf in training:
+    frozen at their last finite state and evaluated there)."""
+    n, diverged = len(record["seeds"]), record.get("diverged", {})
+    return f"{n} ({len(diverged)} diverged)" if diverged else str(n)
+
+
 def seed_stats(values) -> dict:
     """Mean, sample std (ddof = 1) and 95 % bootstrap CI over seeds (NaNs left out): the
     statistics of every table cell of the study's report."""

@@ -21,7 +21,16 @@ from pathlib import Path
 import numpy as np
 
 from eval.report import markdown_table
-from eval.study import ALGORITHM_NAMES, ENV1, ENV2, ENV_LABELS, RADII, paper_row, seed_stats
+from eval.study import (
+    ALGORITHM_NAMES,
+    ENV1,
+    ENV2,
+    ENV_LABELS,
+    RADII,
+    paper_row,
+    seed_stats,
+    seeds_label,
+)
 
 ALGO_ORDER = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "td3_her")
 """The study's row order."""
@@ -47,6 +56,10 @@ DEVIATIONS = (
     "Framework: JAX trainers of this project, not Stable-Baselines 2; seeds of a cell train "
     "side by side in one compiled program (the study ran one process per seed), and trials of a "
     "tuning round likewise (at most 10 per round, TPE with constant_liar).",
+    "A seed whose training chunk ends in NaN/inf is frozen at its state before that chunk, its "
+    "last finite one, while the others train on, and is evaluated there (as a separate process "
+    "per seed would have kept its last checkpoint); the Seeds column counts such seeds and the "
+    "per-seed table names the quantity and env step.",
     "Actions are normalised to [-1, 1] and scaled to joint increments by the env; the "
     "observation is the study's (end effector, joints, goal-free for the non-HER agents; HER: "
     "a goal dict), with the gripper joint included as in the study's layout of this project.",
@@ -175,7 +188,7 @@ def _row(label: str, algo: str, c: Cell | None) -> list[str]:
     # the SB3 rows' seeds train one process each: their train_wall_s is the sum over seeds
     whole = "CPU, seeds' sum" if "train_wall_s_per_seed" in c.eval else "batch"
     return (
-        [f"**{label} {name_of(algo)}**", mode[:5] + ".", str(len(c.eval["seeds"]))]
+        [f"**{label} {name_of(algo)}**", mode[:5] + ".", seeds_label(c.eval)]
         + [fmt_stats(c.stats(mode, "return"), "return", ci=True)]
         + [fmt_stats(c.stats(mode, f"success_{r}"), "success") for r in RADII]
         + _reach_times(c, mode)
@@ -251,8 +264,10 @@ def per_seed_table(cells: list[Cell]) -> str:
         for seed in c.eval["seeds"]:
             m = c.eval[c.primary][str(seed)]
             o = c.eval[c.other][str(seed)]["return"] if c.other else None
+            why = c.eval.get("diverged", {}).get(str(seed))
+            label = f"{seed} (diverged: {why}; frozen there)" if why else str(seed)
             body.append(
-                [c.name, str(seed), c.primary[:5] + ".", fmt(m["return"], "return")]
+                [c.name, label, c.primary[:5] + ".", fmt(m["return"], "return")]
                 + [fmt(m[f"success_{r}"], "success") for r in RADII]
                 + [f"{m['final_distance']:.4f}", fmt(o, "return")]
             )

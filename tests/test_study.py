@@ -176,6 +176,23 @@ def test_rerun_skips_finished_cells_and_report_only_rebuilds_the_page_byte_for_b
     assert "| study (paper) PPO | study's | 10 | -0.140 |" in text and "## Deviations" in text
 
 
+def test_a_diverged_seed_is_counted_and_named_on_the_page(tiny, tmp_path):
+    """A seed frozen by NaN/inf in training (``eval.json``'s ``diverged``) shows in the Seeds
+    column and the per-seed table."""
+    tmp, _ = tiny
+    fresh = tmp_path / "results"
+    shutil.copytree(tmp / "results", fresh)
+    path = fresh / "ppo_env1" / "eval.json"
+    ev = json.loads(path.read_text())
+    assert ev["diverged"] == {}  # the tiny cell trained cleanly
+    ev["diverged"] = {"1": "actor_loss is not finite at env step 60000"}
+    path.write_text(json.dumps(ev))
+    assert cli.main(["study", "--report-only", "--out", str(fresh)]) == 0
+    text = (tmp_path / "results.md").read_text()
+    assert "| **mjx-reach, study protocol PPO** | stoch. | 2 (1 diverged) |" in text
+    assert "| 1 (diverged: actor_loss is not finite at env step 60000; frozen there) |" in text
+
+
 @pytest.mark.parametrize(
     ("args", "words"),
     [

@@ -16,7 +16,7 @@ from hardware.policy import FORMAT_VERSION, PolicyFileError, load_policy
 from train import cli
 from train.common import flatten_obs, init_batch, make_env
 from train.config import ConfigError, RunConfig, resolve
-from train.loop import NonFiniteError, check_finite
+from train.loop import finite_flags, newly_diverged
 from train.ppo import PPO, PPOConfig, gae
 from train.runner import NotFinite, load_config, train
 
@@ -268,7 +268,52 @@ def test_non_finite_parameter_names_its_seed_and_leaf():
         steps: jax.Array
 
     state = State({"w": jnp.array([[1.0, 2.0], [jnp.nan, 1.0]])}, jnp.array([1, 2]))
-    with pytest.raises(NonFiniteError, match=r"seed 4: parameter \.policy\['w'\] .* step 10"):
-        check_finite({"policy_loss": np.zeros(2)}, state, ["seed 3", "seed 4"], 10)
+    nan2 = jnp.full(2, jnp.nan)  # no episode ended: not a divergence
+    flags = jax.device_get(finite_flags(state, {"policy_loss": jnp.zeros(2), "return": nan2}))
+    assert set(flags) == {"policy_loss", "parameter .policy['w']"}
+    rows = ["seed 3", "seed 4"]
+    assert newly_diverged(flags, np.zeros(2, bool), rows, 10) == {
+        "seed 4": "parameter .policy['w'] is not finite at env step 10"
+    }
+    assert newly_diverged(flags, np.array([False, True]), rows, 10) == {}  # already frozen
     ok = State({"w": jnp.ones((2, 2))}, state.steps)
-    check_finite({"policy_loss": np.zeros(2)}, ok, ["seed 3", "seed 4"], 10)
+    flags = jax.device_get(finite_flags(ok, {"policy_loss": jnp.array([0.0, jnp.inf])}))
+    assert newly_diverged(flags, np.zeros(2, bool), rows, 10) == {
+        "seed 4": "policy_loss is not finite at env step 10"
+    }
+
+
+def test_a_diverging_seed_is_frozen_at_its_last_finite_state_and_the_others_train_on():
+    """Row 1's learning rate overflows its weights in the first chunk: it keeps its initial
+    state (its last finite one) and is named in ``diverged``, while row 0 trains all three
+    chunks; once every row has diverged the loop stops."""
+    from train import loop
+    from train.common import init_batch, make_env
+    from train.ppo import PPO
+
+    trainer = PPO(make_env("WidowxReach-Fixed-v0", {"obs": "paper"}), PPOConfig(**TINY))
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in (0, 1)])
+    hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (2,)), trainer.cfg.hyper())
+    hyper["learning_rate"] = jnp.array([3e-4, 1e30], jnp.float32)
+    start = jax.device_get(init_batch(trainer, keys, hyper))
+    seen = []
+    result = loop.train(trainer, hyper, keys, 3, progress_fn=seen.append, row_names=["a", "b"])
+    assert list(result.diverged) == ["b"]
+    assert result.diverged["b"].endswith(f"is not finite at env step {STEPS_PER_CHUNK}")
+    assert seen[0].diverged == result.diverged and seen[1].diverged == {}
+    final = jax.device_get(result.state)
+    moved = [
+        not np.array_equal(a[i], b[i])
+        for a, b in zip(jax.tree.leaves(final.policy), jax.tree.leaves(start.policy), strict=True)
+        for i in (0, 1)
+    ]
+    assert any(moved[0::2]) and not any(moved[1::2])  # a trained, b kept its start
+    assert all(np.isfinite(x).all() for x in jax.tree.leaves(final) if x.dtype.kind == "f")
+    assert np.isnan(seen[-1].metrics["policy_loss"][1]) and np.isfinite(
+        seen[-1].metrics["policy_loss"][0]
+    )
+    hyper["learning_rate"] = jnp.array([1e30, 1e30], jnp.float32)
+    with pytest.raises(
+        loop.NonFiniteError, match=rf"a: .* is not finite at env step {STEPS_PER_CHUNK}"
+    ):
+        loop.train(trainer, hyper, keys, 3, row_names=["a", "b"])

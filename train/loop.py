@@ -2,9 +2,14 @@
 
 ``train`` builds every row's state (``init_batch``), compiles ``jit(vmap(trainer.chunk))``
 (ahead of time, so ``compile_s`` and the chunk times stay apart) and runs chunks; after each it
-stops on non-finite values, hands a ``Chunk`` to ``progress_fn``, saves through
-``checkpoint_fn`` and asks ``should_stop``. Rows are seeds (the runner) or tuning
-trials (``tune``): their dynamic hyperparameters (``hyper``) carry a leading axis.
+hands a ``Chunk`` to ``progress_fn``, saves through ``checkpoint_fn`` and asks ``should_stop``.
+Rows are seeds (the runner) or tuning trials (``tune``): their dynamic hyperparameters
+(``hyper``) carry a leading axis.
+
+Rows are independent experiments, so a row whose chunk ends in NaN/inf (a loss or a parameter)
+is frozen inside the compiled step at its state before that chunk, its last finite one, while
+the others train on (``Result.diverged`` names it, the step and the quantity); only when every
+row has diverged does training stop with ``NonFiniteError``.
 
 ``evaluate`` plays the study's deterministic evaluation for every row at once through
 ``eval.rollout``: the study's −d² reward and the goals of ``EVAL_SEED``, as ``mjx-reach eval``.
@@ -14,7 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import jax
@@ -39,6 +44,7 @@ class Chunk:
     metrics: dict
     seconds: float  # wall time of this chunk (compilation comes before the first)
     state: Any
+    diverged: dict = field(default_factory=dict)  # rows frozen by this chunk (``Result``'s form)
 
 
 @dataclass
@@ -47,6 +53,57 @@ class Result:
     chunks: int  # chunks done in all (resumed ones included)
     compile_s: float | None  # compiling the chunk (None: no chunk ran)
     wall_s: float  # init + chunks, evaluation excluded
+    diverged: dict = field(default_factory=dict)  # row -> "<quantity> is not finite at env step N"
+
+
+EPISODE_METRICS = ("return", "distance")
+"""Per-episode metrics (with ``success_*``): NaN there only means no episode ended in the chunk."""
+
+
+def _is_episode_metric(key: str) -> bool:
+    return key in EPISODE_METRICS or key.startswith("success_")
+
+
+def finite_flags(state, metrics: dict) -> dict:
+    """Per row, whether each loss-like metric and each floating leaf of ``state`` is finite:
+    ``{"<metric>" | "parameter <path>": bool array (rows,)}``, losses first."""
+
+    def rows(x):
+        return jnp.isfinite(x).reshape(x.shape[0], -1).all(axis=1)
+
+    flags = {k: rows(v) for k, v in metrics.items() if not _is_episode_metric(k)}
+    for path, leaf in jax.tree_util.tree_leaves_with_path(state):
+        if jnp.issubdtype(leaf.dtype, jnp.floating):
+            flags[f"parameter {jax.tree_util.keystr(path)}"] = rows(leaf)
+    return flags
+
+
+def newly_diverged(flags: dict, frozen: np.ndarray, rows: list[str], env_steps: int) -> dict:
+    """``{row name: "<first quantity> is not finite at env step N"}`` for every row that is
+    not finite in ``flags`` (host arrays) and not already ``frozen``."""
+    out = {}
+    for i, name in enumerate(rows):
+        bad = [k for k, finite in flags.items() if not finite[i]]
+        if bad and not frozen[i]:
+            out[name] = f"{bad[0]} is not finite at env step {env_steps}"
+    return out
+
+
+def _frozen_on_divergence(chunk):
+    """``chunk`` over every row, each row that is frozen or ends it not finite keeping the
+    state it started from: ``(state, hyper, frozen) -> (state, metrics, finite_flags)``."""
+
+    def step(state, hyper, frozen):
+        new, metrics = jax.vmap(chunk)(state, hyper)
+        flags = finite_flags(new, metrics)
+        live = jnp.stack(list(flags.values())).all(axis=0) & ~frozen
+
+        def keep(n, o):
+            return jnp.where(live.reshape((-1,) + (1,) * (n.ndim - 1)), n, o)
+
+        return jax.tree.map(keep, new, state), metrics, flags
+
+    return step
 
 
 def num_chunks(trainer, total_steps: int) -> int:
@@ -70,8 +127,9 @@ def train(
     """Train one row per key up to ``chunks`` chunks; see the module docstring.
 
     ``restore(state) -> (chunks_done, state)`` continues a saved run (the fresh state gives the
-    shapes). ``row_names`` name rows in the non-finite error (default ``row <i>``); ``check``
-    False leaves non-finite values to the caller (tuning fails such trials one by one).
+    shapes). ``row_names`` name rows in ``diverged`` and the non-finite error (default
+    ``row <i>``); ``check`` False runs every row as it comes and leaves non-finite values to
+    the caller (tuning fails such trials one by one).
     """
     rows = row_names or [f"row {i}" for i in range(len(keys))]
     t0 = time.perf_counter()
@@ -79,63 +137,50 @@ def train(
     done = 0
     if restore is not None:
         done, state = restore(state)
-    step = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0)
+    body = _frozen_on_divergence(trainer.chunk) if check else jax.vmap(trainer.chunk)
+    step = jax.jit(body, donate_argnums=0)
     mesh = parallel.device_mesh()
     if mesh is not None:  # spread the env batch (and replay buffer) over every device
         shardings = parallel.state_shardings(state, trainer.cfg.num_envs, mesh)
         state = parallel.place(state, shardings)
-        out = (shardings, parallel.replicated(mesh))
-        step = jax.jit(jax.vmap(trainer.chunk), donate_argnums=0, out_shardings=out)
+        out = (shardings, *[parallel.replicated(mesh)] * (2 if check else 1))
+        step = jax.jit(body, donate_argnums=0, out_shardings=out)
+    frozen = np.zeros(len(keys), dtype=bool)
+    extra = (frozen,) if check else ()
     compile_s = None
     if done < chunks:  # compiled ahead of the first chunk, so chunk times are run times
         tc = time.perf_counter()
-        step = step.lower(state, hyper).compile()
+        step = step.lower(state, hyper, *extra).compile()
         compile_s = time.perf_counter() - tc
+    diverged = {}
     for c in range(done, chunks):
         tc = time.perf_counter()
-        state, metrics = step(state, hyper)
-        metrics = jax.device_get(metrics)
-        done = c + 1
-        update = Chunk(
-            done, done * trainer.steps_per_chunk, metrics, time.perf_counter() - tc, state
-        )
         if check:
-            check_finite(metrics, state, rows, update.env_steps)
+            state, metrics, flags = step(state, hyper, frozen)
+            metrics, flags = jax.device_get((metrics, flags))
+        else:
+            state, metrics = step(state, hyper)
+            metrics = jax.device_get(metrics)
+        env_steps = (c + 1) * trainer.steps_per_chunk
+        if check:
+            new = newly_diverged(flags, frozen, rows, env_steps)
+            diverged |= new
+            frozen = frozen | ~np.stack(list(flags.values())).all(axis=0)
+            if frozen.all():
+                first = next(iter(diverged))
+                raise NonFiniteError(f"{first}: {diverged[first]}")
+            metrics = {k: np.where(frozen, np.nan, np.asarray(v).T).T for k, v in metrics.items()}
+        done = c + 1
+        update = Chunk(done, env_steps, metrics, time.perf_counter() - tc, state)
+        if check:
+            update.diverged = new
         if progress_fn is not None:
             progress_fn(update)
         if checkpoint_fn is not None:
             checkpoint_fn(done, state)
         if should_stop is not None and should_stop(update):
             break
-    return Result(state, done, compile_s, time.perf_counter() - t0)
-
-
-def check_finite(metrics: dict, state, rows: list[str], step: int) -> None:
-    """Raise ``NonFiniteError`` naming the first row and quantity that is not finite."""
-    episode_keys = {"return", "distance"} | {k for k in metrics if k.startswith("success_")}
-    for key, values in metrics.items():
-        if key in episode_keys:
-            continue  # NaN there only means no episode finished in this chunk
-        bad = ~np.isfinite(np.asarray(values))
-        if bad.any():
-            row = rows[int(np.argmax(bad))]
-            raise NonFiniteError(f"{row}: {key} is not finite at env step {step}")
-    flags = jax.device_get(_finite_per_row(state))  # small bools, not the whole state
-    for name, finite in flags.items():
-        if not finite.all():
-            row = rows[int(np.argmin(finite))]
-            raise NonFiniteError(f"{row}: parameter {name} is not finite at env step {step}")
-
-
-@jax.jit
-def _finite_per_row(state):
-    """Per floating leaf, whether each row's slice (leading axis) is all finite, on device."""
-    floats = {
-        jax.tree_util.keystr(path): leaf
-        for path, leaf in jax.tree_util.tree_leaves_with_path(state)
-        if jnp.issubdtype(leaf.dtype, jnp.floating)
-    }
-    return {k: jnp.isfinite(v).reshape(v.shape[0], -1).all(axis=1) for k, v in floats.items()}
+    return Result(state, done, compile_s, time.perf_counter() - t0, diverged)
 
 
 def evaluator(trainer, env_name: str, env_kwargs: dict, episodes: int) -> Evaluator:

@@ -373,6 +373,13 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
             logger.log(seed, row)
         rate = trainer.steps_per_chunk * len(seeds) / max(update.seconds, 1e-9)
         bar.update(update.env_steps, update.metrics, rate)
+        for name, why in update.diverged.items():
+            kept = update.env_steps - trainer.steps_per_chunk
+            print(
+                f"warning: {name}: {why}; it stays at its last finite state (env step "
+                f"{kept:,}) and the other seeds train on (summary.json: diverged)",
+                file=sys.stderr,
+            )
 
     def checkpoint(index: int, state) -> None:
         """Every ``checkpoint_every`` chunks once ``checkpoint_interval_s`` have passed since
@@ -422,6 +429,8 @@ def _train_jax(run, algo_cfg, run_dir: Path, resume: bool, quiet: bool, changes)
     _export(run, trainer, result.state, seeds, run_dir, {}, train_wall)
     per_seed = _evaluate_exported(run, run_dir, seeds, train_wall)
     extra = {"compile_s": result.compile_s, "amortised_wall_s_per_seed": train_wall / len(seeds)}
+    if result.diverged:  # frozen at their last finite state while the others trained on
+        extra["diverged"] = {k.removeprefix("seed "): why for k, why in result.diverged.items()}
     return write_summary(run, algo_cfg, run_dir, per_seed, train_wall, steps, extra)
 
 

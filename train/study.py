@@ -689,6 +689,8 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
         "train_wall_s": summary["train_wall_s"],
         "compile_s": summary.get("compile_s"),
         "seeds": sorted(int(s) for s in evals["deterministic"]),
+        # seed -> why: NaN/inf in training froze it at its last finite state, evaluated there
+        "diverged": summary.get("diverged", {}),
         **evals,
     }
     (dest / "eval.json").write_text(json.dumps(record, indent=2, default=float) + "\n")
