@@ -1,6 +1,7 @@
 """Protocol 1.0 packets, rad<->tick conversion and the driver on the real dynamixel-sdk."""
 
 import math
+import os
 import select
 import socket
 import time
@@ -163,8 +164,9 @@ def test_silent_bus_names_port_and_what_to_check():
 
 
 def test_absent_port_names_port():
-    with pytest.raises(DriverError, match="/dev/ttyNOPE.*dialout"):
-        Driver(FAST, "/dev/ttyNOPE").open()
+    port = f"/dev/ttyNOPE{os.getpid()}"  # its own lock file: two suites at once do not collide
+    with pytest.raises(DriverError, match=f"{port}.*dialout"):
+        Driver(FAST, port).open()
 
 
 def test_bounded_retries_then_comm_error(emu):
