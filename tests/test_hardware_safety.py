@@ -1,5 +1,7 @@
 """Safety rules one by one, then a 10 000-action fuzz whose bus traffic is inspected."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -100,7 +102,11 @@ def test_fuzz_nothing_unsafe_reaches_the_bus():
                 np.isclose(cmd.target, LOW, atol=0.006) | np.isclose(cmd.target, HIGH, atol=0.006)
             )
             target = cmd.target
-        drv.read_ticks()  # the bus has handled every sync write before this reply
+        # The emulator thread may lag the writer by thousands of packets on a loaded machine
+        # (a read here could time out behind them): wait until it has handled them all.
+        deadline = time.monotonic() + 120
+        while len(emu.goal_writes()) < len(actions) + 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
         writes = emu.goal_writes()
     assert len(writes) == len(actions) + 1
     ids = drv.ticks.ids
