@@ -26,7 +26,7 @@ EXIT_CODES = {
     EXIT_OK: "success (or a finished run: nothing to do)",
     EXIT_UNFINISHED: "study: a cell failed or the time limit stopped it (rerun to resume)",
     EXIT_BAD_INPUT: "bad input, or a run another process writes: one line naming it, the fix",
-    EXIT_NON_FINITE: "training produced NaN/inf: last good checkpoint kept, policies exported",
+    EXIT_NON_FINITE: "NaN/inf in every seed: last good checkpoint kept, policies exported",
     EXIT_INTERNAL: "internal error (a bug): one line and the path of the saved traceback",
     EXIT_IO: "disk full or I/O error: the path and its free space; last good checkpoint kept",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C): last checkpoint kept, policies exported",
