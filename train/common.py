@@ -43,6 +43,10 @@ class Trainer(Protocol):
 
     def act(self, state: Any, obs: jax.Array) -> jax.Array: ...
 
+    def sample_act(self, state: Any, obs: jax.Array, key: jax.Array, hyper: dict) -> jax.Array:
+        """The exploring (stochastic) policy's action(s), drawn with ``key``."""
+        ...
+
     def export(self, state: Any) -> PolicyExport: ...
 
 

@@ -358,6 +358,13 @@ class OffPolicy:
         """Deterministic action(s) for raw observations: tanh of the actor's mean."""
         return self._mean_action(state.actor, self._normalize(state.obs_stats, flatten_obs(obs)))
 
+    def sample_act(self, state: OffPolicyState, obs, key, hyper) -> jax.Array:
+        """Exploratory action(s) for raw observations: SAC's squashed Gaussian, TD3/DDPG's
+        mean action plus their Gaussian exploration noise (the stochastic evaluation's)."""
+        x = self._normalize(state.obs_stats, flatten_obs(obs))
+        noise = jax.random.normal(key, x.shape[:-1] + (self.act_dim,))
+        return self._explore(state, x, noise, hyper)
+
     def _explore(self, state: OffPolicyState, x, noise, hyper):
         """Exploratory actions from standard-normal ``noise`` (SAC: its Gaussian's own draw)."""
         if self.stochastic:

@@ -220,6 +220,14 @@ class OnPolicy:
         x = self._normalize(state.obs_stats, flatten_obs(obs))
         return jnp.clip(self.policy_net.apply(state.policy, x), -1.0, 1.0)
 
+    def sample_act(self, state: OnPolicyState, obs, key, hyper) -> jax.Array:
+        """Action(s) drawn from the policy's Gaussian for raw observations, clipped to [-1, 1]
+        as the env clips: the stochastic evaluation's policy."""
+        x = self._normalize(state.obs_stats, flatten_obs(obs))
+        mean = self.policy_net.apply(state.policy, x)
+        noise = jax.random.normal(key, mean.shape)
+        return jnp.clip(mean + jnp.exp(state.log_std) * noise, -1.0, 1.0)
+
     def _rollout(self, state: OnPolicyState, hyper):
         def step(carry, _):
             env_state, key = carry

@@ -11,8 +11,9 @@ chosen one is recorded in the run's ``config.yaml``.
 
 from __future__ import annotations
 
+from eval.study import ENV1, ENV2
+
 PLATFORMS = ("auto", "cpu", "gpu")
-ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 
 OFF_POLICY_CPU = dict(
     num_envs=16,

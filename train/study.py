@@ -586,25 +586,15 @@ def final_state(run_dir: Path, run, cfg):
 
 def sampling_act(trainer, cfg):
     """``act(params, obs, key)`` of a stochastic evaluation, ``params`` = (state, seed key):
-    the on-policy agents' Gaussian (clipped to [-1, 1], as the env clips); SAC's squashed
-    Gaussian; TD3/DDPG's deterministic action plus their Gaussian exploration noise."""
+    each trainer's ``sample_act`` (the on-policy agents' Gaussian clipped to [-1, 1], as the env
+    clips; SAC's squashed Gaussian; TD3/DDPG's action plus their Gaussian exploration noise)."""
     import jax
-    import jax.numpy as jnp
-
-    from train.common import flatten_obs
 
     hyper = cfg.hyper()
 
     def act(params, obs, key):
         state, own = params
-        key = jax.random.fold_in(own, jax.random.bits(key))
-        x = trainer._normalize(state.obs_stats, flatten_obs(obs))
-        if hasattr(state, "log_std"):
-            mean = trainer.policy_net.apply(state.policy, x)
-            noise = jax.random.normal(key, mean.shape)
-            return jnp.clip(mean + jnp.exp(state.log_std) * noise, -1.0, 1.0)
-        noise = jax.random.normal(key, x.shape[:-1] + (trainer.act_dim,))
-        return trainer._explore(state, x, noise, hyper)
+        return trainer.sample_act(state, obs, jax.random.fold_in(own, jax.random.bits(key)), hyper)
 
     return act
 
