@@ -254,3 +254,13 @@ def test_a_diverged_cell_fails_alone_and_the_study_goes_on(tmp_path, monkeypatch
     assert ran == ["ppo_env1", "ppo_env2"]
     err = capsys.readouterr().err
     assert "ppo_env1 failed: NotFinite: seed 7" in err and "failed cells: ppo_env1" in err
+
+
+def test_a_copy_without_git_records_the_commit_it_was_given(tmp_path, monkeypatch):
+    """A lent device gets the working tree without .git: the commit comes from the environment."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))
+    monkeypatch.delenv("MJX_REACH_COMMIT", raising=False)
+    assert study.git_commit() == "unknown (not a git checkout)"
+    monkeypatch.setenv("MJX_REACH_COMMIT", "c0ffee")
+    assert study.git_commit().startswith("c0ffee (MJX_REACH_COMMIT")

@@ -407,7 +407,8 @@ def device() -> str:
 
 
 def git_commit() -> str:
-    """The checkout's commit (``+dirty`` when tracked files outside the results differ)."""
+    """The checkout's commit (``+dirty`` when tracked files outside the results differ); a copy
+    without ``.git`` (a lent device's) says what ``MJX_REACH_COMMIT`` names, if set."""
     try:
         head = subprocess.run(
             ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
@@ -419,6 +420,9 @@ def git_commit() -> str:
             check=True,
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
+        given = os.environ.get("MJX_REACH_COMMIT")
+        if given:
+            return f"{given} (MJX_REACH_COMMIT of a copy without .git)"
         return "unknown (not a git checkout)"
     return head + ("+dirty" if dirty else "")
 
