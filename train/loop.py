@@ -106,6 +106,17 @@ def _frozen_on_divergence(chunk):
     return step
 
 
+def _unchecked(chunk):
+    """``chunk`` over every row as it comes, with ``_frozen_on_divergence``'s signature and no
+    flags (nothing is frozen)."""
+
+    def step(state, hyper, frozen):
+        del frozen
+        return *jax.vmap(chunk)(state, hyper), {}
+
+    return step
+
+
 def num_chunks(trainer, total_steps: int) -> int:
     """Chunks that cover ``total_steps`` env steps per row (at least one)."""
     return max(1, -(-total_steps // trainer.steps_per_chunk))
@@ -137,43 +148,37 @@ def train(
     done = 0
     if restore is not None:
         done, state = restore(state)
-    body = _frozen_on_divergence(trainer.chunk) if check else jax.vmap(trainer.chunk)
+    body = (_frozen_on_divergence if check else _unchecked)(trainer.chunk)
     step = jax.jit(body, donate_argnums=0)
     mesh = parallel.device_mesh()
     if mesh is not None:  # spread the env batch (and replay buffer) over every device
         shardings = parallel.state_shardings(state, trainer.cfg.num_envs, mesh)
         state = parallel.place(state, shardings)
-        out = (shardings, *[parallel.replicated(mesh)] * (2 if check else 1))
-        step = jax.jit(body, donate_argnums=0, out_shardings=out)
+        replicated = parallel.replicated(mesh)
+        step = jax.jit(body, donate_argnums=0, out_shardings=(shardings, replicated, replicated))
     frozen = np.zeros(len(keys), dtype=bool)
-    extra = (frozen,) if check else ()
     compile_s = None
     if done < chunks:  # compiled ahead of the first chunk, so chunk times are run times
         tc = time.perf_counter()
-        step = step.lower(state, hyper, *extra).compile()
+        step = step.lower(state, hyper, frozen).compile()
         compile_s = time.perf_counter() - tc
     diverged = {}
     for c in range(done, chunks):
         tc = time.perf_counter()
-        if check:
-            state, metrics, flags = step(state, hyper, frozen)
-            metrics, flags = jax.device_get((metrics, flags))
-        else:
-            state, metrics = step(state, hyper)
-            metrics = jax.device_get(metrics)
+        state, metrics, flags = step(state, hyper, frozen)
+        metrics, flags = jax.device_get((metrics, flags))
         env_steps = (c + 1) * trainer.steps_per_chunk
-        if check:
-            new = newly_diverged(flags, frozen, rows, env_steps)
+        new = newly_diverged(flags, frozen, rows, env_steps)
+        if new:
             diverged |= new
-            frozen = frozen | ~np.stack(list(flags.values())).all(axis=0)
+            frozen = frozen | np.isin(rows, list(new))
             if frozen.all():
                 first = next(iter(diverged))
                 raise NonFiniteError(f"{first}: {diverged[first]}")
+        if frozen.any():
             metrics = {k: np.where(frozen, np.nan, np.asarray(v).T).T for k, v in metrics.items()}
         done = c + 1
-        update = Chunk(done, env_steps, metrics, time.perf_counter() - tc, state)
-        if check:
-            update.diverged = new
+        update = Chunk(done, env_steps, metrics, time.perf_counter() - tc, state, new)
         if progress_fn is not None:
             progress_fn(update)
         if checkpoint_fn is not None:

@@ -1,0 +1,118 @@
+"""A study cell trained again with some of its tuned values replaced, evaluated as the study
+evaluates (``train.study``: same seeds, steps, settings file and goals), beside the committed
+cell: does one of the protocol's choices explain a cell's result?
+
+For example the 10,000-step tuning's learning rate against SB2's default on ``td3_env1``:
+
+    python bench/study_ablation.py td3_env1 --set actor_lr=3e-4 --set critic_lr=3e-4 \\
+        --out docs/bench/ablation/td3_env1_lr3e-4.json
+
+The run lives in ``--work`` and resumes from its checkpoint when cut off; the JSON holds the
+per-seed metrics of both evaluation modes, their seed statistics and the committed cell's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from eval.study import seed_stats  # noqa: E402
+from train import study  # noqa: E402
+from train.runner import has_checkpoint, load_config, train  # noqa: E402
+
+METRICS = ("return", "final_distance", "success_50mm", "success_20mm", "success_5mm")
+
+
+def parse_sets(pairs: list[str]) -> dict:
+    out = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"--set {pair!r}: give KEY=VALUE, e.g. --set actor_lr=3e-4")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def summarise(per_seed: dict) -> dict:
+    return {m: seed_stats([row[m] for row in per_seed.values()]) for m in METRICS}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("cell", help="a study cell, e.g. td3_env1")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--seeds", type=int, default=study.FULL.seeds)
+    p.add_argument("--steps", type=int, default=study.FULL.steps)
+    p.add_argument("--episodes", type=int, default=study.FULL.episodes)
+    p.add_argument("--results", type=Path, default=study.FULL_RESULTS)
+    p.add_argument("--work", type=Path, default=Path("runs/bench/ablation"))
+    p.add_argument("--out", type=Path, required=True)
+    args = p.parse_args(argv)
+
+    cells = {c.name: c for c in study.all_cells()}
+    if args.cell not in cells:
+        raise SystemExit(f"unknown study cell {args.cell!r}; the cells: {', '.join(cells)}")
+    cell, overrides = cells[args.cell], parse_sets(args.sets)
+    committed = args.results / cell.name
+    tuned = json.loads((committed / "tune.json").read_text())["best_params"]
+    values = {**tuned, **overrides}
+    name = "_".join([cell.name, *(f"{k}{v}" for k, v in overrides.items())])
+    run_dir = args.work / name
+
+    t0 = time.perf_counter()
+    if has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file():
+        run, cfg = load_config(run_dir)
+        if not (run_dir / "summary.json").is_file():
+            train(run, cfg, resume=True, quiet=True)
+    else:
+        flags = {
+            "seeds": args.seeds,
+            "seed": 0,
+            "total_steps": args.steps,
+            "run": name,
+            "runs_dir": str(args.work),
+            "eval_episodes": args.episodes,
+            "checkpoint_every": 10,
+            "checkpoint_interval_s": 60.0,
+        }
+        run, cfg = study.STUDY.resolve(cell, values, flags, {})
+        train(run, cfg, overwrite=run_dir.exists(), quiet=True)
+    train_s = time.perf_counter() - t0
+    modes = study.STUDY.modes(cell)
+    evals = study.evaluate_cell(run_dir, run, cfg, args.episodes, modes)
+    before = json.loads((committed / "eval.json").read_text())
+    out = {
+        "cell": cell.name,
+        "overrides": overrides,
+        "values": values,
+        "command": " ".join(["python", "bench/study_ablation.py", *sys.argv[1:]]),
+        "commit": study.git_commit(),
+        "machine": study.machine(),
+        "device": study.device(),
+        "seeds": args.seeds,
+        "steps": args.steps,
+        "episodes": args.episodes,
+        "train_s": round(train_s, 1),
+        "primary_mode": modes[0],
+        "ablation": {m: {"per_seed": evals[m], "stats": summarise(evals[m])} for m in evals},
+        "committed": {m: summarise(before[m]) for m in evals if m in before},
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=1, allow_nan=True) + "\n")
+    for m in (modes[0], "random"):
+        a, b = out["ablation"][m]["stats"], out["committed"].get(m, {})
+        for metric in ("return", "success_20mm", "success_5mm"):
+            was = b.get(metric, {}).get("mean", float("nan"))
+            print(f"{m:>13} {metric:>13}: {a[metric]['mean']:8.3f} (committed {was:8.3f})")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
