@@ -264,3 +264,25 @@ def test_a_copy_without_git_records_the_commit_it_was_given(tmp_path, monkeypatc
     assert study.git_commit() == "unknown (not a git checkout)"
     monkeypatch.setenv("MJX_REACH_COMMIT", "c0ffee")
     assert study.git_commit().startswith("c0ffee (MJX_REACH_COMMIT")
+
+
+def test_tuning_wall_time_is_the_union_of_the_trials_spans():
+    """A tuning resumed in a later session counts both sessions' rounds, not the gap between."""
+    from datetime import datetime, timedelta
+    from types import SimpleNamespace
+
+    t0 = datetime(2026, 12, 20)
+
+    def trial(start, stop, state="COMPLETE"):
+        return SimpleNamespace(
+            datetime_start=t0 + timedelta(seconds=start),
+            datetime_complete=None if stop is None else t0 + timedelta(seconds=stop),
+            state=SimpleNamespace(name=state),
+        )
+
+    # a round of two overlapping trials, one killed with its process and failed as stale when
+    # the next session started 1,000 s later, then that session's round
+    trials = [trial(0, 50), trial(10, 60, "PRUNED"), trial(20, 1060, "FAIL")]
+    trials += [trial(1060, 1100), trial(1060, 1090), trial(1070, None, "RUNNING")]
+    assert study.trials_busy_s(trials) == pytest.approx(60 + 40)
+    assert study.trials_busy_s([]) == 0.0

@@ -518,7 +518,8 @@ def tune_cell(study: Study, cell: Cell) -> dict:
         "best_value": best.value,
         "best_params": _best_values(best, tuning),
         "device": device(),
-        "wall_s": round(time.perf_counter() - t0, 1),
+        "wall_s": round(trials_busy_s(trials), 1),  # every session's, a resumed tuning's too
+        "process_s": round(time.perf_counter() - t0, 1),
     }
     cell_out = study.out / cell.name
     cell_out.mkdir(parents=True, exist_ok=True)
@@ -530,6 +531,26 @@ def tune_cell(study: Study, cell: Cell) -> dict:
         for t in trials:
             writer.writerow([t.number, t.state.name, t.value, *(t.params.get(k) for k in names)])
     return prov
+
+
+def trials_busy_s(trials) -> float:
+    """Seconds in which at least one of ``trials`` ran (the union of their start-to-end spans):
+    a tuning's wall time summed over every process and session that ran it, idle gaps left out.
+    Failed trials are left out: one a killed process left running ends when the next session
+    fails it as stale, its span covering the gap (its round's other trials ran again)."""
+    spans = sorted(
+        (t.datetime_start.timestamp(), t.datetime_complete.timestamp())
+        for t in trials
+        if t.datetime_start is not None
+        and t.datetime_complete is not None
+        and getattr(t.state, "name", "") != "FAIL"
+    )
+    busy, end = 0.0, float("-inf")
+    for start, stop in spans:
+        if stop > end:
+            busy += stop - max(start, end)
+            end = stop
+    return busy
 
 
 def _best_values(best, tuning) -> dict:
@@ -705,9 +726,8 @@ def run_cell(study: Study, cell: Cell) -> bool:
         if not (dest / "tune.json").is_file():
             if not study.time_left():
                 return False
-            t0 = time.perf_counter()
             prov = tune_cell(study, cell)
-            log_phase(dest, cell, "tune", time.perf_counter() - t0, trials=prov["trials"])
+            log_phase(dest, cell, "tune", prov["wall_s"], trials=prov["trials"])
         tuned = json.loads((dest / "tune.json").read_text())["best_params"]
     if not study.time_left():
         return False
