@@ -66,6 +66,7 @@ def main(argv=None) -> None:
     name = "_".join([cell.name, *(f"{k}{v}" for k, v in overrides.items())])
     run_dir = args.work / name
 
+    commit = study.git_commit()  # the code this process runs, before anything lands
     t0 = time.perf_counter()
     if has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file():
         run, cfg = load_config(run_dir)
@@ -93,7 +94,7 @@ def main(argv=None) -> None:
         "overrides": overrides,
         "values": values,
         "command": " ".join(["python", "bench/study_ablation.py", *sys.argv[1:]]),
-        "commit": study.git_commit(),
+        "commit": commit,
         "machine": study.machine(),
         "device": study.device(),
         "seeds": args.seeds,
