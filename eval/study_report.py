@@ -644,7 +644,11 @@ def study_report(results, out_md) -> Path:
     lines += ["\n## Tuning (Optuna TPE + median pruner)\n\n", tuning_table(cells)]
     if cells and cells[0].tune:
         t = cells[0].tune
-        lines.append(f"\nSampler: {t['sampler']}; pruner: {t['pruner']}; {t['objective']}.\n")
+        lines.append(
+            f"\nSampler: {t['sampler']}; pruner: {t['pruner']}; {t['objective']}. Wall s: the "
+            "time in which at least one of the cell's trials ran, summed over every session a "
+            "resumed tuning took (rounds a killed process left unfinished are not counted).\n"
+        )
     lines += ["\n## Phase times\n\n", phases]
     lines += ["\n## Per-seed results\n\n", per_seed_table(cells)]
     lines += mjx_section(mjx, rel)
