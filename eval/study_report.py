@@ -65,19 +65,92 @@ DEVIATIONS = (
     "a goal dict), with the gripper joint included as in the study's layout of this project.",
     "Tuned fields: the dynamic (batchable) fields of each algorithm with RL-Zoo's ranges "
     "(train/search/<algo>.yaml); the structural ones RL-Zoo also sampled (n_steps, batch size, "
-    "epochs, buffer size, train frequency, network) stay at the SB2 defaults pinned in "
-    "train/study_cells/<cell>.yaml. SB2's single learning rate is one sampled value for actor "
-    "and critic (and SAC's temperature).",
+    "epochs, buffer size, train frequency, network) stay as pinned in "
+    "train/study_cells/<cell>.yaml: SB2's defaults except where the table below lists them. "
+    "SB2's single learning rate is one sampled value for actor and critic (and SAC's "
+    "temperature).",
     "Pruning: the median pruner sees the return of a short evaluation (see Tuning) reported "
     "during each trial; the objective is the mean -d² return of the full evaluation at the "
     "trial's end.",
-    "Observation normalisation (running mean/std) is on for every agent.",
+    "Observation normalisation (running mean/std) is on for every agent (SB2 and RL-Zoo's "
+    "default is off; the table below lists it per cell).",
     "Reach time: ours is 1-based and averages every successful episode (an episode within X "
     "after its first step counts 1); the study's column (RT study def.) is the 0-based first "
     "index of the last successful episode only, as its script kept one value.",
     "Steps per seed are whole training chunks: each cell's count is in the per-cell table "
     "(within 1 % of 200,000 where it is not exact).",
 )
+
+
+_ZOO_NORMALIZE = {"normalize_obs": ("RL-Zoo normalize", False)}
+_MLP = {"hidden": ("policy layers", [64, 64])}
+_SB2_TD3 = {
+    "buffer_size": ("buffer_size", 50_000),
+    "batch_size": ("batch_size", 128),
+    "collect_steps": ("train_freq", 100),
+    "grad_steps": ("gradient_steps", 100),
+    "learning_starts": ("learning_starts", 100),
+    "tau": ("tau", 0.005),
+    "policy_delay": ("policy_delay", 2),
+    "target_noise": ("target_policy_noise", 0.2),
+    "noise_clip": ("target_noise_clip", 0.5),
+}
+_SB2_SAC = {
+    "buffer_size": ("buffer_size", 50_000),
+    "batch_size": ("batch_size", 64),
+    "collect_steps": ("train_freq", 1),
+    "grad_steps": ("gradient_steps", 1),
+    "learning_starts": ("learning_starts", 100),
+    "tau": ("tau", 0.005),
+    "init_alpha": ("ent_coef 'auto' initial value", 1.0),
+}
+_HER = {"her_k": ("n_sampled_goal", 4), "her_strategy": ("goal_selection_strategy", "future")}
+SB2_DEFAULTS = {
+    "a2c": {"rollout_len": ("n_steps", 5), "vf_coef": ("vf_coef", 0.25)}
+    | {"ent_coef": ("ent_coef", 0.01), "max_grad_norm": ("max_grad_norm", 0.5)}
+    | {"learning_rate": ("learning_rate", 7e-4), "optimizer": ("RMSprop", "rmsprop")},
+    "acktr": {"rollout_len": ("n_steps", 20), "learning_rate": ("learning_rate", 0.25)}
+    | {"lr_schedule": ("lr_schedule", "linear"), "max_kl": ("kfac_clip", 0.001)}
+    | {"vf_coef": ("vf_coef", 0.25), "ent_coef": ("ent_coef", 0.01)},
+    "ppo": {"rollout_len": ("n_steps", 128), "minibatches": ("nminibatches", 4)}
+    | {"epochs": ("noptepochs", 4), "learning_rate": ("learning_rate", 2.5e-4)}
+    | {"clip_eps": ("cliprange", 0.2), "ent_coef": ("ent_coef", 0.01)}
+    | {"vf_coef": ("vf_coef", 0.5), "gae_lambda": ("lam", 0.95)},
+    "trpo": {"rollout_len": ("timesteps_per_batch", 1024), "max_kl": ("max_kl", 0.01)}
+    | {"cg_iters": ("cg_iters", 10), "cg_damping": ("cg_damping", 0.01)}
+    | {"gae_lambda": ("lam", 0.98), "vf_epochs": ("vf_iters", 3)},
+    "td3": _SB2_TD3,
+    "td3_her": _SB2_TD3 | _HER,
+    "sac": _SB2_SAC,
+    "sac_her": _SB2_SAC | _HER,
+    "ddpg": {
+        "buffer_size": ("buffer_size", 50_000),
+        "batch_size": ("batch_size", 128),
+        "collect_steps": ("nb_rollout_steps", 100),
+        "grad_steps": ("nb_train_steps", 50),
+        "tau": ("tau", 0.001),
+        "actor_lr": ("actor_lr", 1e-4),
+        "critic_lr": ("critic_lr", 1e-3),
+    },
+}
+"""Per algorithm, the constructor defaults of Stable-Baselines 2.10 that the study ran wherever
+its tuning did not set them, by our field: (SB2's keyword, its value); every one also has SB2's
+[64, 64] policy layers and RL-Zoo's ``normalize: false``. The page lists each pinned, untuned
+field of a cell that differs from them."""
+
+
+def sb2_differences(cells: list[Cell]) -> list[list[str]]:
+    """``[field, ours, SB2 keyword = value, cells]`` for every untuned pinned field whose value
+    is not SB2's default (``SB2_DEFAULTS``), the cells that share it on one row."""
+    rows: dict[tuple, list[str]] = {}
+    for c in cells:
+        pinned, tuned = c.config["settings"]["algo_config"], c.config["tuned"]
+        for field, (keyword, value) in (SB2_DEFAULTS[c.algo] | _MLP | _ZOO_NORMALIZE).items():
+            ours = pinned.get(field)
+            if field in tuned or ours is None or ours == value:
+                continue
+            rows.setdefault((field, str(ours), f"{keyword} = {value}"), []).append(c.name)
+    return [[*key, ", ".join(names)] for key, names in rows.items()]
 
 
 @dataclass
@@ -640,6 +713,13 @@ def study_report(results, out_md) -> Path:
     lines += [f"{i}. *{c}* — **{v}**: {e}.\n" for i, (c, v, e) in enumerate(verdicts, start=1)]
     lines += ["\n## Deviations from the paper\n\n"]
     lines += [f"- {d}\n" for d in DEVIATIONS]
+    differ = sb2_differences(cells)
+    lines += ["\n### Untuned settings that differ from SB2's defaults\n\n"]
+    lines += [
+        markdown_table(["Field", "Ours", "SB2 (keyword = default)", "Cells"], differ)
+        if differ
+        else "*Every finished cell's untuned fields are SB2's defaults.*\n"
+    ]
     lines += ["\n## Settings per cell\n\n", config_table(cells, rel)]
     lines += ["\n## Tuning (Optuna TPE + median pruner)\n\n", tuning_table(cells)]
     if cells and cells[0].tune:

@@ -286,3 +286,22 @@ def test_tuning_wall_time_is_the_union_of_the_trials_spans():
     trials += [trial(1060, 1100), trial(1060, 1090), trial(1070, None, "RUNNING")]
     assert study.trials_busy_s(trials) == pytest.approx(60 + 40)
     assert study.trials_busy_s([]) == 0.0
+
+
+def test_the_page_lists_each_untuned_field_that_is_not_sb2s_default():
+    """SB2 2.10's TD3 batch is 128 and its buffer 50,000: a cell pinned otherwise is listed, a
+    tuned field never is, and cells sharing a difference share its row."""
+
+    def cell(name, pinned, tuned):
+        config = {"settings": {"algo_config": pinned}, "tuned": tuned}
+        return study_report.Cell(name, "td3", "env", {}, config, {}, [], {})
+
+    sb2 = {"batch_size": 128, "buffer_size": 50_000, "hidden": [64, 64], "normalize_obs": False}
+    cells = [
+        cell("td3_env1", {**sb2, "batch_size": 100, "actor_lr": 0.0138}, {"actor_lr": 0.0138}),
+        cell("td3_env2", {**sb2, "batch_size": 100, "tau": 0.05}, {"tau": 0.05}),
+        cell("td3_env3", sb2, {}),
+    ]
+    assert study_report.sb2_differences(cells) == [
+        ["batch_size", "100", "batch_size = 128", "td3_env1, td3_env2"]
+    ]

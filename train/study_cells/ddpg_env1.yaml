@@ -1,6 +1,6 @@
 # Study cell ddpg_env1: pinned, resolved from this file alone (not train/hparams).
 # Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
-# Untuned values: SB2 DDPG-like: 1 env, one gradient step per env step, batch 128, actor lr 1e-4, critic lr 1e-3, tau 0.001.
+# Untuned values: SB2 DDPG's (batch 128, actor lr 1e-4, critic lr 1e-3, tau 0.001) except one update per env step (SB2 50 per 100) and buffer 200,000 (50,000): the study page lists these.
 # The tuned fields (train/search/ddpg.yaml) replace theirs per cell.
 algo: ddpg
 env: WidowxReach-Fixed-v0

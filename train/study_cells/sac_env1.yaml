@@ -1,6 +1,6 @@
 # Study cell sac_env1: pinned, resolved from this file alone (not train/hparams).
 # Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
-# Untuned values: SB2 SAC defaults: 1 env, one gradient step per env step, batch 64, lr 3e-4, auto entropy.
+# Untuned values: SB2 SAC's (one update per env step, batch 64, lr 3e-4, auto entropy) except buffer 200,000 (SB2 50,000): the study page lists it.
 # The tuned fields (train/search/sac.yaml) replace theirs per cell.
 algo: sac
 env: WidowxReach-Fixed-v0

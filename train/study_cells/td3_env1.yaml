@@ -1,6 +1,6 @@
 # Study cell td3_env1: pinned, resolved from this file alone (not train/hparams).
 # Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
-# Untuned values: SB2 TD3 defaults: 1 env, one gradient step per env step (2 and 2, actor every 2nd), batch 100, lr 3e-4, target noise 0.2.
+# Untuned values: SB2 TD3's (lr 3e-4, target noise 0.2, actor every 2nd update) except batch 100 (SB2 128), buffer 200,000 (50,000) and 2 updates every 2 env steps (SB2 100 every 100): the study page lists these.
 # The tuned fields (train/search/td3.yaml) replace theirs per cell.
 algo: td3
 env: WidowxReach-Fixed-v0

@@ -1,6 +1,6 @@
 # Study cell td3_her_env2: pinned, resolved from this file alone (not train/hparams).
 # Episodes: 100 steps of the study's -d^2 reward, never ended early (the study's code).
-# Untuned values: SB2 HER around TD3: future strategy, 4 sampled goals; TD3 defaults.
+# Untuned values: SB2 HER around TD3: future strategy, 4 sampled goals; the td3 cells' values (the study page lists where they differ from SB2's).
 # The tuned fields (train/search/td3_her.yaml) replace theirs per cell.
 algo: td3_her
 env: WidowxReach-Random-v0
