@@ -5,10 +5,12 @@ cell: does one of the protocol's choices explain a cell's result?
 For example the 10,000-step tuning's learning rate against SB2's default on ``td3_env1``:
 
     python bench/study_ablation.py td3_env1 --set actor_lr=3e-4 --set critic_lr=3e-4 \\
-        --out docs/bench/ablation/td3_env1_lr3e-4.json
+        --out docs/results/ablation/td3_env1_lr3e-4.json
 
 The run lives in ``--work`` and resumes from its checkpoint when cut off; the JSON holds the
 per-seed metrics of both evaluation modes, their seed statistics and the committed cell's.
+Under ``docs/results/ablation/`` the study page shows it beside the cell
+(``mjx-reach study --report-only``).
 """
 
 from __future__ import annotations

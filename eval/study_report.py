@@ -660,6 +660,47 @@ def sb3_section(sb3: list[Cell], rel: str) -> list[str]:
     ]
 
 
+ABLATION_DIR = "ablation"
+"""Where ``bench/study_ablation.py``'s files go, under the results directory."""
+
+
+def ablation_section(results: Path, rel: str) -> list[str]:
+    """A study cell retrained with some tuned values replaced, beside the committed cell, in
+    the cell's primary mode (``bench/study_ablation.py`` writes ``<results>/ablation/*.json``)."""
+    paths = sorted((results / ABLATION_DIR).glob("*.json"))
+    if not paths:
+        return []
+    headers = ["Cell", "Replaced", "Mode", "Seeds", "Return ablated", "Return as committed"]
+    headers += [f"SR@{r} ablated / committed" for r in ("50", "20", "5")]
+    headers += ["Train s", "Device", "Raw file"]
+    body = []
+    for path in paths:
+        a = json.loads(path.read_text())
+        mode = a["primary_mode"]
+        new, old = a["ablation"][mode]["stats"], a["committed"][mode]
+        replaced = ", ".join(f"{k}={_short(v)}" for k, v in a["overrides"].items())
+        body.append(
+            [a["cell"], replaced, mode, str(a["seeds"]), fmt_stats(new["return"], "return", True)]
+            + [fmt_stats(old["return"], "return", True)]
+            + [
+                f"{fmt(new[k]['mean'], k)} / {fmt(old[k]['mean'], k)}"
+                for k in ("success_50mm", "success_20mm", "success_5mm")
+            ]
+            + [
+                f"{a['train_s']:.0f}",
+                a["device"],
+                f"[{path.name}]({rel}/{ABLATION_DIR}/{path.name})",
+            ]
+        )
+    return [
+        "\n## Ablations: a cell retrained with some tuned values replaced\n\n",
+        "Same settings file, seeds, steps and evaluation as the cell; only the named values "
+        "differ (`bench/study_ablation.py`). They test a cause of a gap to the paper; the "
+        "findings above use the committed cells only.\n\n",
+        markdown_table(headers, body),
+    ]
+
+
 def study_report(results, out_md) -> Path:
     """Write the page ``out_md`` from the raw files of ``results`` only (the ``mjx`` family's
     under ``results/mjx``, the ``sb3`` family's under ``results/sb3``)."""
@@ -711,6 +752,7 @@ def study_report(results, out_md) -> Path:
     ]
     verdicts = findings(cells)
     lines += [f"{i}. *{c}* — **{v}**: {e}.\n" for i, (c, v, e) in enumerate(verdicts, start=1)]
+    lines += ablation_section(results, rel)
     lines += ["\n## Deviations from the paper\n\n"]
     lines += [f"- {d}\n" for d in DEVIATIONS]
     differ = sb2_differences(cells)

@@ -305,3 +305,35 @@ def test_the_page_lists_each_untuned_field_that_is_not_sb2s_default():
     assert study_report.sb2_differences(cells) == [
         ["batch_size", "100", "batch_size = 128", "td3_env1, td3_env2"]
     ]
+
+
+def test_an_ablation_file_is_shown_beside_its_committed_cell(tmp_path):
+    """``bench/study_ablation.py``'s statistics of per-seed rows, read back by the page."""
+    from tests.bench_scripts import load
+
+    ablation = load("study_ablation")
+
+    def rows(ret, sr5):
+        keys = ("final_distance", "success_50mm", "success_20mm")
+        return {
+            str(s): {"return": ret + s / 10, "success_5mm": sr5, **dict.fromkeys(keys, 0.5)}
+            for s in range(3)
+        }
+
+    record = {
+        "cell": "td3_env1",
+        "overrides": {"actor_lr": 3e-4},
+        "seeds": 3,
+        "train_s": 12.0,
+        "device": "cpu (1 core(s) of 2)",
+        "primary_mode": "deterministic",
+        "ablation": {"deterministic": {"stats": ablation.summarise(rows(-0.3, 0.4))}},
+        "committed": {"deterministic": ablation.summarise(rows(-2.0, 0.0))},
+    }
+    (tmp_path / "ablation").mkdir()
+    (tmp_path / "ablation" / "td3_env1_lr.json").write_text(json.dumps(record))
+    text = "".join(study_report.ablation_section(tmp_path, "results"))
+    row = next(line for line in text.splitlines() if line.startswith("| td3_env1"))
+    assert "actor_lr=0.0003" in row and "-0.200 ± 0.100" in row and "-1.900 ± 0.100" in row
+    assert "0.40 / 0.00" in row and "(results/ablation/td3_env1_lr.json)" in row
+    assert study_report.ablation_section(tmp_path / "none", "results") == []
