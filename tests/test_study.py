@@ -312,6 +312,10 @@ def test_an_ablation_file_is_shown_beside_its_committed_cell(tmp_path):
     from tests.bench_scripts import load
 
     ablation = load("study_ablation")
+    assert ablation.parse_sets(["actor_lr=3e-4", "her_strategy=future"]) == {
+        "actor_lr": 3e-4,
+        "her_strategy": "future",
+    }
 
     def rows(ret, sr5):
         keys = ("final_distance", "success_50mm", "success_20mm")
