@@ -26,8 +26,8 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from eval.study import seed_stats  # noqa: E402
+from mjx_reach.errors import ConfigError  # noqa: E402
 from train import study  # noqa: E402
-from train.runner import has_checkpoint, load_config, train  # noqa: E402
 
 METRICS = ("return", "final_distance", "success_50mm", "success_20mm", "success_5mm")
 
@@ -72,28 +72,18 @@ def main(argv=None) -> None:
     tuned = json.loads((committed / "tune.json").read_text())["best_params"]
     values = {**tuned, **overrides}
     name = "_".join([cell.name, *(f"{k}{v}" for k, v in overrides.items())])
-    run_dir = args.work / name
 
-    commit = study.git_commit()  # the code this process runs, before anything lands
+    try:
+        scale, _ = study.STUDY.scale(seeds=args.seeds, steps=args.steps, episodes=args.episodes)
+    except ConfigError as e:
+        raise SystemExit(f"bench/study_ablation.py: {e}") from None
+    command = " ".join(["python", "bench/study_ablation.py", *sys.argv[1:]])
+    # the study's own training of a cell (a checkpointed, unfinished run resumes)
+    job = study.Study(scale, args.work / name, args.results, command)
     t0 = time.perf_counter()
-    if has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file():
-        run, cfg = load_config(run_dir)
-        if not (run_dir / "summary.json").is_file():
-            train(run, cfg, resume=True, quiet=True)
-    else:
-        flags = {
-            "seeds": args.seeds,
-            "seed": 0,
-            "total_steps": args.steps,
-            "run": name,
-            "runs_dir": str(args.work),
-            "eval_episodes": args.episodes,
-            "checkpoint_every": 10,
-            "checkpoint_interval_s": 60.0,
-        }
-        run, cfg = study.STUDY.resolve(cell, values, flags, {})
-        train(run, cfg, overwrite=run_dir.exists(), quiet=True)
+    run, cfg = study.train_cell(job, cell, values)
     train_s = time.perf_counter() - t0
+    run_dir = job.work / cell.name
     modes = study.STUDY.modes(cell)
     evals = study.evaluate_cell(run_dir, run, cfg, args.episodes, modes)
     before = json.loads((committed / "eval.json").read_text())
@@ -101,13 +91,13 @@ def main(argv=None) -> None:
         "cell": cell.name,
         "overrides": overrides,
         "values": values,
-        "command": " ".join(["python", "bench/study_ablation.py", *sys.argv[1:]]),
-        "commit": commit,
+        "command": command,
+        "commit": job.code,
         "machine": study.machine(),
         "device": study.device(),
-        "seeds": args.seeds,
-        "steps": args.steps,
-        "episodes": args.episodes,
+        "seeds": scale.seeds,
+        "steps": scale.steps,
+        "episodes": scale.episodes,
         "train_s": round(train_s, 1),
         "primary_mode": modes[0],
         "ablation": {m: {"per_seed": evals[m], "stats": summarise(evals[m])} for m in evals},
