@@ -4,6 +4,7 @@ announced in the first line of ``mjx-reach train`` and recorded in the run confi
 from __future__ import annotations
 
 import dataclasses
+import os
 
 import bench_scripts
 import jax
@@ -112,3 +113,16 @@ def test_train_announces_its_platform_first(capsys, monkeypatch, detected, tmp_p
     assert first.startswith(f"platform: {shown}")
     expected = 1024 if flag == "gpu" else platform.cpu_settings("sac", ENV1)["num_envs"]
     assert seen["cfg"].num_envs == expected and seen["run"].platform == (flag or "cpu")
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_setaffinity"), reason="no CPU affinity on this OS")
+def test_usable_cores_follow_the_affinity_mask():
+    """Pinned to one core (``taskset -c 0``), seed processes are counted for that one core, not
+    the machine's (two SB3 seeds on one core doubled each seed's recorded train time)."""
+    mask = os.sched_getaffinity(0)  # this thread's; restored below
+    try:
+        os.sched_setaffinity(0, {min(mask)})
+        assert platform.usable_cores() == 1
+    finally:
+        os.sched_setaffinity(0, mask)
+    assert platform.usable_cores() == len(mask)

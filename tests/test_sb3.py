@@ -15,6 +15,7 @@ from hardware.policy import load_policy
 from train import algos, runner, sb3
 from train.cli import main
 from train.config import RunConfig
+from train.platform import usable_cores
 
 BACKENDS = ("mujoco", "pybullet")
 
@@ -111,7 +112,8 @@ def test_cli_run_layout_two_seeds(tmp_path):
     run_dir = tmp_path / "r"
     assert {p.name for p in run_dir.iterdir()} >= {"config.yaml", "versions.json", "summary.json"}
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["seeds"] == [0, 1] and summary["parallel_processes"] == 2
+    assert summary["seeds"] == [0, 1]
+    assert summary["parallel_processes"] == min(2, usable_cores())
     assert summary["algo_config"]["num_envs"] == 8 and summary["algo_config"]["n_steps"] == 5
     for key in ("train_wall_s", "eval", "eval_mean", "eval_std"):
         assert key in summary

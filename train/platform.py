@@ -11,9 +11,22 @@ chosen one is recorded in the run's ``config.yaml``.
 
 from __future__ import annotations
 
+import os
+
 from eval.study import ENV1, ENV2
 
 PLATFORMS = ("auto", "cpu", "gpu")
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity mask, so ``taskset -c 0`` gives 1), not
+    the machine's count: parallel seed processes beyond it share a core and each seed's own
+    wall time grows with their number."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # macOS has no affinity mask
+        return os.cpu_count() or 1
+
 
 OFF_POLICY_CPU = dict(
     num_envs=16,

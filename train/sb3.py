@@ -20,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import math
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -46,6 +45,7 @@ from train import algos, her
 from train.config import RunConfig
 from train.networks import HIDDEN_RULE
 from train.normalization import CLIP, EPS
+from train.platform import usable_cores
 
 SKIPPED = (
     "policy",
@@ -452,7 +452,7 @@ def train_seeds(run: RunConfig, algo_cfg: SB3Config, quiet: bool = False):
     the run directory and writes the summary."""
     seeds = [run.seed + i for i in range(run.seeds)]
     jobs = [(run, algo_cfg.to_dict(), s, None, quiet) for s in seeds]
-    workers = min(len(seeds), os.cpu_count() or 1)
+    workers = min(len(seeds), usable_cores())
     t0 = time.perf_counter()
     if workers == 1:
         results = [_worker(job) for job in jobs]

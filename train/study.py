@@ -55,7 +55,7 @@ from train.config import (
     sections,
     validate,
 )
-from train.platform import cpu_settings
+from train.platform import cpu_settings, usable_cores
 
 ENVS = {"env1": ENV1, "env2": ENV2}
 ALGOS = ("a2c", "acktr", "ddpg", "ppo", "sac", "td3", "trpo", "sac_her", "td3_her")
@@ -402,7 +402,7 @@ def device() -> str:
 
     kind = jax.devices()[0].device_kind
     if jax.devices()[0].platform == "cpu":
-        return f"cpu ({len(os.sched_getaffinity(0))} core(s) of {os.cpu_count()})"
+        return f"cpu ({usable_cores()} core(s) of {os.cpu_count()})"
     return kind
 
 

@@ -35,6 +35,7 @@ from pathlib import Path
 from mjx_reach import rundir
 from mjx_reach.errors import ConfigError
 from train.config import RunConfig, apply, plain, validate
+from train.platform import usable_cores
 from train.study import (
     FULL,
     FULL_RESULTS,
@@ -423,7 +424,7 @@ def train_row(cell: SB3Cell, run: RunConfig, cfg, work: Path, time_left=None) ->
                 f"remove it (or give another work directory) to train those seeds again"
             )
     todo = [s for s in seeds if s not in done]
-    for group in seed_groups(todo, os.cpu_count() or 1):
+    for group in seed_groups(todo, usable_cores()):
         if time_left is not None and not time_left():
             return False
         flags = {"seed": group[0], "seeds": len(group), "run": f"seeds_{group[0]}-{group[-1]}"}
@@ -617,7 +618,7 @@ def write_row(dest: Path, cell: SB3Cell, run, cfg, translation, evals, groups, i
 
 def train_device(processes: int) -> str:
     """What the SB3 seeds ran on: torch on the CPU, one process (one thread) per seed."""
-    cores = len(os.sched_getaffinity(0))
+    cores = usable_cores()
     return (
         f"cpu, torch ({processes} seed process(es) at a time on {cores} core(s) of "
         f"{os.cpu_count()})"
