@@ -15,7 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +48,8 @@ SB3_ROWS = {ENV1: ("a2c", "ppo", "trpo"), ENV2: ("a2c", "ppo", "trpo", "sac_her"
 """Per env, the study algorithms with an SB3 row (``train.study_sb3.CELLS``)."""
 METRICS = ["return"] + [f"success_{r}" for r in RADII]
 VERDICTS = ("holds", "contradicted", "explained", "not yet measurable")
+ABLATION_DIR = "ablation"
+"""Where the ablation files are, under the results directory (``bench/study_ablation.py``)."""
 
 DEVIATIONS = (
     "Simulator: MJX (MuJoCo XLA) with the arm's kinematic mode (joint targets reached within "
@@ -432,92 +434,151 @@ def _overlap(a: dict, b: dict) -> bool:
     return a["ci_low"] <= b["ci_high"] and b["ci_low"] <= a["ci_high"]
 
 
-def findings(cells: list[Cell]) -> list[tuple[str, str, str]]:
-    """The study's findings, each ``(claim, verdict, evidence)``, computed from the cells."""
-    env1, env2 = list(ENV_LABELS)
-    e1 = {c.algo: c for c in cells if c.env == env1}
-    e2 = {c.algo: c for c in cells if c.env == env2}
-    full1, full2 = len(e1) == len(ALGO_ORDER), len(e2) == len(ALGO_ORDER)
-    out = []
+def _ret(c: Cell) -> dict:
+    return c.stats(c.primary, "return")
 
-    def ret(c):
-        return c.stats(c.primary, "return")
 
+def _best_env1_return(e1: dict, e2: dict) -> tuple[str, str, str]:
     claim = "TD3 and TRPO give the best Env1 return"
-    if not full1:
-        out.append((claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"))
+    if len(e1) < len(ALGO_ORDER):
+        return claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"
+    order = sorted(e1, key=lambda a: -_ret(e1[a])["mean"])
+    best = _ret(e1[order[0]])
+    if set(order[:2]) == {"td3", "trpo"}:
+        verdict = VERDICTS[0]
+    elif all(_overlap(_ret(e1[a]), best) for a in ("td3", "trpo")):
+        verdict = VERDICTS[2] + " (their CIs overlap the best's: a tie at 10 seeds)"
     else:
-        order = sorted(e1, key=lambda a: -ret(e1[a])["mean"])
-        best = ret(e1[order[0]])
-        if set(order[:2]) == {"td3", "trpo"}:
-            verdict = VERDICTS[0]
-        elif all(_overlap(ret(e1[a]), best) for a in ("td3", "trpo")):
-            verdict = VERDICTS[2] + " (their CIs overlap the best's: a tie at 10 seeds)"
-        else:
-            verdict = VERDICTS[1]
-        out.append((claim, verdict, ", ".join(f"{a} {ret(e1[a])['mean']:.3f}" for a in order)))
+        verdict = VERDICTS[1]
+    return claim, verdict, ", ".join(f"{a} {_ret(e1[a])['mean']:.3f}" for a in order)
+
+
+def _td3_most_precise(e1: dict, e2: dict) -> tuple[str, str, str]:
     claim = "TD3 is the most precise agent on Env1 (SR@5 mm)"
-    if not full1:
-        out.append((claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"))
+    if len(e1) < len(ALGO_ORDER):
+        return claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"
+    sr = {a: e1[a].stats(e1[a].primary, "success_5mm") for a in e1}
+    order = sorted(sr, key=lambda a: -sr[a]["mean"])
+    if order[0] == "td3":
+        verdict = VERDICTS[0]
+    elif _overlap(sr["td3"], sr[order[0]]):
+        verdict = VERDICTS[2] + " (TD3's CI overlaps the best's)"
     else:
-        sr = {a: e1[a].stats(e1[a].primary, "success_5mm") for a in e1}
-        order = sorted(sr, key=lambda a: -sr[a]["mean"])
-        if order[0] == "td3":
-            verdict = VERDICTS[0]
-        elif _overlap(sr["td3"], sr[order[0]]):
-            verdict = VERDICTS[2] + " (TD3's CI overlaps the best's)"
-        else:
-            verdict = VERDICTS[1]
-        out.append((claim, verdict, ", ".join(f"{a} {sr[a]['mean']:.2f}" for a in order)))
+        verdict = VERDICTS[1]
+    return claim, verdict, ", ".join(f"{a} {sr[a]['mean']:.2f}" for a in order)
+
+
+def _most_sample_efficient(e1: dict, e2: dict) -> tuple[str, str, str]:
     claim = "DDPG, TRPO and SAC are the most sample-efficient (Env1)"
-    if not full1:
-        out.append((claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"))
-    else:
-        eff = {a: steps_to(c.curves, "success_50mm", 0.9) for a, c in e1.items()}
-        order = sorted(eff, key=lambda a: np.nan_to_num(eff[a], nan=np.inf))
-        verdict = VERDICTS[0] if set(order[:3]) == {"ddpg", "trpo", "sac"} else VERDICTS[1]
-        text = ", ".join(
-            f"{a} {eff[a]:,.0f}" if math.isfinite(eff[a]) else f"{a} never" for a in order
-        )
-        out.append(
-            (claim, verdict, "env steps until the seed-mean training SR@50 reaches 0.9: " + text)
-        )
+    if len(e1) < len(ALGO_ORDER):
+        return claim, VERDICTS[3], f"{len(e1)} of 9 Env1 cells finished"
+    eff = {a: steps_to(c.curves, "success_50mm", 0.9) for a, c in e1.items()}
+    order = sorted(eff, key=lambda a: np.nan_to_num(eff[a], nan=np.inf))
+    verdict = VERDICTS[0] if set(order[:3]) == {"ddpg", "trpo", "sac"} else VERDICTS[1]
+    text = ", ".join(f"{a} {eff[a]:,.0f}" if math.isfinite(eff[a]) else f"{a} never" for a in order)
+    return claim, verdict, "env steps until the seed-mean training SR@50 reaches 0.9: " + text
+
+
+def _only_her_beats_random(e1: dict, e2: dict) -> tuple[str, str, str]:
     claim = "Only the HER agents beat the random policy on Env2"
-    if e2:
-        rnd = next(iter(e2.values())).stats("random", "return")
-        beat = sorted(a for a, c in e2.items() if ret(c)["ci_low"] > rnd["ci_high"])
-        non_her = [a for a in beat if not a.endswith("_her")]
-        her = {"sac_her", "td3_her"}
-        if non_her:
-            verdict = VERDICTS[1]
-        elif full2:
-            verdict = VERDICTS[0] if set(beat) == her else VERDICTS[1]
-        else:
-            verdict = VERDICTS[3]
-        out.append(
-            (
-                claim,
-                verdict,
-                f"random {rnd['mean']:.3f} (CI high {rnd['ci_high']:.3f}); beating it (return CI "
-                f"above the random CI): {', '.join(beat) or 'none'}; {len(e2)} of 9 Env2 cells",
-            )
-        )
+    if not e2:
+        return claim, VERDICTS[3], "no Env2 cell finished"
+    rnd = next(iter(e2.values())).stats("random", "return")
+    beat = sorted(a for a, c in e2.items() if _ret(c)["ci_low"] > rnd["ci_high"])
+    if any(not a.endswith("_her") for a in beat):
+        verdict = VERDICTS[1]
+    elif len(e2) == len(ALGO_ORDER):
+        verdict = VERDICTS[0] if set(beat) == {"sac_her", "td3_her"} else VERDICTS[1]
     else:
-        out.append((claim, VERDICTS[3], "no Env2 cell finished"))
+        verdict = VERDICTS[3]
+    evidence = (
+        f"random {rnd['mean']:.3f} (CI high {rnd['ci_high']:.3f}); beating it (return CI above "
+        f"the random CI): {', '.join(beat) or 'none'}; {len(e2)} of 9 Env2 cells"
+    )
+    return claim, verdict, evidence
+
+
+def _her_destabilises(e1: dict, e2: dict) -> tuple[str, str, str]:
     claim = "HER destabilises training (SAC+HER, TD3+HER vs SAC, TD3)"
     pairs = [
         (b, f"{b}_her", d) for d in (e1, e2) for b in ("sac", "td3") if b in d and f"{b}_her" in d
     ]
     if len(pairs) < 4:
-        out.append((claim, VERDICTS[3], f"{len(pairs)} of 4 base/HER pairs finished"))
-    else:
-        worse = [drawdown(d[h].curves) > drawdown(d[b].curves) for b, h, d in pairs]
-        verdict = VERDICTS[0] if all(worse) else VERDICTS[1]
-        text = "; ".join(
-            f"{h} {drawdown(d[h].curves):.3f} vs {b} {drawdown(d[b].curves):.3f}"
-            for b, h, d in pairs
-        )
-        out.append((claim, verdict, "largest fall of the training return: " + text))
+        return claim, VERDICTS[3], f"{len(pairs)} of 4 base/HER pairs finished"
+    worse = [drawdown(d[h].curves) > drawdown(d[b].curves) for b, h, d in pairs]
+    verdict = VERDICTS[0] if all(worse) else VERDICTS[1]
+    text = "; ".join(
+        f"{h} {drawdown(d[h].curves):.3f} vs {b} {drawdown(d[b].curves):.3f}" for b, h, d in pairs
+    )
+    return claim, verdict, "largest fall of the training return: " + text
+
+
+FINDINGS = (
+    _best_env1_return,
+    _td3_most_precise,
+    _most_sample_efficient,
+    _only_her_beats_random,
+    _her_destabilises,
+)
+"""The study's findings, in its order: each ``(e1, e2) -> (claim, verdict, evidence)`` over
+the cells of Env1 and Env2 by algorithm."""
+FROM_CURVES = (_most_sample_efficient, _her_destabilises)
+"""Findings computed from training curves, which an ablation file does not hold."""
+
+
+@dataclass
+class Ablation:
+    """An ablation file (``bench/study_ablation.py``): a cell retrained with ``overrides``."""
+
+    name: str  # the file's stem
+    cell: str
+    overrides: dict
+    record: dict
+
+    def applied_to(self, cell: Cell) -> Cell:
+        """``cell`` with the ablation's per-seed evaluation in every mode it has, no curves."""
+        modes = {m: r["per_seed"] for m, r in self.record["ablation"].items() if "per_seed" in r}
+        return replace(cell, eval={**cell.eval, **modes}, curves={})
+
+
+def load_ablations(results: Path) -> list[Ablation]:
+    """The ablation files under ``results/ablation/``, by name."""
+    out = []
+    for path in sorted((Path(results) / ABLATION_DIR).glob("*.json")):
+        a = json.loads(path.read_text())
+        out.append(Ablation(path.stem, a["cell"], a["overrides"], a))
+    return out
+
+
+def findings(cells: list[Cell], ablations: list[Ablation] = ()) -> list[tuple[str, str, str]]:
+    """The study's findings, each ``(claim, verdict, evidence)``, computed from the cells.
+
+    A finding the cells contradict is *explained* where one ablation of a cell it reads, put in
+    that cell's place (values replaced, nothing else), makes the same computation hold: the
+    ablation is named and its evidence given beside the committed cells'. Findings read from
+    training curves (``FROM_CURVES``) are not re-computed: ablation files hold no curves.
+    """
+
+    def by_env(cells):
+        return tuple({c.algo: c for c in cells if c.env == env} for env in ENV_LABELS)
+
+    out = []
+    for finding in FINDINGS:
+        claim, verdict, evidence = finding(*by_env(cells))
+        if verdict == VERDICTS[1] and finding not in FROM_CURVES:
+            for a in ablations:
+                if not any(c.name == a.cell for c in cells):
+                    continue
+                swapped = [a.applied_to(c) if c.name == a.cell else c for c in cells]
+                _, then, then_evidence = finding(*by_env(swapped))
+                if then.startswith(VERDICTS[0]):
+                    changed = ", ".join(f"{k}={_short(v)}" for k, v in a.overrides.items())
+                    verdict = (
+                        f"{VERDICTS[2]} (the committed cells contradict it; it holds with {a.name})"
+                    )
+                    evidence += f"; with {a.cell} at {changed} ({a.name}): {then_evidence}"
+                    break
+        out.append((claim, verdict, evidence))
     return out
 
 
@@ -660,43 +721,39 @@ def sb3_section(sb3: list[Cell], rel: str) -> list[str]:
     ]
 
 
-ABLATION_DIR = "ablation"
 """Where ``bench/study_ablation.py``'s files go, under the results directory."""
 
 
 def ablation_section(results: Path, rel: str) -> list[str]:
     """A study cell retrained with some tuned values replaced, beside the committed cell, in
     the cell's primary mode (``bench/study_ablation.py`` writes ``<results>/ablation/*.json``)."""
-    paths = sorted((results / ABLATION_DIR).glob("*.json"))
-    if not paths:
+    ablations = load_ablations(results)
+    if not ablations:
         return []
     headers = ["Cell", "Replaced", "Mode", "Seeds", "Return ablated", "Return as committed"]
     headers += [f"SR@{r} ablated / committed" for r in ("50", "20", "5")]
     headers += ["Train s", "Device", "Raw file"]
     body = []
-    for path in paths:
-        a = json.loads(path.read_text())
+    for ab in ablations:
+        a = ab.record
         mode = a["primary_mode"]
         new, old = a["ablation"][mode]["stats"], a["committed"][mode]
-        replaced = ", ".join(f"{k}={_short(v)}" for k, v in a["overrides"].items())
+        replaced = ", ".join(f"{k}={_short(v)}" for k, v in ab.overrides.items())
+        file = f"{ab.name}.json"
         body.append(
-            [a["cell"], replaced, mode, str(a["seeds"]), fmt_stats(new["return"], "return", True)]
+            [ab.cell, replaced, mode, str(a["seeds"]), fmt_stats(new["return"], "return", True)]
             + [fmt_stats(old["return"], "return", True)]
             + [
                 f"{fmt(new[k]['mean'], k)} / {fmt(old[k]['mean'], k)}"
                 for k in ("success_50mm", "success_20mm", "success_5mm")
             ]
-            + [
-                f"{a['train_s']:.0f}",
-                a["device"],
-                f"[{path.name}]({rel}/{ABLATION_DIR}/{path.name})",
-            ]
+            + [f"{a['train_s']:.0f}", a["device"], f"[{file}]({rel}/{ABLATION_DIR}/{file})"]
         )
     return [
         "\n## Ablations: a cell retrained with some tuned values replaced\n\n",
         "Same settings file, seeds, steps and evaluation as the cell; only the named values "
-        "differ (`bench/study_ablation.py`). They test a cause of a gap to the paper; the "
-        "findings above use the committed cells only.\n\n",
+        "differ (`bench/study_ablation.py`). They test a cause of a gap to the paper; a finding "
+        "they turn from contradicted to holding is marked *explained* above.\n\n",
         markdown_table(headers, body),
     ]
 
@@ -749,8 +806,13 @@ def study_report(results, out_md) -> Path:
         "## The other evaluation mode\n\n",
         other_mode_table(cells),
         "\n## The study's findings, checked\n\n",
+        "Each verdict is computed from the committed cells: *holds*, *contradicted*, *not yet "
+        "measurable* (cells missing) or *explained* — contradicted, with the cause measured: a "
+        "tie within the CIs at 10 seeds, or an ablation (next section) that, put in its "
+        "cell's place, makes the same computation hold. Findings 3 and 5 are read from "
+        "training curves, which ablation files do not keep.\n\n",
     ]
-    verdicts = findings(cells)
+    verdicts = findings(cells, load_ablations(results))
     lines += [f"{i}. *{c}* — **{v}**: {e}.\n" for i, (c, v, e) in enumerate(verdicts, start=1)]
     lines += ablation_section(results, rel)
     lines += ["\n## Deviations from the paper\n\n"]

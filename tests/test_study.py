@@ -4,6 +4,7 @@ byte from the raw files, and the statistics and verdicts it prints."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -341,3 +342,34 @@ def test_an_ablation_file_is_shown_beside_its_committed_cell(tmp_path):
     assert "actor_lr=0.0003" in row and "-0.200 ± 0.100" in row and "-1.900 ± 0.100" in row
     assert "0.40 / 0.00" in row and "(results/ablation/td3_env1_lr.json)" in row
     assert study_report.ablation_section(tmp_path / "none", "results") == []
+
+
+def test_an_ablation_that_makes_a_contradicted_finding_hold_explains_it(tmp_path):
+    """Finding 1 contradicted by the cells (TD3 last) is *explained* by an ablation file whose
+    TD3 per-seed rows put it beside TRPO; one that leaves TD3 last explains nothing."""
+    returns = (-0.5, -0.4, -0.3, -0.6, -0.7, -2.0, -0.1, -1, -1)  # a2c … td3 (last), trpo …
+    returns = dict(zip(study_report.ALGO_ORDER, returns, strict=True))
+    cells = [_cell(a, ENV1, [r, r - 0.01, r + 0.01]) for a, r in returns.items()]
+    cells = [dataclasses.replace(c, name=f"{c.algo}_env1") for c in cells]
+    claim = "TD3 and TRPO give the best Env1 return"
+    assert dict((c, v) for c, v, _ in study_report.findings(cells))[claim] == "contradicted"
+
+    def ablation(name, ret):
+        rows = {str(i): {"return": ret + i / 100, "success_5mm": 1.0} for i in range(3)}
+        record = {"cell": "td3_env1", "overrides": {"actor_lr": 3e-4}, "primary_mode": "x"}
+        record["ablation"] = {"deterministic": {"per_seed": rows, "stats": {}}}
+        (tmp_path / "ablation").mkdir(exist_ok=True)
+        (tmp_path / "ablation" / f"{name}.json").write_text(json.dumps(record))
+
+    ablation("td3_env1_worse", -3.0)
+    verdicts = {
+        c: (v, e) for c, v, e in study_report.findings(cells, study_report.load_ablations(tmp_path))
+    }
+    assert verdicts[claim][0] == "contradicted"
+    ablation("td3_env1_lr", -0.15)
+    found = study_report.findings(cells, study_report.load_ablations(tmp_path))
+    verdict, evidence = {c: (v, e) for c, v, e in found}[claim]
+    assert verdict.startswith("explained") and "td3_env1_lr" in verdict
+    assert "td3 -2.000" in evidence and "trpo -0.100, td3 -0.140" in evidence
+    precise = "TD3 is the most precise agent on Env1 (SR@5 mm)"
+    assert {c: v for c, v, _ in found}[precise].startswith("explained")  # SR@5 1.0 in the file
