@@ -13,8 +13,14 @@ default:
   reward: distance
   total_steps: 400000
 
+# Env1: gamma 0.95 and init_log_std -1.0 (A2C's Env1 values) put every seed within 5 mm: at
+# gamma 0.99 and -0.5, 2 of 20 seeds stopped at 5.3 / 5.7 mm (CPU, 400k, seeds 0-19, 10 per
+# program: final distance 2.83 mm mean, 5.70 max -> 1.40 ± 0.79 mm, 2.97 max, SR@5 0.90 ->
+# 1.00; gamma 0.95 alone: 20/20, 2.23 mm mean; raw: docs/bench/acktr_env1/).
 WidowxReach-Fixed-v0:
   obs: paper
+  gamma: 0.95
+  init_log_std: -1.0
 
 # Env2 (goal obs), 5M steps, an entropy bonus that keeps the log-std from collapsing before the
 # arm learns goals behind and low (CPU, seeds 0 and 1, 1000 episodes each: SR@50 0.95 / 0.94 ->
