@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 import yaml
@@ -178,3 +179,21 @@ def test_which_modes_each_family_evaluates_primary_first():
     assert study.STUDY.modes(td3) == ("deterministic", "stochastic")
     assert study.STUDY.modes(ppo) == ("stochastic", "deterministic")
     assert study.STUDY.tunes and not study.MJX.tunes
+
+
+def test_every_committed_mjx_cell_is_todays_bundled_settings():
+    """A bundled-settings edit leaves no committed row (README table, study page) showing numbers
+    of settings no longer bundled: rerun that cell (``mjx-reach study --families mjx --algos A
+    --envs E --commit``) or remove it, and its row goes until it is back."""
+    from train.config import plain
+    from train.runner import resolve_run
+
+    committed = sorted(Path("docs/results/mjx").glob("*/config.json"))
+    for path in committed:
+        recorded = json.loads(path.read_text())["resolved"]
+        run = recorded["run"]
+        now, cfg = resolve_run(algo=run["algo"], env=run["env"], platform=run["platform"])
+        stale = f"{path.parent}: its settings are no longer the bundled ones; rerun or remove it"
+        assert plain(cfg.to_dict()) == recorded["algo"], stale
+        for key in ("obs", "env_options", "total_steps"):
+            assert plain(now.to_dict())[key] == run[key], f"{stale} ({key})"
