@@ -26,9 +26,14 @@ default:
   her_strategy: future
   her_k: 4
 
+# Env1: her_goal_stats, as TD3+HER's (its fixed goal alone normalises every relabelled goal to the
+# clip). CPU profile, seeds 0-9 in one program (2-core CPU, 2026-12-21): SR@5 0.70 -> 1.00,
+# final distance 4.41 ± 3.48 mm (max 12.85) -> 1.47 ± 0.71 mm (max 2.71)
+# (docs/bench/her_goal_stats/sac_her_env1_*).
 WidowxReach-Fixed-v0:
   obs: dict
   total_steps: 2000000
+  her_goal_stats: true
 
 # Env2: the sparse 5 mm reward and gamma 0.98, as for TD3+HER (td3_her.yaml says why). H100,
 # bench/offpolicy.py: SR@20 >= 0.95 after 4.6 s of training with it, not in 90 s on -d.
