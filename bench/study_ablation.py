@@ -21,31 +21,14 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from eval.study import seed_stats  # noqa: E402
 from mjx_reach.errors import ConfigError  # noqa: E402
 from train import study  # noqa: E402
+from train.config import parse_set  # noqa: E402
 
 METRICS = ("return", "final_distance", "success_50mm", "success_20mm", "success_5mm")
-
-
-def parse_sets(pairs: list[str]) -> dict:
-    out = {}
-    for pair in pairs:
-        key, sep, value = pair.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"--set {pair!r}: give KEY=VALUE, e.g. --set actor_lr=3e-4")
-        parsed = yaml.safe_load(value)
-        if isinstance(parsed, str):  # YAML 1.1 reads 3e-4 (no dot) as a string
-            try:
-                parsed = float(parsed)
-            except ValueError:
-                pass
-        out[key] = parsed
-    return out
 
 
 def summarise(per_seed: dict) -> dict:
@@ -67,7 +50,11 @@ def main(argv=None) -> None:
     cells = {c.name: c for c in study.all_cells()}
     if args.cell not in cells:
         raise SystemExit(f"unknown study cell {args.cell!r}; the cells: {', '.join(cells)}")
-    cell, overrides = cells[args.cell], parse_sets(args.sets)
+    try:
+        overrides = parse_set(args.sets)
+    except ConfigError as e:
+        raise SystemExit(f"bench/study_ablation.py: {e}") from None
+    cell = cells[args.cell]
     committed = args.results / cell.name
     tuned = json.loads((committed / "tune.json").read_text())["best_params"]
     values = {**tuned, **overrides}

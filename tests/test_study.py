@@ -19,6 +19,7 @@ from eval.study import PAPER, paper_row, seed_stats, study_reach_times
 from train import cli, config, study
 from train.algos import trainer_class
 from train.common import make_env
+from train.config import parse_set
 
 ENV1, ENV2 = "WidowxReach-Fixed-v0", "WidowxReach-Random-v0"
 
@@ -313,9 +314,10 @@ def test_an_ablation_file_is_shown_beside_its_committed_cell(tmp_path):
     from tests.bench_scripts import load
 
     ablation = load("study_ablation")
-    assert ablation.parse_sets(["actor_lr=3e-4", "her_strategy=future"]) == {
-        "actor_lr": 3e-4,
+    assert parse_set(["actor_lr=3e-4", "her_strategy=future", "n=1e5"]) == {
+        "actor_lr": 3e-4,  # a float without a dot is the number (YAML 1.2), not a string
         "her_strategy": "future",
+        "n": 1e5,
     }
 
     def rows(ret, sr5):

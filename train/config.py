@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -184,6 +185,15 @@ class _NoAliasLoader(yaml.SafeLoader):
                 None, None, f"YAML aliases (*{event.anchor}) are not accepted", event.start_mark
             )
         return super().compose_node(parent, index)
+
+
+# YAML 1.1 reads a float without a dot (3e-4, 1e5) as a string; a configuration means the
+# number, as YAML 1.2 does (hyperparameter files, --set, the study's ablations)
+_NoAliasLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+$"),
+    list("-+.0123456789"),
+)
 
 
 def parse_yaml(text: str, where: str):
