@@ -143,6 +143,25 @@ def test_mjx_rerun_skips_the_cell_and_the_page_rebuilds_byte_for_byte(tiny, tmp_
     assert "# The study's protocol on mjx-reach: 0 of 18 cells" in text
 
 
+def test_a_run_left_by_other_settings_is_refused_not_committed(tiny, tmp_path, monkeypatch, capsys):
+    """A finished run in the work directory from before a bundled edit: evaluating it would
+    commit its numbers under today's settings, so the cell fails naming the field."""
+    tmp, argv = tiny
+    shutil.copytree(tmp / "runs", tmp_path / "runs")
+    edited = tmp_path / "hparams"
+    shutil.copytree(config.HPARAMS_DIR, edited)
+    ppo = yaml.safe_load((edited / "ppo.yaml").read_text())
+    ppo[ENV2]["gamma"] = 0.9
+    (edited / "ppo.yaml").write_text(yaml.safe_dump(ppo))
+    monkeypatch.setattr(config, "HPARAMS_DIR", edited)
+    out = tmp_path / "results"
+    assert cli.main([*argv, "--work", str(tmp_path / "runs"), "--out", str(out)]) != 0
+    err = capsys.readouterr().err
+    assert "mjx/ppo_env2 failed: ConfigError" in err and "gamma: 0.95 there, 0.9 now" in err, err
+    assert not (out / "mjx" / "ppo_env2" / "eval.json").exists()
+    assert (tmp_path / "runs" / "mjx" / "ppo_env2" / "summary.json").is_file()  # kept
+
+
 def test_a_cell_evaluated_in_one_mode_shows_no_other_mode(tiny, tmp_path):
     """The off-policy mjx cells are evaluated deterministically only."""
     tmp, _ = tiny

@@ -563,16 +563,12 @@ def _best_values(best, tuning) -> dict:
 
 
 def train_cell(study: Study, cell: Cell, tuned: dict):
-    """The cell's seeds trained in one program (a checkpointed, unfinished run resumes)."""
+    """The cell's seeds trained in one program (a checkpointed, unfinished run resumes). A run
+    left in the work directory by other settings (a bundled edit since, other tuned values) is
+    never reused: it would be committed under today's settings."""
     from train.runner import has_checkpoint, load_config, train
 
     run_dir = study.work / cell.name
-    if (run_dir / "summary.json").is_file():
-        return load_config(run_dir)
-    if has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file():
-        run, cfg = load_config(run_dir)
-        train(run, cfg, resume=True, quiet=True)
-        return run, cfg
     flags = {
         "seeds": study.scale.seeds,
         "seed": 0,
@@ -584,9 +580,35 @@ def train_cell(study: Study, cell: Cell, tuned: dict):
         "checkpoint_interval_s": 60.0,
     }
     run, cfg = study.family.resolve(cell, tuned, flags, study.sizes)
+    finished = (run_dir / "summary.json").is_file()
+    if finished or (has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file()):
+        _check_same_settings(run_dir, load_config(run_dir), (run, cfg))
+        if finished:
+            return run, cfg
+        train(run, cfg, resume=True, quiet=True)
+        return run, cfg
     # a run cut off before its first checkpoint starts again (under the run's lock)
     train(run, cfg, overwrite=run_dir.exists(), quiet=True)
     return run, cfg
+
+
+def _check_same_settings(run_dir: Path, found, wanted) -> None:
+    """ConfigError naming the fields where the run in ``run_dir`` differs from the cell's
+    settings now (each algo config compared at its run's budget)."""
+    from train.config import plain
+
+    def flat(run, cfg) -> dict:
+        algo = plain(cfg.with_budget(run.total_steps).to_dict())
+        return {**{f"run.{k}": v for k, v in plain(run.to_dict()).items()}, **algo}
+
+    have, want = flat(*found), flat(*wanted)
+    differ = sorted(k for k in have.keys() | want.keys() if have.get(k) != want.get(k))
+    if differ:
+        shown = ", ".join(f"{k}: {have.get(k)!r} there, {want.get(k)!r} now" for k in differ[:6])
+        raise ConfigError(
+            f"{run_dir} was trained with other settings than {run_dir.name} has now ({shown}): "
+            "remove that directory (or give another --work) to train the cell again"
+        )
 
 
 def final_state(run_dir: Path, run, cfg):
