@@ -3,9 +3,11 @@
 ``digest(cell_dir)`` reduces a cell's numbers (per-seed evaluation in both modes, the trials'
 values, the tuned values, every array of the best seed's policy file) to plain floats. The
 committed file was written before the front-door/validation/forward-pass refactors by
-``python -m tests.study_golden`` and records the CPU and jaxlib it ran on: on the same CPU
-model and jaxlib the digest must match bit for bit; elsewhere XLA's code generation (AVX-512
-vs AVX2 kernels) may change the last bits, so the comparison allows 1e-4 relative there.
+``python -m tests.study_golden`` (rewritten when TD3's actor step dropped its unused second
+critic, which moved the HER cell's last bits) and records the CPU and jaxlib it ran on: on the
+same CPU model and jaxlib the digest must match bit for bit; elsewhere XLA's code generation
+(AVX-512 vs AVX2 kernels) may change the last bits, so the comparison allows 1e-4 relative
+there.
 """
 
 from __future__ import annotations

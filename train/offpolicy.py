@@ -222,6 +222,11 @@ def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool)
         x = jnp.concatenate([obs, action], -1)
         return jax.vmap(lambda p: critic_net.apply(p, x)[..., 0])(critic)  # (n_critics, B)
 
+    def first_q(critic, obs, action):
+        """The first critic's Q alone (TD3/DDPG's actor maximises only it)."""
+        x = jnp.concatenate([obs, action], -1)
+        return critic_net.apply(jax.tree.map(lambda p: p[0], critic), x)[..., 0]
+
     def policy_from_output(out, noise):
         """(action, log_prob) from the actor's raw output and standard-normal ``noise``;
         deterministic actors ignore the noise and log 0."""
@@ -263,11 +268,11 @@ def make_losses(actor_net: MLP, critic_net: MLP, act_dim: int, stochastic: bool)
         out = actor_net.apply(actor, batch["obs"])
         noise = jax.random.normal(key, out.shape[:-1] + (act_dim,))
         action, logp = policy_from_output(out, noise)
-        q = q_values(critic, batch["obs"], action)
         if stochastic:
-            loss = jnp.mean(jnp.exp(log_alpha) * logp - q.min(0))
-        else:
-            loss = -jnp.mean(q[0])
+            q = q_values(critic, batch["obs"], action).min(0)
+            loss = jnp.mean(jnp.exp(log_alpha) * logp - q)
+        else:  # the other critics' forward and backward passes would be thrown away
+            loss = -jnp.mean(first_q(critic, batch["obs"], action))
         pre_tanh = out[..., :act_dim]
         loss = loss + hyper["action_l2"] * jnp.mean(jnp.sum(pre_tanh**2, -1))
         info = {"actor_loss": loss, "entropy": -logp.mean(), "pre_tanh": jnp.abs(pre_tanh).mean()}
