@@ -160,6 +160,17 @@ def test_a_run_left_by_other_settings_is_refused_not_committed(tiny, tmp_path, m
     assert "mjx/ppo_env2 failed: ConfigError" in err and "gamma: 0.95 there, 0.9 now" in err, err
     assert not (out / "mjx" / "ppo_env2" / "eval.json").exists()
     assert (tmp_path / "runs" / "mjx" / "ppo_env2" / "summary.json").is_file()  # kept
+    monkeypatch.undo()  # today's settings again; more evaluation episodes do not retrain it
+    args = [*argv, "--work", str(tmp_path / "runs"), "--out", str(out), "--episodes", "3"]
+    assert cli.main(args) == 0
+    ev = json.loads((out / "mjx" / "ppo_env2" / "eval.json").read_text())
+    assert (
+        ev["episodes"] == 3
+        and ev["train_wall_s"]
+        == json.loads((tmp / "results" / "mjx" / "ppo_env2" / "eval.json").read_text())[
+            "train_wall_s"
+        ]
+    )
 
 
 def test_a_cell_evaluated_in_one_mode_shows_no_other_mode(tiny, tmp_path):

@@ -582,24 +582,30 @@ def train_cell(study: Study, cell: Cell, tuned: dict):
     run, cfg = study.family.resolve(cell, tuned, flags, study.sizes)
     finished = (run_dir / "summary.json").is_file()
     if finished or (has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file()):
-        _check_same_settings(run_dir, load_config(run_dir), (run, cfg))
-        if finished:
-            return run, cfg
-        train(run, cfg, resume=True, quiet=True)
-        return run, cfg
+        found = load_config(run_dir)
+        _check_same_training(run_dir, found, (run, cfg))
+        if not finished:
+            train(*found, resume=True, quiet=True)
+        return found
     # a run cut off before its first checkpoint starts again (under the run's lock)
     train(run, cfg, overwrite=run_dir.exists(), quiet=True)
     return run, cfg
 
 
-def _check_same_settings(run_dir: Path, found, wanted) -> None:
-    """ConfigError naming the fields where the run in ``run_dir`` differs from the cell's
-    settings now (each algo config compared at its run's budget)."""
+TRAINING_FIELDS = ("algo", "env", "obs", "env_options", "seeds", "seed", "total_steps")
+"""The run settings a trained run's numbers depend on (not where it lives, how often it
+checkpoints or how many episodes its own summary evaluated)."""
+
+
+def _check_same_training(run_dir: Path, found, wanted) -> None:
+    """ConfigError naming the fields where the run in ``run_dir`` was trained otherwise than
+    the cell's settings now say (each algo config compared at its run's budget)."""
     from train.config import plain
 
     def flat(run, cfg) -> dict:
+        settings = plain(run.to_dict())
         algo = plain(cfg.with_budget(run.total_steps).to_dict())
-        return {**{f"run.{k}": v for k, v in plain(run.to_dict()).items()}, **algo}
+        return {**{f"run.{k}": settings[k] for k in TRAINING_FIELDS}, **algo}
 
     have, want = flat(*found), flat(*wanted)
     differ = sorted(k for k in have.keys() | want.keys() if have.get(k) != want.get(k))
