@@ -224,9 +224,11 @@ class _Port(sdk.PortHandler):
     frees the CPU (and the GIL, for an in-process emulator) while a status packet is on its way.
     The SDK's receive loop checks its timeout only while too few bytes have arrived, so a line
     sending a stream of 0xFF keeps it looping for ever: ``readPort`` raises ``BusWatchdog``
-    once the transaction has run ``bound`` seconds. Writes share that bound (pyserial's write
-    timeout) and one lock, so the step watchdog's torque-off broadcast from its own thread
-    never interleaves bytes with a packet of the control loop.
+    once the transaction has run ``bound`` seconds. Writes share that bound and one lock, so
+    the step watchdog's torque-off broadcast from its own thread never interleaves bytes with
+    a packet of the control loop. A write returns the bytes the OS took: pyserial's timed
+    write raises when its timeout has run out even after the whole packet went out (a thread
+    descheduled on a loaded PC), and the retry then put that packet on the bus twice.
     """
 
     def __init__(self, name: str, latency_ms: float, bound: float, exclusive: bool = True):
@@ -262,7 +264,7 @@ class _Port(sdk.PortHandler):
                 sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             self.is_open = True  # a new connection holds nothing stale
             self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
-        self.ser.write_timeout = self.bound
+        os.set_blocking(self.ser.fileno(), False)  # writes wait in select, never in the OS
         return True
 
     def closePort(self):  # noqa: N802 - SDK's name
@@ -285,9 +287,26 @@ class _Port(sdk.PortHandler):
         if not self.write_lock.acquire(timeout=self.bound):
             raise BusWatchdog(f"the port stayed busy for {self.bound * 1e3:.0f} ms")
         try:
-            return self.ser.write(packet)
+            return self._write_within_bound(bytes(packet))
         finally:
             self.write_lock.release()
+
+    def _write_within_bound(self, data: bytes) -> int:
+        """Bytes of ``data`` the port took before ``bound`` seconds passed with it not ready
+        (a short count is the SDK's ``COMM_TX_FAIL``); time spent after a write is not held
+        against bytes already sent."""
+        fd = self.ser.fileno()
+        deadline = time.monotonic() + self.bound
+        sent = 0
+        while sent < len(data):
+            _, ready, _ = select.select([], [fd], [], max(0.0, deadline - time.monotonic()))
+            if not ready:
+                break
+            try:
+                sent += os.write(fd, data[sent:])
+            except (BlockingIOError, InterruptedError):
+                continue
+        return sent
 
     def getCurrentTime(self):  # noqa: N802 - SDK's name
         """Milliseconds on the monotonic clock: the SDK's ``time.time()`` jumps when the wall

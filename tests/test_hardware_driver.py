@@ -314,3 +314,34 @@ def test_a_device_port_is_locked_and_opened_exclusively():
         assert PortLock(emu.path).holder() is None
     finally:
         emu.stop()
+
+
+def test_a_packet_sent_late_counts_as_sent_and_a_full_line_as_a_short_write():
+    """pyserial's timed write raised once its timeout had run out even when the whole packet
+    had gone out (a writer descheduled on a loaded PC), so the retry put the goal on the bus
+    twice; a port that takes nothing for ``bound`` seconds gives a short count instead (the
+    SDK's COMM_TX_FAIL), within about that bound."""
+    from hardware.driver import _Port
+
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        url = f"socket://127.0.0.1:{server.getsockname()[1]}"
+        port = _Port(url, latency_ms=1.0, bound=1e-9)  # over before the write returns
+        assert port.openPort()
+        peer, _ = server.accept()
+        try:
+            data = bytes(range(1, 13))
+            assert port.writePort(data) == len(data)
+            got, deadline = b"", time.monotonic() + 10
+            while len(got) < len(data) and time.monotonic() < deadline:
+                if select.select([peer], [], [], 0.05)[0]:
+                    got += peer.recv(64)
+            assert got == data
+            assert not select.select([peer], [], [], 0.05)[0]  # once
+            port.bound = 0.2
+            flood = b"\xff" * (64 << 20)  # more than both socket buffers hold
+            t0 = time.monotonic()
+            sent = port.writePort(flood)
+            assert 0 < sent < len(flood) and time.monotonic() - t0 < 5.0
+        finally:
+            peer.close()
+            port.closePort()
