@@ -582,14 +582,12 @@ def train_cell(study: Study, cell: Cell, tuned: dict):
     run, cfg = study.family.resolve(cell, tuned, flags, study.sizes)
     finished = (run_dir / "summary.json").is_file()
     if finished or (has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file()):
-        found = load_config(run_dir)
-        _check_same_training(run_dir, found, (run, cfg))
+        run, cfg = _check_same_training(run_dir, load_config(run_dir), (run, cfg))
         if not finished:
-            train(*found, resume=True, quiet=True)
-        return found
-    # a run cut off before its first checkpoint starts again (under the run's lock)
-    train(run, cfg, overwrite=run_dir.exists(), quiet=True)
-    return run, cfg
+            train(run, cfg, resume=True, quiet=True)
+    else:  # a run cut off before its first checkpoint starts again (under the run's lock)
+        train(run, cfg, overwrite=run_dir.exists(), quiet=True)
+    return run, cfg.with_budget(run.total_steps)  # what trained (and is recorded), resumed or not
 
 
 TRAINING_FIELDS = ("algo", "env", "obs", "env_options", "seeds", "seed", "total_steps")
@@ -597,9 +595,9 @@ TRAINING_FIELDS = ("algo", "env", "obs", "env_options", "seeds", "seed", "total_
 checkpoints or how many episodes its own summary evaluated)."""
 
 
-def _check_same_training(run_dir: Path, found, wanted) -> None:
-    """ConfigError naming the fields where the run in ``run_dir`` was trained otherwise than
-    the cell's settings now say (each algo config compared at its run's budget)."""
+def _check_same_training(run_dir: Path, found, wanted):
+    """``found``, the run in ``run_dir``, when it trains as the cell's settings now say (each
+    algo config compared at its run's budget); else a ConfigError naming the fields."""
     from train.config import plain
 
     def flat(run, cfg) -> dict:
@@ -615,6 +613,7 @@ def _check_same_training(run_dir: Path, found, wanted) -> None:
             f"{run_dir} was trained with other settings than {run_dir.name} has now ({shown}): "
             "remove that directory (or give another --work) to train the cell again"
         )
+    return found
 
 
 def final_state(run_dir: Path, run, cfg):
