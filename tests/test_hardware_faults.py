@@ -178,11 +178,13 @@ def test_a_policy_too_slow_for_the_period_is_refused_before_the_port_opens(emu, 
 
 
 def test_a_real_network_too_big_for_the_period_is_refused_and_a_small_one_passes(tmp_path):
-    """Timed on the real forward pass: at 100 Hz with a 5 % budget (0.5 ms), two 1024-wide
-    hidden layers (1 M weights, 8 MB to read per step; 18 ms here) do not fit; a 16-unit one
-    (0.04 ms here) does."""
+    """Timed on the real forward pass: at 100 Hz with a 5 % budget (0.5 ms), two 4096-wide
+    hidden layers (16.8 M float64 weights, 134 MB to read per step: more than a CPU cache
+    holds, so memory bandwidth alone keeps it over the budget) do not fit; a 16-unit one
+    (0.04 ms here) does. A 1024-wide pair (8 MB) fit an EPYC's 32 MB L3 and, on a quiet
+    moment, the budget."""
     config = FAST.with_overrides(rate_hz=100.0, latency_timer_ms=1.0, policy_budget=0.05)
-    big = make_policy(tmp_path / "big.npz", hidden=(1024, 1024))
+    big = make_policy(tmp_path / "big.npz", hidden=(4096, 4096))
     with pytest.raises(PolicyFileError, match=r"forward pass takes .* 0\.05 of the 10 ms"):
         Runner(config, big, "fixed", "/dev/null")
     small = make_policy(tmp_path / "small.npz")
