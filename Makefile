@@ -21,6 +21,10 @@ SEED ?= 0
 EPISODES ?= 4
 GRID ?= 16
 ARGS ?=
+# pytest processes for `make test`: each test file runs whole in one of them (module fixtures
+# and jitted programs are built once); the suite is mostly single-threaded compiles and
+# subprocesses, so 2 workers on 2 cores halve its wall time.
+TEST_WORKERS ?= 2
 
 # RUN / RUNS default to runs/latest, the run `make train` started last (a symlink), unless
 # ARGS names a --policy file or a --replay log instead.
@@ -97,7 +101,7 @@ render: $(STAMP)
 	  --episodes $(EPISODES) --backend $(BACKEND) --grid $(GRID) $(ARGS) $(INTERRUPTED_OK)
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
