@@ -58,12 +58,17 @@ MID_MOTION = 0.75
 (open, configure and reset get hit too)."""
 TORQUE_ENABLE = widowx.CONTROL_TABLE["torque_enable"][0]
 LOSSY_TOML = (
-    "[bus]\nlatency_timer_ms = 40.0\n[control]\nrate_hz = 5.0\nmoving_speed = 5.0\n"
+    "[bus]\nlatency_timer_ms = 40.0\nretries = 3\n[control]\nrate_hz = 2.5\nmoving_speed = 5.0\n"
     "rate_window = 10\nrate_tolerance = 5.0\n"
 )
-"""5 Hz with an 82 ms packet timeout. A reply lost in two fails one try in eight, far over the
-default ``bus.loss_tolerance`` of 5 %, whatever the machine's timing; the rate check is set
-wide so that the loss check, not a loaded machine's schedule, is what stops the run."""
+"""2.5 Hz with an 82 ms packet timeout (a packet's 4 tries fit the 400 ms period). A reply
+lost in two fails one try in eight, far over the default ``bus.loss_tolerance`` of 5 %, whatever
+the machine's timing; the rate check is set wide so that the loss check, not a loaded machine's
+schedule, is what stops the run. Three retries: with one, a reply the loaded machine's emulator
+sent late (past the timeout) next to a lost one used up the packet's tries, and the run could end
+as a comm fault (exit 1) before the loss window filled (seen once in the full suite: 2 pytest
+processes beside two training runs on 2 cores); now that takes two late replies in one packet's
+tries."""
 PATIENT_TOML = TOML.replace("[control]", "shutdown_timeout = 8.0\n[control]")
 """A read-back that outlasts a 3 s babble by far, however late the fault comes."""
 FAULTS = {

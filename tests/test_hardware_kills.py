@@ -61,7 +61,7 @@ def test_every_fault_ends_with_what_the_bus_shows():
         assert not r["torque_off"], r
     assert results["babbling line for 3 s"]["claim"] == "off"  # read back once it cleared
     lossy = results["one reply in 2 of servo 3 lost"]
-    assert lossy["exit"] == exits.SAFETY_STOP and lossy["claim"] == "off", lossy
+    assert lossy["exit"] == exits.SAFETY_STOP and lossy["claim"] == "off", lossy["stderr"]
     assert "bus.loss_tolerance" in lossy["stderr"][0] and "servo 3 (joint_3)" in lossy["stderr"][0]
     second = results[harness.SECOND_RUNNER]
     assert second["second_refused"] and second["second_exit"] == exits.REFUSED
