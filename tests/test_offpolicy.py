@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
 from numerics import assert_forward_parity, forward_error_bound
 
@@ -225,6 +226,50 @@ def test_her_goal_stats_count_the_hindsight_goals(goal_stats):
     assert np.abs(normed).max() < 3.0
     # the other members keep the env's own statistics
     np.testing.assert_allclose(stats.mean[achieved], flat[:, achieved].mean(0), rtol=1e-4)
+
+
+def test_a_linear_learning_rate_reaches_zero_at_the_runs_last_update(envs):
+    """``lr_schedule: linear`` spans the updates a run applies (none before ``learning_starts``):
+    after a 40-step budget each optimiser (SAC's actor, critics and temperature) has taken
+    exactly its schedule's length in steps, the last at the smallest positive rate."""
+    cls = trainer_class("sac")
+    cfg = cls.Config(
+        num_envs=4,
+        collect_steps=1,
+        grad_steps=2,
+        policy_delay=2,
+        iterations_per_chunk=10,
+        buffer_size=400,
+        batch_size=8,
+        learning_starts=10,  # iterations 1-2 (4 and 8 steps) warm up, 3-10 update
+        hidden=(8, 8),
+        lr_schedule="linear",
+    ).with_budget(40)
+    trainer = cls(envs["goal"], cfg)
+    hyper = cfg.hyper()
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0), hyper)
+    state, _ = jax.jit(trainer.chunk)(state, hyper)
+    critic_updates, actor_updates = trainer.run_updates()
+    assert (critic_updates, actor_updates) == (16, 8)
+    for opt_state, updates, lr in (
+        (state.actor_opt, actor_updates, hyper["actor_lr"]),
+        (state.critic_opt, critic_updates, hyper["critic_lr"]),
+        (state.alpha_opt, actor_updates, hyper["alpha_lr"]),
+    ):
+        adam, schedule = opt_state
+        assert int(adam.count) == int(schedule.count) == updates
+        rate = trainer.learning_rate(lr, updates)
+        assert float(rate(updates - 1)) == pytest.approx(float(lr) / updates)
+        assert float(rate(updates)) == 0.0
+
+
+def test_the_constant_schedule_keeps_the_plain_adam_state(envs):
+    """The default (SB2/SB3's rule) builds the optimiser the study cells always had."""
+    cls = trainer_class("td3")
+    cfg = cls.Config(num_envs=4, buffer_size=400, hidden=(8, 8)).with_budget(40)
+    state = jax.jit(cls(envs["goal"], cfg).init)(jax.random.PRNGKey(0), cfg.hyper())
+    plain = optax.adam(1e-3).init(state.actor)
+    assert jax.tree.structure(state.actor_opt) == jax.tree.structure(plain)
 
 
 @pytest.mark.parametrize(("algo", "obs"), [("sac", "goal"), ("td3", "goal"), ("sac_her", "dict")])

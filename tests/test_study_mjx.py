@@ -226,10 +226,13 @@ def test_every_committed_mjx_cell_is_todays_bundled_settings():
         stale = f"{path.parent}: its settings are no longer the bundled ones; rerun or remove it"
         bare, budgeted = plain(cfg.to_dict()), plain(cfg.with_budget(run["total_steps"]).to_dict())
         derived = {k for k in bare if bare[k] != budgeted[k]}  # filled from the step budget
-        assert {k: v for k, v in recorded["algo"].items() if k not in derived} == {
+        # a field added after the record ran at its default: the behaviour from before it
+        defaults = plain(type(cfg)().to_dict())
+        algo = {**{k: defaults[k] for k in defaults.keys() - recorded["algo"]}, **recorded["algo"]}
+        assert {k: v for k, v in algo.items() if k not in derived} == {
             k: v for k, v in budgeted.items() if k not in derived
         }, stale
         for key in derived:  # recorded at the budget, or unfilled (a record from before)
-            assert recorded["algo"][key] in (bare[key], budgeted[key]), f"{stale} ({key})"
+            assert algo[key] in (bare[key], budgeted[key]), f"{stale} ({key})"
         for key in ("obs", "env_options", "total_steps"):
             assert plain(now.to_dict())[key] == run[key], f"{stale} ({key})"

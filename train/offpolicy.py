@@ -18,6 +18,7 @@ from ``info['final_obs']`` and are cut only at true terminations (time limits bo
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import jax
@@ -81,6 +82,11 @@ class OffPolicyConfig(AlgoConfig):
     reward_scale: float = option(1.0, positive())
     # actor penalty on its pre-tanh mean: keeps tanh out of saturation
     action_l2: float = option(0.0, at_least(0))
+    # linear: the actor's, critics' (and SAC temperature's) learning rates fall to 0 over the
+    # run's updates, as the on-policy trainers' do; constant: SB2/SB3's off-policy rule
+    lr_schedule: str = option("constant", one_of("linear", "constant"))
+    # the schedule's length in iterations (``with_budget``)
+    total_iterations: int = option(0, at_least(0), filled="total_steps")
 
     DYNAMIC = (
         "actor_lr",
@@ -106,6 +112,11 @@ class OffPolicyConfig(AlgoConfig):
     @property
     def steps_per_iteration(self) -> int:
         return self.num_envs * self.collect_steps
+
+    def with_budget(self, total_steps: int):
+        """This config with the learning-rate schedule spanning ``total_steps`` env steps."""
+        iterations = -(-total_steps // self.steps_per_iteration)
+        return dataclasses.replace(self, total_iterations=iterations)
 
 
 @dataclass
@@ -312,11 +323,29 @@ class OffPolicy:
 
     def _optimisers(self, hyper):
         """Actor, critic and (SAC only, else None) temperature optimisers."""
+        critic_updates, actor_updates = self.run_updates()
         return (
-            optax.adam(hyper["actor_lr"]),
-            optax.adam(hyper["critic_lr"]),
-            optax.adam(hyper["alpha_lr"]) if self.stochastic else None,
+            optax.adam(self.learning_rate(hyper["actor_lr"], actor_updates)),
+            optax.adam(self.learning_rate(hyper["critic_lr"], critic_updates)),
+            optax.adam(self.learning_rate(hyper["alpha_lr"], actor_updates))
+            if self.stochastic
+            else None,
         )
+
+    def run_updates(self) -> tuple[int, int]:
+        """Critic and actor (= temperature) steps of a whole run: those of its iterations past
+        ``learning_starts`` (the warm-up's are discarded)."""
+        cfg = self.cfg
+        warm_up = max(0, -(-cfg.learning_starts // cfg.steps_per_iteration) - 1)
+        critic = max(1, cfg.total_iterations - warm_up) * cfg.grad_steps
+        return critic, critic // cfg.policy_delay
+
+    def learning_rate(self, base, updates: int):
+        """``base`` as a learning rate: linear to 0 over ``updates`` optimiser steps, or
+        constant (also when no budget was given)."""
+        if self.cfg.lr_schedule == "linear" and self.cfg.total_iterations > 0:
+            return optax.linear_schedule(base, 0.0, updates)
+        return base
 
     def init(self, key, hyper) -> OffPolicyState:
         k_actor, k_critic, k_env, k_noise, key = jax.random.split(key, 5)
