@@ -14,12 +14,15 @@ Runs a policy file deterministically on the env it was trained on (the evaluatio
 * ``base_wrong_way``: the goal is behind (|azimuth| > 90°) and the base turned round the other
   side to it (angle and azimuth of opposite signs), so joint 1's ±3.1 rad stop holds it short.
 
-    python bench/goal_failures.py runs/ppo_env2/seed_0/policy.npz --episodes 1000
+    python bench/goal_failures.py runs/ppo_env2/seed_0/policy.npz --episodes 1000 \
+        --out docs/bench/goal_failures.json
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -103,15 +106,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("policies", nargs="+", help="policy.npz files of random-goal runs")
     parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--out", type=Path, help="also write every policy's rows and causes here")
     args = parser.parse_args()
+    record = {"episodes": args.episodes, "jax": jax.__version__, "policies": {}}
     for path in args.policies:
         rows, causes = failures(path, args.episodes)
+        record["policies"][path] = {"bands": rows, "miss_causes_5mm": causes}
         print(f"{path}\n| band | goals | miss 50 mm | miss 5 mm |\n|---|---:|---:|---:|")
         for row in rows:
             cells = (row["band"], row["goals"], f"{row['miss_50mm']:.2f}", f"{row['miss_5mm']:.2f}")
             print("| " + " | ".join(map(str, cells)) + " |")
         shares = ", ".join(f"{k} {v:.2f}" for k, v in causes.items() if k != "missed")
         print(f"{causes['missed']} episodes miss 5 mm; at their end: {shares}")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(record, indent=1) + "\n")
 
 
 if __name__ == "__main__":
