@@ -14,8 +14,13 @@ Runs a policy file deterministically on the env it was trained on (the evaluatio
 * ``base_wrong_way``: the goal is behind (|azimuth| > 90°) and the base turned round the other
   side to it (angle and azimuth of opposite signs), so joint 1's ±3.1 rad stop holds it short.
 
+``--action-noise 0.01 0.1`` also plays the same goals with Gaussian noise of each standard
+deviation added to the policy's actions (clipped to [-1, 1]): whether the misses are a
+deterministic policy repeating one move, which a little noise would break, or where the policy
+means to go.
+
     python bench/goal_failures.py runs/ppo_env2/seed_0/policy.npz --episodes 1000 \
-        --out docs/bench/goal_failures.json
+        --action-noise 0.01 0.03 0.1 --out docs/bench/goal_failures.json
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ import json
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from hardware import widowx
@@ -102,22 +108,61 @@ def failures(path: str, n: int) -> tuple[list[dict], dict]:
     return rows, miss_causes(distances, joints, goals)
 
 
+def noisy_success(path: str, n: int, sigmas) -> list[dict]:
+    """Mean final distance, SR@50 and SR@5 of the policy on the same goals with N(0, σ²)
+    added to its actions."""
+    policy = load_policy(path)
+    name, options = episodes.policy_options(policy.meta["env"])
+    env = make(name, **options)
+    params, act = episodes.jax_policy(policy)
+
+    def noisy(sigma):
+        def sample(params, obs, key):
+            action = act(params, obs)
+            return jnp.clip(action + sigma * jax.random.normal(key, action.shape), -1.0, 1.0)
+
+        return sample
+
+    rows = []
+    for sigma in sigmas:
+        run = jax.jit(episodes.rollout_fn(env, noisy(sigma), n, noisy=True))
+        final = np.asarray(run(params, jax.random.PRNGKey(episodes.EVAL_SEED))[0])[:, -1]
+        rows.append(
+            {
+                "sigma": sigma,
+                "final_distance": float(np.mean(final)),
+                "success_50mm": float(np.mean(final < 0.05)),
+                "success_5mm": float(np.mean(final < 0.005)),
+            }
+        )
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("policies", nargs="+", help="policy.npz files of random-goal runs")
     parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--action-noise", type=float, nargs="*", default=[], metavar="SIGMA")
     parser.add_argument("--out", type=Path, help="also write every policy's rows and causes here")
     args = parser.parse_args()
     record = {"episodes": args.episodes, "jax": jax.__version__, "policies": {}}
     for path in args.policies:
         rows, causes = failures(path, args.episodes)
         record["policies"][path] = {"bands": rows, "miss_causes_5mm": causes}
+        if args.action_noise:
+            noise = noisy_success(path, args.episodes, [0.0, *args.action_noise])
+            record["policies"][path]["action_noise"] = noise
         print(f"{path}\n| band | goals | miss 50 mm | miss 5 mm |\n|---|---:|---:|---:|")
         for row in rows:
             cells = (row["band"], row["goals"], f"{row['miss_50mm']:.2f}", f"{row['miss_5mm']:.2f}")
             print("| " + " | ".join(map(str, cells)) + " |")
         shares = ", ".join(f"{k} {v:.2f}" for k, v in causes.items() if k != "missed")
         print(f"{causes['missed']} episodes miss 5 mm; at their end: {shares}")
+        for row in record["policies"][path].get("action_noise", []):
+            print(
+                f"action noise σ {row['sigma']:g}: SR@50 {row['success_50mm']:.3f}, "
+                f"SR@5 {row['success_5mm']:.3f}"
+            )
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(record, indent=1) + "\n")

@@ -57,3 +57,29 @@ def test_the_seam_behind_the_base_is_measured_around_the_circle():
 def test_no_miss_gives_zero_shares():
     out = causes([trace(1.0), trace(4.0)], [[0.1, 0, 0.3]] * 2)
     assert out == {"missed": 0, **dict.fromkeys(out.keys() - {"missed"}, 0.0)}
+
+
+def test_action_noise_zero_is_the_deterministic_evaluation_and_noise_moves_the_arm(tmp_path):
+    """σ 0 scores the policy as ``eval.rollout`` does on the same goals; a large σ changes it."""
+    from policies import random_layers, write_policy
+
+    from eval.rollout import stacked_rollouts
+    from hardware.policy import load_policy
+    from mjx_reach import episodes, make
+
+    path = write_policy(
+        tmp_path / "p.npz",
+        random_layers(np.random.default_rng(0), "goal"),
+        goal="random",
+        episode_length=20,
+    )
+    rows = failures.noisy_success(str(path), 64, [0.0, 1.0])
+    policy = load_policy(path)
+    name, options = episodes.policy_options(policy.meta["env"])
+    params, act = episodes.jax_policy(policy)
+    stacked = {k: v[None] for k, v in params.items() if k != "layers"}
+    stacked["layers"] = [(k[None], b[None]) for k, b in params["layers"]]
+    final = stacked_rollouts(make(name, **options), act, stacked, 64).distances[0, :, -1]
+    assert rows[0]["final_distance"] == pytest.approx(float(np.mean(final)), rel=1e-6)
+    assert rows[0]["success_50mm"] == pytest.approx(np.mean(final < 0.05))
+    assert abs(rows[1]["final_distance"] - rows[0]["final_distance"]) > 1e-3
