@@ -252,7 +252,11 @@ def test_a_worker_killed_mid_trial_costs_one_retried_trial(database, request, tm
         storage, commands, workers = f"sqlite:///{tmp_path / 'killed.db'}", 1, 3
     else:
         storage, commands, workers = request.getfixturevalue("postgres_url"), 3, 1
-    optuna.create_study(study_name="killed", storage=storage, direction="maximize")
+    # one storage for this process's polling: a storage per poll opens an engine each, whose
+    # pooled connection stays open until garbage collection, and over a slow start (a fresh
+    # compilation cache) the polls used up the server's 100 connections
+    db = optuna.storages.RDBStorage(storage)
+    optuna.create_study(study_name="killed", storage=db, direction="maximize")
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "PYTHONUNBUFFERED": "1"}
     procs = []
     try:
@@ -274,7 +278,7 @@ def test_a_worker_killed_mid_trial_costs_one_retried_trial(database, request, tm
         while victim is None:
             assert time.monotonic() < deadline, "no trial started"
             assert all(p.poll() is None for p in procs), [p.poll() for p in procs]
-            study = optuna.load_study(study_name="killed", storage=storage)
+            study = optuna.load_study(study_name="killed", storage=db)
             for trial in study.get_trials(states=(TrialState.RUNNING,)):
                 if "worker" in trial.user_attrs and trial.params:  # training with its values
                     os.kill(int(trial.user_attrs["worker"].rsplit(" ", 1)[1]), signal.SIGKILL)
@@ -292,7 +296,7 @@ def test_a_worker_killed_mid_trial_costs_one_retried_trial(database, request, tm
     if database == "sqlite":
         assert "was killed; its trial was run again" in outputs[0]
 
-    trials = optuna.load_study(study_name="killed", storage=storage).get_trials()
+    trials = optuna.load_study(study_name="killed", storage=db).get_trials()
     trials = [t for t in trials if not t.user_attrs.get("surplus")]  # see the test above
     by_state = {s: [t.number for t in trials if t.state == s] for s in TrialState}
     assert len(by_state[TrialState.COMPLETE]) == 4, by_state  # --trials, exactly
