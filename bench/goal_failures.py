@@ -72,13 +72,17 @@ def miss_causes(distances, joints, goals, threshold: float = 0.005) -> dict:
     return {"missed": int(missed.sum()), **shares}
 
 
+def _policy_env(path: str):
+    """The env a policy file was trained on, and its weights and jnp forward pass."""
+    policy = load_policy(path)
+    name, options = episodes.policy_options(policy.meta["env"])
+    return make(name, **options), *episodes.jax_policy(policy)
+
+
 def failures(path: str, n: int) -> tuple[list[dict], dict]:
     """Rows per azimuth × height band (goals in it, share missed at 50 and 5 mm) and the
     ``miss_causes`` of the 5 mm misses."""
-    policy = load_policy(path)
-    name, options = episodes.policy_options(policy.meta["env"])
-    env = make(name, **options)
-    params, act = episodes.jax_policy(policy)
+    env, params, act = _policy_env(path)
     distances, _, _, paper = jax.jit(episodes.rollout_fn(env, act, n, record=True))(
         params, jax.random.PRNGKey(episodes.EVAL_SEED)
     )
@@ -111,10 +115,7 @@ def failures(path: str, n: int) -> tuple[list[dict], dict]:
 def noisy_success(path: str, n: int, sigmas) -> list[dict]:
     """Mean final distance, SR@50 and SR@5 of the policy on the same goals with N(0, σ²)
     added to its actions."""
-    policy = load_policy(path)
-    name, options = episodes.policy_options(policy.meta["env"])
-    env = make(name, **options)
-    params, act = episodes.jax_policy(policy)
+    env, params, act = _policy_env(path)
 
     def noisy(sigma):
         def sample(params, obs, key):

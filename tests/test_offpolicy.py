@@ -12,7 +12,7 @@ from numerics import assert_forward_parity, forward_error_bound
 from eval.rollout import stacked_rollouts
 from hardware.policy import load_policy
 from train.algos import trainer_class
-from train.common import flatten_obs, make_env
+from train.common import flatten_obs, learning_rate, make_env
 from train.config import RunConfig, resolve
 from train.export import export_policy
 from train.networks import MLP
@@ -258,7 +258,7 @@ def test_a_linear_learning_rate_reaches_zero_at_the_runs_last_update(envs):
     ):
         adam, schedule = opt_state
         assert int(adam.count) == int(schedule.count) == updates
-        rate = trainer.learning_rate(lr, updates)
+        rate = learning_rate(lr, "linear", updates)
         assert float(rate(updates - 1)) == pytest.approx(float(lr) / updates)
         assert float(rate(updates)) == 0.0
 

@@ -8,6 +8,7 @@ from typing import Any, Protocol
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 
 import mjx_reach
 from hardware.metrics import THRESHOLDS, threshold_key
@@ -66,6 +67,14 @@ class AlgoConfig:
         before building the trainer, and a config whose fields follow from the budget
         (on-policy ``total_updates``) fills them; by default nothing does."""
         return self
+
+
+def learning_rate(base, schedule: str, updates: int):
+    """``base`` as an optax learning rate: ``linear`` to 0 over ``updates`` optimiser steps,
+    else (``constant``, or ``updates`` 0: a run whose length is not known) constant."""
+    if schedule == "linear" and updates > 0:
+        return optax.linear_schedule(base, 0.0, updates)
+    return base
 
 
 def make_env(env_name: str, env_options: dict) -> AutoReset:

@@ -45,6 +45,7 @@ from train.common import (
     PolicyExport,
     episode_stats,
     flatten_obs,
+    learning_rate,
     obs_size,
     stack_trees,
     summarise_chunk,
@@ -324,28 +325,24 @@ class OffPolicy:
     def _optimisers(self, hyper):
         """Actor, critic and (SAC only, else None) temperature optimisers."""
         critic_updates, actor_updates = self.run_updates()
+        schedule = self.cfg.lr_schedule
         return (
-            optax.adam(self.learning_rate(hyper["actor_lr"], actor_updates)),
-            optax.adam(self.learning_rate(hyper["critic_lr"], critic_updates)),
-            optax.adam(self.learning_rate(hyper["alpha_lr"], actor_updates))
+            optax.adam(learning_rate(hyper["actor_lr"], schedule, actor_updates)),
+            optax.adam(learning_rate(hyper["critic_lr"], schedule, critic_updates)),
+            optax.adam(learning_rate(hyper["alpha_lr"], schedule, actor_updates))
             if self.stochastic
             else None,
         )
 
     def run_updates(self) -> tuple[int, int]:
         """Critic and actor (= temperature) steps of a whole run: those of its iterations past
-        ``learning_starts`` (the warm-up's are discarded)."""
+        ``learning_starts`` (the warm-up's are discarded); 0 without a budget."""
         cfg = self.cfg
+        if not cfg.total_iterations:
+            return 0, 0
         warm_up = max(0, -(-cfg.learning_starts // cfg.steps_per_iteration) - 1)
         critic = max(1, cfg.total_iterations - warm_up) * cfg.grad_steps
         return critic, critic // cfg.policy_delay
-
-    def learning_rate(self, base, updates: int):
-        """``base`` as a learning rate: linear to 0 over ``updates`` optimiser steps, or
-        constant (also when no budget was given)."""
-        if self.cfg.lr_schedule == "linear" and self.cfg.total_iterations > 0:
-            return optax.linear_schedule(base, 0.0, updates)
-        return base
 
     def init(self, key, hyper) -> OffPolicyState:
         k_actor, k_critic, k_env, k_noise, key = jax.random.split(key, 5)

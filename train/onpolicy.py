@@ -17,7 +17,6 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 from flax import struct
 
 from hardware.validation import (
@@ -35,6 +34,7 @@ from train.common import (
     PolicyExport,
     episode_stats,
     flatten_obs,
+    learning_rate,
     obs_size,
     summarise_chunk,
 )
@@ -172,9 +172,7 @@ class OnPolicy:
     def schedule(self, base, steps_per_update: int = 1):
         """``base`` as a learning rate: decayed linearly to 0 over the run, or constant."""
         cfg = self.cfg
-        if cfg.lr_schedule == "linear" and cfg.total_updates > 0:
-            return optax.linear_schedule(base, 0.0, cfg.total_updates * steps_per_update)
-        return base
+        return learning_rate(base, cfg.lr_schedule, cfg.total_updates * steps_per_update)
 
     def advantages(self, adv):
         return normalize(adv) if self.cfg.normalize_advantages else adv
