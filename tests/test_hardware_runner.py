@@ -273,7 +273,9 @@ def test_implausible_position_is_a_safety_stop(emu, tmp_path):
         return fast_clock()
 
     runner.clock = clock
-    with pytest.raises(SafetyStop, match=r"joint_2 reads -[23]\.\d+, outside -1\.6210\.\.1\.6210"):
+    # whatever reading past the limit the check saw first: on a quiet machine it can read the
+    # emulator's joint on its way to tick 200 (-1.66 rad, seen once), under load at -2.8 rad
+    with pytest.raises(SafetyStop, match=r"joint_2 reads -\d\.\d+, outside -1\.6210\.\.1\.6210"):
         runner.run(1)
     wait_torque_off(emu)
 
