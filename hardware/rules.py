@@ -2,7 +2,8 @@
 
 * an action in [-1, 1] moves each joint target by at most its per-step bound (times the env's
   action scale, ``step``), and targets stay inside the joint-target limits;
-* a target whose end effector leaves the workspace box is refused (``in_box``);
+* a target whose end effector leaves the workspace box is refused (``in_box``), and
+  ``Move.overshoot`` says by how far;
 * joints live on the servos' tick grid, ``base + k * size`` (``tick_grid``, ``quantize``).
 
 ``apply_action`` is the action rule, the one function the JAX env (with
@@ -47,6 +48,7 @@ class Move(NamedTuple):
     target: Any  # ``proposal`` if accepted, else the previous targets
     proposal: Any  # the targets the action asked for after clipping (and ``snap``)
     accepted: Any  # the proposal's end effector lies inside the workspace box
+    overshoot: Any  # how far (m) the proposal's end effector lies outside the box (0 inside)
 
 
 def apply_action(
@@ -77,9 +79,13 @@ def apply_action(
     if snap is not None:
         proposal = snap(proposal)
     if not check_workspace:
-        return Move(proposal, proposal, xp.ones(proposal.shape[:-1], bool))
-    accepted = in_box(end_effector(proposal), limits.workspace_low, limits.workspace_high, xp)
-    return Move(xp.where(accepted[..., None], proposal, targets), proposal, accepted)
+        inside = xp.ones(proposal.shape[:-1], bool)
+        return Move(proposal, proposal, inside, xp.zeros(proposal.shape[:-1]))
+    ee = end_effector(proposal)
+    accepted = in_box(ee, limits.workspace_low, limits.workspace_high, xp)
+    outside = ee - xp.clip(ee, limits.workspace_low, limits.workspace_high)
+    overshoot = xp.sqrt(xp.sum(outside**2, axis=-1))
+    return Move(xp.where(accepted[..., None], proposal, targets), proposal, accepted, overshoot)
 
 
 def tick_grid(

@@ -12,7 +12,9 @@ The task rules (targets, workspace check, reward, success flags, observation) ar
 Gymnasium-Robotics style goal env with a batched ``compute_reward`` for SB3's HerReplayBuffer.
 ``info`` holds ``distance``, the ``success_*mm`` flags of every success radius, ``rejected`` and
 ``is_success`` — success at ``config.sparse_threshold`` (20 mm by default), the radius at which the
-sparse reward is 0, so HER's notion of reaching and SB3's success rate agree.
+sparse reward is 0, so HER's notion of reaching and SB3's success rate agree — and, with
+``workspace_penalty``, the step's ``penalty`` (subtracted from the reward; the goal env's
+``compute_reward`` subtracts it again from relabelled rewards).
 
 Episodes end at 0.5 mm when ``config.termination`` and are truncated after
 ``config.episode_length`` steps; the registered ids add Gymnasium's ``TimeLimit`` at 100 steps
@@ -50,6 +52,7 @@ SUPPORTED_OPTIONS = frozenset(
         "termination",
         "episode_length",
         "sparse_threshold",
+        "workspace_penalty",
         "action_penalty",
         "action_scale",
         "ctrl_dt",
@@ -268,13 +271,16 @@ class WidowxReachEnv(gymnasium.Env):
     def _observe(self, ee: np.ndarray, joints: np.ndarray):
         return task.observation(self.config.obs, ee, joints, self._goal.copy(), np)
 
-    def _info(self, d, accepted: bool) -> dict:
-        return {
+    def _info(self, d, accepted: bool, penalty: float = 0.0) -> dict:
+        info = {
             "distance": float(d),
             **{k: float(v) for k, v in task.success_metrics(d, np).items()},
             "rejected": float(not accepted),
             "is_success": float(d <= self.config.sparse_threshold),
         }
+        if self.config.penalized:
+            info["penalty"] = float(penalty)
+        return info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Reset pose at rest; the goal is fixed, drawn uniformly, or ``options['goal']``."""
@@ -306,13 +312,14 @@ class WidowxReachEnv(gymnasium.Env):
             self.sim.teleport(self._target)
         ee = self.sim.end_effector().astype(np.float32)
         d = task.distance(ee, self._goal, np)
-        reward = task.reward(cfg, ee, self._goal, action, self._distance, np)
+        penalty = cfg.workspace_penalty * float(move.overshoot)
+        reward = task.reward(cfg, ee, self._goal, action, self._distance, np) - penalty
         self._distance = d
         self._steps += 1
         terminated = bool(cfg.termination and d < widowx.EARLY_STOP_DISTANCE)
         truncated = self._steps >= cfg.episode_length
         obs = self._observe(ee, self._joints())
-        return obs, float(reward), terminated, truncated, self._info(d, accepted)
+        return obs, float(reward), terminated, truncated, self._info(d, accepted, penalty)
 
     def close(self) -> None:
         self.sim.close()
@@ -330,11 +337,18 @@ class WidowxReachGoalEnv(WidowxReachEnv):
         super().__init__(config, backend)
 
     def compute_reward(self, achieved_goal, desired_goal, info=None) -> np.ndarray:
-        """Rewards for goal batches (..., 3); ``info`` is unused (the reward needs goals only)."""
+        """Rewards for goal batches (..., 3), less each transition's ``info['penalty']`` (the
+        reward's terms beyond the goals, as the step reported them; SB3's HER passes the
+        sampled transitions' infos)."""
         achieved = np.asarray(achieved_goal, dtype=np.float32)
         desired = np.asarray(desired_goal, dtype=np.float32)
         cfg = self.config
-        return task.goal_reward(cfg.reward, achieved, desired, np, cfg.sparse_threshold)
+        reward = task.goal_reward(cfg.reward, achieved, desired, np, cfg.sparse_threshold)
+        if not cfg.penalized or info is None:
+            return reward
+        infos = np.asarray([info] if isinstance(info, dict) else info, dtype=object)
+        penalty = np.asarray([i["penalty"] for i in infos.ravel()], np.float32)
+        return reward - penalty.reshape(np.shape(reward))
 
 
 def make_env(name: str = "WidowxReach-Fixed-v0", backend: str = "mujoco", **options):

@@ -271,10 +271,12 @@ class ReachEnv:
         goal = jnp.where(over, 2 * high - goal, jnp.where(under, 2 * low - goal, goal))
         return jnp.clip(goal, low, high), jnp.where(over | under, -velocity, velocity)
 
-    def _metrics(self, d, accepted, collision) -> dict:
+    def _metrics(self, d, accepted, collision, penalty) -> dict:
         metrics = {"distance": d, **task.success_metrics(d, jnp), "rejected": 1.0 - accepted}
         if self.config.obstacle:
             metrics["collision"] = collision.astype(jnp.float32)
+        if self.config.penalized:
+            metrics["penalty"] = jnp.asarray(penalty, jnp.float32)
         return metrics
 
     def reset(self, key: jax.Array) -> State:
@@ -302,7 +304,7 @@ class ReachEnv:
             info["dr"] = dr if noise_key is None else {**dr, "key": noise_key}
         d = task.distance(ee, goal, jnp)
         collision = self._collision(data, joints) if cfg.obstacle else None
-        metrics = self._metrics(d, jnp.float32(1), collision)
+        metrics = self._metrics(d, jnp.float32(1), collision, jnp.float32(0))
         obs = self._observe(seen_ee, seen_joints, goal)
         return State(data, obs, jnp.float32(0), jnp.float32(0), metrics, info)
 
@@ -334,14 +336,19 @@ class ReachEnv:
             goal, info["goal_velocity"] = self._move_goal(goal, state.info["goal_velocity"])
         ee = self._chain.end_effector(joints)
         d = task.distance(ee, goal, jnp)
-        reward = task.reward(cfg, ee, goal, action, state.metrics["distance"], jnp)
+        penalty = jnp.float32(0)  # the reward's terms beyond the goal reward
         if cfg.orientation:
             alignment = jnp.dot(self._chain.approach_axis(joints), jnp.asarray(self._target_axis))
-            reward = reward - cfg.orientation_weight * (1.0 - alignment)
+            penalty = penalty + cfg.orientation_weight * (1.0 - alignment)
         collision = None
         if cfg.obstacle:
             collision = self._collision(data, joints)
-            reward = reward - cfg.collision_penalty * collision
+            penalty = penalty + cfg.collision_penalty * collision
+        if cfg.workspace_penalty:
+            penalty = penalty + cfg.workspace_penalty * move.overshoot
+        reward = task.reward(cfg, ee, goal, action, state.metrics["distance"], jnp)
+        if cfg.penalized:
+            reward = reward - penalty
         done = (d < widowx.EARLY_STOP_DISTANCE) if cfg.termination else jnp.bool_(False)
         seen_joints, seen_ee, noise_key = self._sense(joints, ee, dr)
         if dr is not None:
@@ -352,7 +359,7 @@ class ReachEnv:
             obs=self._observe(seen_ee, seen_joints, goal),
             reward=reward.astype(jnp.float32),
             done=done.astype(jnp.float32),
-            metrics=self._metrics(d, accepted.astype(jnp.float32), collision),
+            metrics=self._metrics(d, accepted.astype(jnp.float32), collision, penalty),
             info=info,
         )
 

@@ -132,6 +132,10 @@ class ReachConfig:
     obstacle_radius: float = option(0.025, positive())
     # subtracted from the reward on every step in contact
     collision_penalty: float = option(1.0, at_least(0))
+    # per metre the end effector of a refused move would have left the workspace box: a refused
+    # move leaves the state as it was whatever the action, so without it the critic's value is
+    # flat in the action there and gives a deterministic actor no way back inside
+    workspace_penalty: float = option(0.0, at_least(0))
 
     TOGETHER = (
         Together(
@@ -182,6 +186,12 @@ class ReachConfig:
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @property
+    def penalized(self) -> bool:
+        """Whether the reward has terms beyond the goal reward (``State.metrics['penalty']``,
+        which HER keeps beside its relabelled goal reward)."""
+        return self.orientation or self.obstacle or self.workspace_penalty > 0
 
     @property
     def randomized(self) -> bool:

@@ -217,6 +217,48 @@ def test_kinematic_trajectories_match_mjx(batched_env, backend):
     env.close()
 
 
+def test_workspace_penalty_charges_refused_moves_alike_in_mjx_and_gym(batched_env, backend):
+    """``workspace_penalty`` takes w × (how far the refused proposal's end effector lies outside
+    the box) from the reward, in MJX and on the CPU backend alike; the goal env's
+    ``compute_reward`` takes the step's ``info['penalty']`` off again (SB3's HER relabelling),
+    and an env without the option reports no penalty."""
+    import jax
+
+    w, options = 10.0, {"obs": "dict", "reward": "sparse", "sparse_threshold": 0.005}
+    _, reset, step = batched_env("WidowxReach-Fixed-v0", workspace_penalty=w, **options)
+    _, _, nominal_step = batched_env("WidowxReach-Fixed-v0", **options)
+    actions = action_sequence(3)
+    state = reset(jax.random.split(jax.random.PRNGKey(0), 1))
+    assert "penalty" not in nominal_step(state, actions[:1]).metrics
+    mjx_penalty, mjx_reward, expected = [], [], []
+    for action in actions:
+        before = np.asarray(state.info["target"])[0]
+        state = step(state, action[None])
+        mjx_penalty.append(float(state.metrics["penalty"][0]))
+        mjx_reward.append(float(state.reward[0]))
+        move = task.apply_action(before, action, end_effector, np)
+        expected.append(w * move.overshoot)
+    mjx_penalty = np.asarray(mjx_penalty)
+    np.testing.assert_allclose(mjx_penalty, expected, atol=1e-4)
+    assert (mjx_penalty > 0).sum() >= 5  # the stretch pushing into the wall is charged
+    env = make_env("WidowxReach-Fixed-v0", backend=backend, workspace_penalty=w, **options)
+    env.reset(seed=0)
+    achieved, desired, rewards, infos = [], [], [], []
+    for action in actions:
+        obs, reward, *_, info = env.step(action)
+        achieved.append(obs["achieved_goal"])
+        desired.append(obs["desired_goal"])
+        rewards.append(reward)
+        infos.append(info)
+    penalty = np.array([i["penalty"] for i in infos])
+    np.testing.assert_allclose(penalty, mjx_penalty, atol=1e-4)
+    np.testing.assert_allclose(rewards, mjx_reward, atol=1e-4)
+    np.testing.assert_allclose(np.array(rewards), -1.0 - penalty, atol=1e-6)  # never within 5 mm
+    relabelled = env.compute_reward(np.array(achieved), np.array(achieved), np.array(infos))
+    np.testing.assert_allclose(relabelled, -penalty, atol=1e-6)  # goal reached, penalty kept
+    env.close()
+
+
 def test_position_step_tracked_within_100ms(backend):
     """From rest, a full-size step of every joint target is tracked to 1 mm of end-effector
     position by the end of one 100 ms control step."""

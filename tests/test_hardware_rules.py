@@ -43,6 +43,13 @@ def test_apply_action_numpy_and_jax_agree():
         refused = ~np_move.accepted
         np.testing.assert_array_equal(np_move.target[refused], targets[refused])
         np.testing.assert_array_equal(np_move.target[~refused], np_move.proposal[~refused])
+        # overshoot: the distance from the proposal's end effector to the box, 0 inside it
+        nearest = np.maximum(np.minimum(ee, WS_HIGH), WS_LOW)
+        np.testing.assert_allclose(
+            np_move.overshoot, np.linalg.norm(ee - nearest, axis=-1), atol=1e-7
+        )
+        assert np.all(np_move.overshoot[~refused] == 0) and np.all(np_move.overshoot[refused] > 0)
+        np.testing.assert_allclose(jax_move.overshoot, np_move.overshoot, atol=1e-6)
 
 
 def test_in_box_numpy_and_jax_agree():

@@ -190,6 +190,31 @@ def test_her_refuses_a_flat_observation(envs):
         trainer_class("sac_her")(envs["goal"], trainer_class("sac_her").Config(num_envs=4))
 
 
+def test_her_stores_the_envs_penalty_with_each_transition():
+    """With ``workspace_penalty`` the buffer holds each step's penalty (what HER keeps beside
+    the relabelled goal reward): stored reward = the goals' reward − penalty, and moves pushed
+    into the workspace walls are charged. Without it nothing extra is stored."""
+    cls = trainer_class("td3_her")
+    cfg = cls.Config(num_envs=8, collect_steps=60, buffer_size=600, hidden=(16, 16))
+    nominal = cls(make_env(ENV2, {"obs": "dict"}), cfg)
+    assert "penalty" not in jax.jit(nominal.init)(jax.random.PRNGKey(0), cfg.hyper()).buffer.data
+    env = make_env(ENV2, {"obs": "dict", "workspace_penalty": 10.0})
+    trainer = cls(env, cfg)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0), cfg.hyper())
+    state, _ = jax.jit(trainer._collect)(state, cfg.hyper())
+    data = jax.device_get(state.buffer.data)
+    goal_reward = env.compute_reward(data["next_obs"]["achieved_goal"], data["obs"]["desired_goal"])
+    np.testing.assert_allclose(data["reward"], np.asarray(goal_reward) - data["penalty"], atol=1e-6)
+    assert (data["penalty"] >= 0).all()
+    step = jax.jit(jax.vmap(trainer.env.step))
+    shoulder_forward = jnp.tile(jnp.asarray([0.0, 1, 0, 0, 0, 0]), (4, 1))
+    env_state = jax.vmap(trainer.env.reset)(jax.random.split(jax.random.PRNGKey(1), 4))
+    for _ in range(40):  # into the workspace wall
+        before, env_state = env_state, step(env_state, shoulder_forward)
+    charged = trainer._transition(before, shoulder_forward, env_state)["penalty"]
+    assert (np.asarray(charged) > 0).all()
+
+
 @pytest.mark.parametrize("goal_stats", [False, True])
 def test_her_goal_stats_count_the_hindsight_goals(goal_stats):
     """On the fixed goal the env's desired goal has no spread. Alone (the default) its statistics

@@ -173,3 +173,25 @@ def test_relabel_probability_follows_k(stream):
     assert float(batch["relabelled"].mean()) == pytest.approx(0.8, abs=0.02)
     kept = np.asarray(batch["relabelled"]) == 0
     assert (np.asarray(batch["obs"]["desired_goal"])[kept] == -1.0).all()
+
+
+def test_her_keeps_the_stored_penalty_beside_the_relabelled_goal_reward():
+    """A transition's ``penalty`` (the env's reward terms beyond the goals, e.g. the workspace
+    penalty of a refused move) is subtracted from the recomputed goal reward, so relabelling
+    keeps it: the step's penalty is tagged with its time."""
+    steps = [{**s, "penalty": s["obs"]["achieved_goal"][:, 1] * 0.01} for s in tagged_stream(1)]
+    batch = jax.jit(
+        lambda b, k: her.sample(
+            b,
+            k,
+            2000,
+            strategy="future",
+            prob=0.5,
+            max_len=MAX_LEN,
+            compute_reward=zero_reward,
+            stop_distance=None,
+        )
+    )(fill(steps), jax.random.PRNGKey(5))
+    time = np.asarray(batch["next_obs"]["achieved_goal"])[:, 1]
+    np.testing.assert_allclose(batch["reward"], -0.01 * time, rtol=1e-6)
+    assert 0.4 < float(batch["relabelled"].mean()) < 0.6 and time.max() > 0

@@ -2,7 +2,8 @@
 
 A sampled transition keeps its goal with probability ``1 / (k + 1)``; otherwise its desired goal
 (in ``obs`` and ``next_obs``) becomes an achieved goal of the *same* episode, picked by the
-strategy, and its reward is recomputed with the env's own batched ``compute_reward``:
+strategy, and its reward is recomputed with the env's own batched ``compute_reward`` (less the
+transition's stored ``penalty``, the env's reward terms beyond the goals, where it has any):
 
 * ``future``: the achieved goal after a uniform step in ``[t, episode end]`` (at or after ``t``);
 * ``final``: the achieved goal after the episode's last step held so far;
@@ -55,7 +56,8 @@ def sample(
     """A batch of transitions with HER goals; ``stop_distance`` is the early-stop radius, if any.
 
     Stored transitions hold dict ``obs``/``next_obs`` with ``achieved_goal``/``desired_goal``,
-    ``reward`` and ``termination``.
+    ``reward`` and ``termination`` (and ``penalty``, if the env's reward has terms beyond the
+    goals).
     """
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown HER strategy {strategy!r}; choose one of {STRATEGIES}")
@@ -75,7 +77,9 @@ def sample(
         **tr,
         "obs": {**tr["obs"], "desired_goal": goal},
         "next_obs": {**tr["next_obs"], "desired_goal": goal},
-        "reward": compute_reward(achieved, goal).astype(tr["reward"].dtype),
+        "reward": (compute_reward(achieved, goal) - tr.get("penalty", 0.0)).astype(
+            tr["reward"].dtype
+        ),
         "termination": termination,
         "relabelled": relabel.astype(jnp.float32),
     }

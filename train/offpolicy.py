@@ -416,13 +416,16 @@ class OffPolicy:
     @staticmethod
     def _transition(env_state, action, next_state) -> dict:
         info = next_state.info
-        return {
+        transition = {
             "obs": env_state.obs,
             "action": action,
             "reward": next_state.reward,
             "next_obs": info["final_obs"],
             "termination": next_state.done * (1.0 - info["truncation"]),
         }
+        if "penalty" in next_state.metrics:  # HER relabels the goal reward and keeps this
+            transition["penalty"] = next_state.metrics["penalty"]
+        return transition
 
     def _collect(self, state: OffPolicyState, hyper):
         """``collect_steps`` batched env steps into the buffer; returns the state and stats."""
