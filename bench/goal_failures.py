@@ -7,6 +7,8 @@ Runs a policy file deterministically on the env it was trained on (the evaluatio
 50 mm and 5 mm. Then, for the 5 mm misses, the share of them in each state at the last step
 (``miss_causes``; one episode may count in several):
 
+* ``left``: the episode was within the radius at an earlier step and is not at the end (it
+  reached the goal and drifted or stepped out again);
 * ``closing``: the distance still fell by over 1 mm in the last 10 steps (out of time);
 * ``stalled``: no joint moved in the last 10 steps (every move rejected, or actions at zero);
 * ``joint_limit``: some arm joint sits at its target limit;
@@ -17,10 +19,12 @@ Runs a policy file deterministically on the env it was trained on (the evaluatio
 ``--action-noise 0.01 0.1`` also plays the same goals with Gaussian noise of each standard
 deviation added to the policy's actions (clipped to [-1, 1]): whether the misses are a
 deterministic policy repeating one move, which a little noise would break, or where the policy
-means to go.
+means to go. ``--hold joint_5 gripper`` plays them once more with those degrees of freedom's
+actions set to 0 (neither moves the end effector): whether the policy's use of them (a wrist
+turning through the episode changes the policy's input) costs it the goal.
 
     python bench/goal_failures.py runs/ppo_env2/seed_0/policy.npz --episodes 1000 \
-        --action-noise 0.01 0.03 0.1 --out docs/bench/goal_failures.json
+        --action-noise 0.01 0.03 0.1 --hold joint_5 gripper --out docs/bench/goal_failures.json
 """
 
 from __future__ import annotations
@@ -60,6 +64,7 @@ def miss_causes(distances, joints, goals, threshold: float = 0.005) -> dict:
     base = last[:, 0]
     off = np.abs((base - azimuth + np.pi) % (2 * np.pi) - np.pi) > BASE_OFF_RAD
     states = {
+        "left": np.any(distances[:, :-1] <= threshold, axis=1),
         "closing": distances[:, -1 - TAIL] - distances[:, -1] > CLOSING_M,
         "stalled": np.all(np.abs(last - before) < MOVING_RAD, axis=1),
         "joint_limit": np.any((last <= LOW + LIMIT_RAD) | (last >= HIGH - LIMIT_RAD), axis=1),
@@ -112,6 +117,27 @@ def failures(path: str, n: int) -> tuple[list[dict], dict]:
     return rows, miss_causes(distances, joints, goals)
 
 
+def held_success(path: str, n: int, held) -> dict:
+    """SR@50 and SR@5 of the policy on the same goals, deterministic, with the actions of the
+    degrees of freedom ``held`` (names of ``widowx.ACTUATED``) set to 0."""
+    unknown = sorted(set(held) - set(widowx.ACTUATED))
+    if unknown:
+        raise SystemExit(f"--hold: unknown {unknown}; choose from {widowx.ACTUATED}")
+    env, params, act = _policy_env(path)
+    still = jnp.asarray([name in held for name in widowx.ACTUATED])
+
+    def holding(params, obs):
+        return jnp.where(still, 0.0, act(params, obs))
+
+    run = jax.jit(episodes.rollout_fn(env, holding, n))
+    final = np.asarray(run(params, jax.random.PRNGKey(episodes.EVAL_SEED))[0])[:, -1]
+    return {
+        "held": list(held),
+        "success_50mm": float(np.mean(final <= 0.05)),
+        "success_5mm": float(np.mean(final <= 0.005)),
+    }
+
+
 def noisy_success(path: str, n: int, sigmas) -> list[dict]:
     """Mean final distance, SR@50 and SR@5 of the policy on the same goals with N(0, σ²)
     added to its actions."""
@@ -144,6 +170,7 @@ def main() -> None:
     parser.add_argument("policies", nargs="+", help="policy.npz files of random-goal runs")
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--action-noise", type=float, nargs="*", default=[], metavar="SIGMA")
+    parser.add_argument("--hold", nargs="*", default=[], metavar="DOF", help="e.g. joint_5 gripper")
     parser.add_argument("--out", type=Path, help="also write every policy's rows and causes here")
     args = parser.parse_args()
     record = {"episodes": args.episodes, "jax": jax.__version__, "policies": {}}
@@ -153,12 +180,20 @@ def main() -> None:
         if args.action_noise:
             noise = noisy_success(path, args.episodes, [0.0, *args.action_noise])
             record["policies"][path]["action_noise"] = noise
+        if args.hold:
+            record["policies"][path]["held"] = held_success(path, args.episodes, args.hold)
         print(f"{path}\n| band | goals | miss 50 mm | miss 5 mm |\n|---|---:|---:|---:|")
         for row in rows:
             cells = (row["band"], row["goals"], f"{row['miss_50mm']:.2f}", f"{row['miss_5mm']:.2f}")
             print("| " + " | ".join(map(str, cells)) + " |")
         shares = ", ".join(f"{k} {v:.2f}" for k, v in causes.items() if k != "missed")
         print(f"{causes['missed']} episodes miss 5 mm; at their end: {shares}")
+        if "held" in record["policies"][path]:
+            held = record["policies"][path]["held"]
+            print(
+                f"{', '.join(held['held'])} held: SR@50 {held['success_50mm']:.3f}, "
+                f"SR@5 {held['success_5mm']:.3f}"
+            )
         for row in record["policies"][path].get("action_noise", []):
             print(
                 f"action noise σ {row['sigma']:g}: SR@50 {row['success_50mm']:.3f}, "
