@@ -61,6 +61,22 @@ def stream():
     return steps, fill(steps)
 
 
+def her_batch(buf, key, n, *, strategy="future", prob=1.0, reward=None, stop=None):
+    """``n`` transitions drawn by ``her.sample`` (jitted) at this module's episode length."""
+    return jax.jit(
+        lambda b, k: her.sample(
+            b,
+            k,
+            n,
+            strategy=strategy,
+            prob=prob,
+            max_len=MAX_LEN,
+            compute_reward=reward or zero_reward,
+            stop_distance=stop,
+        )
+    )(buf, key)
+
+
 def test_ring_wraps_around_keeping_the_newest_rows(stream):
     steps, buf = stream
     assert int(buf.count) == STEPS and int(buf.size) == ROWS and int(buf.oldest) == STEPS - ROWS
@@ -106,19 +122,8 @@ def test_her_goals_come_from_the_same_episode(stream, strategy):
     def reward(achieved, desired):
         return -jnp.sum((achieved - desired) ** 2, -1)
 
-    sample = jax.jit(
-        lambda b, k: her.sample(
-            b,
-            k,
-            4000,
-            strategy=strategy,
-            prob=1.0,
-            max_len=MAX_LEN,
-            compute_reward=reward,
-            stop_distance=0.5,
-        )
-    )
-    batch = jax.device_get(sample(buf, jax.random.PRNGKey(2)))
+    batch = her_batch(buf, jax.random.PRNGKey(2), 4000, strategy=strategy, reward=reward, stop=0.5)
+    batch = jax.device_get(batch)
     tag, goal = batch["next_obs"]["achieved_goal"], batch["obs"]["desired_goal"]
     np.testing.assert_array_equal(goal, batch["next_obs"]["desired_goal"])
     assert (goal[:, 0] == tag[:, 0]).all() and (goal[:, 2] == tag[:, 2]).all()  # same episode
@@ -134,18 +139,7 @@ def test_her_goals_come_from_the_same_episode(stream, strategy):
 def test_her_final_goal_is_the_last_step_held(stream):
     steps, buf = stream
     done = np.stack([s["done"] for s in steps])
-    batch = jax.jit(
-        lambda b, k: her.sample(
-            b,
-            k,
-            500,
-            strategy="final",
-            prob=1.0,
-            max_len=MAX_LEN,
-            compute_reward=zero_reward,
-            stop_distance=None,
-        )
-    )(buf, jax.random.PRNGKey(3))
+    batch = her_batch(buf, jax.random.PRNGKey(3), 500, strategy="final")
     tag, goal = (
         np.asarray(batch["next_obs"]["achieved_goal"]),
         np.asarray(batch["obs"]["desired_goal"]),
@@ -157,18 +151,7 @@ def test_her_final_goal_is_the_last_step_held(stream):
 
 def test_relabel_probability_follows_k(stream):
     _, buf = stream
-    batch = jax.jit(
-        lambda b, k: her.sample(
-            b,
-            k,
-            20000,
-            strategy="future",
-            prob=her.relabel_prob(4),
-            max_len=MAX_LEN,
-            compute_reward=zero_reward,
-            stop_distance=None,
-        )
-    )(buf, jax.random.PRNGKey(4))
+    batch = her_batch(buf, jax.random.PRNGKey(4), 20000, prob=her.relabel_prob(4))
     assert her.relabel_prob(4) == pytest.approx(0.8)
     assert float(batch["relabelled"].mean()) == pytest.approx(0.8, abs=0.02)
     kept = np.asarray(batch["relabelled"]) == 0
@@ -180,18 +163,7 @@ def test_her_keeps_the_stored_penalty_beside_the_relabelled_goal_reward():
     penalty of a refused move) is subtracted from the recomputed goal reward, so relabelling
     keeps it: the step's penalty is tagged with its time."""
     steps = [{**s, "penalty": s["obs"]["achieved_goal"][:, 1] * 0.01} for s in tagged_stream(1)]
-    batch = jax.jit(
-        lambda b, k: her.sample(
-            b,
-            k,
-            2000,
-            strategy="future",
-            prob=0.5,
-            max_len=MAX_LEN,
-            compute_reward=zero_reward,
-            stop_distance=None,
-        )
-    )(fill(steps), jax.random.PRNGKey(5))
+    batch = her_batch(fill(steps), jax.random.PRNGKey(5), 2000, prob=0.5)
     time = np.asarray(batch["next_obs"]["achieved_goal"])[:, 1]
     np.testing.assert_allclose(batch["reward"], -0.01 * time, rtol=1e-6)
     assert 0.4 < float(batch["relabelled"].mean()) < 0.6 and time.max() > 0
