@@ -66,7 +66,9 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
     "td3_her": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"total_steps": 300_000},
+        # 300k -> 900k: SR@5 0.637 / 0.768 / 0.641 -> 0.814 / 0.893 / 0.806 (seeds 0-2, 1,000
+        # episodes; docs/bench/td3her_env2_cpu_arms/); one seed 324 s on the 2-core CPU
+        ENV2: {"total_steps": 900_000},
     },
 }
 """Per algorithm, the ``default`` and per-env overrides of its bundled settings on the CPU
