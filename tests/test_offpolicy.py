@@ -193,12 +193,14 @@ def test_her_refuses_a_flat_observation(envs):
 def test_her_stores_the_envs_penalty_with_each_transition():
     """With ``workspace_penalty`` the buffer holds each step's penalty (what HER keeps beside
     the relabelled goal reward): stored reward = the goals' reward − penalty, and moves pushed
-    into the workspace walls are charged. Without it nothing extra is stored."""
+    into the workspace walls are charged. Without it, or without HER, nothing extra is stored."""
     cls = trainer_class("td3_her")
     cfg = cls.Config(num_envs=8, collect_steps=60, buffer_size=600, hidden=(16, 16))
     nominal = cls(make_env(ENV2, {"obs": "dict"}), cfg)
     assert "penalty" not in jax.jit(nominal.init)(jax.random.PRNGKey(0), cfg.hyper()).buffer.data
     env = make_env(ENV2, {"obs": "dict", "workspace_penalty": 10.0})
+    plain = trainer_class("td3")(make_env(ENV2, {"workspace_penalty": 10.0}), cfg)
+    assert "penalty" not in jax.jit(plain.init)(jax.random.PRNGKey(0), cfg.hyper()).buffer.data
     trainer = cls(env, cfg)
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0), cfg.hyper())
     state, _ = jax.jit(trainer._collect)(state, cfg.hyper())

@@ -413,8 +413,7 @@ class OffPolicy:
 
     # --- collection --------------------------------------------------------------------------
 
-    @staticmethod
-    def _transition(env_state, action, next_state) -> dict:
+    def _transition(self, env_state, action, next_state) -> dict:
         info = next_state.info
         transition = {
             "obs": env_state.obs,
@@ -423,7 +422,7 @@ class OffPolicy:
             "next_obs": info["final_obs"],
             "termination": next_state.done * (1.0 - info["truncation"]),
         }
-        if "penalty" in next_state.metrics:  # HER relabels the goal reward and keeps this
+        if self.use_her and "penalty" in next_state.metrics:  # kept beside relabelled rewards
             transition["penalty"] = next_state.metrics["penalty"]
         return transition
 
