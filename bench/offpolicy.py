@@ -6,7 +6,8 @@ Three parts, one run, one JSON (and a Markdown table) under ``--out``:
    settings (steady state, compile timed apart);
 2. time to success: ``sac_her`` and ``td3_her`` on Env2 (dict obs, kinematic), deterministic
    evaluation (100 episodes) after every chunk; the training wall time (evaluation excluded)
-   at which SR@20mm >= 0.95 and SR@5mm >= 0.8 first hold, up to ``--time-limit`` s each;
+   at which SR@20mm >= 0.95 and SR@5mm >= 0.95 first hold (``TARGETS``), up to
+   ``--time-limit`` s each;
 3. Brax SAC (``brax.training.agents.sac.train``) on the same env through
    ``mjx_reach.wrappers.brax_env`` with our SAC's settings (envs, batch, UTD, network, gamma,
    reward scale, buffer), its env-steps/s measured between progress callbacks.
@@ -29,7 +30,8 @@ import jax.numpy as jnp
 
 ENV = "WidowxReach-Random-v0"
 ALGOS = ("sac", "td3", "ddpg", "sac_her", "td3_her")
-TARGETS = {"success_20mm": 0.95, "success_5mm": 0.8}
+TARGETS = {"success_20mm": 0.95, "success_5mm": 0.95}
+"""Issue 32's Env2 targets (issue 6 stopped at SR@5 0.8: docs/bench/offpolicy_h100.json)."""
 CURVE_KEYS = ("success_50mm", "success_20mm", "success_5mm")
 CPU = {"platform": "cpu", "iterations_per_chunk": 125}
 """``--cpu``: the CPU profile (``train.platform.CPU_PROFILE``), 2,000 env steps a chunk."""
@@ -257,11 +259,12 @@ def markdown(results: dict) -> str:
         b = results["brax_sac"]
         rate = f"{b['env_steps_per_s']:,.0f}"
         lines.append(f"| brax sac | {b['num_envs']} | {b['utd']:g} | {rate} | | |")
-    lines += ["", "| algo | SR@20 >= 0.95 (s) | SR@5 >= 0.8 (s) | both (s) |", "|---|---|---|---|"]
+    heads = [f"SR@{k.split('_')[1].removesuffix('mm')} >= {v:g} (s)" for k, v in TARGETS.items()]
+    lines += ["", f"| algo | {' | '.join(heads)} | both (s) | compile s |", "|---|---|---|---|---|"]
     for r in results["time_to_success"]:
         cells = [f"{r['reached'][k]['wall_s']:.1f}" if k in r["reached"] else "—" for k in TARGETS]
         both = "—" if r["wall_s_to_targets"] is None else f"{r['wall_s_to_targets']:.1f}"
-        lines.append(f"| {r['algo']} | {' | '.join(cells)} | {both} |")
+        lines.append(f"| {r['algo']} | {' | '.join(cells)} | {both} | {r['compile_s']:.1f} |")
     if results.get("vs_sb3"):
         lines += [
             "",
