@@ -41,6 +41,7 @@ from mjx_reach.episodes import jax_policy
 from mjx_reach.extras import missing
 from mjx_reach.invocation import LATEST, command
 from mjx_reach.registry import env_config
+from mjx_reach.task import ReachConfig
 
 BACKENDS = ("mjx", "mujoco", "pybullet")
 
@@ -150,12 +151,18 @@ def policy_run(path, env: str | None = None) -> Run:
     return Run(path.stem, path.parent, [load_policy(path, env=env)])
 
 
+ENV_DEFAULTS = json.loads(json.dumps(ReachConfig().to_dict()))
+"""Every env option at its default, as a policy file stores it (lists for tuples)."""
+
+
 def _signature(policy: Policy) -> tuple:
-    """What must agree for seeds to share one compiled forward pass."""
+    """What must agree for seeds to share one compiled forward pass. An env option a file
+    predates counts at its default: the env it trained on behaved so."""
     meta = policy.meta
     shapes = tuple(k.shape for k, _ in policy.layers)
-    env = {k: v for k, v in meta["env"].items() if k != "name"}
-    return meta["activation"], meta["squash"], json.dumps(meta["obs_norm"]), shapes, str(env)
+    env = {k: v for k, v in {**ENV_DEFAULTS, **meta["env"]}.items() if k != "name"}
+    norm = json.dumps(meta["obs_norm"])
+    return meta["activation"], meta["squash"], norm, shapes, json.dumps(env, sort_keys=True)
 
 
 def stacked_policies(name: str, policies: list[Policy]):

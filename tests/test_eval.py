@@ -385,6 +385,29 @@ def test_partial_run_reports_what_it_has(study, tmp_path):
     assert "seed(s) [1] have no policy file" in paths[0].read_text()
 
 
+def _rewrite_env(path, **change):
+    """Re-save a policy file with its env settings changed (``None`` drops the option)."""
+    p = load_policy(path)
+    env = {k: v for k, v in {**p.meta["env"], **change}.items() if v is not None}
+    meta = {k: v for k, v in p.meta.items() if k not in ("format", "format_version")}
+    save_policy(path, p.layers, p.obs_mean, p.obs_var, {**meta, "env": env})
+
+
+def test_a_seed_from_before_an_env_option_evaluates_with_the_rest(study, tmp_path):
+    """A seed file written before an option existed (no ``workspace_penalty``: the env had
+    none) evaluates with seeds that store it at its default; another value is refused."""
+    runs, _ = study
+    run_dir = tmp_path / "older"
+    shutil.copytree(runs / "ppo_env1", run_dir, ignore=shutil.ignore_patterns("eval"))
+    _rewrite_env(run_dir / "seed_0" / "policy.npz", workspace_penalty=None)
+    assert "workspace_penalty" not in load_policy(run_dir / "seed_0" / "policy.npz").meta["env"]
+    result = evaluate_run(load_run(run_dir), "mjx", episodes=4)
+    assert len(result.per_seed) == 2
+    _rewrite_env(run_dir / "seed_1" / "policy.npz", workspace_penalty=5.0)
+    with pytest.raises(EvalError, match="differ in architecture or env settings"):
+        evaluate_run(load_run(run_dir), "mjx", episodes=4)
+
+
 def test_policy_for_another_env_and_unknown_backend(study, tmp_path):
     runs, _ = study
     mixed = tmp_path / "mixed"
