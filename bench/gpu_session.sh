@@ -7,8 +7,9 @@
 #       bash bench/gpu_session.sh", carry=[".whl"])
 #
 # Environment: STUDY_S (seconds after which the study starts no new phase, default 300),
-# STUDY_ARGS (more `mjx-reach study` flags, e.g. "--algos ppo sac_her"; the families default
-# to `--families study`, the study's own cells, unless STUDY_ARGS names others), RESULTS (the
+# STUDY_ARGS (more `mjx-reach study` flags, e.g. "--algos ppo sac_her" or "--jobs 3"; the
+# families default to `--families study`, the study's own cells, unless STUDY_ARGS names
+# others), RESULTS (the
 # study's --out, default runs/study/results; docs/results adds to the committed cells, and the
 # changed files come back in results.tar.gz), SB3_ARGS (if set, a second `mjx-reach study
 # --families sb3` process with these flags runs beside the first on the machine's CPU cores,

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import shutil
 from pathlib import Path
 
@@ -201,6 +202,7 @@ def test_a_diverged_seed_is_counted_and_named_on_the_page(tiny, tmp_path):
         (["--algos", "ppo2"], ["unknown study algorithm 'ppo2'", "td3_her"]),
         (["--seeds", "0"], ["--seeds must be ≥ 1"]),
         (["--report-only", "--out", "{tmp}/none"], ["no results directory", "--out"]),
+        (["--jobs", "0"], ["--jobs must be ≥ 1"]),
     ],
 )
 def test_study_refuses_bad_input(tmp_path, capsys, args, words):
@@ -209,6 +211,45 @@ def test_study_refuses_bad_input(tmp_path, capsys, args, words):
     err = capsys.readouterr().err
     assert code != 0 and all(w in err for w in words), err
     assert not (tmp_path / "out").exists() and not (tmp_path / "runs").exists()
+
+
+def test_jobs_runs_each_cell_in_its_own_process_as_it_runs_alone(tiny, tmp_path, capfd):
+    """``--jobs 2``: PPO on Env1 and Env2 in two cell processes at once, each pinned to its
+    share of the cores and its output relayed under its name; the parent writes the page;
+    the Env1 cell scores as the same cell run alone in this process (the ``tiny`` fixture)."""
+    tmp, _ = tiny
+    out = tmp_path / "results"
+    argv = ["study", "--tiny", "--algos", "ppo", "--families", "study", "--jobs", "2"]
+    assert cli.main([*argv, "--work", str(tmp_path / "runs"), "--out", str(out)]) == 0
+    printed = capfd.readouterr().out
+    assert "[ppo_env1] ppo_env1: tune" in printed and "[ppo_env2] ppo_env2: eval" in printed
+    for env in ("env1", "env2"):
+        command = json.loads((out / f"ppo_{env}" / "config.json").read_text())["command"]
+        assert command.startswith(f"mjx-reach study --algos ppo --envs {env} --families study")
+        assert command.endswith("--tiny --no-pages")
+        phase = json.loads((out / f"ppo_{env}" / "phases.jsonl").read_text().splitlines()[0])
+        cores = len(os.sched_getaffinity(0))
+        assert phase["device"] == f"cpu ({max(1, cores // 2)} core(s) of {os.cpu_count()})"
+    assert "1 of 18 cells" not in (tmp_path / "results.md").read_text()
+    assert "2 of 18 cells" in (tmp_path / "results.md").read_text()
+    alone = json.loads((tmp / "results" / "ppo_env1" / "eval.json").read_text())
+    jobs = json.loads((out / "ppo_env1" / "eval.json").read_text())
+    for seed in ("0", "1"):
+        got, want = jobs["stochastic"][seed]["return"], alone["stochastic"][seed]["return"]
+        assert got == pytest.approx(want, rel=1e-4)
+
+
+def test_jobs_reports_a_cell_whose_process_failed(tmp_path, capfd):
+    """A cell process that fails (SB3 rows with no tuned study cells) is named; the study
+    exits unfinished and the other cell still ran."""
+    argv = ["study", "--tiny", "--algos", "trpo", "--families", "sb3", "--jobs", "2"]
+    code = cli.main([*argv, "--work", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
+    captured = capfd.readouterr()
+    assert code == 1
+    for env in ("env1", "env2"):
+        assert f"[sb3/sb3_trpo_{env}] " in captured.out  # each ran, its error relayed
+        assert f"sb3/sb3_trpo_{env} failed (exit 1)" in captured.err
+    assert "failed cells: sb3/sb3_trpo_env1, sb3/sb3_trpo_env2" in captured.err
 
 
 def test_commit_takes_a_cell_that_ran_and_leaves_a_done_one(tiny, tmp_path, monkeypatch):

@@ -477,6 +477,18 @@ def add_study_parser(sub) -> None:
     p.add_argument(
         "--commit", action="store_true", help="git-commit each finished cell's outputs and page"
     )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="cells run at once, each in its own process on its share of the cores (default 1)",
+    )
+    p.add_argument(
+        "--no-pages",
+        dest="pages",
+        action="store_false",
+        help="write no page (the cell processes of --jobs: their parent writes it)",
+    )
 
 
 def cmd_study(args) -> int:
@@ -493,6 +505,8 @@ def cmd_study(args) -> int:
         tiny=args.tiny,
         commit=args.commit,
         family_names=args.families,
+        jobs=args.jobs,
+        pages=args.pages,
     )
     finished = study.run_study(request, report_only=args.report_only)
     return EXIT_OK if finished else EXIT_UNFINISHED

@@ -33,12 +33,14 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import functools
 import json
 import os
 import shlex
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -237,7 +239,8 @@ class Family:
       runs in ``<work>/<subdir>/<cell>``; ``""`` for the study's own), ``tunes`` (Optuna first,
       the best values then trained), ``full`` and ``tiny`` (its ``Scale`` at full size and
       with ``--tiny``);
-    * ``cells(algo_names, env_names)``: its cells for ``--algos``/``--envs``;
+    * ``cells(algo_names, env_names)``: its cells for ``--algos``/``--envs``, and
+      ``selector(cell)``: the names that pick one cell alone;
     * ``resolve(cell, tuned, run_values, sizes)``: the ``(run, algo_cfg)`` a cell trains
       (``run_values``: seeds, steps, run name and directory, evaluation and checkpoints);
     * ``settings(cell, run)``: what ``config.json`` records of where the settings came from;
@@ -257,6 +260,10 @@ class Family:
 
     def cells(self, algo_names=None, env_names=None) -> list[Cell]:
         return all_cells(algo_names, env_names)
+
+    def selector(self, cell: Cell) -> tuple[str, str]:
+        """The ``--algos`` and ``--envs`` names that pick ``cell`` alone (``--jobs``)."""
+        return cell.algo, cell.env_short
 
     def resolve(self, cell: Cell, tuned: dict, run_values: dict, sizes: dict | None = None):
         raise NotImplementedError
@@ -831,6 +838,8 @@ class StudyRequest:
     tiny: bool = False
     commit: bool = False
     family_names: Sequence[str] | None = None
+    jobs: int = 1
+    pages: bool = True
 
     def command(self) -> str:
         """The ``mjx-reach study`` command line of this request (the page records it)."""
@@ -846,8 +855,27 @@ class StudyRequest:
                 parts += [f"--{flag.replace('_', '-')}", str(value)]
         if self.work != WORK:
             parts += ["--work", str(self.work)]
-        parts += [f"--{flag}" for flag, on in (("tiny", self.tiny), ("commit", self.commit)) if on]
+        if self.jobs != 1:
+            parts += ["--jobs", str(self.jobs)]
+        flags = (("tiny", self.tiny), ("commit", self.commit), ("no-pages", not self.pages))
+        parts += [f"--{flag}" for flag, on in flags if on]
         return shlex.join(parts)
+
+    def one_cell(self, family: Family, cell: Cell, time_limit: float | None) -> StudyRequest:
+        """The request a ``--jobs`` worker process runs: ``cell`` of ``family`` alone, with
+        the same sizes and paths, no page and no commit (the parent writes and commits those
+        one cell at a time, so no two processes write the page or the index at once)."""
+        algo, env = family.selector(cell)
+        return dataclasses.replace(
+            self,
+            algo_names=(algo,),
+            env_names=(env,),
+            family_names=(family.name,),
+            time_limit=time_limit,
+            commit=False,
+            jobs=1,
+            pages=False,
+        )
 
     def scales(self) -> list[tuple[Family, Scale, bool]]:
         """Each family asked for, its scale and whether that is the family's full one."""
@@ -869,13 +897,113 @@ def write_pages(results: Path, page: Path) -> list[Path]:
     return written
 
 
-def run_study(request: StudyRequest, report_only: bool = False) -> bool:
-    """``mjx-reach study``: run the cells of ``request`` not done yet, family by family, and
-    write the page beside the results; with ``report_only`` only the page. True when every
-    cell ran; False when one failed (a bad setting, or training diverged: its last finite
-    checkpoint kept) or the time limit stopped the study (rerun it to resume)."""
+def _cell_finished(study: Study, results: Path, page: Path, pages: bool, cell, done_before):
+    """After a cell's phases: the page (unless ``pages`` is off) and, with ``--commit``, a
+    commit of a cell that ran now."""
+    written = write_pages(results, page) if pages else []
+    if study.commit and not done_before and (study.out / cell.name / "eval.json").is_file():
+        commit_cell(study, cell, written)
+
+
+def _label(study: Study, cell: Cell) -> str:
+    return f"{study.family.subdir}/{cell.name}" if study.family.subdir else cell.name
+
+
+def _cells_here(study: Study, cells, failed: list, finished) -> bool:
+    """Run ``cells`` one after another in this process; True once the time limit stops them.
+    A failed cell is added to ``failed`` and the others go on."""
     from train.runner import NotFinite
 
+    for cell in cells:
+        done_before = (study.out / cell.name / "eval.json").is_file()
+        try:
+            if not study.family.run(study, cell):
+                print(
+                    f"time limit: stopping before {_label(study, cell)}; rerun to resume",
+                    flush=True,
+                )
+                return True
+        except (ConfigError, RuntimeError, ValueError, NotFinite) as exc:  # the others go on
+            failed.append(_label(study, cell))
+            print(f"{_label(study, cell)} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+            continue
+        finished(cell, done_before)
+    return False
+
+
+def core_shares(jobs: int) -> list[set[int]]:
+    """One share of this process's cores per job (disjoint while there are enough; jobs
+    beyond the core count share), so parallel cells do not contend for the same cores and
+    each cell's phases record the cores it had. Empty sets (no pinning) without Linux's
+    affinity mask and ``taskset``."""
+    if not hasattr(os, "sched_getaffinity") or shutil.which("taskset") is None:
+        return [set() for _ in range(jobs)]
+    cores = sorted(os.sched_getaffinity(0))
+    per = max(1, len(cores) // jobs)
+    return [{cores[(i * per + k) % len(cores)] for k in range(per)} for i in range(jobs)]
+
+
+def _relay(proc: subprocess.Popen, label: str) -> None:
+    for line in proc.stdout:
+        print(f"[{label}] {line}", end="", flush=True)
+
+
+def _cells_in_processes(request: StudyRequest, study: Study, cells, failed: list, finished):
+    """Run ``cells`` ``request.jobs`` at a time, each in its own ``mjx-reach study`` process
+    (``StudyRequest.one_cell``) pinned to its share of the cores, its output relayed with the
+    cell's name in front; this process writes the page and commits after each one ends. True
+    once the time limit stops the study (the running cells finish their phases first)."""
+    pending = [c for c in cells if not (study.out / c.name / "eval.json").is_file()]
+    shares, running, stopped = core_shares(request.jobs), {}, False
+    while pending or running:
+        while pending and len(running) < request.jobs and not stopped:
+            if not study.time_left():
+                label = _label(study, pending[0])
+                print(f"time limit: stopping before {label}; rerun to resume", flush=True)
+                stopped = True
+                break
+            cell = pending.pop(0)
+            left = (
+                None
+                if study.time_limit is None
+                else study.time_limit - (time.perf_counter() - study.t0)
+            )
+            argv = shlex.split(request.one_cell(study.family, cell, left).command())[1:]
+            slot = next(i for i in range(request.jobs) if i not in running)
+            pin = (
+                ["taskset", "-c", ",".join(map(str, sorted(shares[slot])))] if shares[slot] else []
+            )
+            proc = subprocess.Popen(  # taskset, not a fork-time hook: JAX threads are running
+                [*pin, sys.executable, "-m", "train.cli", *argv],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+            )
+            relay = threading.Thread(target=_relay, args=(proc, _label(study, cell)), daemon=True)
+            relay.start()
+            running[slot] = (proc, relay, cell)
+        for slot, (proc, relay, cell) in list(running.items()):
+            if proc.poll() is None:
+                continue
+            relay.join()
+            del running[slot]
+            if (study.out / cell.name / "eval.json").is_file():
+                finished(cell, False)
+            elif study.time_left():  # it stopped before its time was up: it failed
+                failed.append(_label(study, cell))
+                print(f"{_label(study, cell)} failed (exit {proc.returncode})", file=sys.stderr)
+            else:
+                stopped = True
+        time.sleep(0.5)
+    return stopped
+
+
+def run_study(request: StudyRequest, report_only: bool = False) -> bool:
+    """``mjx-reach study``: run the cells of ``request`` not done yet, family by family
+    (``request.jobs`` cells at a time), and write the page beside the results; with
+    ``report_only`` only the page. True when every cell ran; False when one failed (a bad
+    setting, or training diverged: its last finite checkpoint kept) or the time limit stopped
+    the study (rerun it to resume)."""
     r = request
     scales = r.scales()
     results = output_dir(r.out, all(full for _, _, full in scales), r.tiny)
@@ -886,6 +1014,8 @@ def run_study(request: StudyRequest, report_only: bool = False) -> bool:
         for path in write_pages(results, page):
             print(f"wrote {path}")
         return True
+    if r.jobs < 1:
+        raise ConfigError(f"--jobs must be ≥ 1 (cells run at once), not {r.jobs}")
     plan = [(f, scale, f.cells(r.algo_names, r.env_names)) for f, scale, _ in scales]
     if r.tiny:
         import jax
@@ -893,29 +1023,19 @@ def run_study(request: StudyRequest, report_only: bool = False) -> bool:
         jax.config.update("jax_platforms", "cpu")
     failed, stopped = [], False
     t0, code = time.perf_counter(), git_commit()
-    for family, scale, cells in plan:
+    for family, scale, cells in plan:  # family by family: sb3 rows read the study cells' tunes
         work, out = r.work / family.subdir, results / family.subdir
         study = Study(
             scale, work, out, r.command(), r.tiny, r.commit, r.time_limit, t0, code, family
         )
-        for cell in cells:
-            label = f"{family.subdir}/{cell.name}" if family.subdir else cell.name
-            done_before = (out / cell.name / "eval.json").is_file()
-            try:
-                if not family.run(study, cell):
-                    stopped = True
-                    print(f"time limit: stopping before {label}; rerun to resume", flush=True)
-                    break
-            except (ConfigError, RuntimeError, ValueError, NotFinite) as exc:  # the others go on
-                failed.append(label)
-                print(f"{label} failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-                continue
-            pages = write_pages(results, page)
-            if study.commit and not done_before and (out / cell.name / "eval.json").is_file():
-                commit_cell(study, cell, pages)
+        finished = functools.partial(_cell_finished, study, results, page, r.pages)
+        if r.jobs == 1:
+            stopped = _cells_here(study, cells, failed, finished)
+        else:
+            stopped = _cells_in_processes(r, study, cells, failed, finished)
         if stopped:
             break
-    if any(results.glob("*/eval.json")) or any(results.glob("*/*/eval.json")):
+    if r.pages and (any(results.glob("*/eval.json")) or any(results.glob("*/*/eval.json"))):
         write_pages(results, page)
         print(f"wrote {page} from {results}")
     if failed:

@@ -687,6 +687,9 @@ class SB3Family(Family):
         picked = {c.name for c in all_cells(algo_names, env_names)}
         return [c for c in CELLS if c.study.name in picked]
 
+    def selector(self, cell: SB3Cell) -> tuple[str, str]:
+        return cell.study.algo, cell.study.env_short
+
     def run(self, study: Study, cell: SB3Cell) -> bool:
         results = study.out.parent  # the study's results: its cells' tune.json
         return run_cell(
