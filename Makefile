@@ -76,6 +76,7 @@ robustness: $(STAMP)
 # the page docs/results.md; ARGS=--tiny is a smoke test under runs/study/ (docs/ needs --out).
 # Beside it the mjx family (bundled settings, docs/results/mjx/): ARGS="--families mjx";
 # the sb3 family (SB3 on the study cells, docs/results/sb3/): ARGS="--families sb3".
+# ARGS="--jobs 2" runs two cells at once, one process each on its own share of the cores.
 benchmark-study: $(STAMP)
 	$(VENV)/bin/mjx-reach study $(ARGS) $(INTERRUPTED_OK)
 
