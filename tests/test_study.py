@@ -228,8 +228,8 @@ def test_jobs_runs_each_cell_in_its_own_process_as_it_runs_alone(tiny, tmp_path,
         assert command.startswith(f"mjx-reach study --algos ppo --envs {env} --families study")
         assert command.endswith("--tiny --no-pages")
         phase = json.loads((out / f"ppo_{env}" / "phases.jsonl").read_text().splitlines()[0])
-        cores = len(os.sched_getaffinity(0))
-        assert phase["device"] == f"cpu ({max(1, cores // 2)} core(s) of {os.cpu_count()})"
+        share = len(study.core_shares(2)[0]) or len(os.sched_getaffinity(0))  # 0: no taskset
+        assert phase["device"] == f"cpu ({share} core(s) of {os.cpu_count()})"
     assert "1 of 18 cells" not in (tmp_path / "results.md").read_text()
     assert "2 of 18 cells" in (tmp_path / "results.md").read_text()
     alone = json.loads((tmp / "results" / "ppo_env1" / "eval.json").read_text())
@@ -239,9 +239,19 @@ def test_jobs_runs_each_cell_in_its_own_process_as_it_runs_alone(tiny, tmp_path,
         assert got == pytest.approx(want, rel=1e-4)
 
 
+def test_core_shares_are_disjoint_until_jobs_outnumber_cores(monkeypatch):
+    monkeypatch.setattr(study.shutil, "which", lambda name: "/usr/bin/" + name)
+    monkeypatch.setattr(study.os, "sched_getaffinity", lambda pid: {4, 5, 6, 7, 8}, raising=False)
+    assert study.core_shares(2) == [{4, 5}, {6, 7}]  # the odd core left out, none shared
+    assert study.core_shares(1) == [{4, 5, 6, 7, 8}]
+    assert study.core_shares(7) == [{4}, {5}, {6}, {7}, {8}, {4}, {5}]
+    monkeypatch.setattr(study.shutil, "which", lambda name: None)
+    assert study.core_shares(2) == [set(), set()]  # no taskset: no pinning
+
+
 def test_jobs_reports_a_cell_whose_process_failed(tmp_path, capfd):
     """A cell process that fails (SB3 rows with no tuned study cells) is named; the study
-    exits unfinished and the other cell still ran."""
+    exits unfinished and lists the failed cells in the cells' order, whichever ended first."""
     argv = ["study", "--tiny", "--algos", "trpo", "--families", "sb3", "--jobs", "2"]
     code = cli.main([*argv, "--work", str(tmp_path / "runs"), "--out", str(tmp_path / "out")])
     captured = capfd.readouterr()

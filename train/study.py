@@ -954,7 +954,7 @@ def _cells_in_processes(request: StudyRequest, study: Study, cells, failed: list
     cell's name in front; this process writes the page and commits after each one ends. True
     once the time limit stops the study (the running cells finish their phases first)."""
     pending = [c for c in cells if not (study.out / c.name / "eval.json").is_file()]
-    shares, running, stopped = core_shares(request.jobs), {}, False
+    shares, running, stopped, failed_here = core_shares(request.jobs), {}, False, set()
     while pending or running:
         while pending and len(running) < request.jobs and not stopped:
             if not study.time_left():
@@ -990,11 +990,12 @@ def _cells_in_processes(request: StudyRequest, study: Study, cells, failed: list
             if (study.out / cell.name / "eval.json").is_file():
                 finished(cell, False)
             elif study.time_left():  # it stopped before its time was up: it failed
-                failed.append(_label(study, cell))
+                failed_here.add(cell.name)
                 print(f"{_label(study, cell)} failed (exit {proc.returncode})", file=sys.stderr)
             else:
                 stopped = True
         time.sleep(0.5)
+    failed.extend(_label(study, c) for c in cells if c.name in failed_here)  # the cells' order
     return stopped
 
 
