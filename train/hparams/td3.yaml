@@ -34,8 +34,11 @@ WidowxReach-Fixed-v0:
   obs: goal
   total_steps: 2000000
 
+# Env2: the goal in the base's frame (goal_base, was goal), as PPO's and TRPO's: CPU profile,
+# 500k steps, seeds 0-2 over 1,000 episodes: SR@5 0.460 / 0.527 / 0.537 -> 0.712 / 0.726 / 0.720,
+# SR@20 0.786 / 0.805 / 0.806 -> 0.815 / 0.811 / 0.812 (docs/bench/offpolicy_goal_base/).
 WidowxReach-Random-v0:
-  obs: goal
+  obs: goal_base
   total_steps: 5000000
 
 # On a machine without a GPU (or with --platform cpu) train/platform.py's CPU_PROFILE
