@@ -71,10 +71,15 @@ processes beside two training runs on 2 cores); now that takes two late replies 
 tries."""
 PATIENT_TOML = TOML.replace("[control]", "shutdown_timeout = 8.0\n[control]")
 """A read-back that outlasts a 3 s babble by far, however late the fault comes."""
+DEAF_TOML = TOML.replace("[control]", "retries = 3\n[control]")
+"""For the faults nothing gets through (the port gone, a line that only babbles), whose outcome
+no retry changes: three retries, so that a reply the loaded machine's emulator sent late before
+the fault cannot end the run first (seen once in the full suite beside two training runs on
+2 cores: "port gone for good" ended as a comm fault, exit 1, torque read back off)."""
 FAULTS = {
     "link dropped, back after 0.3 s": (lambda emu: emu.drop(down_for=0.3), TOML),
-    "port gone for good": (lambda emu: emu.drop(down_for=math.inf), TOML),
-    "babbling line": (lambda emu: emu.babble(), TOML),
+    "port gone for good": (lambda emu: emu.drop(down_for=math.inf), DEAF_TOML),
+    "babbling line": (lambda emu: emu.babble(), DEAF_TOML),
     "babbling line for 3 s": (lambda emu: emu.babble(3.0), PATIENT_TOML),
     "replies of servo 2 0.5 s late": (lambda emu: emu.inject(2, "latency", delay=0.5), TOML),
     "servo 4 gone": (lambda emu: emu.inject(4, "missing"), TOML),

@@ -57,7 +57,7 @@ def test_every_fault_ends_with_what_the_bus_shows():
     assert back["exit"] == exits.FAULT and back["claim"] == "off" and back["torque_off"]
     for name in ("port gone for good", "babbling line"):  # nothing gets through: torque on
         r = results[name]
-        assert r["exit"] == exits.TORQUE_UNKNOWN and r["claim"] == "may be on", r
+        assert r["exit"] == exits.TORQUE_UNKNOWN and r["claim"] == "may be on", (r, r["stderr"])
         assert not r["torque_off"], r
     assert results["babbling line for 3 s"]["claim"] == "off"  # read back once it cleared
     lossy = results["one reply in 2 of servo 3 lost"]
