@@ -38,6 +38,7 @@ import json
 import os
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -399,8 +400,15 @@ class Study:
     def sizes(self) -> dict:
         return TINY_SIZES if self.tiny else {}
 
+    def seconds_left(self) -> float | None:
+        """Seconds until the time limit (None without one)."""
+        return (
+            None if self.time_limit is None else self.time_limit - (time.perf_counter() - self.t0)
+        )
+
     def time_left(self) -> bool:
-        return self.time_limit is None or time.perf_counter() - self.t0 < self.time_limit
+        left = self.seconds_left()
+        return left is None or left > 0
 
 
 def device() -> str:
@@ -948,6 +956,23 @@ def _relay(proc: subprocess.Popen, label: str) -> None:
         print(f"[{label}] {line}", end="", flush=True)
 
 
+def _start_cell(request: StudyRequest, study: Study, cell, cores: set[int]):
+    """A ``mjx-reach study`` process for ``cell`` alone (``StudyRequest.one_cell``) with the
+    time left, pinned to ``cores`` (taskset, not a fork-time hook: JAX threads are running),
+    and the thread that relays its output under the cell's name."""
+    argv = shlex.split(request.one_cell(study.family, cell, study.seconds_left()).command())[1:]
+    pin = ["taskset", "-c", ",".join(map(str, sorted(cores)))] if cores else []
+    proc = subprocess.Popen(
+        [*pin, sys.executable, "-m", "train.cli", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    relay = threading.Thread(target=_relay, args=(proc, _label(study, cell)), daemon=True)
+    relay.start()
+    return proc, relay
+
+
 def _cells_in_processes(request: StudyRequest, study: Study, cells, failed: list, finished):
     """Run ``cells`` ``request.jobs`` at a time, each in its own ``mjx-reach study`` process
     (``StudyRequest.one_cell``) pinned to its share of the cores, its output relayed with the
@@ -955,46 +980,39 @@ def _cells_in_processes(request: StudyRequest, study: Study, cells, failed: list
     once the time limit stops the study (the running cells finish their phases first)."""
     pending = [c for c in cells if not (study.out / c.name / "eval.json").is_file()]
     shares, running, stopped, failed_here = core_shares(request.jobs), {}, False, set()
-    while pending or running:
-        while pending and len(running) < request.jobs and not stopped:
-            if not study.time_left():
-                label = _label(study, pending[0])
-                print(f"time limit: stopping before {label}; rerun to resume", flush=True)
-                stopped = True
-                break
-            cell = pending.pop(0)
-            left = (
-                None
-                if study.time_limit is None
-                else study.time_limit - (time.perf_counter() - study.t0)
-            )
-            argv = shlex.split(request.one_cell(study.family, cell, left).command())[1:]
-            slot = next(i for i in range(request.jobs) if i not in running)
-            pin = (
-                ["taskset", "-c", ",".join(map(str, sorted(shares[slot])))] if shares[slot] else []
-            )
-            proc = subprocess.Popen(  # taskset, not a fork-time hook: JAX threads are running
-                [*pin, sys.executable, "-m", "train.cli", *argv],
-                stdout=subprocess.PIPE,
-                stderr=subprocess.STDOUT,
-                text=True,
-            )
-            relay = threading.Thread(target=_relay, args=(proc, _label(study, cell)), daemon=True)
-            relay.start()
-            running[slot] = (proc, relay, cell)
-        for slot, (proc, relay, cell) in list(running.items()):
+    try:
+        while pending or running:
+            while pending and len(running) < request.jobs and not stopped:
+                if not study.time_left():
+                    label = _label(study, pending[0])
+                    print(f"time limit: stopping before {label}; rerun to resume", flush=True)
+                    stopped = True
+                    break
+                cell = pending.pop(0)
+                slot = next(i for i in range(request.jobs) if i not in running)
+                proc, relay = _start_cell(request, study, cell, shares[slot])
+                running[slot] = (proc, relay, cell)
+            for slot, (proc, relay, cell) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                relay.join()
+                del running[slot]
+                if (study.out / cell.name / "eval.json").is_file():
+                    finished(cell, False)
+                elif study.time_left():  # it stopped before its time was up: it failed
+                    failed_here.add(cell.name)
+                    print(f"{_label(study, cell)} failed (exit {proc.returncode})", file=sys.stderr)
+                else:
+                    stopped = True
+            time.sleep(0.5)
+    finally:  # Ctrl-C or a kill of this process: each cell process stops as its own Ctrl-C
+        for proc, relay, cell in running.values():
             if proc.poll() is None:
-                continue
+                proc.send_signal(signal.SIGINT)
+            proc.wait()
             relay.join()
-            del running[slot]
-            if (study.out / cell.name / "eval.json").is_file():
+            if (study.out / cell.name / "eval.json").is_file():  # it finished meanwhile
                 finished(cell, False)
-            elif study.time_left():  # it stopped before its time was up: it failed
-                failed_here.add(cell.name)
-                print(f"{_label(study, cell)} failed (exit {proc.returncode})", file=sys.stderr)
-            else:
-                stopped = True
-        time.sleep(0.5)
     failed.extend(_label(study, c) for c in cells if c.name in failed_here)  # the cells' order
     return stopped
 
