@@ -143,3 +143,14 @@ def seed_stats(values) -> dict:
         "ci_low": low,
         "ci_high": high,
     }
+
+
+def covered_s(spans) -> float:
+    """Seconds covered by at least one of the ``(start, end)`` spans (their union's length):
+    work run side by side counts once, the gaps between sessions not at all."""
+    covered, reach = 0.0, float("-inf")
+    for start, end in sorted(spans):
+        if end > reach:
+            covered += end - max(start, reach)
+            reach = end
+    return covered

@@ -16,6 +16,7 @@ import csv
 import json
 import math
 from dataclasses import dataclass, replace
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ from eval.study import (
     ENV2,
     ENV_LABELS,
     RADII,
+    covered_s,
     paper_row,
     seed_stats,
     seeds_label,
@@ -405,6 +407,19 @@ def phase_table(cells: list[Cell]) -> tuple[str, float]:
                 body.append([c.name, phase, f"{r['seconds']:.0f}", r["device"], r["time"]])
     table = markdown_table(["Cell", "Phase", "Seconds", "Device", "Finished (UTC)"], body)
     return (table if body else "*No phase recorded.*\n"), total
+
+
+def elapsed_s(cells: list[Cell]) -> float:
+    """Seconds during which at least one phase of ``cells`` ran: the union of the phases'
+    intervals (the last record of each), so cells run side by side (``--jobs``) count once
+    and the pauses between interrupted sessions not at all."""
+    spans = []
+    for c in cells:
+        for r in {r["phase"]: r for r in c.phases}.values():
+            end = datetime.strptime(r["time"], "%Y-%m-%dT%H:%M:%SZ")
+            end = end.replace(tzinfo=UTC).timestamp()
+            spans.append((end - float(r["seconds"]), end))
+    return covered_s(spans)
 
 
 def steps_to(curves: dict, metric: str, level: float) -> float:
@@ -793,7 +808,9 @@ def study_report(results, out_md) -> Path:
         f"- Command(s): {', '.join(f'`{c}`' for c in commands) or '–'}\n",
         f"- Device(s) of the phases: {', '.join(devices) or '–'}\n",
         f"- Total wall time of the study protocol's phases, each on the device named: "
-        f"{total / 60:.1f} min\n\n",
+        f"{total / 60:.1f} min\n",
+        f"- Elapsed while at least one of them ran (cells side by side, `--jobs`, count "
+        f"once): {elapsed_s(cells) / 60:.1f} min\n\n",
     ]
     for i, env in enumerate(ENV_LABELS, start=1):
         lines += [f"## Table {i} — {ENV_LABELS[env]}\n\n", main_table(cells, env, mjx, sb3), "\n"]

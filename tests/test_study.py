@@ -341,6 +341,20 @@ def test_tuning_wall_time_is_the_union_of_the_trials_spans():
     assert study.trials_busy_s([]) == 0.0
 
 
+def test_elapsed_counts_cells_run_side_by_side_once_and_no_gap_between_sessions():
+    """Two cells in parallel (--jobs 2) for 100 s, then one resumed a day later for 30 s."""
+
+    def cell(name, *phases):
+        records = [{"phase": p, "seconds": s, "time": t, "device": "cpu"} for p, s, t in phases]
+        return study_report.Cell(name, "td3", "env1", {}, {}, {}, records, {})
+
+    a = cell("a", ("tune", 60, "2026-12-20T10:01:00Z"), ("train", 40, "2026-12-20T10:01:40Z"))
+    b = cell("b", ("tune", 100, "2026-12-20T10:01:40Z"), ("eval", 30, "2026-12-21T10:00:30Z"))
+    assert study_report.elapsed_s([a, b]) == pytest.approx(100 + 30)
+    assert study_report.phase_table([a, b])[1] == pytest.approx(230)
+    assert study_report.elapsed_s([]) == 0.0
+
+
 def test_the_page_lists_each_untuned_field_that_is_not_sb2s_default():
     """SB2 2.10's TD3 batch is 128 and its buffer 50,000: a cell pinned otherwise is listed, a
     tuned field never is, and cells sharing a difference share its row."""

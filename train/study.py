@@ -46,7 +46,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from eval.study import ENV1, ENV2
+from eval.study import ENV1, ENV2, covered_s
 from train import algos
 from train.config import (
     ConfigError,
@@ -553,19 +553,13 @@ def trials_busy_s(trials) -> float:
     a tuning's wall time summed over every process and session that ran it, idle gaps left out.
     Failed trials are left out: one a killed process left running ends when the next session
     fails it as stale, its span covering the gap (its round's other trials ran again)."""
-    spans = sorted(
+    return covered_s(
         (t.datetime_start.timestamp(), t.datetime_complete.timestamp())
         for t in trials
         if t.datetime_start is not None
         and t.datetime_complete is not None
         and getattr(t.state, "name", "") != "FAIL"
     )
-    busy, end = 0.0, float("-inf")
-    for start, stop in spans:
-        if stop > end:
-            busy += stop - max(start, end)
-            end = stop
-    return busy
 
 
 def _best_values(best, tuning) -> dict:
