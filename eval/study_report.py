@@ -410,12 +410,12 @@ def phase_table(cells: list[Cell]) -> tuple[str, float]:
 
 
 def elapsed_s(cells: list[Cell]) -> float:
-    """Seconds during which at least one phase of ``cells`` ran: the union of the phases'
-    intervals (the last record of each), so cells run side by side (``--jobs``) count once
-    and the pauses between interrupted sessions not at all."""
+    """Seconds during which at least one phase of ``cells`` ran: the union of every phase
+    record's interval (a phase run again after an interruption counts both times), so cells
+    run side by side (``--jobs``) count once and the pauses between sessions not at all."""
     spans = []
     for c in cells:
-        for r in {r["phase"]: r for r in c.phases}.values():
+        for r in c.phases:
             end = datetime.strptime(r["time"], "%Y-%m-%dT%H:%M:%SZ")
             end = end.replace(tzinfo=UTC).timestamp()
             spans.append((end - float(r["seconds"]), end))

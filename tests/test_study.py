@@ -179,6 +179,30 @@ def test_rerun_skips_finished_cells_and_report_only_rebuilds_the_page_byte_for_b
     assert "| study (paper) PPO | study's | 10 | -0.140 |" in text and "## Deviations" in text
 
 
+def test_a_trained_cell_copied_without_checkpoints_trains_again_before_its_eval(tiny, tmp_path):
+    """A session that stopped between a cell's train and eval phases and sent its work
+    directory on without the checkpoints (bench/gpu_session.sh drops replay buffers): the
+    next one trains the cell again instead of failing its evaluation."""
+    tmp, argv = tiny
+    work, out = tmp_path / "runs", tmp_path / "results"
+    shutil.copytree(tmp / "runs", work)
+    shutil.copytree(tmp / "results", out)
+    (out / "ppo_env1" / "eval.json").unlink()
+    shutil.rmtree(work / "ppo_env1" / "checkpoints")
+    argv = [a if a != str(tmp / "runs") else str(work) for a in argv]
+    assert cli.main([*argv, "--out", str(out)]) == 0
+    ev = json.loads((out / "ppo_env1" / "eval.json").read_text())
+    before = json.loads((tmp / "results" / "ppo_env1" / "eval.json").read_text())
+    assert ev["stochastic"] == before["stochastic"]  # the same program, trained again
+    assert [r["phase"] for r in map(json.loads, (out / "ppo_env1" / "phases.jsonl").open())] == [
+        "tune",
+        "train",
+        "eval",
+        "train",
+        "eval",
+    ]
+
+
 def test_a_diverged_seed_is_counted_and_named_on_the_page(tiny, tmp_path):
     """A seed frozen by NaN/inf in training (``eval.json``'s ``diverged``) shows in the Seeds
     column and the per-seed table."""
@@ -352,6 +376,10 @@ def test_elapsed_counts_cells_run_side_by_side_once_and_no_gap_between_sessions(
     b = cell("b", ("tune", 100, "2026-12-20T10:01:40Z"), ("eval", 30, "2026-12-21T10:00:30Z"))
     assert study_report.elapsed_s([a, b]) == pytest.approx(100 + 30)
     assert study_report.phase_table([a, b])[1] == pytest.approx(230)
+    # a train phase resumed from its final checkpoint in the next session (0 s) after the
+    # session's time limit stopped the cell before its eval: both runs are time spent
+    c = cell("c", ("train", 50, "2026-12-20T09:00:50Z"), ("train", 0, "2026-12-21T11:00:00Z"))
+    assert study_report.elapsed_s([a, b, c]) == pytest.approx(100 + 30 + 50)
     assert study_report.elapsed_s([]) == 0.0
 
 

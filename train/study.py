@@ -572,8 +572,9 @@ def _best_values(best, tuning) -> dict:
 
 
 def train_cell(study: Study, cell: Cell, tuned: dict):
-    """The cell's seeds trained in one program (a checkpointed, unfinished run resumes). A run
-    left in the work directory by other settings (a bundled edit since, other tuned values) is
+    """The cell's seeds trained in one program (a checkpointed, unfinished run resumes; a
+    finished one whose checkpoints are gone trains again). A run left in the work directory
+    by other settings (a bundled edit since, other tuned values) is
     never reused: it would be committed under today's settings."""
     from train.runner import has_checkpoint, load_config, train
 
@@ -589,12 +590,14 @@ def train_cell(study: Study, cell: Cell, tuned: dict):
         "checkpoint_interval_s": 60.0,
     }
     run, cfg = study.family.resolve(cell, tuned, flags, study.sizes)
-    finished = (run_dir / "summary.json").is_file()
-    if finished or (has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file()):
+    if has_checkpoint(run_dir) and (run_dir / "config.yaml").is_file():
         run, cfg = _check_same_training(run_dir, load_config(run_dir), (run, cfg))
-        if not finished:
+        if not (run_dir / "summary.json").is_file():
             train(run, cfg, resume=True, quiet=True)
-    else:  # a run cut off before its first checkpoint starts again (under the run's lock)
+    else:  # cut off before its first checkpoint, or copied without its checkpoints (the
+        # evaluation restores the final state): trained again, under the run's lock
+        if (run_dir / "summary.json").is_file():
+            print(f"{cell.name}: {run_dir} has no checkpoint left; training it again", flush=True)
         train(run, cfg, overwrite=run_dir.exists(), quiet=True)
     return run, cfg.with_budget(run.total_steps)  # what trained (and is recorded), resumed or not
 
