@@ -28,8 +28,13 @@ WidowxReach-Fixed-v0:
   obs: goal
   total_steps: 2000000
 
+# Env2: the goal in the base's frame (goal_base, was goal), as TD3's, PPO's and TRPO's: CPU
+# profile, 300k steps, seeds 0-2 over 1,000 episodes: SR@5 0.396 / 0.492 / 0.442 -> 0.602 /
+# 0.713 / 0.681, SR@20 0.79-0.81 -> 0.81-0.82 (docs/bench/offpolicy_goal_base/); GPU profile
+# (H200, 10 seeds in one program, 5M steps): SR@5 0.759 -> 0.765 mean, each seed 0.756-0.762
+# -> 0.763-0.770 (the mjx sac_env2 cell before and after, docs/results/mjx/sac_env2/).
 WidowxReach-Random-v0:
-  obs: goal
+  obs: goal_base
   total_steps: 5000000
 
 # On a machine without a GPU (or with --platform cpu) train/platform.py's CPU_PROFILE
