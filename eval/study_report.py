@@ -409,6 +409,12 @@ def phase_table(cells: list[Cell]) -> tuple[str, float]:
     return (table if body else "*No phase recorded.*\n"), total
 
 
+def command_of(cell: Cell) -> str:
+    """The command the user ran for ``cell``: ``--jobs``'s own (``launched_by``) for a cell run
+    in one of its processes, else the cell's."""
+    return cell.config.get("launched_by", cell.config["command"])
+
+
 def elapsed_s(cells: list[Cell]) -> float:
     """Seconds during which at least one phase of ``cells`` ran: the union of every phase
     record's interval (a phase run again after an interruption counts both times), so cells
@@ -646,7 +652,7 @@ def mjx_section(mjx: list[Cell], rel: str) -> list[str]:
         "on-policy agents also stochastic, below), the random policy on the same goals. "
         "The study's −d² return, as in Tables 1–2.\n\n",
         f"- Commit(s): {_listed(c.config['commit'] for c in mjx)}\n",
-        f"- Command(s): {_listed(c.config['command'] for c in mjx)}\n",
+        f"- Command(s): {_listed(command_of(c) for c in mjx)}\n",
         "- Device(s) of the phases: "
         f"{', '.join(sorted({r['device'] for c in mjx for r in c.phases})) or '–'}\n",
         f"- Total wall time of this family's phases, each on the device named: "
@@ -714,7 +720,7 @@ def sb3_section(sb3: list[Cell], rel: str) -> list[str]:
         "policies on the MJX env on the study family's goals and metrics, the study's rule "
         "for the mode in Tables 1–2 (the other mode below).\n\n",
         f"- Commit(s): {_listed(c.config['commit'] for c in sb3)}\n",
-        f"- Command(s): {_listed(c.config['command'] for c in sb3)}\n",
+        f"- Command(s): {_listed(command_of(c) for c in sb3)}\n",
         f"- Seeds per row: {seeds}\n",
         "- Device(s) of the phases: "
         f"{', '.join(sorted({r['device'] for c in sb3 for r in c.phases})) or '–'}\n",
@@ -782,7 +788,7 @@ def study_report(results, out_md) -> Path:
     sb3 = load_cells(results / SB3_DIR)
     seeds = sorted({len(c.eval["seeds"]) for c in cells})
     commits = sorted({c.config["commit"] for c in cells})
-    commands = sorted({c.config["command"] for c in cells})
+    commands = sorted({command_of(c) for c in cells})
     phases, total = phase_table(cells)
     devices = sorted({r["device"] for c in cells for r in c.phases})
     n_seeds = "/".join(str(s) for s in seeds) or "0"

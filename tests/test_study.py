@@ -251,11 +251,17 @@ def test_jobs_runs_each_cell_in_its_own_process_as_it_runs_alone(tiny, tmp_path,
         command = json.loads((out / f"ppo_{env}" / "config.json").read_text())["command"]
         assert command.startswith(f"mjx-reach study --algos ppo --envs {env} --families study")
         assert command.endswith("--tiny --no-pages")
+        parent = json.loads((out / f"ppo_{env}" / "config.json").read_text())["launched_by"]
+        assert (
+            parent.startswith("mjx-reach study --algos ppo --families study")
+            and "--jobs 2" in parent
+        )
         phase = json.loads((out / f"ppo_{env}" / "phases.jsonl").read_text().splitlines()[0])
         share = len(study.core_shares(2)[0]) or len(os.sched_getaffinity(0))  # 0: no taskset
         assert phase["device"] == f"cpu ({share} core(s) of {os.cpu_count()})"
     assert "1 of 18 cells" not in (tmp_path / "results.md").read_text()
     assert "2 of 18 cells" in (tmp_path / "results.md").read_text()
+    assert f"- Command(s): `{parent}`\n" in (tmp_path / "results.md").read_text()
     alone = json.loads((tmp / "results" / "ppo_env1" / "eval.json").read_text())
     jobs = json.loads((out / "ppo_env1" / "eval.json").read_text())
     for seed in ("0", "1"):

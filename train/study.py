@@ -727,6 +727,7 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
         "scale": dataclasses.asdict(study.scale),
         "commit": study.code,
         "command": study.command,
+        **({"launched_by": parent} if (parent := os.environ.get(PARENT_COMMAND)) else {}),
         "versions": json.loads((run_dir / "versions.json").read_text()),
         "machine": machine(),
     }
@@ -953,6 +954,11 @@ def _relay(proc: subprocess.Popen, label: str) -> None:
         print(f"[{label}] {line}", end="", flush=True)
 
 
+PARENT_COMMAND = "MJX_REACH_STUDY_COMMAND"
+"""Set by ``--jobs`` for its cell processes: the command the user ran, which each cell's
+``config.json`` records as ``launched_by`` beside its own ``command``."""
+
+
 def _start_cell(request: StudyRequest, study: Study, cell, cores: set[int]):
     """A ``mjx-reach study`` process for ``cell`` alone (``StudyRequest.one_cell``) with the
     time left, pinned to ``cores`` (taskset, not a fork-time hook: JAX threads are running),
@@ -961,6 +967,7 @@ def _start_cell(request: StudyRequest, study: Study, cell, cores: set[int]):
     pin = ["taskset", "-c", ",".join(map(str, sorted(cores)))] if cores else []
     proc = subprocess.Popen(
         [*pin, sys.executable, "-m", "train.cli", *argv],
+        env={**os.environ, PARENT_COMMAND: request.command()},
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
