@@ -697,9 +697,21 @@ def _sb3_deviations(sb3: list[Cell]) -> list[str]:
     return lines
 
 
-def sb3_section(sb3: list[Cell], rel: str) -> list[str]:
+def stale_tunings(sb3: list[Cell], cells: list[Cell]) -> list[str]:
+    """The ``sb3`` rows trained on other tuned values than their study cell's committed
+    ``tune.json`` holds now (the cell was tuned again after the row ran), with both sets."""
+    tuned = {c.name: c.tune.get("best_params") for c in cells if c.tune}
+    return [
+        f"{c.name} (trained on {c.config['tuned']}; {c.name[4:]} now holds {tuned[c.name[4:]]})"
+        for c in sb3
+        if c.name[4:] in tuned and c.config.get("tuned") != tuned[c.name[4:]]
+    ]
+
+
+def sb3_section(sb3: list[Cell], rel: str, cells: list[Cell]) -> list[str]:
     """The ``sb3`` family's own section: protocol, seeds, CPU time (apart from the study's),
-    rows not run yet, keywords, deviations, the other mode, phase times and per-seed rows."""
+    rows not run yet, rows on an earlier tuning, keywords, deviations, the other mode, phase
+    times and per-seed rows."""
     phases, total = phase_table(sb3)
     rows = [f"sb3_{a}_env{i}" for i, env in enumerate(SB3_ROWS, 1) for a in SB3_ROWS[env]]
     done = {c.name for c in sb3}
@@ -728,7 +740,9 @@ def sb3_section(sb3: list[Cell], rel: str) -> list[str]:
         f"the seeds' `learn()` wall times summed over every seed of every row (eval.json "
         f"`train_wall_s`) {learn / 60:.1f} min; this family's phases as they ran (seed "
         f"processes side by side, phases.jsonl) {total / 60:.1f} min\n",
-        f"- Not run yet: {', '.join(missing) or 'none'}\n\n",
+        f"- Not run yet: {', '.join(missing) or 'none'}\n",
+        "- Rows on an earlier tuning of their study cell (to run again): "
+        f"{'; '.join(stale_tunings(sb3, cells)) or 'none'}\n\n",
         "### Settings in SB3's keywords\n\n",
         "".join(_sb3_source(c, rel) for c in sb3) or "*No row finished yet.*\n",
         "\n### Deviations from the study cells (recorded in each row's config.json)\n\n",
@@ -859,7 +873,7 @@ def study_report(results, out_md) -> Path:
     lines += ["\n## Phase times\n\n", phases]
     lines += ["\n## Per-seed results\n\n", per_seed_table(cells)]
     lines += mjx_section(mjx, rel)
-    lines += sb3_section(sb3, rel)
+    lines += sb3_section(sb3, rel, cells)
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text("".join(lines))
     return out_md

@@ -340,3 +340,20 @@ def test_an_unknown_family_is_refused_with_the_three_named(tmp_path, capsys):
     assert cli.main([*argv, "--work", str(tmp_path / "work")]) == cli.EXIT_BAD_INPUT
     assert "unknown study family 'sb4'; the families: study, mjx, sb3" in capsys.readouterr().err
     assert not (tmp_path / "out").exists() and not (tmp_path / "work").exists()
+
+
+def test_a_row_trained_on_an_earlier_tuning_of_its_cell_is_named():
+    """A study cell tuned again after its SB3 row ran leaves the row on the old values: the
+    page names the row with both sets; a row on the cell's values is not named."""
+
+    def cell(name, config=None, tune=None):
+        return study_report.Cell(name, "sac_her", "env2", {}, config or {}, tune or {}, [], {})
+
+    study_cells = [cell("sac_her_env2", tune={"best_params": {"gamma": 0.98}})]
+    study_cells.append(cell("ppo_env1", tune={"best_params": {"gamma": 0.9}}))
+    rows = [cell("sb3_sac_her_env2", {"tuned": {"gamma": 0.95}})]
+    rows.append(cell("sb3_ppo_env1", {"tuned": {"gamma": 0.9}}))
+    stale = study_report.stale_tunings(rows, study_cells)
+    assert stale == [
+        "sb3_sac_her_env2 (trained on {'gamma': 0.95}; sac_her_env2 now holds {'gamma': 0.98})"
+    ]
