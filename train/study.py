@@ -727,7 +727,7 @@ def write_cell(study: Study, cell: Cell, run, cfg, evals: dict, tuned: dict) -> 
         "scale": dataclasses.asdict(study.scale),
         "commit": study.code,
         "command": study.command,
-        **({"launched_by": parent} if (parent := os.environ.get(PARENT_COMMAND)) else {}),
+        **launched_by(),
         "versions": json.loads((run_dir / "versions.json").read_text()),
         "machine": machine(),
     }
@@ -957,6 +957,11 @@ def _relay(proc: subprocess.Popen, label: str) -> None:
 PARENT_COMMAND = "MJX_REACH_STUDY_COMMAND"
 """Set by ``--jobs`` for its cell processes: the command the user ran, which each cell's
 ``config.json`` records as ``launched_by`` beside its own ``command``."""
+
+
+def launched_by() -> dict:
+    """``{"launched_by": <the user's command>}`` in a ``--jobs`` cell process, else ``{}``."""
+    return {"launched_by": parent} if (parent := os.environ.get(PARENT_COMMAND)) else {}
 
 
 def _start_cell(request: StudyRequest, study: Study, cell, cores: set[int]):

@@ -46,8 +46,10 @@ from train.study import (
     Study,
     all_cells,
     git_commit,
+    launched_by,
     load_settings,
     log_phase,
+    machine,
     resolve_cell,
 )
 
@@ -591,7 +593,9 @@ def write_row(dest: Path, cell: SB3Cell, run, cfg, translation, evals, groups, i
         "scale": info["scale"],
         "commit": info["commit"],
         "command": info["command"],
+        **launched_by(),
         "versions": json.loads((groups[0] / "versions.json").read_text()),
+        "machine": machine(),
     }
     (dest / "config.json").write_text(json.dumps(config, indent=2, default=str) + "\n")
     record = {
@@ -608,6 +612,7 @@ def write_row(dest: Path, cell: SB3Cell, run, cfg, translation, evals, groups, i
         "train_wall_s_per_seed": per_seed,
         "compile_s": 0.0,
         "seeds": sorted(int(s) for s in evals["deterministic"]),
+        "diverged": {},  # the study cells' key: SB3 seeds train apart, none is ever frozen
         **evals,
     }
     (dest / "eval.json").write_text(json.dumps(record, indent=2, default=float) + "\n")
