@@ -37,8 +37,17 @@ WidowxReach-Fixed-v0:
 # Env2: the goal in the base's frame (goal_base, was goal), as PPO's and TRPO's: CPU profile,
 # 500k steps, seeds 0-2 over 1,000 episodes: SR@5 0.460 / 0.527 / 0.537 -> 0.712 / 0.726 / 0.720,
 # SR@20 0.786 / 0.805 / 0.806 -> 0.815 / 0.811 / 0.812 (docs/bench/offpolicy_goal_base/).
+# Then 1 per step within 5 mm on top of -d (distance_bonus) and gamma 0.98 (was -d at 0.95): at
+# 0.95 hovering over a low goal behind the arm (the lean-back optimum) is worth more than the
+# ~60 steps of turning the base to it, which a bonus paid after the turn outweighs at 0.98.
+# CPU profile, seeds 0-2 over 1,000 episodes: SR@5 0.712 / 0.726 / 0.720 -> 0.798 / 0.739 /
+# 0.818, SR@20 0.81 -> 0.93 / 0.89 / 0.94; the bonus at 0.95: SR@5 0.797 / 0.750 / 0.765, SR@20
+# 0.79-0.88; 900k steps instead of 500k: no gain (docs/bench/offpolicy_bonus/).
 WidowxReach-Random-v0:
   obs: goal_base
+  reward: distance_bonus
+  sparse_threshold: 0.005
+  gamma: 0.98
   total_steps: 5000000
 
 # On a machine without a GPU (or with --platform cpu) train/platform.py's CPU_PROFILE
