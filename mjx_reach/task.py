@@ -46,10 +46,18 @@ REWARDS = (
     "sparse",
     "distance_sparse",
     "distance_bonus",
+    "distance_cone",
     "action_penalty",
     "progress",
 )
-GOAL_ONLY_REWARDS = ("dense", "distance", "sparse", "distance_sparse", "distance_bonus")
+GOAL_ONLY_REWARDS = (
+    "dense",
+    "distance",
+    "sparse",
+    "distance_sparse",
+    "distance_bonus",
+    "distance_cone",
+)
 STUDY_REWARD = "dense"
 """The study's reward (−d²): evaluations score every policy with it, whatever it trained on."""
 DYNAMICS = ("kinematic", "position")
@@ -232,6 +240,8 @@ def goal_reward(kind: str, achieved, desired, xp, sparse_threshold: float):
         return -d
     if kind == "distance_bonus":  # −d's slope plus 1 per step inside the threshold, no step cost
         return (d <= sparse_threshold).astype(d.dtype) - d
+    if kind == "distance_cone":  # a bonus of 1 at the goal falling to 0 at the threshold
+        return xp.maximum(1 - d / sparse_threshold, 0) - d
     missed = -(d > sparse_threshold).astype(d.dtype)
     if kind == "distance_sparse":  # −d's slope plus a step cost until inside the threshold
         return missed - d

@@ -301,6 +301,13 @@ def test_compute_reward_batched():
     r = jax.jit(bonus.compute_reward)(achieved, desired)
     assert 0 < (d <= 0.03).sum() < d.size  # both sides of the threshold are checked
     np.testing.assert_allclose(r, -d + (d <= 0.03), atol=1e-6)
+    cone = mjx_reach.make(
+        "WidowxReach-Random-v0", obs="dict", reward="distance_cone", sparse_threshold=0.03
+    )
+    r = jax.jit(cone.compute_reward)(achieved, desired)
+    np.testing.assert_allclose(r, -d + np.clip(1 - d / 0.03, 0, None), atol=1e-6)
+    at_goal = jax.jit(cone.compute_reward)(desired[:, :1], desired[:, :1])
+    np.testing.assert_allclose(at_goal, 1.0)  # the whole bonus at the goal itself
     with pytest.raises(ValueError, match="dense"):
         mjx_reach.make("WidowxReach-Random-v0", reward="progress").compute_reward(achieved, desired)
 

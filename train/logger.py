@@ -80,6 +80,7 @@ REWARD_LABELS = {
     "sparse": "−[d>r]",
     "distance_sparse": "−d−[d>r]",
     "distance_bonus": "−d+[d≤r]",
+    "distance_cone": "−d+(1−d/r)⁺",
     "action_penalty": "−d²−c|a|²",
     "progress": "Δd",
 }
