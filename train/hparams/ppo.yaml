@@ -24,7 +24,11 @@ WidowxReach-Fixed-v0:
 # 0.88 / 0.78 on seeds 0 / 1, SR@50 0.96 / 0.88; docs/benchmarks.md). The goal in the base's
 # frame (goal_base) and an entropy bonus that keeps the log-std from collapsing lift goals behind
 # the arm (CPU, 5M, seeds 0-3 over 1000 episodes: SR@5 0.85 / 0.82 / 0.76 / 0.77 -> 0.90 / 0.93 /
-# 0.72 / 0.91, SR@50 ~0.9 -> 0.96 / 0.98 / 0.92 / 0.97).
+# 0.72 / 0.91, SR@50 ~0.9 -> 0.96 / 0.98 / 0.92 / 0.97). Then gamma 0.98 (was 0.95): the
+# bonus comes after the ~60 steps of turning the base to a goal behind, 0.95^60 ~ 0.05 of it
+# but 0.98^60 ~ 0.3 (CPU, 5M, seeds 0-3 in one program over 1000 episodes: SR@5 0.961 / 0.897
+# / 0.734 / 0.890 -> 0.963 / 0.975 / 0.905 / 0.967, SR@20 0.79-0.99 -> 0.94-1.00;
+# docs/bench/onpolicy_gamma/; gamma 0.99 had put two of six seeds in the lean-back optimum).
 WidowxReach-Random-v0:
   obs: goal_base
   ent_coef: 0.005
@@ -32,5 +36,5 @@ WidowxReach-Random-v0:
   sparse_threshold: 0.005
   clip_value: false
   learning_rate: 0.001
-  gamma: 0.95
+  gamma: 0.98
   total_steps: 5000000
