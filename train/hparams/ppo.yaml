@@ -29,9 +29,11 @@ WidowxReach-Fixed-v0:
 # but 0.98^60 ~ 0.3 (CPU, 5M, seeds 0-3 in one program over 1000 episodes: SR@5 0.961 / 0.897
 # / 0.734 / 0.890 -> 0.963 / 0.975 / 0.905 / 0.967, SR@20 0.79-0.99 -> 0.94-1.00;
 # docs/bench/onpolicy_gamma/; gamma 0.99 had put two of six seeds in the lean-back optimum).
+# At 0.98, ent_coef 0.01 (was 0.005; seeds 0-9 in one program, 1000 episodes): SR@5 mean 0.902
+# -> 0.929, min 0.560 -> 0.715; the one seed left below 0.9 is still in the lean-back optimum.
 WidowxReach-Random-v0:
   obs: goal_base
-  ent_coef: 0.005
+  ent_coef: 0.01
   reward: distance_bonus
   sparse_threshold: 0.005
   clip_value: false
