@@ -151,13 +151,14 @@ def test_a_run_left_by_other_settings_is_refused_not_committed(tiny, tmp_path, m
     edited = tmp_path / "hparams"
     shutil.copytree(config.HPARAMS_DIR, edited)
     ppo = yaml.safe_load((edited / "ppo.yaml").read_text())
-    ppo[ENV2]["gamma"] = 0.9
+    bundled, ppo[ENV2]["gamma"] = ppo[ENV2]["gamma"], 0.9
     (edited / "ppo.yaml").write_text(yaml.safe_dump(ppo))
     monkeypatch.setattr(config, "HPARAMS_DIR", edited)
     out = tmp_path / "results"
     assert cli.main([*argv, "--work", str(tmp_path / "runs"), "--out", str(out)]) != 0
     err = capsys.readouterr().err
-    assert "mjx/ppo_env2 failed: ConfigError" in err and "gamma: 0.95 there, 0.9 now" in err, err
+    assert "mjx/ppo_env2 failed: ConfigError" in err, err
+    assert f"gamma: {bundled} there, 0.9 now" in err, err
     assert not (out / "mjx" / "ppo_env2" / "eval.json").exists()
     assert (tmp_path / "runs" / "mjx" / "ppo_env2" / "summary.json").is_file()  # kept
     monkeypatch.undo()  # today's settings again; more evaluation episodes do not retrain it
