@@ -40,16 +40,6 @@ THRESHOLDS = widowx.SUCCESS_THRESHOLDS
 
 OBS_LAYOUTS = tuple(LAYOUTS)
 """The observation layouts (their one definition: ``hardware.observation.LAYOUTS``)."""
-REWARDS = (
-    "dense",
-    "distance",
-    "sparse",
-    "distance_sparse",
-    "distance_bonus",
-    "distance_cone",
-    "action_penalty",
-    "progress",
-)
 GOAL_ONLY_REWARDS = (
     "dense",
     "distance",
@@ -58,6 +48,8 @@ GOAL_ONLY_REWARDS = (
     "distance_bonus",
     "distance_cone",
 )
+"""The rewards that depend on the goals alone: HER recomputes them after relabelling."""
+REWARDS = GOAL_ONLY_REWARDS + ("action_penalty", "progress")
 STUDY_REWARD = "dense"
 """The study's reward (−d²): evaluations score every policy with it, whatever it trained on."""
 DYNAMICS = ("kinematic", "position")
