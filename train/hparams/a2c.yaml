@@ -21,18 +21,8 @@ WidowxReach-Fixed-v0:
 # Env2 (goal obs): 128 envs x 8 steps, Adam 1e-3, GAE 0.95 and normalised advantages
 # (CPU, 30M steps, ~4 min on 2 cores: SR@50 0.91, SR@5 0.72; the Env1 settings at 5M: SR@50 0.15;
 # with only GAE and normalised advantages added, 10M: 0.73; docs/benchmarks.md).
-# Then PPO's Env2 recipe: the goal in the base's frame (goal_base), 1 per step within 5 mm on top
-# of -d (distance_bonus), ent_coef 0.005 and gamma 0.98 (was goal, -d, 0, 0.95): under -d at 0.95
-# hovering over a goal behind the arm pays more than the ~60 steps of turning the base to it
-# (CPU, 30M, seeds 0-2 in one program over 1000 episodes: SR@5 0.766 / 0.762 / 0.758 (the mjx
-# a2c_env2 cell) -> 0.909 / 0.948 / 0.957, SR@20 0.82-0.83 -> 0.97-0.99; 481 s of training;
-# docs/bench/onpolicy_gamma/).
 WidowxReach-Random-v0:
-  obs: goal_base
-  reward: distance_bonus
-  sparse_threshold: 0.005
-  ent_coef: 0.005
-  gamma: 0.98
+  obs: goal
   num_envs: 128
   rollout_len: 8
   optimizer: adam
