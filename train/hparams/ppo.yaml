@@ -26,11 +26,11 @@ WidowxReach-Fixed-v0:
 # the arm (CPU, 5M, seeds 0-3 over 1000 episodes: SR@5 0.85 / 0.82 / 0.76 / 0.77 -> 0.90 / 0.93 /
 # 0.72 / 0.91, SR@50 ~0.9 -> 0.96 / 0.98 / 0.92 / 0.97). Then gamma 0.98 (was 0.95): the
 # bonus comes after the ~60 steps of turning the base to a goal behind, 0.95^60 ~ 0.05 of it
-# but 0.98^60 ~ 0.3 (CPU, 5M, seeds 0-3 in one program over 1000 episodes: SR@5 0.961 / 0.897
-# / 0.734 / 0.890 -> 0.963 / 0.975 / 0.905 / 0.967, SR@20 0.79-0.99 -> 0.94-1.00;
-# docs/bench/onpolicy_gamma/; gamma 0.99 had put two of six seeds in the lean-back optimum).
-# At 0.98, ent_coef 0.01 (was 0.005; seeds 0-9 in one program, 1000 episodes): SR@5 mean 0.902
-# -> 0.929, min 0.560 -> 0.715; the one seed left below 0.9 is still in the lean-back optimum.
+# but 0.98^60 ~ 0.3; gamma 0.99 had put two of six seeds in the lean-back optimum. With it
+# ent_coef 0.01 (was 0.005). CPU, 5M, seeds 0-9 in one program (the mjx cell) over 1000
+# episodes: SR@5 mean 0.880 / min 0.734 -> 0.929 / 0.715 (nine seeds at 0.92-0.97, one still
+# in the lean-back optimum); gamma 0.98 with ent_coef 0.005: 0.902 / 0.560; with 0.02: 0.850 /
+# 0.418 (docs/bench/onpolicy_gamma/).
 WidowxReach-Random-v0:
   obs: goal_base
   ent_coef: 0.01

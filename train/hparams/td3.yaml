@@ -42,7 +42,8 @@ WidowxReach-Fixed-v0:
 # ~60 steps of turning the base to it, which a bonus paid after the turn outweighs at 0.98.
 # CPU profile, seeds 0-2 over 1,000 episodes: SR@5 0.712 / 0.726 / 0.720 -> 0.798 / 0.739 /
 # 0.818, SR@20 0.81 -> 0.93 / 0.89 / 0.94; the bonus at 0.95: SR@5 0.797 / 0.750 / 0.765, SR@20
-# 0.79-0.88; 900k steps instead of 500k: no gain (docs/bench/offpolicy_bonus/).
+# 0.79-0.88; 900k steps instead of 500k: no gain (docs/bench/offpolicy_bonus/). The mjx cell,
+# seeds 0-9 in one program: SR@5 mean 0.711 / min 0.651 -> 0.822 / 0.757, SR@20 0.81 -> 0.94.
 WidowxReach-Random-v0:
   obs: goal_base
   reward: distance_bonus
