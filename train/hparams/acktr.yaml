@@ -29,8 +29,10 @@ WidowxReach-Fixed-v0:
 # of training, the same success). PPO's 1 per step within 5 mm (distance_bonus) on top of -d
 # closes the last 20 -> 5 mm (seeds 0-3, 1000 episodes: SR@5 0.78 / 0.75 on 0, 1 -> 0.93 / 0.92 /
 # 0.91 / 0.95).
+# gamma 0.98 (candidate, measured by its 10-seed mjx cell).
 WidowxReach-Random-v0:
   obs: goal
+  gamma: 0.98
   ent_coef: 0.005
   reward: distance_bonus
   sparse_threshold: 0.005
