@@ -29,8 +29,12 @@ WidowxReach-Fixed-v0:
 # of training, the same success). PPO's 1 per step within 5 mm (distance_bonus) on top of -d
 # closes the last 20 -> 5 mm (seeds 0-3, 1000 episodes: SR@5 0.78 / 0.75 on 0, 1 -> 0.93 / 0.92 /
 # 0.91 / 0.95).
+# Then gamma 0.98 (was 0.99), as PPO's and TD3's with the bonus: the mjx cell, seeds 0-9 in one
+# program, CPU profile, 1,000 episodes a seed: SR@5 mean 0.906 / min 0.776 -> 0.934 / 0.887
+# (docs/results/mjx/acktr_env2/; the cell before it: git show 1851c0e:docs/results/mjx/acktr_env2/eval.json).
 WidowxReach-Random-v0:
   obs: goal
+  gamma: 0.98
   ent_coef: 0.005
   reward: distance_bonus
   sparse_threshold: 0.005
