@@ -33,8 +33,17 @@ WidowxReach-Fixed-v0:
   obs: goal
   total_steps: 2000000
 
+# Env2: the goal in the base's frame (goal_base) and 1 per step within 5 mm on top of -d
+# (distance_bonus) at gamma 0.98 (was goal, -d, 0.95), as TD3's: GPU profile (H200, 10 seeds in
+# one program, 1,000 episodes a seed, commit 1851c0e): SR@5 mean 0.76 (the mjx cell before,
+# every seed 0.755-0.772) -> 0.950, min 0.915, SR@20 0.97 (docs/bench/smoothing_h200/). At the
+# CPU profile (300k steps, 128x128) it is not a gain: seeds 0-2 SR@5 0.578 / 0.584 / 0.641 ->
+# 0.566 / 0.552 / 0.518 (docs/bench/offpolicy_bonus/).
 WidowxReach-Random-v0:
-  obs: goal
+  obs: goal_base
+  reward: distance_bonus
+  sparse_threshold: 0.005
+  gamma: 0.98
   total_steps: 5000000
 
 # On a machine without a GPU (or with --platform cpu) train/platform.py's CPU_PROFILE
