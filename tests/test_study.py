@@ -9,6 +9,7 @@ import json
 import math
 import os
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -339,14 +340,18 @@ def test_a_diverged_cell_fails_alone_and_the_study_goes_on(tmp_path, monkeypatch
     assert "ppo_env1 failed: NotFinite: seed 7" in err and "failed cells: ppo_env1" in err
 
 
-def test_a_copy_without_git_records_the_commit_it_was_given(tmp_path, monkeypatch):
-    """A lent device gets the working tree without .git: the commit comes from the environment."""
+def test_a_device_copy_records_the_commit_it_was_given(tmp_path, monkeypatch):
+    """A lent device's copy has no .git, or a stale one: the commit given in the environment wins."""
+    monkeypatch.delenv("MJX_REACH_COMMIT", raising=False)
+    assert study.git_commit().split("+")[0] == subprocess.run(
+        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+    ).stdout.strip()
+    monkeypatch.setenv("MJX_REACH_COMMIT", "c0ffee")
+    assert study.git_commit() == "c0ffee (MJX_REACH_COMMIT)"
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("GIT_CEILING_DIRECTORIES", str(tmp_path.parent))
-    monkeypatch.delenv("MJX_REACH_COMMIT", raising=False)
-    assert study.git_commit() == "unknown (not a git checkout)"
-    monkeypatch.setenv("MJX_REACH_COMMIT", "c0ffee")
-    assert study.git_commit().startswith("c0ffee (MJX_REACH_COMMIT")
+    monkeypatch.delenv("MJX_REACH_COMMIT")
+    assert study.git_commit().startswith("unknown (not a git checkout")
 
 
 def test_tuning_wall_time_is_the_union_of_the_trials_spans():

@@ -422,8 +422,12 @@ def device() -> str:
 
 
 def git_commit() -> str:
-    """The checkout's commit (``+dirty`` when tracked files outside the results differ); a copy
-    without ``.git`` (a lent device's) says what ``MJX_REACH_COMMIT`` names, if set."""
+    """The checkout's commit (``+dirty`` when tracked files outside the results differ), or what
+    ``MJX_REACH_COMMIT`` names when set: a lent device's copy has either no ``.git`` or the one
+    its session started from, whose HEAD is not the tree it was sent."""
+    given = os.environ.get("MJX_REACH_COMMIT")
+    if given:
+        return f"{given} (MJX_REACH_COMMIT)"
     try:
         head = subprocess.run(
             ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
@@ -435,10 +439,7 @@ def git_commit() -> str:
             check=True,
         ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
-        given = os.environ.get("MJX_REACH_COMMIT")
-        if given:
-            return f"{given} (MJX_REACH_COMMIT of a copy without .git)"
-        return "unknown (not a git checkout)"
+        return "unknown (not a git checkout; set MJX_REACH_COMMIT)"
     return head + ("+dirty" if dirty else "")
 
 
