@@ -37,9 +37,10 @@ WidowxReach-Fixed-v0:
 
 # Env2: the sparse 5 mm reward and gamma 0.98, as for TD3+HER (td3_her.yaml says why). H100,
 # bench/offpolicy.py: SR@20 >= 0.95 after 4.6 s of training with it, not in 90 s on -d.
+# 10M steps at the GPU profile (candidate, measured by its 10-seed mjx cell).
 WidowxReach-Random-v0:
   obs: dict
-  total_steps: 5000000
+  total_steps: 10000000
   reward: sparse
   sparse_threshold: 0.005
   gamma: 0.98

@@ -47,9 +47,10 @@ WidowxReach-Fixed-v0:
 # reach worth it (CPU, 2 seeds x 600k steps: SR@20 0.79 -> 0.95, SR@5 0.70 -> 0.71; H100:
 # SR@20 >= 0.95 and SR@5 >= 0.8 after 3.8 s of training, SR@20 >= 0.95 not in 60 s on -d;
 # docs/benchmarks.md).
+# 10M steps at the GPU profile (candidate, measured by its 10-seed mjx cell).
 WidowxReach-Random-v0:
   obs: dict
-  total_steps: 5000000
+  total_steps: 10000000
   reward: sparse
   sparse_threshold: 0.005
   gamma: 0.98
