@@ -47,7 +47,9 @@ WidowxReach-Fixed-v0:
 # reach worth it (CPU, 2 seeds x 600k steps: SR@20 0.79 -> 0.95, SR@5 0.70 -> 0.71; H100:
 # SR@20 >= 0.95 and SR@5 >= 0.8 after 3.8 s of training, SR@20 >= 0.95 not in 60 s on -d;
 # docs/benchmarks.md).
-# 10M steps at the GPU profile (candidate, measured by its 10-seed mjx cell).
+# 10M steps at the GPU profile (was 5M; training success was still rising at 5M): the mjx
+# cell (H200, 10 seeds in one program, 1,000 episodes a seed): SR@5 mean 0.880 / min 0.834 ->
+# 0.937 / 0.926, every seed 0.926-0.947, SR@20 0.95 -> 0.97 (the cell before: git show c390f18:docs/results/mjx/td3_her_env2/eval.json).
 WidowxReach-Random-v0:
   obs: dict
   total_steps: 10000000
