@@ -29,6 +29,13 @@ COMMAND = "mjx-reach study --families mjx --commit"
 """What fills ``docs/results/mjx`` (the README says so until a row is committed)."""
 
 
+def short_commit(recorded: str) -> str:
+    """``config.json``'s commit for the table: 10 hex digits, ``+dirty`` kept (the tree differed
+    from that commit), a ``(MJX_REACH_COMMIT)`` note dropped."""
+    sha, _, dirty = recorded.split()[0].partition("+")
+    return sha[:10] + ("+" + dirty if dirty else "")
+
+
 def _stats(cell: dict, key: str, digits: int) -> str:
     s = seed_stats([m.get(key) for m in cell["deterministic"].values()])
     text = f"{s['mean']:.{digits}f}"
@@ -62,7 +69,7 @@ def rows(mjx_dir: Path, link: str) -> list[list[str]]:
             _stats(ev, "success_20mm", 2),
             _stats(ev, "return", 3),
             f"{ev['steps_per_seed']:,}",
-            f"`{config['commit'][:10]}`",
+            f"`{short_commit(config['commit'])}`",
             _machine(config),
             f"[eval.json]({link}/{name}/eval.json)",
         ]

@@ -84,3 +84,12 @@ def test_the_readme_table_is_what_the_committed_raw_files_say():
     assert readme_table.rewrite(readme, region) == readme, (
         "README.md's agents table differs from docs/results/mjx: run `make readme-table`"
     )
+
+
+def test_the_commit_column_keeps_dirty_and_drops_the_environment_note():
+    """A device cell's commit reads 'sha (MJX_REACH_COMMIT)'; a dirty tree's keeps its mark."""
+    from eval.readme_table import short_commit
+
+    assert short_commit("681a686 (MJX_REACH_COMMIT)") == "681a686"
+    assert short_commit("df3dcbd0cd561187f81668be342e97ebca522848+dirty") == "df3dcbd0cd+dirty"
+    assert short_commit("456f7ca36a0123456789") == "456f7ca36a"

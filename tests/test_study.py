@@ -341,11 +341,14 @@ def test_a_diverged_cell_fails_alone_and_the_study_goes_on(tmp_path, monkeypatch
 
 
 def test_a_device_copy_records_the_commit_it_was_given(tmp_path, monkeypatch):
-    """A lent device's copy has no .git, or a stale one: the commit given in the environment wins."""
+    """A device copy has no .git, or a stale one: the commit given in the environment wins."""
     monkeypatch.delenv("MJX_REACH_COMMIT", raising=False)
-    assert study.git_commit().split("+")[0] == subprocess.run(
-        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
-    ).stdout.strip()
+    assert (
+        study.git_commit().split("+")[0]
+        == subprocess.run(
+            ["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+    )
     monkeypatch.setenv("MJX_REACH_COMMIT", "c0ffee")
     assert study.git_commit() == "c0ffee (MJX_REACH_COMMIT)"
     monkeypatch.chdir(tmp_path)
