@@ -32,12 +32,14 @@ WidowxReach-Fixed-v0:
 # profile, 300k steps, seeds 0-2 over 1,000 episodes: SR@5 0.396 / 0.492 / 0.442 -> 0.602 /
 # 0.713 / 0.681, SR@20 0.79-0.81 -> 0.81-0.82 (docs/bench/offpolicy_goal_base/); GPU profile
 # (H200, 10 seeds in one program, 5M steps): SR@5 0.759 -> 0.765 mean, each seed 0.756-0.762
-# -> 0.763-0.770 (the mjx sac_env2 cell before and after, docs/results/mjx/sac_env2/).
+# -> 0.763-0.770 (the mjx sac_env2 cell before and after: git show df3dcbd:docs/results/mjx/sac_env2/).
 # Then 1 per step within 5 mm on top of -d (distance_bonus) at gamma 0.98 (was -d at 0.95), as
 # TD3's: GPU profile (H200, 10 seeds in one program, 1,000 episodes a seed, commit df3dcbd):
 # SR@5 mean 0.765 -> 0.96, SR@20 0.94 -> 0.98 (docs/bench/smoothing_h200/call1_gpu.txt);
 # CPU profile, seeds 0-2: SR@5 0.602 / 0.713 / 0.681 -> 0.576 / 0.729 / 0.852
-# (docs/bench/offpolicy_bonus/). The mjx sac_env2 cell, seeds 0-9 in one program: the check.
+# (docs/bench/offpolicy_bonus/). The mjx sac_env2 cell (H200, seeds 0-9 in one program): SR@5
+# mean 0.963, every seed 0.956-0.970; at the CPU profile 0.684 / min 0.574
+# (docs/bench/mjx_env2_cpu_profile/sac_env2_b98/).
 WidowxReach-Random-v0:
   obs: goal_base
   reward: distance_bonus
