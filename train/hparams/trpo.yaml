@@ -19,6 +19,11 @@ WidowxReach-Fixed-v0:
 # distance_bonus 0.82 / 0.57, so -d stays). The goal in the base's frame (goal_base) reaches the
 # goals behind the arm (5M, seeds 0 and 1 over 1000 episodes: SR@50 0.94 / 0.93 -> 1.00 / 1.00,
 # SR@5 0.66 / 0.72 -> 0.89 / 0.91; docs/benchmarks.md).
+# candidate: the 5 mm bonus at gamma 0.98 with init_log_std -0.5 (was -1.0).
 WidowxReach-Random-v0:
   obs: goal_base
+  reward: distance_bonus
+  sparse_threshold: 0.005
+  gamma: 0.98
+  init_log_std: -0.5
   total_steps: 5000000
