@@ -19,6 +19,17 @@ WidowxReach-Fixed-v0:
 # distance_bonus 0.82 / 0.57, so -d stays). The goal in the base's frame (goal_base) reaches the
 # goals behind the arm (5M, seeds 0 and 1 over 1000 episodes: SR@50 0.94 / 0.93 -> 1.00 / 1.00,
 # SR@5 0.66 / 0.72 -> 0.89 / 0.91; docs/benchmarks.md).
+# Then 1 per step within 5 mm on top of -d (distance_bonus) at gamma 0.98 (was -d at 0.99; the
+# discount that lets the bonus pay after turning the base round to a goal behind the arm), and
+# init_log_std -0.5 (was -1.0): more exploration before a seed commits to the lean-back optimum.
+# CPU profile, the mjx cell (seeds 0-9 in one program, 1,000 episodes a seed): SR@5 mean 0.847 /
+# min 0.482 (docs/bench/mjx_env2_cpu_profile/trpo_env2/; the GPU cell 0.887 / 0.764) -> 0.919 /
+# 0.838; the bonus alone 0.883 / 0.481 (.../trpo_env2_b98/). Inside 5 mm the bonus pays the same
+# at 4.9 mm as at 0: SR@2 0.77 -> 0.05.
 WidowxReach-Random-v0:
   obs: goal_base
+  reward: distance_bonus
+  sparse_threshold: 0.005
+  gamma: 0.98
+  init_log_std: -0.5
   total_steps: 5000000
