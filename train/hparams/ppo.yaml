@@ -31,9 +31,11 @@ WidowxReach-Fixed-v0:
 # episodes: SR@5 mean 0.880 / min 0.734 -> 0.929 / 0.715 (nine seeds at 0.92-0.97, one still
 # in the lean-back optimum); gamma 0.98 with ent_coef 0.005: 0.902 / 0.560; with 0.02: 0.850 /
 # 0.418 (docs/bench/onpolicy_gamma/).
+# candidate: init_log_std -0.5 (was -1.0).
 WidowxReach-Random-v0:
   obs: goal_base
   ent_coef: 0.01
+  init_log_std: -0.5
   reward: distance_bonus
   sparse_threshold: 0.005
   clip_value: false
