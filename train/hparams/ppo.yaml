@@ -31,7 +31,10 @@ WidowxReach-Fixed-v0:
 # episodes: SR@5 mean 0.880 / min 0.734 -> 0.929 / 0.715 (nine seeds at 0.92-0.97, one still
 # in the lean-back optimum); gamma 0.98 with ent_coef 0.005: 0.902 / 0.560; with 0.02: 0.850 /
 # 0.418 (docs/bench/onpolicy_gamma/).
-# candidate: init_log_std -0.5 (was -1.0).
+# Then init_log_std -0.5 (was -1.0), TRPO's fix for its lean-back seed: more exploration before
+# a seed commits to hovering over a goal behind. The mjx cell (CPU, seeds 0-9 in one program,
+# 1,000 episodes a seed): SR@5 mean 0.929 / min 0.715 -> 0.956 / 0.940, SR@20 0.965 -> 0.986
+# (the cell before: git show 1851c0e:docs/results/mjx/ppo_env2/eval.json).
 WidowxReach-Random-v0:
   obs: goal_base
   ent_coef: 0.01
