@@ -4,10 +4,11 @@
 values, the tuned values, every array of the best seed's policy file) to plain floats. The
 committed file was written before the front-door/validation/forward-pass refactors by
 ``python -m tests.study_golden`` (rewritten when TD3's actor step dropped its unused second
-critic, which moved the HER cell's last bits) and records the CPU and jaxlib it ran on: on the
-same CPU model and jaxlib the digest must match bit for bit; elsewhere XLA's code generation
-(AVX-512 vs AVX2 kernels) may change the last bits, so the comparison allows 1e-4 relative
-there.
+critic, which moved the HER cell's last bits, and on an AVX-512 VP2INTERSECT EPYC) and records
+the CPU, its vector instruction sets and the jaxlib it ran on: on the same three the digest must
+match bit for bit; elsewhere XLA's code generation (AVX-512 vs AVX2 kernels, or another AVX-512
+generation) may change the last bits, so the comparison allows 1e-4 relative there (of the L1
+norm for a policy array's sum, which may cancel to near zero).
 """
 
 from __future__ import annotations
@@ -29,18 +30,31 @@ CELLS = {
 """One on-policy cell (stochastic evaluation, Env1) and one HER cell (dict observation, Env2)."""
 
 
+VECTOR_ISA = ("avx", "fma", "f16c", "amx", "vnni")
+"""Prefixes/parts of the /proc/cpuinfo flags whose presence changes XLA's CPU kernels."""
+
+
 def machine() -> dict:
-    """What decides the last bits: the CPU model and the jaxlib version."""
+    """What decides the last bits: the CPU model, its vector instruction sets and the jaxlib
+    version. A virtual machine's model name ("AMD EPYC") hides the generation, and XLA targets
+    the host's instruction sets (an EPYC with AVX-512 VP2INTERSECT rounds differently from one
+    without), so the flags are part of it."""
     import jaxlib
 
-    model = platform.processor() or platform.machine()
+    model, isa = platform.processor() or platform.machine(), []
     cpuinfo = Path("/proc/cpuinfo")
     if cpuinfo.is_file():
-        for line in cpuinfo.read_text().splitlines():
+        lines = cpuinfo.read_text().splitlines()
+        for line in lines:
             if line.startswith("model name"):
                 model = line.split(":", 1)[1].strip()
                 break
-    return {"cpu": model, "jaxlib": jaxlib.__version__}
+        for line in lines:
+            if line.startswith("flags"):
+                flags = line.split(":", 1)[1].split()
+                isa = sorted(f for f in flags if any(part in f for part in VECTOR_ISA))
+                break
+    return {"cpu": model, "isa": isa, "jaxlib": jaxlib.__version__}
 
 
 def digest(cell_dir: Path) -> dict:
@@ -66,6 +80,7 @@ def digest(cell_dir: Path) -> dict:
                 arr = np.ascontiguousarray(npz[name])
                 out[f"policy/{name}/sha256"] = hashlib.sha256(arr.tobytes()).hexdigest()
                 out[f"policy/{name}/sum"] = float(arr.astype(np.float64).sum())
+                out[f"policy/{name}/abs_sum"] = float(np.abs(arr.astype(np.float64)).sum())
     return out
 
 
@@ -98,7 +113,11 @@ def compare(expected: dict, got: dict, exact: bool) -> list[str]:
         if a == b:
             continue
         if not exact and isinstance(a, float) and isinstance(b, float):
-            if abs(a - b) <= 1e-4 * max(abs(a), abs(b), 1e-6):
+            scale = max(abs(a), abs(b), 1e-6)
+            if key.endswith("/sum"):  # a sum of mixed signs cancels: relative to the L1 norm
+                l1 = expected.get(key.removesuffix("sum") + "abs_sum")
+                scale = max(scale, l1 if isinstance(l1, float) else 0.0)
+            if abs(a - b) <= 1e-4 * scale:
                 continue
         if not exact and key.endswith("/sha256"):
             continue  # the sums beside them are compared to the tolerance

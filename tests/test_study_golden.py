@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -30,3 +31,20 @@ def test_the_comparison_catches_a_changed_last_bit():
     assert study_golden.compare(a, b, exact=False) == []
     assert study_golden.compare(a, dict(a, **{"eval/x": 0.2}), exact=False)
     assert study_golden.compare(a, {k: v for k, v in a.items() if k != "eval/x"}, exact=True)
+
+
+def test_a_sum_that_cancels_is_compared_against_its_l1_norm():
+    """Another CPU moves a near-zero bias sum by more than 1e-4 of itself, not of its weights'."""
+    a = {"policy/b/sum": -0.004431, "policy/b/abs_sum": 0.3}
+    b = dict(a, **{"policy/b/sum": -0.004430})
+    assert study_golden.compare(a, b, exact=False) == []
+    assert study_golden.compare(a, dict(a, **{"policy/b/sum": -0.0045}), exact=False)
+    assert study_golden.compare(a, b, exact=True)
+
+
+def test_the_machine_key_names_the_vector_instruction_sets():
+    isa = study_golden.machine()["isa"]
+    assert isinstance(isa, list) and isa == sorted(isa)
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file() and " avx2 " in cpuinfo.read_text():
+        assert "avx2" in isa and "fma" in isa
