@@ -9,7 +9,8 @@
 # Each line of a runs file is: <name> <mjx-reach train arguments>. Every run's summary.json,
 # config.yaml, curve.csv, policy.npz and log come back in one tarball (no checkpoints); RUN_S (540)
 # bounds the whole call; runs still going then get Ctrl-C (their last checkpoint and exported
-# policies stay); NO_POLICIES=1 sends no policy files back. BENCH="<bench/ppo.py flags>" runs bench/ppo.py on the GPU first.
+# policies stay); NO_POLICIES=1 sends no policy files back. BENCH="<bench/ppo.py flags>" runs
+# bench/ppo.py on the GPU first.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 # LOCAL=1: a dry run here, with the venv on PATH instead of the device setup

@@ -16,7 +16,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import platform
 import sys
 from pathlib import Path
 
@@ -35,26 +34,19 @@ VECTOR_ISA = ("avx", "fma", "f16c", "amx", "vnni")
 
 
 def machine() -> dict:
-    """What decides the last bits: the CPU model, its vector instruction sets and the jaxlib
-    version. A virtual machine's model name ("AMD EPYC") hides the generation, and XLA targets
-    the host's instruction sets (an EPYC with AVX-512 VP2INTERSECT rounds differently from one
-    without), so the flags are part of it."""
+    """What decides the last bits: the CPU model (``train.study.machine``'s), its vector
+    instruction sets and the jaxlib version. A virtual machine's model name ("AMD EPYC") hides
+    the generation, and XLA targets the host's instruction sets (an EPYC with AVX-512
+    VP2INTERSECT rounds differently from one without), so the flags are part of it."""
     import jaxlib
 
-    model, isa = platform.processor() or platform.machine(), []
+    from train.study import machine as cell_machine
+
     cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.is_file():
-        lines = cpuinfo.read_text().splitlines()
-        for line in lines:
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-        for line in lines:
-            if line.startswith("flags"):
-                flags = line.split(":", 1)[1].split()
-                isa = sorted(f for f in flags if any(part in f for part in VECTOR_ISA))
-                break
-    return {"cpu": model, "isa": isa, "jaxlib": jaxlib.__version__}
+    lines = cpuinfo.read_text().splitlines() if cpuinfo.is_file() else []
+    flags = next((x.split(":", 1)[1].split() for x in lines if x.startswith("flags")), [])
+    isa = sorted(f for f in flags if any(part in f for part in VECTOR_ISA))
+    return {"cpu": cell_machine()["cpu"], "isa": isa, "jaxlib": jaxlib.__version__}
 
 
 def digest(cell_dir: Path) -> dict:
