@@ -18,7 +18,8 @@ what is known, never more.
 Wall-clock bounds, independent of the SDK's own timing: every packet and its reply take at
 most ``RobotConfig.transaction_timeout`` (``_Port`` raises ``BusWatchdog`` from inside the
 SDK's receive loop, which never times out on its own while bytes keep arriving, and writes
-time out likewise).
+time out likewise). A receive that ends after more bytes than any status packet holds is a
+babbling line (``BusWatchdog``) whichever timeout ended it.
 
 One process per port: ``PortLock`` holds an advisory lock file naming its pid, and a device
 port is opened with an exclusive ``flock``; a second runner, or ``stop`` without ``--force``,
@@ -92,6 +93,9 @@ class PortBusy(DriverError):
 
 SYNC_WRITE = sdk.BROADCAST_ID
 """Key of ``Driver.failed`` under which failed tries of the goal sync write count."""
+BABBLE_BYTES = sdk.protocol1_packet_handler.RXPACKET_MAX_LEN
+"""Bytes in one transaction beyond which a failed receive is a babbling line: more than the
+longest status packet protocol 1 allows, so no late, short or garbled reply reaches it."""
 REOPEN_PAUSE = 0.1
 """s: pause before the n-th reopen of the port during a shutdown is n times this."""
 
@@ -224,11 +228,15 @@ class _Port(sdk.PortHandler):
     frees the CPU (and the GIL, for an in-process emulator) while a status packet is on its way.
     The SDK's receive loop checks its timeout only while too few bytes have arrived, so a line
     sending a stream of 0xFF keeps it looping for ever: ``readPort`` raises ``BusWatchdog``
-    once the transaction has run ``bound`` seconds. Writes share that bound and one lock, so
-    the step watchdog's torque-off broadcast from its own thread never interleaves bytes with
-    a packet of the control loop. A write returns the bytes the OS took: pyserial's timed
-    write raises when its timeout has run out even after the whole packet went out (a thread
-    descheduled on a loaded PC), and the retry then put that packet on the bus twice.
+    once the transaction has run ``bound`` seconds. A stream with gaps (noise in bursts, or
+    a host descheduled while the line kept talking) lets the SDK time out first, as a corrupt
+    reply; once more bytes than any status packet holds arrived, that timeout is the same
+    babbling line and raises ``BusWatchdog`` too, whichever clock ran out first. Writes share
+    that bound and one lock, so the step watchdog's torque-off broadcast from its own thread
+    never interleaves bytes with a packet of the control loop. A write returns the bytes the
+    OS took: pyserial's timed write raises when its timeout has run out even after the whole
+    packet went out (a thread descheduled on a loaded PC), and the retry then put that packet
+    on the bus twice.
     """
 
     def __init__(self, name: str, latency_ms: float, bound: float, exclusive: bool = True):
@@ -237,6 +245,7 @@ class _Port(sdk.PortHandler):
         self.bound = bound
         self.exclusive = exclusive
         self.hard_deadline = float("inf")
+        self.received = 0  # bytes read since the current packet went out
         self.write_lock = threading.Lock()
 
     def setupPort(self, cflag_baud):  # noqa: N802 - SDK's name
@@ -316,22 +325,38 @@ class _Port(sdk.PortHandler):
     def setPacketTimeout(self, packet_length):  # noqa: N802 - SDK's name
         self.packet_start_time = self.getCurrentTime()
         self.packet_timeout = self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + 2.0
-        self.hard_deadline = time.monotonic() + self.bound
+        self._start_transaction()
 
     def setPacketTimeoutMillis(self, msec):  # noqa: N802 - SDK's name
         super().setPacketTimeoutMillis(msec)
+        self._start_transaction()
+
+    def _start_transaction(self) -> None:
         self.hard_deadline = time.monotonic() + self.bound
+        self.received = 0
+
+    def _babbling(self) -> BusWatchdog:
+        self.hard_deadline = float("inf")
+        took = self.getTimeSinceStart()
+        return BusWatchdog(
+            f"no valid status packet in {took:.0f} ms while the line sent {self.received} "
+            "bytes (a babbling line: another device, noise or a wrong baud rate)"
+        )
+
+    def isPacketTimeout(self):  # noqa: N802 - SDK's name
+        timed_out = super().isPacketTimeout()
+        if timed_out and self.received > BABBLE_BYTES:
+            raise self._babbling()
+        return timed_out
 
     def readPort(self, length):  # noqa: N802 - SDK's name
         if time.monotonic() > self.hard_deadline:
-            self.hard_deadline = float("inf")
-            raise BusWatchdog(
-                f"no valid status packet within {self.bound * 1e3:.0f} ms while the line kept "
-                "sending bytes (a babbling line: another device, noise or a wrong baud rate)"
-            )
+            raise self._babbling()
         if not self.ser.in_waiting:
             select.select([self.ser.fileno()], [], [], 0.0005)
-        return self.ser.read(length)
+        data = self.ser.read(length)
+        self.received += len(data)
+        return data
 
 
 class Driver:

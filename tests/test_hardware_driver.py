@@ -345,3 +345,48 @@ def test_a_packet_sent_late_counts_as_sent_and_a_full_line_as_a_short_write():
         finally:
             peer.close()
             port.closePort()
+
+
+@pytest.mark.parametrize(
+    "burst, babbling",
+    [(b"\xff" * 300, True), (bytes(range(1, 15)), False)],
+    ids=["300 bytes of 0xFF", "a garbled reply"],
+)
+def test_bytes_beyond_any_status_packet_are_a_babbling_line_whichever_timeout_ends_them(
+    burst, babbling
+):
+    """A line that babbles in bursts (or whose babble a loaded host reads with a gap) lets the
+    SDK's own packet timeout fire before the transaction bound, as a corrupt reply: more bytes
+    than the longest status packet make it the babbling line all the same. A garbled reply of
+    a status packet's length stays a corrupt reply, which the retries handle. The packet
+    timeout is 0.5 s, so a peer descheduled on a loaded machine still answers inside it."""
+    import threading
+
+    import dynamixel_sdk as sdk
+
+    from hardware.driver import BusWatchdog, _Port
+
+    with socket.create_server(("127.0.0.1", 0)) as server:
+        port = _Port(f"socket://127.0.0.1:{server.getsockname()[1]}", latency_ms=250.0, bound=60.0)
+        assert port.openPort()
+        peer, _ = server.accept()
+
+        def answer():
+            if select.select([peer], [], [], 30)[0] and peer.recv(64):
+                peer.sendall(burst)  # then silence
+
+        replier = threading.Thread(target=answer, daemon=True)
+        replier.start()
+        try:
+            t0 = time.monotonic()
+            if babbling:
+                with pytest.raises(BusWatchdog, match="line sent 300 bytes .a babbling line"):
+                    sdk.PacketHandler(1.0).read1ByteTxRx(port, 1, 24)
+            else:
+                _, result, _ = sdk.PacketHandler(1.0).read1ByteTxRx(port, 1, 24)
+                assert result == sdk.COMM_RX_CORRUPT
+            assert time.monotonic() - t0 < 30.0  # the packet timeout ended it, not the bound
+        finally:
+            replier.join(5)
+            peer.close()
+            port.closePort()

@@ -92,9 +92,11 @@ def test_a_port_that_never_comes_back_is_reported_loudly(emu, tmp_path):
 
 
 def test_a_babbling_line_is_a_fault_within_the_watchdog_bound(emu, tmp_path):
-    """A stream of 0xFF never lets the SDK's receive loop time out; the transaction watchdog
-    ends each try. The jammed line lets no torque off through: the runner says it cannot
-    verify, and the bus shows it was right not to claim otherwise."""
+    """A stream of 0xFF keeps the SDK's receive loop going until the transaction watchdog
+    ends the try (or, where a loaded host reads the stream with a gap, the SDK's timeout
+    ends it after hundreds of bytes: the same babbling line). The jammed line lets no torque
+    off through: the runner says it cannot verify, and the bus shows it was right not to
+    claim otherwise."""
     runner = runner_for(emu, tmp_path)
     started = []
     after_torque_on(emu, lambda: (emu.babble(), started.append(time.monotonic())))
