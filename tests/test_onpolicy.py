@@ -14,6 +14,7 @@ from train.acktr import ACKTR
 from train.common import EPISODE_KEYS, make_env
 from train.config import RunConfig
 from train.export import export_policy
+from train.onpolicy import bound_penalty
 from train.ppo import PPO
 from train.runner import train
 from train.trpo import TRPO
@@ -129,3 +130,34 @@ def test_learns_fixed_goal(tmp_path, algo):
     cfg = TRAINERS[algo].Config(num_envs=16, **LEARN[algo])
     summary = train(run, cfg, quiet=True)
     assert summary["eval_mean"]["success_50mm"] >= 0.9
+
+
+def test_bound_penalty_is_the_squared_excess_beyond_the_action_bounds():
+    mean = jnp.array([[2.0, -0.5, 1.0], [-3.0, 0.0, 0.9]])
+    assert float(bound_penalty(mean)) == pytest.approx((1.0 + 4.0) / 2)
+    assert float(bound_penalty(jnp.clip(mean, -1, 1))) == 0.0
+
+
+@pytest.mark.parametrize("algo", sorted(TRAINERS))
+def test_bound_coef_brings_a_mean_far_beyond_the_bounds_back(algo):
+    """A mean at 4 has every sample clipped to 1 by the env: the policy gradient alone leaves it
+    there (drift within noise); ``bound_coef`` pulls it toward the bound in every trainer."""
+    env = make_env("WidowxReach-Fixed-v0", {"obs": "paper"})
+    faster = {"ppo": {"learning_rate": 0.01}, "a2c": {"learning_rate": 0.01}}
+    faster["acktr"] = {"max_kl": 0.01}
+    obs = jax.random.uniform(jax.random.PRNGKey(1), (256, 9), minval=-1, maxval=1)
+    moved = {}
+    for coef in (0.0, 1.0):
+        cls = TRAINERS[algo]
+        extra = {**TINY_EXTRA.get(algo, {}), **faster.get(algo, {})}
+        cfg = cls.Config(**TINY, **extra, bound_coef=coef).with_budget(10**6)
+        trainer, hyper = cls(env, cfg), cfg.hyper()
+        state = trainer.init(jax.random.PRNGKey(0), hyper)
+        output = state.policy["params"]["output"]
+        state.policy["params"]["output"] = {**output, "bias": output["bias"].at[0].set(4.0)}
+        update = jax.jit(lambda s, trainer=trainer, hyper=hyper: trainer._update(s, hyper, 0))
+        for _ in range(16):
+            state, metrics = update(state)
+        moved[coef] = 4.0 - float(trainer.policy_net.apply(state.policy, obs)[:, 0].mean())
+        assert ("bound_penalty" in metrics) == (coef > 0 and algo != "trpo")
+    assert abs(moved[0.0]) < 0.15 and moved[1.0] > 0.3

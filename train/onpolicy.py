@@ -61,6 +61,8 @@ class OnPolicyConfig(AlgoConfig):
     gae_lambda: float = option(0.95, fraction())
     init_log_std: float = option(-0.5)
     reward_scale: float = option(1.0, positive())
+    # weight of ``bound_penalty`` in the policy's loss (0: none)
+    bound_coef: float = option(0.0, at_least(0))
 
     DYNAMIC = ("learning_rate", "gamma", "gae_lambda", "init_log_std", "reward_scale")
 
@@ -105,6 +107,23 @@ def gaussian_log_prob(x, mean, log_std):
 
 def gaussian_entropy(log_std):
     return jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e))
+
+
+def bound_penalty(mean):
+    """The Gaussian's mean beyond the action bounds [-1, 1], squared, summed over actions and
+    averaged over the batch. The env clips every action to the bounds, so a mean far beyond
+    them has every sample clipped alike: its policy gradient vanishes and only the entropy
+    bonus moves that action (wider), which left A2C seeds with the shoulder pinned at its
+    limit for good. Held near the bounds, the mean stays where one update can turn it."""
+    return jnp.mean(jnp.sum(jnp.square(jnp.maximum(jnp.abs(mean) - 1.0, 0.0)), -1))
+
+
+def with_bound_penalty(loss, metrics: dict, mean, coef: float):
+    """``loss`` plus ``coef`` × ``bound_penalty(mean)`` (logged) when ``coef`` is not 0."""
+    if not coef:
+        return loss, metrics
+    penalty = bound_penalty(mean)
+    return loss + coef * penalty, dict(metrics, bound_penalty=penalty)
 
 
 def gaussian_kl(mean_old, log_std_old, mean, log_std):
@@ -179,7 +198,8 @@ class OnPolicy:
 
     def actor_critic_loss(self, params, batch, hyper):
         """A2C's and ACKTR's joint loss on a whole rollout: the policy gradient
-        ``-log π(a|s) · A`` plus ``vf_coef`` × the value MSE minus ``ent_coef`` × the entropy."""
+        ``-log π(a|s) · A`` plus ``vf_coef`` × the value MSE minus ``ent_coef`` × the entropy
+        (plus ``bound_coef`` × ``bound_penalty``)."""
         policy, value, log_std = params
         mean = self.policy_net.apply(policy, batch["obs"])
         log_prob = gaussian_log_prob(batch["action"], mean, log_std)
@@ -188,7 +208,8 @@ class OnPolicy:
         value_loss = jnp.mean((batch["target"] - v) ** 2)
         entropy = gaussian_entropy(log_std)
         total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
-        return total, {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
+        metrics = {"policy_loss": policy_loss, "value_loss": value_loss, "entropy": entropy}
+        return with_bound_penalty(total, metrics, mean, self.cfg.bound_coef)
 
     def init(self, key, hyper) -> OnPolicyState:
         k_pi, k_v, k_env, key = jax.random.split(key, 4)

@@ -21,6 +21,7 @@ from train.onpolicy import (
     gae,
     gaussian_entropy,
     gaussian_log_prob,
+    with_bound_penalty,
 )
 
 __all__ = ["PPO", "PPOConfig", "gae"]
@@ -42,13 +43,14 @@ class PPOConfig(OnPolicyConfig):
     TOGETHER = (divides_rollout("minibatches"),)
 
 
-def make_loss(policy_net, value_net, clip_value: bool):
+def make_loss(policy_net, value_net, clip_value: bool, bound_coef: float = 0.0):
     """The PPO loss as a pure function of (params, minibatch, hyper)."""
 
     def loss_fn(params, batch, hyper):
         policy, value, log_std = params
         obs = batch["obs"]
-        log_prob = gaussian_log_prob(batch["action"], policy_net.apply(policy, obs), log_std)
+        mean = policy_net.apply(policy, obs)
+        log_prob = gaussian_log_prob(batch["action"], mean, log_std)
         ratio = jnp.exp(log_prob - batch["log_prob"])
         adv = batch["advantage"]
         clipped = jnp.clip(ratio, 1 - hyper["clip_eps"], 1 + hyper["clip_eps"])
@@ -63,12 +65,13 @@ def make_loss(policy_net, value_net, clip_value: bool):
         value_loss = 0.5 * jnp.mean(v_loss)
         entropy = gaussian_entropy(log_std)
         total = policy_loss + hyper["vf_coef"] * value_loss - hyper["ent_coef"] * entropy
-        return total, {
+        metrics = {
             "policy_loss": policy_loss,
             "value_loss": value_loss,
             "entropy": entropy,
             "approx_kl": jnp.mean(batch["log_prob"] - log_prob),
         }
+        return with_bound_penalty(total, metrics, mean, bound_coef)
 
     return loss_fn
 
@@ -81,7 +84,9 @@ class PPO(OnPolicy):
 
     def __init__(self, env, config: PPOConfig):
         super().__init__(env, config)
-        self.loss_fn = make_loss(self.policy_net, self.value_net, config.clip_value)
+        self.loss_fn = make_loss(
+            self.policy_net, self.value_net, config.clip_value, config.bound_coef
+        )
 
     def _optimiser(self, hyper):
         lr = self.schedule(hyper["learning_rate"], self.cfg.epochs * self.cfg.minibatches)

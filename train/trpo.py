@@ -21,6 +21,7 @@ from hardware.validation import at_least, fraction, option, positive
 from train.onpolicy import (
     OnPolicy,
     OnPolicyConfig,
+    bound_penalty,
     divides_rollout,
     gaussian_kl,
     gaussian_log_prob,
@@ -116,12 +117,14 @@ class TRPO(OnPolicy):
         theta, unravel = ravel_pytree((policy, log_std))
         adv = self.advantages(batch["advantage"])
 
-        def new_log_prob(flat):
-            p, ls = unravel(flat)
-            return gaussian_log_prob(batch["action"], self.policy_net.apply(p, batch["obs"]), ls)
-
         def surrogate(flat):
-            return jnp.mean(jnp.exp(new_log_prob(flat) - batch["log_prob"]) * adv)
+            p, ls = unravel(flat)
+            mean = self.policy_net.apply(p, batch["obs"])
+            log_prob = gaussian_log_prob(batch["action"], mean, ls)
+            gain = jnp.mean(jnp.exp(log_prob - batch["log_prob"]) * adv)
+            if self.cfg.bound_coef:
+                gain = gain - self.cfg.bound_coef * bound_penalty(mean)
+            return gain
 
         def kl(flat):
             p, ls = unravel(flat)
