@@ -22,7 +22,12 @@ WidowxReach-Fixed-v0:
 # (CPU, 30M steps, ~4 min on 2 cores: SR@50 0.91, SR@5 0.72; the Env1 settings at 5M: SR@50 0.15;
 # with only GAE and normalised advantages added, 10M: 0.73; docs/benchmarks.md).
 WidowxReach-Random-v0:
-  obs: goal
+  obs: goal_base
+  reward: distance_bonus
+  sparse_threshold: 0.005
+  gamma: 0.98
+  ent_coef: 0.01
+  bound_coef: 1.0
   num_envs: 128
   rollout_len: 8
   optimizer: adam
