@@ -21,6 +21,12 @@ WidowxReach-Fixed-v0:
 # Env2 (goal obs): 128 envs x 8 steps, Adam 1e-3, GAE 0.95 and normalised advantages
 # (CPU, 30M steps, ~4 min on 2 cores: SR@50 0.91, SR@5 0.72; the Env1 settings at 5M: SR@50 0.15;
 # with only GAE and normalised advantages added, 10M: 0.73; docs/benchmarks.md).
+# Then PPO's Env2 reward (goal_base, the 5 mm bonus at gamma 0.98, ent_coef 0.01) with
+# bound_coef 1.0: without the bound penalty three seeds of ten commit to the lean-back optimum
+# with the shoulder's mean at -3.5..-5.9, beyond the clip, where its gradient vanishes. The mjx
+# cell (CPU, seeds 0-9 in one program, 1,000 episodes a seed): SR@5 mean / min 0.743 / 0.683
+# (goal, -d, gamma 0.95) -> 0.906 / 0.488, nine seeds at 0.94-0.97 and one still in the
+# optimum; the same without bound_coef: 0.812 / 0.474 (docs/bench/a2c_bound/).
 WidowxReach-Random-v0:
   obs: goal_base
   reward: distance_bonus
