@@ -21,7 +21,6 @@ import numpy as np
 
 import mjx_reach
 from mjx_reach.episodes import EVAL_SEED
-from train.common import flatten_obs
 from train.runner import load_config
 from train.study import final_state
 
@@ -39,13 +38,13 @@ def main() -> None:
 
     def episode(seed_state, key):
         def step(s, _):
-            mean = trainer.policy_net.apply(
-                seed_state.policy, trainer._normalize(seed_state.obs_stats, flatten_obs(s.obs))
-            )
+            mean = trainer.policy_mean(seed_state, s.obs)
             s = env.step(s, jnp.clip(mean, -1.0, 1.0))
             return s, (mean, s.metrics["distance"], s.info["target"])
 
-        _, (means, distance, targets) = jax.lax.scan(step, env.reset(key), None, 100)
+        _, (means, distance, targets) = jax.lax.scan(
+            step, env.reset(key), None, env.config.episode_length
+        )
         return means, distance[-1], targets[-1]
 
     play = jax.jit(jax.vmap(lambda s: jax.vmap(lambda k: episode(s, k))(keys)))

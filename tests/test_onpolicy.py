@@ -153,11 +153,13 @@ def test_bound_coef_brings_a_mean_far_beyond_the_bounds_back(algo):
         cfg = cls.Config(**TINY, **extra, bound_coef=coef).with_budget(10**6)
         trainer, hyper = cls(env, cfg), cfg.hyper()
         state = trainer.init(jax.random.PRNGKey(0), hyper)
-        output = state.policy["params"]["output"]
-        state.policy["params"]["output"] = {**output, "bias": output["bias"].at[0].set(4.0)}
+        params = state.policy["params"]
+        output = {**params["output"], "bias": params["output"]["bias"].at[0].set(4.0)}
+        state = state.replace(policy={"params": {**params, "output": output}})
         update = jax.jit(lambda s, trainer=trainer, hyper=hyper: trainer._update(s, hyper, 0))
         for _ in range(16):
             state, metrics = update(state)
+        # the net on inputs in its normalised scale (raw ones would weigh the obs statistics)
         moved[coef] = 4.0 - float(trainer.policy_net.apply(state.policy, obs)[:, 0].mean())
         assert ("bound_penalty" in metrics) == (coef > 0 and algo != "trpo")
     assert abs(moved[0.0]) < 0.15 and moved[1.0] > 0.3

@@ -234,16 +234,20 @@ class OnPolicy:
     def _normalize(self, stats: RunningStats, obs):
         return stats.normalize(obs) if self.cfg.normalize_obs else obs
 
+    def policy_mean(self, state: OnPolicyState, obs) -> jax.Array:
+        """The Gaussian's mean for raw observations, before the env's clip to [-1, 1]."""
+        return self.policy_net.apply(
+            state.policy, self._normalize(state.obs_stats, flatten_obs(obs))
+        )
+
     def act(self, state: OnPolicyState, obs) -> jax.Array:
         """Deterministic action(s) for raw observations."""
-        x = self._normalize(state.obs_stats, flatten_obs(obs))
-        return jnp.clip(self.policy_net.apply(state.policy, x), -1.0, 1.0)
+        return jnp.clip(self.policy_mean(state, obs), -1.0, 1.0)
 
     def sample_act(self, state: OnPolicyState, obs, key, hyper) -> jax.Array:
         """Action(s) drawn from the policy's Gaussian for raw observations, clipped to [-1, 1]
         as the env clips: the stochastic evaluation's policy."""
-        x = self._normalize(state.obs_stats, flatten_obs(obs))
-        mean = self.policy_net.apply(state.policy, x)
+        mean = self.policy_mean(state, obs)
         noise = jax.random.normal(key, mean.shape)
         return jnp.clip(mean + jnp.exp(state.log_std) * noise, -1.0, 1.0)
 

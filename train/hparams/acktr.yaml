@@ -31,7 +31,8 @@ WidowxReach-Fixed-v0:
 # 0.91 / 0.95).
 # Then gamma 0.98 (was 0.99), as PPO's and TD3's with the bonus: the mjx cell, seeds 0-9 in one
 # program, CPU profile, 1,000 episodes a seed: SR@5 mean 0.906 / min 0.776 -> 0.934 / 0.887
-# (docs/results/mjx/acktr_env2/; the cell before it: git show 1851c0e:docs/results/mjx/acktr_env2/eval.json).
+# (docs/results/mjx/acktr_env2/; the cell before it:
+# git show 1851c0e:docs/results/mjx/acktr_env2/eval.json).
 WidowxReach-Random-v0:
   obs: goal
   gamma: 0.98

@@ -32,7 +32,8 @@ WidowxReach-Fixed-v0:
 # profile, 300k steps, seeds 0-2 over 1,000 episodes: SR@5 0.396 / 0.492 / 0.442 -> 0.602 /
 # 0.713 / 0.681, SR@20 0.79-0.81 -> 0.81-0.82 (docs/bench/offpolicy_goal_base/); GPU profile
 # (H200, 10 seeds in one program, 5M steps): SR@5 0.759 -> 0.765 mean, each seed 0.756-0.762
-# -> 0.763-0.770 (the mjx sac_env2 cell before and after: git show df3dcbd:docs/results/mjx/sac_env2/).
+# -> 0.763-0.770 (the mjx sac_env2 cell before and after:
+# git show df3dcbd:docs/results/mjx/sac_env2/).
 # Then 1 per step within 5 mm on top of -d (distance_bonus) at gamma 0.98 (was -d at 0.95), as
 # TD3's: GPU profile (H200, 10 seeds in one program, 1,000 episodes a seed, commit df3dcbd):
 # SR@5 mean 0.765 -> 0.96, SR@20 0.94 -> 0.98 (docs/bench/smoothing_h200/call1_gpu.txt);

@@ -39,7 +39,8 @@ WidowxReach-Fixed-v0:
 # bench/offpolicy.py: SR@20 >= 0.95 after 4.6 s of training with it, not in 90 s on -d.
 # 10M steps at the GPU profile (was 5M; training success was still rising at 5M): the mjx
 # cell (H200, 10 seeds in one program, 1,000 episodes a seed): SR@5 mean 0.882 / min 0.802 ->
-# 0.920 / 0.906, every seed 0.906-0.934, SR@20 0.970 -> 0.979 (the cell before: git show c390f18:docs/results/mjx/sac_her_env2/eval.json).
+# 0.920 / 0.906, every seed 0.906-0.934, SR@20 0.970 -> 0.979 (the cell before:
+# git show c390f18:docs/results/mjx/sac_her_env2/eval.json).
 WidowxReach-Random-v0:
   obs: dict
   total_steps: 10000000

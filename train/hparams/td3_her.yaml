@@ -49,7 +49,8 @@ WidowxReach-Fixed-v0:
 # docs/benchmarks.md).
 # 10M steps at the GPU profile (was 5M; training success was still rising at 5M): the mjx
 # cell (H200, 10 seeds in one program, 1,000 episodes a seed): SR@5 mean 0.880 / min 0.834 ->
-# 0.937 / 0.926, every seed 0.926-0.947, SR@20 0.95 -> 0.97 (the cell before: git show c390f18:docs/results/mjx/td3_her_env2/eval.json).
+# 0.937 / 0.926, every seed 0.926-0.947, SR@20 0.95 -> 0.97 (the cell before:
+# git show c390f18:docs/results/mjx/td3_her_env2/eval.json).
 WidowxReach-Random-v0:
   obs: dict
   total_steps: 10000000

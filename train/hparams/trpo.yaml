@@ -24,9 +24,9 @@ WidowxReach-Fixed-v0:
 # init_log_std -0.5 (was -1.0): more exploration before a seed commits to the lean-back optimum.
 # CPU profile, the mjx cell (seeds 0-9 in one program, 1,000 episodes a seed): SR@5 mean 0.847 /
 # min 0.482 (docs/bench/mjx_env2_cpu_profile/trpo_env2/; the GPU cell 0.887 / 0.764, git show
-# ae51800:docs/results/mjx/trpo_env2/eval.json) -> 0.919 /
-# 0.838; the bonus alone 0.883 / 0.481 (.../trpo_env2_b98/). Inside 5 mm the bonus pays the same
-# at 4.9 mm as at 0: SR@2 0.77 -> 0.05.
+# ae51800:docs/results/mjx/trpo_env2/eval.json) -> 0.919 / 0.838; the bonus alone 0.883 /
+# 0.481 (.../trpo_env2_b98/). Inside 5 mm the bonus pays the same at 4.9 mm as at 0: SR@2
+# 0.77 -> 0.05.
 WidowxReach-Random-v0:
   obs: goal_base
   reward: distance_bonus
