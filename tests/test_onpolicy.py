@@ -163,3 +163,32 @@ def test_bound_coef_brings_a_mean_far_beyond_the_bounds_back(algo):
         moved[coef] = 4.0 - float(trainer.policy_net.apply(state.policy, obs)[:, 0].mean())
         assert ("bound_penalty" in metrics) == (coef > 0 and algo != "trpo")
     assert abs(moved[0.0]) < 0.15 and moved[1.0] > 0.3
+
+
+def test_a2c_max_kl_shrinks_the_policy_step_into_the_trust_region_and_not_the_value_step():
+    """At a learning rate whose plain step moves the policy far (KL > 10 × max_kl on the
+    batch), the applied step's measured KL is within max_kl to its quadratic model's error, and
+    the value net takes the same step as without the trust region."""
+    env = make_env("WidowxReach-Fixed-v0", {"obs": "paper"})
+    max_kl = 1e-4
+    learnt = {}
+    for bound in (0.0, max_kl):
+        cfg = A2C.Config(**TINY, learning_rate=0.05, max_kl=bound).with_budget(10**6)
+        trainer, hyper = A2C(env, cfg), cfg.hyper()
+
+        @jax.jit
+        def one_update(key, trainer=trainer, hyper=hyper):
+            state = trainer.init(key, hyper)
+            *_, batch = trainer._collect(state, hyper)
+            params = (state.policy, state.value, state.log_std)
+            new, _, metrics = trainer.learn(params, state.opt_state, batch, hyper, key, 0, 0)
+            return new, trainer.policy_kl(params, new, batch), metrics
+
+        new, kl, metrics = one_update(jax.random.PRNGKey(0))
+        learnt[bound] = new, float(kl), metrics
+    (plain, plain_kl, _), (bounded, bounded_kl, metrics) = learnt[0.0], learnt[max_kl]
+    assert plain_kl > 10 * max_kl and float(metrics["kl"]) == pytest.approx(plain_kl, rel=1e-4)
+    assert 0 < float(metrics["shrink"]) < 0.5
+    assert 0.2 * max_kl < bounded_kl <= 1.5 * max_kl
+    for a, b in zip(jax.tree.leaves(plain[1]), jax.tree.leaves(bounded[1]), strict=True):
+        np.testing.assert_array_equal(a, b)

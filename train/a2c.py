@@ -3,6 +3,8 @@
 The loss is the policy gradient ``-log π(a|s) · A`` plus ``vf_coef`` × the value MSE minus an
 entropy bonus, on the whole rollout at once; RMSprop as in Stable-Baselines (decay 0.99,
 ε 1e-5) or Adam. With ``gae_lambda = 1`` the advantages are the n-step returns of the original.
+``max_kl`` (off by default) shrinks the policy's part of a step whose KL, measured on the
+rollout, exceeds it: the trust region of ACKTR and TRPO on the plain gradient step.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import jax
 import optax
 
 from hardware.validation import at_least, one_of, option, positive
-from train.onpolicy import OnPolicy, OnPolicyConfig
+from train.onpolicy import OnPolicy, OnPolicyConfig, kl_shrink
 
 OPTIMISERS = ("rmsprop", "adam")
 
@@ -30,6 +32,8 @@ class A2CConfig(OnPolicyConfig):
     vf_coef: float = option(0.5, at_least(0))
     ent_coef: float = option(0.0, at_least(0))
     max_grad_norm: float = option(0.5, positive())
+    # the policy's KL per update, measured on the rollout, that a step is shrunk to (0: none)
+    max_kl: float = option(0.0, at_least(0))
 
     DYNAMIC = OnPolicyConfig.DYNAMIC + ("vf_coef", "ent_coef", "max_grad_norm")
 
@@ -53,4 +57,15 @@ class A2C(OnPolicy):
     def learn(self, params, opt_state, batch, hyper, key, updates, in_chunk):
         grads, metrics = jax.grad(self.actor_critic_loss, has_aux=True)(params, batch, hyper)
         steps, opt_state = self._optimiser(hyper).update(grads, opt_state, params)
+        if self.cfg.max_kl:
+            steps, metrics = self.within_kl(params, steps, batch, metrics)
         return optax.apply_updates(params, steps), opt_state, metrics
+
+    def within_kl(self, params, steps, batch, metrics):
+        """``steps`` with its policy and log-std parts shrunk so the policy's KL on the batch is
+        at most ``max_kl`` (the value's part as it was); the unshrunk KL and the factor logged."""
+        kl = self.policy_kl(params, optax.apply_updates(params, steps), batch)
+        shrink = kl_shrink(kl, self.cfg.max_kl)
+        policy, value, log_std = steps
+        scaled = (jax.tree.map(lambda s: shrink * s, policy), value, shrink * log_std)
+        return scaled, dict(metrics, kl=kl, shrink=shrink)

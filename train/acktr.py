@@ -24,8 +24,8 @@ from train.networks import mlp_layers
 from train.onpolicy import (
     OnPolicy,
     OnPolicyConfig,
-    gaussian_kl,
     gaussian_log_prob,
+    kl_shrink,
 )
 
 
@@ -87,11 +87,6 @@ class ACKTR(OnPolicy):
             "inverses": factors,
             "velocity": jax.tree.map(jnp.zeros_like, params),
         }
-
-    def policy_kl(self, old, new, batch):
-        """Mean KL(old policy || new policy) over the batch's observations."""
-        mean = self.policy_net.apply(new[0], batch["obs"])
-        return jnp.mean(gaussian_kl(batch["mean"], old[2], mean, new[2]))
 
     def batch_factors(self, params, obs, key):
         """K-FAC factors of this batch for the actor's and the critic's layers."""
@@ -159,7 +154,7 @@ class ACKTR(OnPolicy):
         )
         # the K-FAC model can underestimate the KL: shrink the step to max_kl measured
         kl = self.policy_kl(params, jax.tree.map(lambda p, v: p - v, params, velocity), batch)
-        shrink = jnp.minimum(1.0, jnp.sqrt(hyper["max_kl"] / jnp.maximum(kl, 1e-12)))
+        shrink = kl_shrink(kl, hyper["max_kl"])
         velocity = jax.tree.map(lambda v: shrink * v, velocity)
         params = jax.tree.map(lambda p, v: p - v, params, velocity)
         metrics.update(step_size=rate, predicted_kl=0.5 * rate**2 * dot, kl=kl, shrink=shrink)

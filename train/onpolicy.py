@@ -132,6 +132,12 @@ def gaussian_kl(mean_old, log_std_old, mean, log_std):
     return jnp.sum(log_std - log_std_old + (var_old + (mean_old - mean) ** 2) / (2 * var) - 0.5, -1)
 
 
+def kl_shrink(kl, max_kl):
+    """The factor on a step whose measured KL is ``kl`` that brings it within ``max_kl`` (near
+    the old policy the KL grows as the step's square); 1 when it is within already."""
+    return jnp.minimum(1.0, jnp.sqrt(max_kl / jnp.maximum(kl, 1e-12)))
+
+
 def gae(rewards, values, next_values, terminations, dones, gamma, lam):
     """Generalised advantage estimates over a (T, N) rollout, reset at episode ends.
 
@@ -195,6 +201,12 @@ class OnPolicy:
 
     def advantages(self, adv):
         return normalize(adv) if self.cfg.normalize_advantages else adv
+
+    def policy_kl(self, old, new, batch):
+        """Mean KL(old policy || new policy) over the batch's observations (``old`` the params
+        that collected it, whose means the batch holds)."""
+        mean = self.policy_net.apply(new[0], batch["obs"])
+        return jnp.mean(gaussian_kl(batch["mean"], old[2], mean, new[2]))
 
     def actor_critic_loss(self, params, batch, hyper):
         """A2C's and ACKTR's joint loss on a whole rollout: the policy gradient
@@ -282,7 +294,9 @@ class OnPolicy:
         )
         return env_state, key, traj
 
-    def _update(self, state: OnPolicyState, hyper, in_chunk):
+    def _collect(self, state: OnPolicyState, hyper):
+        """A rollout from ``state`` and its flattened batch for ``learn`` (with advantages and
+        value targets)."""
         env_state, key, traj = self._rollout(state, hyper)
         adv, target = gae(
             traj["reward"],
@@ -296,6 +310,10 @@ class OnPolicy:
         batch = {k: traj[k] for k in ("obs", "action", "mean", "log_prob", "value")}
         batch["advantage"], batch["target"] = adv, target
         batch = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), batch)
+        return env_state, key, traj, batch
+
+    def _update(self, state: OnPolicyState, hyper, in_chunk):
+        env_state, key, traj, batch = self._collect(state, hyper)
         key, k_learn = jax.random.split(key)
         params = (state.policy, state.value, state.log_std)
         (policy, value, log_std), opt_state, metrics = self.learn(
