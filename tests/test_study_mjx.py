@@ -47,6 +47,7 @@ def test_a_bundled_settings_edit_changes_the_mjx_cell_and_no_study_cell(tmp_path
     off = study.Cell("td3", "env2")
     before = {f.name: _resolved(f, cell) for f in (study.STUDY, study.MJX)}
     before_td3 = _resolved(study.MJX, off)
+    profile_steps = platform.cpu_settings("td3", ENV2)["total_steps"]
     edited = tmp_path / "hparams"
     shutil.copytree(config.HPARAMS_DIR, edited)
     ppo = yaml.safe_load((edited / "ppo.yaml").read_text())
@@ -60,7 +61,7 @@ def test_a_bundled_settings_edit_changes_the_mjx_cell_and_no_study_cell(tmp_path
     assert algo["hidden"] == (32, 32) and before["mjx"][1]["hidden"] == (64, 64)
     assert {**algo, "hidden": (64, 64)} == before["mjx"][1] and run == before["mjx"][0]
     run, _ = _resolved(study.MJX, off)
-    assert before_td3[0]["total_steps"] == 500_000 and run["total_steps"] == 5_000_000
+    assert before_td3[0]["total_steps"] == profile_steps and run["total_steps"] == 5_000_000
 
 
 def test_the_notes_are_the_header_and_the_envs_own_comments(tmp_path):

@@ -41,34 +41,41 @@ OFF_POLICY_CPU = dict(
 """The off-policy agents' CPU sizes: 16 envs, 4 gradient steps of batch 256 per env-step batch,
 64x64 networks, 4,000 env steps a chunk."""
 
+# Env2 at the CPU profile: fewer gradient steps per env step and more env steps. At 4 gradient
+# steps per 16 env steps (Env1's setting) the off-policy agents over-fit their 50k buffer: CPU
+# runs of seeds 0-2 in one program, 1,000 episodes a seed (docs/bench/offpolicy_cpu_updates/):
+# TD3 (500k) SR@5 mean 0.859 at 4, 0.852 at 2, 0.646 at 8; batch 1024 instead of 256: 0.721;
+# at 2, 1M: 0.904, 2M: 0.918 (every seed 0.907-0.927). SAC (300k) 0.677 at 4, 0.831 at 2; 600k
+# at 2: 0.845, at 1: 0.881. A 500k buffer or lr 3e-4 (TD3): within the seed spread. TD3's two
+# critic steps per actor step (policy_delay 2) keep it at 2; DDPG and SAC+HER follow SAC.
 CPU_PROFILE: dict[str, dict[str, dict]] = {
     "sac": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"total_steps": 300_000},
+        ENV2: {"grad_steps": 1, "total_steps": 1_000_000},
     },
     "td3": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"total_steps": 500_000},  # 300k: SR@50 0.89; 500k: 0.91 (2-core CPU, 285 s)
+        ENV2: {"grad_steps": 2, "total_steps": 2_000_000},
     },
     "ddpg": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
         # 128x128: SR@50 0.88 -> 0.90 / 0.91 (seeds 0 / 1), SR@5 0.08 -> 0.38
-        ENV2: {"total_steps": 300_000, "hidden": (128, 128)},
+        ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
     },
     "sac_her": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"total_steps": 300_000},
+        ENV2: {"grad_steps": 1, "total_steps": 1_000_000},
     },
     "td3_her": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        # 300k -> 900k: SR@5 0.637 / 0.768 / 0.641 -> 0.814 / 0.893 / 0.806 (seeds 0-2, 1,000
-        # episodes; docs/bench/td3her_env2_cpu_arms/); one seed 324 s on the 2-core CPU
-        ENV2: {"total_steps": 900_000},
+        # 300k -> 900k at 4 gradient steps: SR@5 0.637 / 0.768 / 0.641 -> 0.814 / 0.893 / 0.806
+        # (seeds 0-2, 1,000 episodes; docs/bench/td3her_env2_cpu_arms/)
+        ENV2: {"grad_steps": 2, "total_steps": 1_800_000},
     },
 }
 """Per algorithm, the ``default`` and per-env overrides of its bundled settings on the CPU
