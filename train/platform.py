@@ -41,13 +41,15 @@ OFF_POLICY_CPU = dict(
 """The off-policy agents' CPU sizes: 16 envs, 4 gradient steps of batch 256 per env-step batch,
 64x64 networks, 4,000 env steps a chunk."""
 
-# Env2 at the CPU profile: fewer gradient steps per env step and more env steps. At 4 gradient
-# steps per 16 env steps (Env1's setting) the off-policy agents over-fit their 50k buffer: CPU
-# runs of seeds 0-2 in one program, 1,000 episodes a seed (docs/bench/offpolicy_cpu_updates/):
-# TD3 (500k) SR@5 mean 0.859 at 4, 0.852 at 2, 0.646 at 8; batch 1024 instead of 256: 0.721;
-# at 2, 1M: 0.904, 2M: 0.918 (every seed 0.907-0.927). SAC (300k) 0.677 at 4, 0.831 at 2; 600k
-# at 2: 0.845, at 1: 0.881. A 500k buffer or lr 3e-4 (TD3): within the seed spread. TD3's two
-# critic steps per actor step (policy_delay 2) keep it at 2; DDPG and SAC+HER follow SAC.
+# Env2 at the CPU profile: fewer gradient steps per env step, more env steps. At 16 envs more
+# updates per env step learn less: CPU runs of seeds 0-2 in one program, 1,000 episodes a seed
+# (docs/bench/offpolicy_cpu_updates/): TD3 at 500k SR@5 mean 0.646 with 8 gradient steps per
+# batched env step, 0.859 with 4 (Env1's), 0.852 with 2, 0.918 with 2 at 2M; SAC at 300k 0.677
+# with 4, 0.831 with 2, and 0.881 with 1 at 600k; a 10x buffer or a 3x smaller learning rate
+# are within the spread. The 10-seed mjx cells, 1,000 episodes a seed, against the previous
+# profile's (docs/bench/mjx_env2_cpu_profile/): SAC 0.684 / min 0.574 -> 0.861 / 0.805, TD3
+# 0.822 / 0.757 -> 0.886 / 0.805, TD3+HER 0.765 / 0.686 -> 0.819 / 0.695, DDPG 0.859 / 0.831
+# (no cell before). TD3's two critic steps per actor step (policy_delay 2) need an even count.
 CPU_PROFILE: dict[str, dict[str, dict]] = {
     "sac": {
         "default": OFF_POLICY_CPU,
@@ -68,7 +70,9 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
     "sac_her": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"grad_steps": 1, "total_steps": 1_000_000},
+        # 1 gradient step at 1M against 4 at 300k, seeds 0-2: SR@5 0.659 against 0.619, each
+        # seed -0.12 to +0.25 (within the spread; the 10-seed cell at 1: 0.602): kept at 4
+        ENV2: {"total_steps": 300_000},
     },
     "td3_her": {
         "default": OFF_POLICY_CPU,

@@ -52,4 +52,5 @@ WidowxReach-Random-v0:
   total_steps: 5000000
 
 # On a machine without a GPU (or with --platform cpu) train/platform.py's CPU_PROFILE
-# applies on top: the CPU sizes and step budgets.
+# applies on top: the CPU sizes and step budgets (its comments say what they were measured
+# against).
