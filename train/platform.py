@@ -52,7 +52,7 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
     "sac": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"grad_steps": 1, "total_steps": 1_000_000},
+        ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
     },
     "td3": {
         "default": OFF_POLICY_CPU,
