@@ -40,7 +40,8 @@ WidowxReach-Fixed-v0:
 # CPU profile, seeds 0-2: SR@5 0.602 / 0.713 / 0.681 -> 0.576 / 0.729 / 0.852
 # (docs/bench/offpolicy_bonus/). The mjx sac_env2 cell (H200, seeds 0-9 in one program): SR@5
 # mean 0.963, every seed 0.956-0.970; at the CPU profile 0.684 / min 0.574
-# (docs/bench/mjx_env2_cpu_profile/sac_env2_b98/).
+# (docs/bench/mjx_env2_cpu_profile/sac_env2_b98/), and 0.909 / 0.894 at the profile's fewer
+# gradient steps, 1M steps and 128x128 (train/platform.py; .../sac_env2_g1_1m_h128/).
 WidowxReach-Random-v0:
   obs: goal_base
   reward: distance_bonus
