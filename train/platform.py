@@ -48,9 +48,11 @@ OFF_POLICY_CPU = dict(
 # with 4, 0.831 with 2, and 0.881 with 1 at 600k; a 10x buffer or a 3x smaller learning rate
 # are within the spread. The 10-seed mjx cells, 1,000 episodes a seed, against the previous
 # profile's (docs/bench/mjx_env2_cpu_profile/): SAC 0.684 / min 0.574 -> 0.861 / 0.805, and at
-# 128x128 (seeds 0-2: 0.881 -> 0.918) 0.909 / 0.894; TD3 0.822 / 0.757 -> 0.886 / 0.805, TD3+HER
-# 0.765 / 0.686 -> 0.819 / 0.695, DDPG 0.859 / 0.831 (no cell before). TD3's two critic steps
-# per actor step (policy_delay 2) need an even count.
+# 128x128 (seeds 0-2: 0.881 -> 0.918) 0.909 / 0.894; TD3 0.822 / 0.757 -> 0.886 / 0.805 (and
+# 0.894 / 0.833 at 128x128 for 2.4x the time: kept at 64x64), TD3+HER 0.765 / 0.686 -> 0.819 /
+# 0.695, and at 128x128 0.909 / 0.871; DDPG 0.859 / 0.831 (no cell before; 2M steps 0.851 /
+# 0.768, exploration noise 0.1 0.808 / 0.762). TD3's two critic steps per actor step
+# (policy_delay 2) need an even count.
 CPU_PROFILE: dict[str, dict[str, dict]] = {
     "sac": {
         "default": OFF_POLICY_CPU,
@@ -79,8 +81,9 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
         # 300k -> 900k at 4 gradient steps: SR@5 0.637 / 0.768 / 0.641 -> 0.814 / 0.893 / 0.806
-        # (seeds 0-2, 1,000 episodes; docs/bench/td3her_env2_cpu_arms/)
-        ENV2: {"grad_steps": 2, "total_steps": 1_800_000},
+        # (seeds 0-2, 1,000 episodes; docs/bench/td3her_env2_cpu_arms/); at 2 and 1.8M, 64x64 ->
+        # 128x128, the 10-seed cell: 0.819 / min 0.695 -> 0.909 / 0.871, every seed up
+        ENV2: {"grad_steps": 2, "total_steps": 1_800_000, "hidden": (128, 128)},
     },
 }
 """Per algorithm, the ``default`` and per-env overrides of its bundled settings on the CPU
