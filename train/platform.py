@@ -74,8 +74,9 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
         # 1 gradient step at 1M against 4 at 300k, seeds 0-2: SR@5 0.659 against 0.619, each
-        # seed -0.12 to +0.25 (within the spread; the 10-seed cell at 1: 0.602): kept at 4
-        ENV2: {"total_steps": 300_000},
+        # seed -0.12 to +0.25 (within the spread; the 10-seed cell at 1: 0.602); at 1 and 1M,
+        # 64x64 -> 128x128, the 10-seed cell: 0.602 / min 0.448 -> 0.773 / 0.668, every seed up
+        ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
     },
     "td3_her": {
         "default": OFF_POLICY_CPU,
