@@ -37,7 +37,7 @@ WidowxReach-Random-v0:
   num_envs: 128
   rollout_len: 8
   optimizer: adam
-  learning_rate: 0.001
+  learning_rate: 0.002
   gae_lambda: 0.95
   normalize_advantages: true
   total_steps: 30000000
