@@ -34,6 +34,7 @@ WidowxReach-Random-v0:
   gamma: 0.98
   ent_coef: 0.01
   bound_coef: 1.0
+  hidden: [128, 128]
   num_envs: 128
   rollout_len: 8
   optimizer: adam
