@@ -80,7 +80,7 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         ENV1: {"total_steps": 60_000},
         # 300k -> 900k at 4 gradient steps: SR@5 0.637 / 0.768 / 0.641 -> 0.814 / 0.893 / 0.806
         # (seeds 0-2, 1,000 episodes; docs/bench/td3her_env2_cpu_arms/)
-        ENV2: {"grad_steps": 2, "total_steps": 1_800_000},
+        ENV2: {"grad_steps": 2, "total_steps": 1_800_000, "hidden": (128, 128)},
     },
 }
 """Per algorithm, the ``default`` and per-env overrides of its bundled settings on the CPU
