@@ -73,7 +73,7 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         ENV1: {"total_steps": 60_000},
         # 1 gradient step at 1M against 4 at 300k, seeds 0-2: SR@5 0.659 against 0.619, each
         # seed -0.12 to +0.25 (within the spread; the 10-seed cell at 1: 0.602): kept at 4
-        ENV2: {"total_steps": 300_000},
+        ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
     },
     "td3_her": {
         "default": OFF_POLICY_CPU,
