@@ -50,7 +50,7 @@ OFF_POLICY_CPU = dict(
 # profile's (docs/bench/mjx_env2_cpu_profile/): SAC 0.684 / min 0.574 -> 0.861 / 0.805, and at
 # 128x128 (seeds 0-2: 0.881 -> 0.918) 0.909 / 0.894; TD3 0.822 / 0.757 -> 0.886 / 0.805 (and
 # 0.894 / 0.833 at 128x128 for 2.4x the time: kept at 64x64), TD3+HER 0.765 / 0.686 -> 0.819 /
-# 0.695, and at 128x128 0.909 / 0.871; DDPG 0.859 / 0.831 (no cell before; 2M steps 0.851 /
+# 0.695 (its entry says what 128x128 gave); DDPG 0.859 / 0.831 (no cell before; 2M steps 0.851 /
 # 0.768, exploration noise 0.1 0.808 / 0.762). TD3's two critic steps per actor step
 # (policy_delay 2) need an even count.
 CPU_PROFILE: dict[str, dict[str, dict]] = {
