@@ -79,7 +79,7 @@ def main() -> None:
 
         def step():
             q = drv.read_positions()
-            x = observation.flatten(observation.build("goal", q, goal))
+            x = observation.build("goal", q, goal)
             drv.write_goal(safety.command(target, policy.act(x)).target)
 
         lines.append(

@@ -35,7 +35,6 @@ from eval.rollout import (
     scoring_options,
     stacked_rollouts,
 )
-from hardware.observation import flatten
 from hardware.policy import Policy, PolicyFileError, load_policy
 from mjx_reach.episodes import jax_policy
 from mjx_reach.extras import missing
@@ -239,7 +238,7 @@ def _gym_play(meta_env: dict, acts: list, backend: str, episodes: int, eval_seed
 def _gym(run: Run, backend: str, episodes: int, eval_seed: int, random: bool):
     """Every seed's (and the random policy's) metrics on ``backend``."""
     t0 = time.perf_counter()
-    acts = [lambda o, p=p: p.act(flatten(o)) for p in run.policies]
+    acts = [lambda o, p=p: p.act(o) for p in run.policies]
     if random:
         rngs = [np.random.default_rng(s) for s in run.seeds]
         acts += [lambda o, r=r: r.uniform(-1.0, 1.0, 6) for r in rngs]

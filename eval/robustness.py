@@ -31,7 +31,6 @@ from eval.rollout import EVAL_SEED, episode_goals, gym_episodes, scoring_options
 from hardware.config import RobotConfig
 from hardware.emulator import Emulator
 from hardware.metrics import over_seeds
-from hardware.observation import flatten
 from hardware.runner import Runner
 
 SETTINGS = ("mjx", "mjx_dr", "pybullet", "emulator")
@@ -125,7 +124,7 @@ def pybullet_metrics(run: Run, episodes: int, eval_seed: int) -> dict[int, dict]
     env = gym_env({"name": name, **supported}, "pybullet")
     try:
         return {
-            s: gym_episodes(env, lambda o, p=p: p.act(flatten(o)), goals, eval_seed).metrics()
+            s: gym_episodes(env, lambda o, p=p: p.act(o), goals, eval_seed).metrics()
             for s, p in zip(run.seeds, run.policies, strict=True)
         }
     finally:

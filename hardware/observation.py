@@ -7,7 +7,10 @@
   and moves to the front as the base turns, so turning to it is the same law for every goal;
   in the world frame the policy must learn that rotation itself (docs/benchmarks.md);
 * ``dict``: ``observation`` (paper), ``achieved_goal`` (end effector), ``desired_goal``;
-  policies read it flattened in sorted key order (as SB3's ``CombinedExtractor`` does).
+  policies read it flattened in sorted key order (as SB3's ``CombinedExtractor`` does);
+* ``dict_base``: the same dict, which HER relabels and rewards in the world frame, read by the
+  policy as ``goal_base`` built from its end effector, joints and desired goal, so a relabelled
+  goal is turned into the base's frame of the step it is read at.
 """
 
 from __future__ import annotations
@@ -33,9 +36,17 @@ LAYOUTS: dict[str, tuple[str, ...] | dict[str, tuple[str, ...]]] = {
     "goal": (*PAPER, "goal", "offset"),
     "goal_base": (*PAPER, "base_goal", "base_offset"),
     "dict": {"achieved_goal": ("end_effector",), "desired_goal": ("goal",), "observation": PAPER},
+    "dict_base": {
+        "achieved_goal": ("end_effector",),
+        "desired_goal": ("goal",),
+        "observation": PAPER,
+    },
 }
-"""Each layout's members in order (``dict``: each key's members); the one definition that the
-robot PC, the JAX env and the Gymnasium forms build and size observations from."""
+"""Each layout's members in order (a dict layout: each key's members); the one definition that
+the robot PC, the JAX env and the Gymnasium forms build and size observations from."""
+DICT_LAYOUTS = tuple(name for name, spec in LAYOUTS.items() if isinstance(spec, dict))
+READ_AS = {"dict_base": "goal_base"}
+"""The flat layout a dict layout's policy reads, where it is not the dict's own values."""
 
 
 def check_layout(layout: str) -> None:
@@ -44,7 +55,7 @@ def check_layout(layout: str) -> None:
 
 
 def member_sizes(layout: str) -> int | dict[str, int]:
-    """A layout's size, or for ``dict`` each key's size."""
+    """A layout's size, or for a dict layout each key's size."""
     check_layout(layout)
     spec = LAYOUTS[layout]
     if isinstance(spec, dict):
@@ -52,13 +63,13 @@ def member_sizes(layout: str) -> int | dict[str, int]:
     return sum(MEMBERS[m] for m in spec)
 
 
-def _flat_size(layout: str) -> int:
-    size = member_sizes(layout)
+def _input_size(layout: str) -> int:
+    size = member_sizes(READ_AS.get(layout, layout))
     return sum(size.values()) if isinstance(size, dict) else size
 
 
-SIZES = {layout: _flat_size(layout) for layout in LAYOUTS}
-"""Each layout's length as a policy reads it (``dict`` flattened)."""
+SIZES = {layout: _input_size(layout) for layout in LAYOUTS}
+"""Each layout's length as a policy reads it (``policy_input``)."""
 
 
 def base_frame(theta1, xp=np):
@@ -104,8 +115,15 @@ def build(layout: str, joints: np.ndarray, goal: np.ndarray, ee: np.ndarray | No
     return assemble(layout, ee, joints, goal)
 
 
-def flatten(obs) -> np.ndarray:
-    """A policy's input: the array itself, or a dict's values in sorted key order."""
+def policy_input(layout: str, obs, xp=np):
+    """What a policy of ``layout`` reads of an observation (NumPy or JAX): a flat layout's array;
+    ``dict``'s values in sorted key order; ``dict_base`` as ``goal_base``, built from the dict."""
+    check_layout(layout)
+    if layout in READ_AS:
+        if not isinstance(obs, dict):
+            raise TypeError(f"a {layout!r} observation is the dict the env gives, not an array")
+        joints = obs["observation"][..., MEMBERS["end_effector"] :]
+        return assemble(READ_AS[layout], obs["achieved_goal"], joints, obs["desired_goal"], xp)
     if isinstance(obs, dict):
-        return np.concatenate([np.asarray(obs[k]) for k in sorted(obs)], axis=-1)
-    return np.asarray(obs)
+        return xp.concatenate([xp.asarray(obs[k]) for k in sorted(obs)], axis=-1)
+    return xp.asarray(obs)

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hardware.observation import SIZES, flatten
+from hardware.observation import SIZES, policy_input
 
 FORMAT = "mjx-reach-policy"
 FORMAT_VERSION = 1
@@ -117,10 +117,12 @@ class Policy:
     def act(self, obs) -> np.ndarray:
         """Deterministic action(s) for one observation (obs_size,) or a batch (n, obs_size).
 
-        A Gymnasium dict observation (the ``dict`` layout) is flattened in sorted key order,
-        ``achieved_goal``, ``desired_goal``, ``observation``, as the policy was trained on it.
+        A Gymnasium dict observation is read as the policy's layout reads it
+        (``hardware.observation.policy_input``); an array is taken as that input already.
         """
-        x = np.asarray(flatten(obs), dtype=np.float64)
+        if isinstance(obs, dict):
+            obs = policy_input(self.meta["obs_layout"], obs)
+        x = np.asarray(obs, dtype=np.float64)
         if x.shape[-1] != self.obs_size:
             raise ValueError(
                 f"observation has {x.shape[-1]} values but this policy takes {self.obs_size} "

@@ -169,7 +169,7 @@ def probes(config: RobotConfig, layout: str, goal: str, n: int = PROBES):
             if goal == "fixed" or i == 0
             else rng.uniform(config.goal_low, config.goal_high)
         )
-        yield q, g, observation.flatten(observation.build(layout, q, g))
+        yield q, g, observation.policy_input(layout, observation.build(layout, q, g))
 
 
 def probe_policy(policy: Policy, config: RobotConfig, goal: str, clock=time.monotonic) -> float:
@@ -495,7 +495,9 @@ class Runner:
             reached = self.early_stop and k > 0 and d <= widowx.EARLY_STOP_DISTANCE
             done = k == self.steps or reached
             if not done:
-                obs = observation.flatten(observation.build(self.layout, q, goal, ee))
+                obs = observation.policy_input(
+                    self.layout, observation.build(self.layout, q, goal, ee)
+                )
                 action = self.policy.act(obs)
                 if not np.all(np.isfinite(action)):
                     raise StopCondition(

@@ -8,7 +8,7 @@ The task rules (targets, workspace check, reward, success flags, observation) ar
 * ``pybullet`` — the generated URDF (DIRECT mode, its own client); kinematic mode uses
   ``resetJointState``, position mode ``POSITION_CONTROL`` substeps at the servos' torque limits.
 
-``make_env`` is the Gymnasium entry point: the ``dict`` layout gives ``WidowxReachGoalEnv``, a
+``make_env`` is the Gymnasium entry point: a dict layout gives ``WidowxReachGoalEnv``, a
 Gymnasium-Robotics style goal env with a batched ``compute_reward`` for SB3's HerReplayBuffer.
 ``info`` holds ``distance``, the ``success_*mm`` flags of every success radius, ``rejected`` and
 ``is_success`` — success at ``config.sparse_threshold`` (20 mm by default), the radius at which the
@@ -326,7 +326,7 @@ class WidowxReachEnv(gymnasium.Env):
 
 
 class WidowxReachGoalEnv(WidowxReachEnv):
-    """The ``dict`` layout as a goal env: the step reward is ``compute_reward`` of the goals."""
+    """A dict layout as a goal env: the step reward is ``compute_reward`` of the goals."""
 
     def __init__(self, config: ReachConfig, backend: str = "mujoco"):
         if config.reward not in task.GOAL_ONLY_REWARDS:
@@ -354,5 +354,5 @@ class WidowxReachGoalEnv(WidowxReachEnv):
 def make_env(name: str = "WidowxReach-Fixed-v0", backend: str = "mujoco", **options):
     """The Gymnasium env ``name`` with ReachConfig ``options`` on ``backend``."""
     config = env_config(name, **options)
-    cls = WidowxReachGoalEnv if config.obs == "dict" else WidowxReachEnv
+    cls = WidowxReachGoalEnv if config.obs in observation.DICT_LAYOUTS else WidowxReachEnv
     return cls(config, backend)

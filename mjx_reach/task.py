@@ -14,7 +14,7 @@ import numpy as np
 from hardware import rules, widowx
 from hardware.config import RobotConfig
 from hardware.metrics import threshold_key
-from hardware.observation import LAYOUTS, assemble
+from hardware.observation import DICT_LAYOUTS, LAYOUTS, assemble
 from hardware.validation import (
     Rule,
     Together,
@@ -150,8 +150,8 @@ class ReachConfig:
         Together(
             ("orientation", "obs"),
             lambda c: (
-                "orientation needs obs='paper' or 'goal': HER relabels positions only"
-                if c.orientation and c.obs == "dict"
+                "orientation needs obs='paper', 'goal' or 'goal_base': HER relabels positions only"
+                if c.orientation and c.obs in DICT_LAYOUTS
                 else None
             ),
         ),

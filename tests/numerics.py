@@ -9,6 +9,9 @@ per action element, the standard running-error bound (Higham, *Accuracy and Stab
 Numerical Algorithms*, ch. 3) for any summation order:
 
 * rounding the observation (and the policy's weights and statistics) to float32: ``u|v|``;
+  where the layout reads a dict as ``goal_base`` (``dict_base``), the float32 turn of each goal
+  vector ``(c x + s y, c y - s x, z)`` too: the rounded angle, cos and sin, the products and
+  the sum, ``(|x| + |y|)(γ_{E+3} + u|θ1|)`` (and, for the offset, the subtraction before it);
 * normalization ``clip((x - mean) / sqrt(var + eps))``: the subtraction, the scale's relative
   error (sqrt or rsqrt, add, divide) and the clip (1-Lipschitz);
 * each dense layer ``y = x W + b`` with fan-in ``n``: the propagated input error ``e |W|`` plus
@@ -27,7 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hardware.observation import flatten
+from hardware.observation import READ_AS, policy_input
 from hardware.policy import ACTIVATIONS, SQUASHES, Policy
 
 U32 = 2.0**-24
@@ -63,9 +66,13 @@ def forward_error_bound(
     ``unscale_action`` to a [-1, 1] box after a tanh squash: ``-1 + 0.5 (a + 1) 2``, three
     float32 operations of which two round, at most ``3u + 2u²`` for ``|a| <= 1``.
     """
-    x = np.asarray(flatten(obs), dtype=np.float64)
+    layout = policy.meta["obs_layout"]
+    x = np.asarray(policy_input(layout, obs), dtype=np.float64)
     exact_bound = np.abs(x)  # the raw observation is the exact input of both sides
     e32, e64 = U32 * exact_bound, np.zeros_like(x)
+    if layout in READ_AS:
+        e32 = e32 + _turn_error(obs, U32)
+        e64 = e64 + _turn_error(obs, U64)
     norm = policy.meta["obs_norm"]
     if norm["enabled"]:
         x, exact_bound, e32, e64 = _normalize(policy, x, exact_bound, e32, e64)
@@ -82,6 +89,33 @@ def forward_error_bound(
         e32 = e32 + 3 * U32 + 2 * U32**2
     np.testing.assert_array_equal(x, policy.act(obs))  # the float64 side is Policy.act itself
     return e32 + e64
+
+
+def _turn_error(obs: dict, u: float) -> np.ndarray:
+    """Bound on the error of ``goal_base`` built from a raw dict at unit roundoff ``u``, beyond
+    rounding its 15 values: zero for the end effector and joints, the turn's for the goal and
+    for the offset (whose subtraction rounds first, ``u(|ee| + |goal|)`` before any rounding)."""
+    ee = np.abs(np.asarray(obs["achieved_goal"], np.float64))
+    goal = np.abs(np.asarray(obs["desired_goal"], np.float64))
+    theta1 = np.abs(np.asarray(obs["observation"], np.float64)[..., 3:4])
+    offset = np.abs(np.asarray(obs["achieved_goal"], np.float64) - obs["desired_goal"])
+    turn = gamma(ELEMENTARY_ULPS + 3, u) + u * theta1
+
+    def turned(v, e):
+        plane = (v[..., :1] + v[..., 1:2] + e[..., :1] + e[..., 1:2]) * turn
+        return np.concatenate([plane + e[..., :1], plane + e[..., 1:2], e[..., 2:3]], axis=-1)
+
+    zero = np.zeros_like(ee)
+    offset_error = u * (ee + goal) * 2  # both inputs rounded, then the subtraction
+    return np.concatenate(
+        [
+            zero,
+            np.zeros_like(theta1).repeat(6, -1),
+            turned(goal, zero),
+            turned(offset, offset_error),
+        ],
+        axis=-1,
+    )
 
 
 def _normalize(policy, x, exact_bound, e32, e64):

@@ -22,6 +22,7 @@ COMBOS = [
     for o in task.OBS_LAYOUTS
     for d in task.DYNAMICS
     if not (o == "goal_base" and d == "position")  # goal_base is goal's values turned (below)
+    and o != "dict_base"  # dict's env; only the policy's reading of it differs (test_train.py)
 ]
 RESET_EE = tuple(float(v) for v in end_effector(task.RESET_POSE))
 METRICS = {"distance", "rejected", *(f"success_{threshold_key(t)}" for t in task.THRESHOLDS)}
@@ -58,7 +59,7 @@ def test_reset_and_step_batched(batched_env, name, obs, dynamics):
         state = step(state, uniform_actions(rng))
         assert_finite(state)
         size = env.observation_size
-        if obs == "dict":
+        if isinstance(size, dict):
             assert {k: v.shape for k, v in state.obs.items()} == {
                 k: (B, n) for k, n in size.items()
             }

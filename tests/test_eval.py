@@ -25,7 +25,6 @@ from eval.report import (
 )
 from eval.study import STUDY, study_name
 from hardware.metrics import episode_metrics
-from hardware.observation import flatten
 from hardware.policy import ACTIVATIONS, SQUASHES, PolicyFileError, load_policy, save_policy
 from mjx_reach.episodes import jax_policy
 from train import cli
@@ -188,7 +187,7 @@ def test_jax_forward_matches_numpy_policy(tmp_path, layout):
             for how, forward in (("eager", act), ("jit", jitted)):
                 assert_forward_parity(
                     forward(params, jax.tree.map(lambda v: jnp.asarray(v, jnp.float32), rows)),
-                    policy.act(flatten(rows)),
+                    policy.act(rows),
                     bound,
                     err_msg=f"{activation}/{squash}, batch {batch} ({how})",
                 )

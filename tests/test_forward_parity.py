@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 import mjx_reach
-from hardware.observation import flatten
 from hardware.policy import ACTIVATIONS, PolicyFileError, activation, load_policy, squash
 from mjx_reach.activations import jax_activation, jax_squash
 from mjx_reach.episodes import jax_policy
@@ -108,7 +107,7 @@ def test_live_network_and_exported_file_give_the_same_actions(tmp_path, algo):
     live = np.asarray(jax.jit(trainer.act)(state, obs), dtype=np.float64)
     params, act = jax_policy(policy)
     file_jax = np.asarray(jax.jit(act)(params, obs), dtype=np.float64)
-    file_numpy = policy.act(flatten(jax.tree.map(np.asarray, obs)))
+    file_numpy = policy.act(jax.tree.map(np.asarray, obs))
     assert live.shape == file_numpy.shape == (5 * 64, 6)
     assert np.ptp(live, axis=0).min() > 1e-4  # actions that depend on the observation
     for name, actions in (("the file's JAX forward pass", file_jax), ("Policy.act", file_numpy)):

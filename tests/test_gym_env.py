@@ -13,7 +13,7 @@ import pytest
 gymnasium = pytest.importorskip("gymnasium")
 
 import mjx_reach  # noqa: E402  (registers the Gymnasium ids)
-from hardware import widowx  # noqa: E402
+from hardware import observation, widowx  # noqa: E402
 from hardware.kinematics import end_effector  # noqa: E402
 from hardware.metrics import threshold_key  # noqa: E402
 from mjx_reach import task  # noqa: E402
@@ -59,7 +59,7 @@ def test_api_checkers_pass(backend, obs, dynamics):
         warnings.simplefilter("error")
         check_env(env.unwrapped)
         sb3_checker.check_env(env.unwrapped)
-    assert hasattr(env.unwrapped, "compute_reward") == (obs == "dict")
+    assert hasattr(env.unwrapped, "compute_reward") == (obs in observation.DICT_LAYOUTS)
     env.close()
 
 
@@ -311,8 +311,6 @@ def test_every_form_builds_and_sizes_a_layout_from_its_one_definition(layout):
     """The JAX env, the Gymnasium form and the robot PC's ``observation.build`` give the vector
     that ``hardware.observation.LAYOUTS`` lists for the reset pose, sized by its ``MEMBERS``."""
     import jax
-
-    from hardware import observation
 
     q, goal = task.RESET_POSE.astype(np.float64), np.asarray(task.FIXED_GOAL, np.float64)
     c, s = np.cos(q[0]), np.sin(q[0])

@@ -319,6 +319,20 @@ def test_act_takes_a_gymnasium_dict_observation(tmp_path):
         policy.act(obs["observation"])
 
 
+def test_act_reads_a_dict_base_observation_as_goal_base(tmp_path):
+    """A ``dict_base`` file reads the Gymnasium dict as the robot's own ``goal_base`` vector of
+    the same joints and goal, not as the dict's values."""
+    from hardware import observation
+
+    policy = make_policy(tmp_path / "p.npz", layout="dict_base")
+    q = np.r_[2.4, np.asarray(FAST.reset_pose)[1:]]  # the base turned: the frames differ
+    goal = np.asarray(FAST.fixed_goal)
+    obs = observation.build("dict_base", q, goal)
+    base = observation.build("goal_base", q, goal)
+    np.testing.assert_array_equal(policy.act(obs), policy.act(base))
+    assert np.abs(policy.act(obs) - policy.act(observation.policy_input("dict", obs))).max() > 0
+
+
 def test_zip_module_is_what_npz_uses(tmp_path):
     """The 'truncated' entry really is a cut zip (so the corpus tests the reader's guard)."""
     arrays, meta = base(tmp_path)

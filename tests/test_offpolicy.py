@@ -10,9 +10,11 @@ import pytest
 from numerics import assert_forward_parity, forward_error_bound
 
 from eval.rollout import stacked_rollouts
+from hardware import observation
 from hardware.policy import load_policy
+from train import her
 from train.algos import trainer_class
-from train.common import flatten_obs, learning_rate, make_env
+from train.common import learning_rate, make_env, policy_input
 from train.config import RunConfig, resolve
 from train.export import export_policy
 from train.networks import MLP
@@ -31,7 +33,10 @@ HYPER = {
 @pytest.fixture(scope="module")
 def envs():
     """One env per layout, shared by every test of the module."""
-    return {"goal": make_env(ENV1, {"obs": "goal"}), "dict": make_env(ENV2, {"obs": "dict"})}
+    return {
+        "goal": make_env(ENV1, {"obs": "goal"}),
+        **{obs: make_env(ENV2, {"obs": obs}) for obs in observation.DICT_LAYOUTS},
+    }
 
 
 def linear(key, n_in, n_out):
@@ -186,7 +191,7 @@ def test_every_algorithm_resolves_its_bundled_yaml():
 
 
 def test_her_refuses_a_flat_observation(envs):
-    with pytest.raises(ValueError, match="obs='dict'"):
+    with pytest.raises(ValueError, match="obs='dict' or 'dict_base'"):
         trainer_class("sac_her")(envs["goal"], trainer_class("sac_her").Config(num_envs=4))
 
 
@@ -233,7 +238,7 @@ def test_her_goal_stats_count_the_hindsight_goals(goal_stats):
     moved = jax.vmap(lambda s: env.step(s, jnp.ones(env.action_size)))(moved)  # another ee
     obs = jax.tree.map(lambda a, b: jnp.stack([a, b]), real.obs, moved.obs)  # (T=2, N=5)
     stats = trainer._update_stats(state.obs_stats, obs)
-    flat = flatten_obs(obs).reshape(-1, trainer.obs_dim)
+    flat = policy_input(env, obs).reshape(-1, trainer.obs_dim)
     achieved, goal = slice(0, 3), slice(3, 6)
     goals = flat[:, goal]
     np.testing.assert_allclose(goals, goals[:1].repeat(len(goals), 0))  # one fixed goal
@@ -299,9 +304,57 @@ def test_the_constant_schedule_keeps_the_plain_adam_state(envs):
     assert jax.tree.structure(state.actor_opt) == jax.tree.structure(plain)
 
 
-@pytest.mark.parametrize(("algo", "obs"), [("sac", "goal"), ("td3", "goal"), ("sac_her", "dict")])
+def test_her_dict_base_turns_each_relabelled_goal_into_the_base_frame_of_its_step(envs):
+    """With ``dict_base`` HER relabels and rewards in the world frame, then the networks read
+    the relabelled goal turned by the sampled step's own θ1: the batch is ``goal_base`` of the
+    relabelled dict, and the turned offset keeps the distance the sparse reward was scored on."""
+    env = envs["dict_base"]
+    cls = trainer_class("td3_her")
+    cfg = cls.Config(
+        num_envs=4, buffer_size=800, hidden=(16, 16), iterations_per_chunk=60, normalize_obs=False
+    )
+    cfg = cls.Config(**{**cfg.to_dict(), "learning_starts": 10_000})  # collect only
+    trainer = cls(env, cfg)
+    state, _ = jax.jit(trainer.chunk)(
+        jax.jit(trainer.init)(jax.random.PRNGKey(0), cfg.hyper()), cfg.hyper()
+    )
+    key = jax.random.PRNGKey(3)
+    batch = trainer._sample(state, key, cfg.hyper())
+    relabelled = her.sample(
+        state.buffer,
+        key,
+        cfg.batch_size,
+        strategy=cfg.her_strategy,
+        prob=her.relabel_prob(cfg.her_k),
+        max_len=env.episode_length,
+        compute_reward=env.compute_reward,
+        stop_distance=None,
+    )
+    moved = np.asarray(relabelled["relabelled"]) > 0
+    assert 0.6 < moved.mean() < 0.95  # her_k 4: 80 % relabelled
+    raw = jax.tree.map(np.asarray, relabelled["obs"])
+    x = np.asarray(batch["obs"])
+    expected = observation.policy_input("goal_base", raw)  # a flat layout: the array itself
+    np.testing.assert_allclose(x, np.asarray(observation.policy_input("dict_base", raw)), atol=1e-6)
+    goal, ee, theta1 = raw["desired_goal"], raw["achieved_goal"], raw["observation"][:, 3]
+    c, s = np.cos(theta1), np.sin(theta1)
+    turned = np.stack(
+        [c * goal[:, 0] + s * goal[:, 1], c * goal[:, 1] - s * goal[:, 0], goal[:, 2]], 1
+    )
+    np.testing.assert_allclose(x[:, 9:12], turned, atol=1e-6)
+    np.testing.assert_allclose(
+        np.linalg.norm(x[:, 12:15], axis=1), np.linalg.norm(ee - goal, axis=1), atol=1e-6
+    )
+    assert expected.shape == x.shape
+
+
+@pytest.mark.parametrize(
+    ("algo", "obs"),
+    [("sac", "goal"), ("td3", "goal"), ("sac_her", "dict"), ("td3_her", "dict_base")],
+)
 def test_export_parity(envs, tmp_path, algo, obs):
-    """The NumPy shim's actions equal ``trainer.act`` to 1e-5 on 1000 random observations."""
+    """The NumPy shim's actions equal ``trainer.act`` to 1e-5 on 1000 random observations, a
+    dict layout's read by the file's own ``policy_input``."""
     env = envs[obs]
     cls = trainer_class(algo)
     trainer = cls(env, cls.Config(num_envs=4, buffer_size=400, hidden=(32, 32)))
@@ -323,18 +376,19 @@ def test_export_parity(envs, tmp_path, algo, obs):
     )
     policy = load_policy(path, env=env.name, obs_layout=obs)
     flat = jax.random.normal(k3, (1000, dim)) * 0.3
-    if obs == "dict":  # sorted-key order: achieved_goal, desired_goal, observation
+    if obs in observation.DICT_LAYOUTS:
         raw = {
             "achieved_goal": flat[:, :3],
             "desired_goal": flat[:, 3:6],
             "observation": flat[:, 6:],
         }
-        np.testing.assert_array_equal(flatten_obs(raw), flat)
     else:
         raw = flat
+    if obs == "dict":  # sorted-key order: achieved_goal, desired_goal, observation
+        np.testing.assert_array_equal(policy_input(env, raw), flat)
     expected = np.asarray(jax.jit(trainer.act)(state, raw))
-    flat = np.asarray(flat)
-    assert_forward_parity(expected, policy.act(flat), forward_error_bound(policy, flat))
+    raw = jax.tree.map(np.asarray, raw)
+    assert_forward_parity(expected, policy.act(raw), forward_error_bound(policy, raw))
     assert np.abs(expected).max() > 0.01  # a non-trivial policy
 
 

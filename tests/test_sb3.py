@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from numerics import assert_forward_parity, forward_error_bound
 
-from hardware.observation import flatten
 from hardware.policy import load_policy
 from train import algos, runner, sb3
 from train.cli import main
@@ -70,7 +69,7 @@ def test_trains_and_exports_parity(tmp_path, algo, backend):
         "eps": vecnorm.epsilon,
         "clip": vecnorm.clip_obs,
     }
-    rms = vecnorm.obs_rms  # the file carries VecNormalize's statistics, in flatten()'s order
+    rms = vecnorm.obs_rms  # the file carries VecNormalize's statistics, in policy_input()'s order
     stats = [rms[k] for k in sorted(rms)] if isinstance(rms, dict) else [rms]
     np.testing.assert_array_equal(policy.obs_mean, np.concatenate([s.mean for s in stats]))
     np.testing.assert_array_equal(policy.obs_var, np.concatenate([s.var for s in stats]))
@@ -82,7 +81,7 @@ def test_trains_and_exports_parity(tmp_path, algo, backend):
     bound = forward_error_bound(
         policy, obs, normalized_in_float64=True, sb3_unscale=policy.meta["squash"] == "tanh"
     )
-    assert_forward_parity(expected, policy.act(flatten(obs)), bound, err_msg=f"{algo}/{backend}")
+    assert_forward_parity(expected, policy.act(obs), bound, err_msg=f"{algo}/{backend}")
 
 
 @pytest.mark.slow
@@ -131,3 +130,11 @@ def test_unknown_key_names_valid_ones(tmp_path, capsys):
     code = main(["train", "--algo", "sb3_trpo", "--runs-dir", str(tmp_path), "--set", "n_stepz=4"])
     assert code == 2
     assert "cg_damping" in capsys.readouterr().err
+
+
+def test_sb3_refuses_dict_base_whose_networks_it_cannot_build():
+    """SB3's MultiInputPolicy reads a dict's own values; a ``dict_base`` file would tell the
+    robot PC to read it as ``goal_base``, so the run stops before any training."""
+    run = RunConfig(algo="sb3_sac_her", env="WidowxReach-Random-v0", obs="dict_base", seeds=1)
+    with pytest.raises(ValueError, match="obs='dict_base'.*use obs='dict'"):
+        sb3.train_seeds(run, sb3.config_class("sb3_sac_her")())

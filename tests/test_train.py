@@ -12,9 +12,10 @@ import pytest
 import yaml
 from numerics import assert_forward_parity, forward_error_bound
 
+from hardware import observation
 from hardware.policy import FORMAT_VERSION, PolicyFileError, load_policy
 from train import cli
-from train.common import flatten_obs, init_batch, make_env
+from train.common import init_batch, make_env, policy_input
 from train.config import ConfigError, RunConfig, resolve
 from train.loop import finite_flags, newly_diverged
 from train.ppo import PPO, PPOConfig, gae
@@ -231,15 +232,29 @@ def test_gae_matches_hand_computation():
     np.testing.assert_allclose(target, adv + values, rtol=1e-6)
 
 
-def test_dict_observations_flatten_in_sorted_key_order():
+def test_policy_input_reads_dict_in_sorted_key_order_and_dict_base_as_goal_base():
+    """``dict``: achieved_goal, desired_goal, observation; ``dict_base``: the same dict read as
+    the goal_base vector the env gives for that state, in JAX as on the robot PC."""
     obs = {
         "observation": jnp.ones(9),
         "desired_goal": jnp.full(3, 2.0),
         "achieved_goal": jnp.full(3, 3.0),
     }
-    flat = flatten_obs(obs)
+    flat = observation.policy_input("dict", obs, jnp)
     np.testing.assert_array_equal(flat[:3], 3.0)
     np.testing.assert_array_equal(flat[3:6], 2.0)
+    key = jax.random.split(jax.random.PRNGKey(5), 4)
+    envs = {
+        obs: make_env("WidowxReach-Random-v0", {"obs": obs}) for obs in ("dict_base", "goal_base")
+    }
+    states = {obs: jax.vmap(env.reset)(key) for obs, env in envs.items()}
+    step = jnp.full((4, 6), 0.7)
+    states = {obs: jax.vmap(envs[obs].step)(s, step) for obs, s in states.items()}
+    read = policy_input(envs["dict_base"], states["dict_base"].obs)
+    np.testing.assert_allclose(read, states["goal_base"].obs, atol=1e-6)
+    raw = jax.tree.map(np.asarray, states["dict_base"].obs)
+    np.testing.assert_allclose(observation.policy_input("dict_base", raw), read, atol=1e-6)
+    assert read.shape[-1] == observation.SIZES["dict_base"]
 
 
 @pytest.mark.slow

@@ -11,6 +11,7 @@ import numpy as np
 import optax
 
 import mjx_reach
+from hardware import observation
 from hardware.metrics import THRESHOLDS, threshold_key
 from mjx_reach.wrappers import AutoReset
 
@@ -82,16 +83,16 @@ def make_env(env_name: str, env_options: dict) -> AutoReset:
     return AutoReset(mjx_reach.make(env_name, **env_options))
 
 
-def flatten_obs(obs) -> jax.Array:
-    """A policy's input: the array, or a dict's entries in sorted key order (``hardware``)."""
-    if isinstance(obs, dict):
-        return jnp.concatenate([obs[k] for k in sorted(obs)], axis=-1)
-    return obs
+def policy_input(env, obs) -> jax.Array:
+    """What the networks read of ``env``'s observations: ``hardware.observation.policy_input``
+    of its layout, in JAX (a dict layout's values, or for ``dict_base`` its ``goal_base``)."""
+    return observation.policy_input(env.config.obs, obs, jnp)
 
 
 def obs_size(env) -> int:
+    """The length of ``policy_input``'s vector."""
     size = env.observation_size
-    return sum(size.values()) if isinstance(size, dict) else size
+    return observation.SIZES[env.config.obs] if isinstance(size, dict) else size
 
 
 def episode_stats(dones: jax.Array, finals: dict) -> dict:

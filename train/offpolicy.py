@@ -28,6 +28,7 @@ import optax
 from flax import struct
 
 from hardware import widowx
+from hardware.observation import DICT_LAYOUTS
 from hardware.validation import (
     Together,
     at_least,
@@ -44,9 +45,9 @@ from train.common import (
     AlgoConfig,
     PolicyExport,
     episode_stats,
-    flatten_obs,
     learning_rate,
     obs_size,
+    policy_input,
     stack_trees,
     summarise_chunk,
 )
@@ -311,9 +312,10 @@ class OffPolicy:
         self.cfg = validate(config, what=f"{self.name} config")
         self.obs_dim = obs_size(env)
         self.act_dim = env.action_size
-        if self.use_her and env.config.obs != "dict":
+        if self.use_her and env.config.obs not in DICT_LAYOUTS:
             raise ConfigError(
-                f"{self.name} relabels goals: train it with obs='dict', not {env.config.obs!r}"
+                f"{self.name} relabels goals: train it with obs='dict' or 'dict_base', "
+                f"not {env.config.obs!r}"
             )
         self.rows = max(1, config.buffer_size // config.num_envs)
         self.actor_net, self.critic_net = make_networks(config, self.act_dim, self.stochastic)
@@ -387,12 +389,14 @@ class OffPolicy:
 
     def act(self, state: OffPolicyState, obs) -> jax.Array:
         """Deterministic action(s) for raw observations: tanh of the actor's mean."""
-        return self._mean_action(state.actor, self._normalize(state.obs_stats, flatten_obs(obs)))
+        return self._mean_action(
+            state.actor, self._normalize(state.obs_stats, policy_input(self.env, obs))
+        )
 
     def sample_act(self, state: OffPolicyState, obs, key, hyper) -> jax.Array:
         """Exploratory action(s) for raw observations: SAC's squashed Gaussian, TD3/DDPG's
         mean action plus their Gaussian exploration noise (the stochastic evaluation's)."""
-        x = self._normalize(state.obs_stats, flatten_obs(obs))
+        x = self._normalize(state.obs_stats, policy_input(self.env, obs))
         noise = jax.random.normal(key, x.shape[:-1] + (self.act_dim,))
         return self._explore(state, x, noise, hyper)
 
@@ -432,7 +436,7 @@ class OffPolicy:
         def step(carry, _):
             env_state, noise, buf, key, env_steps = carry
             key, k_noise, k_rand = jax.random.split(key, 3)
-            x = self._normalize(state.obs_stats, flatten_obs(env_state.obs))
+            x = self._normalize(state.obs_stats, policy_input(self.env, env_state.obs))
             action = self._explore(state, x, noise, hyper)
             uniform = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(env_steps < self.cfg.learning_starts, uniform, action)
@@ -467,10 +471,10 @@ class OffPolicy:
         the same observations with their achieved goal as the goal, ``her_k`` times over)."""
         if not self.cfg.normalize_obs:
             return stats
-        stats = stats.update(flatten_obs(obs))
+        stats = stats.update(policy_input(self.env, obs))
         if self.use_her and self.cfg.her_goal_stats:
             hindsight = {**obs, "desired_goal": obs["achieved_goal"]}
-            stats = stats.update(flatten_obs(hindsight), weight=self.cfg.her_k)
+            stats = stats.update(policy_input(self.env, hindsight), weight=self.cfg.her_k)
         return stats
 
     # --- updates -----------------------------------------------------------------------------
@@ -493,8 +497,8 @@ class OffPolicy:
         else:
             batch = replay.sample(state.buffer, key, cfg.batch_size)
         return {
-            "obs": self._normalize(state.obs_stats, flatten_obs(batch["obs"])),
-            "next_obs": self._normalize(state.obs_stats, flatten_obs(batch["next_obs"])),
+            "obs": self._normalize(state.obs_stats, policy_input(self.env, batch["obs"])),
+            "next_obs": self._normalize(state.obs_stats, policy_input(self.env, batch["next_obs"])),
             "action": batch["action"],
             "reward": batch["reward"] * hyper["reward_scale"],
             "termination": batch["termination"],

@@ -33,9 +33,9 @@ from train.common import (
     AlgoConfig,
     PolicyExport,
     episode_stats,
-    flatten_obs,
     learning_rate,
     obs_size,
+    policy_input,
     summarise_chunk,
 )
 from train.networks import ACTIVATION_RULE, HIDDEN_RULE, MLP, mlp_layers
@@ -249,7 +249,7 @@ class OnPolicy:
     def policy_mean(self, state: OnPolicyState, obs) -> jax.Array:
         """The Gaussian's mean for raw observations, before the env's clip to [-1, 1]."""
         return self.policy_net.apply(
-            state.policy, self._normalize(state.obs_stats, flatten_obs(obs))
+            state.policy, self._normalize(state.obs_stats, policy_input(self.env, obs))
         )
 
     def act(self, state: OnPolicyState, obs) -> jax.Array:
@@ -267,13 +267,13 @@ class OnPolicy:
         def step(carry, _):
             env_state, key = carry
             key, k_act = jax.random.split(key)
-            obs = flatten_obs(env_state.obs)
+            obs = policy_input(self.env, env_state.obs)
             x = self._normalize(state.obs_stats, obs)
             mean = self.policy_net.apply(state.policy, x)
             action = mean + jnp.exp(state.log_std) * jax.random.normal(k_act, mean.shape)
             next_state = jax.vmap(self.env.step)(env_state, action)
             info = next_state.info
-            final_x = self._normalize(state.obs_stats, flatten_obs(info["final_obs"]))
+            final_x = self._normalize(state.obs_stats, policy_input(self.env, info["final_obs"]))
             out = {
                 "raw_obs": obs,
                 "obs": x,

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hardware.observation import READ_AS
 from hardware.policy import Policy, load_policy
 from hardware.validation import (
     ANY,
@@ -338,10 +339,9 @@ def evaluate_policy(policy: Policy, backend: str, episodes: int) -> dict:
     """The study's metrics of an exported policy file (its NumPy forward pass, the robot's) on
     ``backend``: what ``mjx-reach eval --backend <backend>`` prints for the file."""
     from eval.evaluate import gym_metrics
-    from hardware.observation import flatten
 
     def act(obs):
-        return policy.act(flatten(obs))
+        return policy.act(obs)
 
     return gym_metrics(policy.env, act, backend, episodes)
 
@@ -450,6 +450,14 @@ def train_seeds(run: RunConfig, algo_cfg: SB3Config, quiet: bool = False):
     """Train ``run.seeds`` seeds (parallel processes up to the core count), each evaluated and
     exported; ``(per-seed results, wall time of it all, processes)``. ``train.runner`` owns
     the run directory and writes the summary."""
+    from mjx_reach.registry import env_config
+
+    obs = env_config(run.env, **run.env_kwargs()).obs
+    if obs in READ_AS:
+        raise ConfigError(
+            f"obs={obs!r} is read by the JAX trainers' networks ({READ_AS[obs]!r} built from "
+            "the dict); SB3's MultiInputPolicy reads the dict's own values: use obs='dict'"
+        )
     seeds = [run.seed + i for i in range(run.seeds)]
     jobs = [(run, algo_cfg.to_dict(), s, None, quiet) for s in seeds]
     workers = min(len(seeds), usable_cores())

@@ -11,7 +11,6 @@ import numpy as np
 
 import mjx_reach
 from hardware import widowx
-from hardware.observation import flatten
 from hardware.policy import Policy
 from mjx_reach.episodes import (
     EVAL_SEED,
@@ -59,7 +58,7 @@ def gym_traces(policy: Policy, goals, backend: str = "mujoco", max_steps: int | 
     env = make_env(name, backend, **options)
 
     def act(obs):
-        return policy.act(flatten(obs))
+        return policy.act(obs)
 
     try:
         played = gym_episodes(env, act, goals, max_steps=max_steps, record=True)
