@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hardware.metrics import episode_metrics
+from hardware.observation import policy_input
 from hardware.policy import Policy
 from mjx_reach.activations import jax_activation, jax_squash
 from mjx_reach.errors import ConfigError
@@ -40,7 +41,7 @@ def jax_features(meta: dict):
     norm = meta["obs_norm"]
 
     def features(params, obs):
-        x = jnp.concatenate([obs[k] for k in sorted(obs)], -1) if isinstance(obs, dict) else obs
+        x = policy_input(meta["obs_layout"], obs, jnp)
         if norm["enabled"]:
             x = (x - params["obs_mean"]) / jnp.sqrt(params["obs_var"] + norm["eps"])
             x = jnp.clip(x, -norm["clip"], norm["clip"])

@@ -144,7 +144,7 @@ def test_study_numbers():
 # --- the jnp forward pass ----------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("layout", ["paper", "goal", "dict"])
+@pytest.mark.parametrize("layout", ["paper", "goal", "dict", "dict_base"])
 def test_jax_forward_matches_numpy_policy(tmp_path, layout):
     """Every activation and squash, with and without normalization, eager and jitted, at batch
     sizes that take different matmul kernels, within the float32 error bound of the forward
@@ -155,10 +155,10 @@ def test_jax_forward_matches_numpy_policy(tmp_path, layout):
     obs = (
         {
             "observation": rng.normal(size=(1000, 9)),
-            "achieved_goal": rng.normal(size=(1000, 3)),
-            "desired_goal": rng.normal(size=(1000, 3)),
+            "achieved_goal": rng.normal(size=(1000, 3)) * 0.3,  # metres, as the arm's
+            "desired_goal": rng.normal(size=(1000, 3)) * 0.3,
         }
-        if layout == "dict"
+        if layout.startswith("dict")
         else rng.normal(size=(1000, size))
     )
     for i, (activation, squash) in enumerate((a, s) for a in ACTIVATIONS for s in SQUASHES):
