@@ -41,8 +41,12 @@ WidowxReach-Fixed-v0:
 # cell (H200, 10 seeds in one program, 1,000 episodes a seed): SR@5 mean 0.882 / min 0.802 ->
 # 0.920 / 0.906, every seed 0.906-0.934, SR@20 0.970 -> 0.979 (the cell before:
 # git show c390f18:docs/results/mjx/sac_her_env2/eval.json).
+# obs dict_base (was dict): the networks read the goal in the base's frame (goal_base, as SAC's,
+# TD3's, PPO's and TRPO's), built from the dict after HER relabels it in the world frame.
+# GPU profile (H100, seeds 0-9 in one program, 1,000 episodes a seed): SR@5 mean / min
+# 0.921 / 0.906 (the dict cell, H200) -> 0.957 / 0.943, every seed 0.943-0.966 (docs/bench/her_dict_base_gpu/).
 WidowxReach-Random-v0:
-  obs: dict
+  obs: dict_base
   total_steps: 10000000
   reward: sparse
   sparse_threshold: 0.005

@@ -51,8 +51,12 @@ WidowxReach-Fixed-v0:
 # cell (H200, 10 seeds in one program, 1,000 episodes a seed): SR@5 mean 0.880 / min 0.834 ->
 # 0.937 / 0.926, every seed 0.926-0.947, SR@20 0.95 -> 0.97 (the cell before:
 # git show c390f18:docs/results/mjx/td3_her_env2/eval.json).
+# obs dict_base (was dict): the networks read the goal in the base's frame (goal_base, as SAC's,
+# TD3's, PPO's and TRPO's), built from the dict after HER relabels it in the world frame.
+# GPU profile (H100, seeds 0-9 in one program, 1,000 episodes a seed): SR@5 mean / min
+# 0.937 / 0.926 (the dict cell, H200) -> 0.959 / 0.945, every seed 0.945-0.967 (docs/bench/her_dict_base_gpu/).
 WidowxReach-Random-v0:
-  obs: dict
+  obs: dict_base
   total_steps: 10000000
   reward: sparse
   sparse_threshold: 0.005
