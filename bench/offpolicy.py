@@ -4,7 +4,7 @@ Three parts, one run, one JSON (and a Markdown table) under ``--out``:
 
 1. throughput: env-steps/s and gradient-steps/s of every algorithm with its bundled Env2
    settings (steady state, compile timed apart);
-2. time to success: ``sac_her`` and ``td3_her`` on Env2 (dict obs, kinematic), deterministic
+2. time to success: ``sac_her`` and ``td3_her`` on Env2 (bundled obs, kinematic), deterministic
    evaluation (100 episodes) after every chunk; the training wall time (evaluation excluded)
    at which SR@20mm >= 0.95 and SR@5mm >= 0.95 first hold (``TARGETS``), up to
    ``--time-limit`` s each;
@@ -83,10 +83,10 @@ def make_trainer(algo: str, scale: dict):
     """Trainer and config of ``algo`` on Env2 with the bundled YAML (``scale`` on top)."""
     from train.algos import trainer_class
     from train.common import make_env
-    from train.config import RunConfig, resolve
+    from train.config import RunConfig, bundled_obs, resolve
 
     cls = trainer_class(algo)
-    obs = "dict" if algo.endswith("_her") else "goal"
+    obs = bundled_obs(algo, ENV)
     overrides = [{"obs": obs}, scale]
     run, cfg = resolve(cls.Config, RunConfig(algo=algo, env=ENV), overrides, ENV, obs)
     return cls(make_env(ENV, run.env_kwargs()), cfg), run
@@ -156,7 +156,7 @@ def time_to_success(algo: str, args) -> dict:
     return {
         "algo": algo,
         "env": ENV,
-        "obs": "dict",
+        "obs": trainer.env.config.obs,
         "compile_s": result.compile_s,
         "reached": reached,
         "wall_s_to_targets": max(r["wall_s"] for r in reached.values()) if both else None,
@@ -176,7 +176,7 @@ def patch_device_put_replicated() -> None:
 
 
 def brax_sac(args) -> dict:
-    """Brax SAC on Env2 (goal obs) with our SAC's settings; steady env-steps/s."""
+    """Brax SAC on Env2 (its bundled obs) with our SAC's settings; steady env-steps/s."""
     from brax.training.agents.sac import networks as sac_networks
     from brax.training.agents.sac import train as sac_train
 
