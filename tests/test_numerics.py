@@ -136,4 +136,4 @@ def test_parity_holds_under_other_reduction_orders(setting):
     argv += ["tests/test_eval.py::test_jax_forward_matches_numpy_policy"]
     done = subprocess.run(argv, cwd=ROOT, env=env, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
-    assert "3 passed" in done.stdout
+    assert "4 passed" in done.stdout  # one per layout kind: paper, goal, dict, dict_base

@@ -75,7 +75,8 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         ENV1: {"total_steps": 60_000},
         # 1 gradient step at 1M against 4 at 300k, seeds 0-2: SR@5 0.659 against 0.619, each
         # seed -0.12 to +0.25 (within the spread; the 10-seed cell at 1: 0.602); at 1 and 1M,
-        # 64x64 -> 128x128, the 10-seed cell: 0.602 / min 0.448 -> 0.773 / 0.668, every seed up
+        # 64x64 -> 128x128, the 10-seed cell: 0.602 / min 0.448 -> 0.773 / 0.668, every seed up;
+        # on dict_base (sac_her.yaml) 0.878 / 0.764, every seed up again
         ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
     },
     "td3_her": {
