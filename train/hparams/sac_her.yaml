@@ -42,7 +42,7 @@ WidowxReach-Fixed-v0:
 # 0.920 / 0.906, every seed 0.906-0.934, SR@20 0.970 -> 0.979 (the cell before:
 # git show c390f18:docs/results/mjx/sac_her_env2/eval.json).
 WidowxReach-Random-v0:
-  obs: dict
+  obs: dict_base
   total_steps: 10000000
   reward: sparse
   sparse_threshold: 0.005
