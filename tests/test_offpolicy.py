@@ -12,7 +12,6 @@ from numerics import assert_forward_parity, forward_error_bound
 from eval.rollout import stacked_rollouts
 from hardware import observation
 from hardware.policy import load_policy
-from train import her
 from train.algos import trainer_class
 from train.common import learning_rate, make_env, policy_input
 from train.config import RunConfig, resolve
@@ -320,21 +319,11 @@ def test_her_dict_base_turns_each_relabelled_goal_into_the_base_frame_of_its_ste
     )
     key = jax.random.PRNGKey(3)
     batch = trainer._sample(state, key, cfg.hyper())
-    relabelled = her.sample(
-        state.buffer,
-        key,
-        cfg.batch_size,
-        strategy=cfg.her_strategy,
-        prob=her.relabel_prob(cfg.her_k),
-        max_len=env.episode_length,
-        compute_reward=env.compute_reward,
-        stop_distance=None,
-    )
+    relabelled = trainer._stored_batch(state, key)
     moved = np.asarray(relabelled["relabelled"]) > 0
     assert 0.6 < moved.mean() < 0.95  # her_k 4: 80 % relabelled
     raw = jax.tree.map(np.asarray, relabelled["obs"])
     x = np.asarray(batch["obs"])
-    expected = observation.policy_input("goal_base", raw)  # a flat layout: the array itself
     np.testing.assert_allclose(x, np.asarray(observation.policy_input("dict_base", raw)), atol=1e-6)
     goal, ee, theta1 = raw["desired_goal"], raw["achieved_goal"], raw["observation"][:, 3]
     c, s = np.cos(theta1), np.sin(theta1)
@@ -345,7 +334,6 @@ def test_her_dict_base_turns_each_relabelled_goal_into_the_base_frame_of_its_ste
     np.testing.assert_allclose(
         np.linalg.norm(x[:, 12:15], axis=1), np.linalg.norm(ee - goal, axis=1), atol=1e-6
     )
-    assert expected.shape == x.shape
 
 
 @pytest.mark.parametrize(

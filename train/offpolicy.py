@@ -479,23 +479,26 @@ class OffPolicy:
 
     # --- updates -----------------------------------------------------------------------------
 
-    def _sample(self, state: OffPolicyState, key, hyper) -> dict:
-        """A normalized training batch (HER-relabelled for the HER variants)."""
+    def _stored_batch(self, state: OffPolicyState, key) -> dict:
+        """Raw transitions from the buffer (HER-relabelled for the HER variants)."""
         cfg = self.cfg
-        if self.use_her:
-            stop = widowx.EARLY_STOP_DISTANCE if self.env.config.termination else None
-            batch = her.sample(
-                state.buffer,
-                key,
-                cfg.batch_size,
-                strategy=cfg.her_strategy,
-                prob=her.relabel_prob(cfg.her_k),
-                max_len=self.env.episode_length,
-                compute_reward=self.env.compute_reward,
-                stop_distance=stop,
-            )
-        else:
-            batch = replay.sample(state.buffer, key, cfg.batch_size)
+        if not self.use_her:
+            return replay.sample(state.buffer, key, cfg.batch_size)
+        stop = widowx.EARLY_STOP_DISTANCE if self.env.config.termination else None
+        return her.sample(
+            state.buffer,
+            key,
+            cfg.batch_size,
+            strategy=cfg.her_strategy,
+            prob=her.relabel_prob(cfg.her_k),
+            max_len=self.env.episode_length,
+            compute_reward=self.env.compute_reward,
+            stop_distance=stop,
+        )
+
+    def _sample(self, state: OffPolicyState, key, hyper) -> dict:
+        """A training batch: the stored batch as the networks read it, normalized."""
+        batch = self._stored_batch(state, key)
         return {
             "obs": self._normalize(state.obs_stats, policy_input(self.env, batch["obs"])),
             "next_obs": self._normalize(state.obs_stats, policy_input(self.env, batch["next_obs"])),
