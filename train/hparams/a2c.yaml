@@ -40,4 +40,5 @@ WidowxReach-Random-v0:
   learning_rate: 0.001
   gae_lambda: 0.95
   normalize_advantages: true
+  hidden: [128, 128]
   total_steps: 30000000
