@@ -27,6 +27,12 @@ WidowxReach-Fixed-v0:
 # cell (CPU, seeds 0-9 in one program, 1,000 episodes a seed): SR@5 mean / min 0.743 / 0.683
 # (goal, -d, gamma 0.95) -> 0.906 / 0.488, nine seeds at 0.94-0.97 and one still in the
 # optimum; the same without bound_coef: 0.812 / 0.474 (docs/bench/a2c_bound/).
+# hidden 128x128 (was 64x64): a seed of the 64x64 networks sometimes commits to that optimum by
+# 3-7M steps, under the learning rate's linear decay. H100, seeds 0-19 then 0-49 in one program,
+# 1,000 episodes a seed: 3 of 70 seeds stuck at 64x64, none at 128x128 (whose learning seeds end
+# higher too, median 0.96 against 0.95; docs/bench/a2c_stuck_gpu/). The mjx cell (CPU, one core
+# beside other cells, seeds 0-9): SR@5 mean / min 0.906 / 0.488 -> 0.963 / 0.956, every seed
+# 0.956-0.971, SR@20 0.948 -> 0.990.
 WidowxReach-Random-v0:
   obs: goal_base
   reward: distance_bonus
