@@ -10,6 +10,7 @@ import bench_scripts
 import jax
 import pytest
 
+import mjx_reach
 from train import cli, platform, runner
 from train.algos import trainer_class
 from train.config import ConfigError, RunConfig, resolve, sections
@@ -51,7 +52,10 @@ def test_the_cpu_profile_applies_on_the_cpu_alone(algo, env):
     profile = platform.cpu_settings(algo, env)
     assert profile["num_envs"] < gpu.num_envs and profile["total_steps"] < gpu_run.total_steps
     for key, value in profile.items():
-        assert getattr(cpu_run if key == "total_steps" else cpu, key) == value
+        if key in mjx_reach.ReachConfig.option_names():  # an env option
+            assert cpu_run.env_options[key] == value != gpu_run.env_options.get(key)
+        else:
+            assert getattr(cpu_run if key == "total_steps" else cpu, key) == value
     unscaled = [f.name for f in dataclasses.fields(cpu) if f.name not in profile]
     assert {k: getattr(cpu, k) for k in unscaled} == {k: getattr(gpu, k) for k in unscaled}
     assert (cpu_run.platform, gpu_run.platform) == ("cpu", "gpu")
