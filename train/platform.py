@@ -77,7 +77,12 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         # seed -0.12 to +0.25 (within the spread; the 10-seed cell at 1: 0.602); at 1 and 1M,
         # 64x64 -> 128x128, the 10-seed cell: 0.602 / min 0.448 -> 0.773 / 0.668, every seed up;
         # on dict_base (sac_her.yaml) 0.878 / 0.764, every seed up again
-        ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
+        ENV2: {
+            "grad_steps": 1,
+            "total_steps": 1_000_000,
+            "hidden": (128, 128),
+            "sparse_threshold": 0.003,
+        },
     },
     "td3_her": {
         "default": OFF_POLICY_CPU,
