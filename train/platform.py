@@ -91,7 +91,8 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         ENV1: {"total_steps": 60_000},
         # 300k -> 900k at 4 gradient steps: SR@5 0.637 / 0.768 / 0.641 -> 0.814 / 0.893 / 0.806
         # (seeds 0-2, 1,000 episodes; docs/bench/td3her_env2_cpu_arms/); at 2 and 1.8M, 64x64 ->
-        # 128x128, the 10-seed cell: 0.819 / min 0.695 -> 0.909 / 0.871, every seed up
+        # 128x128, the 10-seed cell: 0.819 / min 0.695 -> 0.909 / 0.871, every seed up; on
+        # dict_base (td3_her.yaml) 0.934 / 0.870, nine seeds up
         ENV2: {"grad_steps": 2, "total_steps": 1_800_000, "hidden": (128, 128)},
     },
 }
