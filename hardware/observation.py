@@ -31,16 +31,14 @@ MEMBERS = {
 }
 """Every vector an observation is made of, and its size."""
 PAPER = ("end_effector", "joints")
+GOAL_DICT = {"achieved_goal": ("end_effector",), "desired_goal": ("goal",), "observation": PAPER}
+"""The Gymnasium goal-env dict that HER relabels."""
 LAYOUTS: dict[str, tuple[str, ...] | dict[str, tuple[str, ...]]] = {
     "paper": PAPER,
     "goal": (*PAPER, "goal", "offset"),
     "goal_base": (*PAPER, "base_goal", "base_offset"),
-    "dict": {"achieved_goal": ("end_effector",), "desired_goal": ("goal",), "observation": PAPER},
-    "dict_base": {
-        "achieved_goal": ("end_effector",),
-        "desired_goal": ("goal",),
-        "observation": PAPER,
-    },
+    "dict": GOAL_DICT,
+    "dict_base": GOAL_DICT,  # the same arrays; READ_AS says how its policy reads them
 }
 """Each layout's members in order (a dict layout: each key's members); the one definition that
 the robot PC, the JAX env and the Gymnasium forms build and size observations from."""
