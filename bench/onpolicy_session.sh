@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # One lent-GPU call for the on-policy family (issue 15) and the CPU-profile runs (issue 19):
 # a list of `mjx-reach train` runs on the GPU one after another while a second list trains with
-# `--platform cpu` on the machine's CPU cores, two cores per run (the 2-core budget of `make train`).
+# `--platform cpu` on the machine's CPU cores, two cores per run (the 2-core budget of `make train`;
+# CPU_CORES=1 gives each run one core). The GPU runs keep cores 0-3; with no GPU_RUNS or BENCH the
+# CPU runs take every core.
 #
 #   run(command="GPU_RUNS=bench/lists/onpolicy_gpu.txt CPU_RUNS=bench/lists/onpolicy_cpu.txt bash bench/onpolicy_session.sh",
 #       carry=[".whl"])
@@ -32,20 +34,24 @@ train() {  # name, mjx-reach train arguments...
   echo "$(date -u +%H:%M:%S) $name rc=$? $(tail -1 "$ROOT/logs/$name.log" | cut -c1-200)"
 }
 
+CPU_CORES="${CPU_CORES:-2}"
+CPU_FIRST=4
+[ -n "${GPU_RUNS:-}${BENCH:-}" ] || CPU_FIRST=0
+
 cpu_worker() {  # slot index, lines...
   local slot=$1
   shift
-  local first=$((4 + 2 * slot))
+  local first=$((CPU_FIRST + CPU_CORES * slot))
   local line
   for line in "$@"; do
-    CUDA_VISIBLE_DEVICES="" JAX_PLATFORMS=cpu taskset -c "$first,$((first + 1))" \
+    CUDA_VISIBLE_DEVICES="" JAX_PLATFORMS=cpu taskset -c "$first-$((first + CPU_CORES - 1))" \
       bash -c "$(declare -f train); T0=$T0 RUN_S=$RUN_S ROOT=$ROOT train $line --platform cpu"
   done
 }
 
 if [ -n "${CPU_RUNS:-}" ]; then
   mapfile -t lines < <(grep -v '^\s*#' "$CPU_RUNS" | grep -v '^\s*$')
-  slots=$((($(nproc) - 4) / 2))
+  slots=$((($(nproc) - CPU_FIRST) / CPU_CORES))
   for ((s = 0; s < slots; s++)); do
     mine=()
     for ((i = s; i < ${#lines[@]}; i += slots)); do mine+=("${lines[i]}"); done
