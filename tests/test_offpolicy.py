@@ -303,6 +303,36 @@ def test_the_constant_schedule_keeps_the_plain_adam_state(envs):
     assert jax.tree.structure(state.actor_opt) == jax.tree.structure(plain)
 
 
+@pytest.mark.parametrize("algo", ["ddpg", "sac"])
+def test_one_gradient_step_writes_the_buffer_in_place(envs, algo):
+    """At one gradient step an iteration must not copy a buffer field: with the update loop
+    known to run once, XLA fused the collection's buffer write into the batch draws and
+    copied a whole field at every iteration (5x slower at 500k transitions). The buffer's 777
+    rows make its arrays' shapes unique in the compiled chunk; the copies outside the loop
+    (the chunk's entry, where the caller keeps its state) are not per iteration."""
+    cls = trainer_class(algo)
+    rows = 777
+    cfg = cls.Config(
+        num_envs=4,
+        collect_steps=1,
+        grad_steps=1,
+        iterations_per_chunk=3,
+        buffer_size=4 * rows,
+        batch_size=8,
+        learning_starts=0,
+        hidden=(8, 8),
+    )
+    trainer = cls(envs["goal"], cfg)
+    hyper = jax.tree.map(lambda x: x[None], cfg.hyper())
+    state = jax.vmap(trainer.init)(jax.random.PRNGKey(0)[None], hyper)
+    hlo = jax.jit(jax.vmap(trainer.chunk)).lower(state, hyper).compile().as_text()
+    body, in_loop = hlo.split("\nENTRY ")[0], []
+    for line in body.splitlines():
+        if " copy(" in line and f",{rows}," in line.replace("[", ",").replace("]", ","):
+            in_loop.append(line.strip()[:120])
+    assert not in_loop, in_loop
+
+
 def test_her_dict_base_turns_each_relabelled_goal_into_the_base_frame_of_its_step(envs):
     """With ``dict_base`` HER relabels and rewards in the world frame, then the networks read
     the relabelled goal turned by the sampled step's own θ1: the batch is ``goal_base`` of the

@@ -550,10 +550,18 @@ class OffPolicy:
         return state, info
 
     def _updates(self, state: OffPolicyState, hyper):
-        """``grad_steps`` critic steps; every ``policy_delay``-th is followed by an actor step."""
-        delay = self.cfg.policy_delay
+        """``grad_steps`` critic steps; every ``policy_delay``-th is followed by an actor step.
+        Returns the state and the steps' mean metrics.
 
-        def group(state, _):
+        The groups of steps run in a while loop whose trip count XLA sees only at run time.
+        A loop known to run once is removed, and XLA then fuses the collection's in-place
+        buffer write into the batch draws, which copies a whole buffer field at every
+        iteration: at one gradient step (DDPG, SAC) 1.1 -> 7.1 ms an iteration from 50k to
+        500k transitions (``bench/offpolicy_parts.py --buffer-size``)."""
+        delay = self.cfg.policy_delay
+        groups = self.cfg.grad_steps // delay
+
+        def group(state):
             state, (batch, c_info) = jax.lax.scan(
                 lambda s, _: self._critic_step(s, hyper), state, None, length=delay
             )
@@ -561,7 +569,15 @@ class OffPolicy:
             state, a_info = self._actor_step(state, last, hyper)
             return state, {**jax.tree.map(jnp.mean, c_info), **a_info}
 
-        return jax.lax.scan(group, state, None, length=self.cfg.grad_steps // delay)
+        def body(carry):
+            done, state, total = carry
+            state, info = group(state)
+            return done + 1, state, jax.tree.map(jnp.add, total, info)
+
+        zeros = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(group, state)[1])
+        trips = jnp.where(state.grad_steps >= 0, groups, 0)  # = groups, known only at run time
+        _, state, total = jax.lax.while_loop(lambda c: c[0] < trips, body, (0, state, zeros))
+        return state, jax.tree.map(lambda x: x / groups, total)
 
     def _iteration(self, state: OffPolicyState, hyper):
         state, stats = self._collect(state, hyper)
@@ -585,8 +601,7 @@ class OffPolicy:
             for k in keep
         }
         state = state.replace(key=updated.key, **merged)
-        metrics = {k: v.mean() for k, v in info.items()}
-        return state, {**metrics, **stats}
+        return state, {**info, **stats}
 
     def chunk(self, state: OffPolicyState, hyper):
         """``iterations_per_chunk`` collect-and-update iterations in one ``lax.scan``."""
