@@ -62,7 +62,10 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
     "td3": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"grad_steps": 2, "total_steps": 2_000_000},
+        # a 10x buffer (500k, was 50k: the last 2.5 % of a 2M run): the 10-seed cell 0.886 /
+        # min 0.805 -> 0.933 / 0.909, every seed up; single seeds on another host's cores
+        # (bench/lists/td3_ddpg_cpu_screen*.txt): 1M alike, 32 envs and 4M steps with 1M 0.95
+        ENV2: {"grad_steps": 2, "total_steps": 2_000_000, "buffer_size": 500_000},
     },
     "ddpg": {
         "default": OFF_POLICY_CPU,
