@@ -62,7 +62,7 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
     "td3": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        ENV2: {"grad_steps": 2, "total_steps": 2_000_000},
+        ENV2: {"grad_steps": 2, "total_steps": 2_000_000, "buffer_size": 500_000},
     },
     "ddpg": {
         "default": OFF_POLICY_CPU,
