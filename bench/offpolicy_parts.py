@@ -11,6 +11,10 @@ an actor step), each the best of ``--repeats`` timed scans of ``--calls`` calls 
 after comparison runs this script at both commits, alternately.
 
     python bench/offpolicy_parts.py td3_env1 sac_env2 --out docs/bench/offpolicy_parts_cpu.json
+
+``--family mjx`` times the mjx cells instead (the bundled settings; on a CPU its profile), and
+``--buffer-size`` overrides the cells' replay size: an iteration should cost the same at 50k and
+500k transitions (a buffer copied at every iteration costs in proportion to its size).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from train import algos, study  # noqa: E402
 from train.common import init_batch, make_env  # noqa: E402
+from train.config import apply, validate  # noqa: E402
 from train.study import device, git_commit, machine  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -42,21 +47,30 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--calls", type=int, default=200, help="calls per timed scan")
     p.add_argument("--repeats", type=int, default=3, help="timed scans per part (best kept)")
     p.add_argument("--rounds", type=int, default=1, help="passes over the cells")
+    p.add_argument("--family", choices=("study", "mjx"), default="study", help="whose cells")
+    p.add_argument("--buffer-size", type=int, help="replay transitions (default: the cell's)")
     p.add_argument("--out", type=Path, help="JSON file of the results")
     return p.parse_args(argv)
 
 
-def study_trainer(name: str):
-    """The cell's trainer and config: its pinned file and committed tuned values."""
+def study_trainer(name: str, family: str = "study", buffer_size: int | None = None):
+    """The cell's trainer and config: the study's pinned file and committed tuned values, or
+    (``mjx``) the bundled settings and their budget; ``buffer_size`` replaces the cell's."""
     cells = {c.name: c for c in study.all_cells()}
     if name not in cells or cells[name].algo not in OFF_POLICY:
         off = sorted(n for n, c in cells.items() if c.algo in OFF_POLICY)
         raise SystemExit(f"{name!r} is not an off-policy study cell; those are: {', '.join(off)}")
     cell = cells[name]
-    tune = RESULTS / name / "tune.json"
-    tuned = json.loads(tune.read_text())["best_params"] if tune.is_file() else {}
-    flags = {"seeds": 1, "seed": 0, "total_steps": study.FULL.steps, "run": name}
-    run, cfg = study.STUDY.resolve(cell, tuned, {**flags, "runs_dir": "runs/bench"})
+    flags = {"seeds": 1, "seed": 0, "run": name, "runs_dir": "runs/bench"}
+    if family == "mjx":
+        tuned = {}
+        run, cfg = study.MJX.resolve(cell, tuned, {**flags, "total_steps": None})
+    else:
+        tune = RESULTS / name / "tune.json"
+        tuned = json.loads(tune.read_text())["best_params"] if tune.is_file() else {}
+        run, cfg = study.STUDY.resolve(cell, tuned, {**flags, "total_steps": study.FULL.steps})
+    if buffer_size is not None:
+        cfg = validate(apply(cfg, {"buffer_size": buffer_size}, "--buffer-size"))
     trainer = algos.get(cell.algo).load()(make_env(run.env, run.env_kwargs()), cfg)
     return trainer, cfg, tuned, run.total_steps
 
@@ -81,8 +95,8 @@ def best_ms(fn, state, hyper, calls: int, repeats: int) -> tuple[float, object]:
     return 1e3 * min(times) / calls, out
 
 
-def measure(name: str, rows: int, calls: int, repeats: int) -> dict:
-    trainer, cfg, tuned, total_steps = study_trainer(name)
+def measure(name: str, rows: int, calls: int, repeats: int, family="study", buffer_size=None):
+    trainer, cfg, tuned, total_steps = study_trainer(name, family, buffer_size)
     hyper = jax.tree.map(lambda x: jnp.broadcast_to(x, (rows,)), cfg.hyper())
     state = init_batch(trainer, jnp.stack([jax.random.PRNGKey(s) for s in range(rows)]), hyper)
 
@@ -112,7 +126,9 @@ def measure(name: str, rows: int, calls: int, repeats: int) -> dict:
             "policy_delay": cfg.policy_delay,
             "batch_size": cfg.batch_size,
             "hidden": list(cfg.hidden),
+            "buffer_size": cfg.buffer_size,
         },
+        "family": family,
         "ms_per_gradient_step": round(ms["iteration"] / cfg.grad_steps, 3),
         # the train phase's updates alone (10 rows, no compile, evaluation or checkpoints)
         "projected_train_s": round(ms["iteration"] * iterations / 1e3, 1),
@@ -126,7 +142,8 @@ def main(argv=None) -> int:
     rounds = []
     for r in range(args.rounds):
         for name in args.cells:
-            row = {"round": r, **measure(name, args.rows, args.calls, args.repeats)}
+            row = measure(name, args.rows, args.calls, args.repeats, args.family, args.buffer_size)
+            row = {"round": r, **row}
             rounds.append(row)
             print(json.dumps({k: row[k] for k in ("round", "cell", "ms_per_call")}), flush=True)
     summary = {}

@@ -25,3 +25,16 @@ def test_a_cell_it_cannot_time_is_refused_with_the_list():
     parts = bench_scripts.load("offpolicy_parts")
     with pytest.raises(SystemExit, match="'ppo_env1' is not an off-policy study cell.*td3_env1"):
         parts.study_trainer("ppo_env1")
+
+
+def test_the_mjx_family_times_the_bundled_settings_with_the_buffer_asked_for():
+    """``--family mjx`` is what ``mjx-reach train`` resolves on this CPU (the bundled file and
+    the CPU profile, its step budget); ``--buffer-size`` replaces the replay size alone."""
+    from train.platform import cpu_settings
+
+    parts = bench_scripts.load("offpolicy_parts")
+    profile = cpu_settings("ddpg", "WidowxReach-Random-v0")
+    trainer, cfg, tuned, total_steps = parts.study_trainer("ddpg_env2", "mjx", 123_456)
+    assert tuned == {} and total_steps == profile["total_steps"]
+    assert (cfg.buffer_size, cfg.grad_steps) == (123_456, profile["grad_steps"])
+    assert tuple(cfg.hidden) == tuple(profile["hidden"]) and trainer.cfg is cfg
