@@ -70,8 +70,17 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
     "ddpg": {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
-        # 128x128: SR@50 0.88 -> 0.90 / 0.91 (seeds 0 / 1), SR@5 0.08 -> 0.38
-        ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
+        # 128x128: SR@50 0.88 -> 0.90 / 0.91 (seeds 0 / 1), SR@5 0.08 -> 0.38; 32 envs, 2M steps
+        # (the same gradient steps on twice the data) and a 500k buffer (was 16, 1M, 50k): the
+        # 10-seed cell 0.859 / min 0.831 -> 0.931 / 0.875, every seed up (single seeds: 32 envs
+        # alone 0.91-0.92, the buffer alone 0.83-0.92; bench/lists/td3_ddpg_cpu_screen*.txt)
+        ENV2: {
+            "grad_steps": 1,
+            "total_steps": 2_000_000,
+            "hidden": (128, 128),
+            "num_envs": 32,
+            "buffer_size": 500_000,
+        },
     },
     "sac_her": {
         "default": OFF_POLICY_CPU,
