@@ -68,7 +68,13 @@ CPU_PROFILE: dict[str, dict[str, dict]] = {
         "default": OFF_POLICY_CPU,
         ENV1: {"total_steps": 60_000},
         # 128x128: SR@50 0.88 -> 0.90 / 0.91 (seeds 0 / 1), SR@5 0.08 -> 0.38
-        ENV2: {"grad_steps": 1, "total_steps": 1_000_000, "hidden": (128, 128)},
+        ENV2: {
+            "grad_steps": 1,
+            "total_steps": 2_000_000,
+            "hidden": (128, 128),
+            "num_envs": 32,
+            "buffer_size": 500_000,
+        },
     },
     "sac_her": {
         "default": OFF_POLICY_CPU,
