@@ -553,11 +553,11 @@ class OffPolicy:
         """``grad_steps`` critic steps; every ``policy_delay``-th is followed by an actor step.
         Returns the state and the steps' mean metrics.
 
-        The groups of steps run in a while loop whose trip count XLA sees only at run time.
-        A loop known to run once is removed, and XLA then fuses the collection's in-place
-        buffer write into the batch draws, which copies a whole buffer field at every
-        iteration: at one gradient step (DDPG, SAC) 1.1 -> 7.1 ms an iteration from 50k to
-        500k transitions (``bench/offpolicy_parts.py --buffer-size``)."""
+        The groups of steps run in a while loop whose trip count XLA cannot fold. A loop known
+        to run once is removed, and then (one row, one gradient step: DDPG, SAC) XLA fused the
+        collection's in-place buffer write into the batch draws, which copies a whole buffer
+        field at every iteration: one SAC seed at 500k transitions ran 3x slower, DDPG 5x
+        (``bench/offpolicy_parts.py --family mjx --buffer-size 500000 --rows 1``)."""
         delay = self.cfg.policy_delay
         groups = self.cfg.grad_steps // delay
 
@@ -575,7 +575,7 @@ class OffPolicy:
             return done + 1, state, jax.tree.map(jnp.add, total, info)
 
         zeros = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(group, state)[1])
-        trips = jnp.where(state.grad_steps >= 0, groups, 0)  # = groups, known only at run time
+        trips = jax.lax.optimization_barrier(jnp.int32(groups))  # a count XLA cannot fold
         _, state, total = jax.lax.while_loop(lambda c: c[0] < trips, body, (0, state, zeros))
         return state, jax.tree.map(lambda x: x / groups, total)
 
