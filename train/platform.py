@@ -46,11 +46,12 @@ OFF_POLICY_CPU = dict(
 # (docs/bench/offpolicy_cpu_updates/): TD3 at 500k SR@5 mean 0.646 with 8 gradient steps per
 # batched env step, 0.859 with 4 (Env1's), 0.852 with 2, 0.918 with 2 at 2M; SAC at 300k 0.677
 # with 4, 0.831 with 2, and 0.881 with 1 at 600k; at 500k steps a 10x buffer or a 3x smaller
-# learning rate are within the spread (at 2M the 10x buffer wins: TD3's entry). The 10-seed mjx cells, 1,000 episodes a seed, against the previous
-# profile's (docs/bench/mjx_env2_cpu_profile/): SAC 0.684 / min 0.574 -> 0.861 / 0.805, and at
-# 128x128 (seeds 0-2: 0.881 -> 0.918) 0.909 / 0.894; TD3 0.822 / 0.757 -> 0.886 / 0.805 (and
-# 0.894 / 0.833 at 128x128 for 2.4x the time: kept at 64x64), TD3+HER 0.765 / 0.686 -> 0.819 /
-# 0.695 (its entry says what 128x128 gave); DDPG 0.859 / 0.831 (no cell before; 2M steps 0.851 /
+# learning rate are within the spread (at 2M the 10x buffer wins: TD3's and DDPG's entries).
+# The 10-seed mjx cells, 1,000 episodes a seed, against the previous profile's
+# (docs/bench/mjx_env2_cpu_profile/): SAC 0.684 / min 0.574 -> 0.861 / 0.805, and at 128x128
+# (seeds 0-2: 0.881 -> 0.918) 0.909 / 0.894; TD3 0.822 / 0.757 -> 0.886 / 0.805 (and 0.894 /
+# 0.833 at 128x128 for 2.4x the time: kept at 64x64), TD3+HER 0.765 / 0.686 -> 0.819 / 0.695
+# (its entry says what 128x128 gave); DDPG 0.859 / 0.831 (no cell before; 2M steps 0.851 /
 # 0.768, exploration noise 0.1 0.808 / 0.762). TD3's two critic steps per actor step
 # (policy_delay 2) need an even count.
 CPU_PROFILE: dict[str, dict[str, dict]] = {
