@@ -4,7 +4,9 @@
 values, the tuned values, every array of the best seed's policy file) to plain floats. The
 committed file was written before the front-door/validation/forward-pass refactors by
 ``python -m tests.study_golden`` (rewritten when TD3's actor step dropped its unused second
-critic, which moved the HER cell's last bits, and on an AVX-512 VP2INTERSECT EPYC) and records
+critic, which moved the HER cell's last bits, on an AVX-512 VP2INTERSECT EPYC, and when the
+off-policy update loop became a ``while_loop``, whose fusions moved the HER cell's last bits
+again: 22 numbers, none beyond 1e-4 relative) and records
 the CPU, its vector instruction sets and the jaxlib it ran on: on the same three the digest must
 match bit for bit; elsewhere XLA's code generation (AVX-512 vs AVX2 kernels, or another AVX-512
 generation) may change the last bits, so the comparison allows 1e-4 relative there (of the L1
