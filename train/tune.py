@@ -679,11 +679,15 @@ def tune(
             f"are {GRACE} beats old)"
         ) from None
     opened = tuning.open()
-    states = [t.state.name for t in opened.get_trials(deepcopy=False)]
+    trials = opened.get_trials(deepcopy=False)
+    # surplus asks (``_within_budget``) are failed unrun: not trials of the study's budget
+    surplus = sum(bool(t.user_attrs.get("surplus")) for t in trials)
+    states = [t.state.name for t in trials if not t.user_attrs.get("surplus")]
     wall = time.perf_counter() - t0
     print(
         f"study {name} ({storage}): {len(states)} trials, {states.count('COMPLETE')} complete, "
         f"{states.count('PRUNED')} pruned; {wall:.1f} s this session"
+        + (f"; {surplus} surplus ask(s) of racing workers failed unrun" if surplus else "")
     )
     if not states.count("COMPLETE"):
         raise ConfigError(
